@@ -1,0 +1,25 @@
+"""Racing environments: CarRacing with obstacles and a variable turn rate.
+
+``bocurriculum/CarRacingObstacles-v0`` is registered with Gymnasium when ``bocurriculum`` (or
+``bocurriculum.envs``) is imported; the heavy modules load only at ``gymnasium.make``.
+"""
+
+from __future__ import annotations
+
+from gymnasium.envs.registration import register, registry
+
+ENV_ID = "bocurriculum/CarRacingObstacles-v0"
+
+if ENV_ID not in registry:
+    register(id=ENV_ID, entry_point="bocurriculum.envs.car_racing:CarRacingObstacles")
+
+
+def __getattr__(name: str):
+    if name == "CarRacingObstacles":
+        from bocurriculum.envs.car_racing import CarRacingObstacles
+
+        return CarRacingObstacles
+    raise AttributeError(name)
+
+
+__all__ = ["ENV_ID", "CarRacingObstacles"]

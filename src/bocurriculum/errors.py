@@ -1,0 +1,35 @@
+"""The package's exceptions.
+
+Every user-facing error derives from :class:`BocurriculumError` and from the builtin it
+refines, so callers can catch either ``ValueError`` or the package's own type.
+"""
+
+from __future__ import annotations
+
+
+class BocurriculumError(Exception):
+    """Base class of the package's errors."""
+
+
+class ConfigError(BocurriculumError, ValueError):
+    """A configuration field breaks a rule; the message names the field, the rule and the value."""
+
+
+class ResumeError(BocurriculumError, RuntimeError):
+    """A run directory holds work that does not match the command that tries to resume it."""
+
+
+def check_range(name: str, value: object, low: float, high: float) -> float:
+    """Return ``value`` as a float if it is a real number in ``[low, high]``, else raise.
+
+    Raises:
+        ConfigError: naming the parameter, the allowed range and the value.
+    """
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(
+            f"{name} must be a number in [{low}, {high}]; got {value!r} of type "
+            f"{type(value).__name__}"
+        )
+    if not (low <= float(value) <= high):
+        raise ConfigError(f"{name} must be in [{low}, {high}]; got {value!r}")
+    return float(value)
