@@ -1,0 +1,315 @@
+"""Presets and validated configuration.
+
+A configuration is a tree of frozen dataclasses (:class:`StudyConfig`). Presets are TOML
+files shipped in ``bocurriculum/presets``; a user TOML file overrides any field. Unknown keys,
+wrong types and out-of-range values raise :class:`~bocurriculum.errors.ConfigError` naming the
+key, the rule and the value, before any training starts.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+import typing
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+from bocurriculum.errors import ConfigError
+
+PRESETS = ("smoke", "quick", "paper")
+
+
+def _positive(name: str, value, minimum=1):
+    if value < minimum:
+        raise ConfigError(f"{name} must be >= {minimum}; got {value!r}")
+
+
+def _choice(name: str, value, choices):
+    if value not in choices:
+        raise ConfigError(f"{name} must be one of {list(choices)}; got {value!r}")
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """Environment arguments shared by training and evaluation."""
+
+    obs_type: str = "state"
+    """``"pixels"`` (96x96 RGB, CNN policy) or ``"state"`` (float vector, MLP policy)."""
+    frame_skip: int = 2
+    """Action repeat (physics steps per agent step)."""
+    solid_obstacles: bool = False
+    """Obstacles the car bumps into instead of passing through (the paper: pass through)."""
+    max_steps: int = 1000
+    """Episode time limit in physics steps (1000 = 20 s)."""
+
+    def __post_init__(self):
+        _choice("env.obs_type", self.obs_type, ("pixels", "state"))
+        _positive("env.frame_skip", self.frame_skip)
+        _positive("env.max_steps", self.max_steps)
+
+    def kwargs(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+@dataclass(frozen=True)
+class PPOConfig:
+    """PPO hyperparameters (Stable-Baselines3 names)."""
+
+    n_steps: int = 1000
+    """Agent steps per environment per rollout."""
+    batch_size: int = 1000
+    n_epochs: int = 10
+    learning_rate: float = 5e-4
+    """Learning rate of PPO-Default (fixed environment)."""
+    curriculum_learning_rate: float = 0.0
+    """Learning rate of curriculum runs; 0 takes the setting's (paper: 2e-4 for 'both')."""
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    clip_range: float = 0.2
+    ent_coef: float = 0.0
+    vf_coef: float = 0.5
+    max_grad_norm: float = 0.5
+    net_arch: tuple[int, ...] = (64, 64)
+    """Hidden layers of the MLP policy and value nets (state observations)."""
+    log_std_init: float = 0.0
+
+    def __post_init__(self):
+        _positive("ppo.n_steps", self.n_steps, 2)
+        _positive("ppo.batch_size", self.batch_size, 2)
+        _positive("ppo.n_epochs", self.n_epochs)
+        if not 0 < self.learning_rate < 1:
+            raise ConfigError(f"ppo.learning_rate must be in (0, 1); got {self.learning_rate!r}")
+        if not 0 <= self.curriculum_learning_rate < 1:
+            raise ConfigError(
+                f"ppo.curriculum_learning_rate must be in [0, 1); got "
+                f"{self.curriculum_learning_rate!r}"
+            )
+        for name in ("gamma", "gae_lambda"):
+            if not 0 < getattr(self, name) <= 1:
+                raise ConfigError(f"ppo.{name} must be in (0, 1]; got {getattr(self, name)!r}")
+        if not 0 < self.clip_range < 1:
+            raise ConfigError(f"ppo.clip_range must be in (0, 1); got {self.clip_range!r}")
+        if any(h < 1 for h in self.net_arch):
+            raise ConfigError(f"ppo.net_arch must be positive layer sizes; got {self.net_arch}")
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Budget and bookkeeping of one training run."""
+
+    episodes: int = 1000
+    """Nominal budget in episodes: timesteps = episodes * max_steps / frame_skip."""
+    n_envs: int = 1
+    """Parallel environments, stepped in one process (exact curriculum switching)."""
+    seed: int = 0
+    eval_every: int = 50
+    """Validation evaluation every this many training episodes."""
+    eval_episodes: int = 10
+    """Validation episodes (hard set, validation seeds) per evaluation."""
+    checkpoint_every: int = 50
+    """Checkpoint (model, optimiser, curriculum position) every this many episodes."""
+    torch_threads: int = 1
+    device: str = "cpu"
+
+    def __post_init__(self):
+        _positive("train.episodes", self.episodes, 2)
+        _positive("train.n_envs", self.n_envs)
+        _positive("train.seed", self.seed, 0)
+        _positive("train.eval_every", self.eval_every)
+        _positive("train.eval_episodes", self.eval_episodes)
+        _positive("train.checkpoint_every", self.checkpoint_every)
+        _positive("train.torch_threads", self.torch_threads)
+
+
+@dataclass(frozen=True)
+class SearchConfig:
+    """The BO curriculum search."""
+
+    n_warmup: int = 5
+    n_trials: int = 14
+    objective: str = "max_last"
+    """``max_last`` (max of the last k validations, the authors'), ``mean_last``,
+    ``final_eval`` (a final evaluation on ``final_eval_episodes`` validation episodes),
+    ``mean_seeds`` (``max_last`` averaged over ``seeds`` training seeds)."""
+    objective_k: int = 3
+    final_eval_episodes: int = 50
+    seeds: int = 1
+    ucb_lambda: float = 0.0
+    """0 takes the setting's (1.9 for 'both')."""
+    fit_length_scales: bool = False
+    parallel: int = 1
+    executor: str = "local"
+    ray_address: str = ""
+    max_retries: int = 2
+    reeval_top_k: int = 0
+    """Re-evaluate the best k trials on fresh validation episodes before picking."""
+    reeval_episodes: int = 20
+
+    def __post_init__(self):
+        _positive("search.n_warmup", self.n_warmup, 1)
+        _positive("search.n_trials", self.n_trials, 0)
+        _choice("search.objective", self.objective,
+                ("max_last", "mean_last", "final_eval", "mean_seeds"))
+        _positive("search.objective_k", self.objective_k)
+        _positive("search.final_eval_episodes", self.final_eval_episodes)
+        _positive("search.seeds", self.seeds)
+        if self.ucb_lambda < 0:
+            raise ConfigError(f"search.ucb_lambda must be >= 0; got {self.ucb_lambda!r}")
+        _positive("search.parallel", self.parallel)
+        _choice("search.executor", self.executor, ("local", "ray"))
+        _positive("search.max_retries", self.max_retries, 0)
+        _positive("search.reeval_top_k", self.reeval_top_k, 0)
+        _positive("search.reeval_episodes", self.reeval_episodes)
+
+
+@dataclass(frozen=True)
+class EvalConfig:
+    """The final evaluation."""
+
+    test_episodes: int = 500
+    bucket_episodes: int = 100
+    workers: int = 2
+    batch_size: int = 16
+    policy_mode: str = "mean"
+    """``mean`` (expected clipped action: acts as the agent was trained), ``mode`` (SB3's
+    deterministic action) or ``stochastic`` (seeded samples)."""
+    compare_stochastic: bool = True
+    """Also evaluate the stochastic policy on the hard set and report both."""
+    video: bool = True
+
+    def __post_init__(self):
+        _positive("eval.test_episodes", self.test_episodes)
+        _positive("eval.bucket_episodes", self.bucket_episodes)
+        _positive("eval.workers", self.workers)
+        _positive("eval.batch_size", self.batch_size)
+        _choice("eval.policy_mode", self.policy_mode, ("mean", "mode", "stochastic"))
+
+
+@dataclass(frozen=True)
+class StudyConfig:
+    """Everything one study (or one of its parts) needs."""
+
+    preset: str = "quick"
+    setting: str = "both"
+    env: EnvConfig = field(default_factory=EnvConfig)
+    ppo: PPOConfig = field(default_factory=PPOConfig)
+    train: TrainConfig = field(default_factory=TrainConfig)
+    search: SearchConfig = field(default_factory=SearchConfig)
+    eval: EvalConfig = field(default_factory=EvalConfig)
+
+    def __post_init__(self):
+        from bocurriculum.curriculum.settings import SETTINGS
+
+        _choice("setting", self.setting, sorted(SETTINGS))
+
+    @property
+    def total_timesteps(self) -> int:
+        """Agent timesteps of one training run."""
+        return self.train.episodes * self.env.max_steps // self.env.frame_skip
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    def replace(self, **sections) -> StudyConfig:
+        """A copy with some sections' fields replaced: ``cfg.replace(train={"seed": 1})``."""
+        data = self.to_dict()
+        for key, value in sections.items():
+            if isinstance(value, dict):
+                data[key] = {**data[key], **value}
+            else:
+                data[key] = value
+        return from_dict(data)
+
+
+# ------------------------------------------------------------------------- building
+def _coerce(path: str, value: Any, tp: Any) -> Any:
+    origin = typing.get_origin(tp)
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{path} must be true or false; got {value!r}")
+        return value
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{path} must be an integer; got {value!r}")
+        return value
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{path} must be a number; got {value!r}")
+        return float(value)
+    if tp is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{path} must be a string; got {value!r}")
+        return value
+    if origin is tuple:
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"{path} must be a list of integers; got {value!r}")
+        return tuple(_coerce(f"{path}[{i}]", v, int) for i, v in enumerate(value))
+    raise TypeError(f"unsupported config type {tp} at {path}")  # pragma: no cover
+
+
+def _build(cls, data: dict[str, Any], prefix: str = ""):
+    if not isinstance(data, dict):
+        raise ConfigError(f"{prefix.rstrip('.') or 'config'} must be a table; got {data!r}")
+    hints = typing.get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - names)
+    if unknown:
+        raise ConfigError(
+            f"unknown config key {prefix}{unknown[0]!r}; known keys{' of ' + prefix.rstrip('.') if prefix else ''}: "
+            f"{sorted(names)}"
+        )
+    kwargs = {}
+    for name, value in data.items():
+        tp = hints[name]
+        if dataclasses.is_dataclass(tp):
+            kwargs[name] = _build(tp, value, f"{prefix}{name}.")
+        else:
+            kwargs[name] = _coerce(f"{prefix}{name}", value, tp)
+    return cls(**kwargs)
+
+
+def from_dict(data: dict[str, Any]) -> StudyConfig:
+    """Build and validate a :class:`StudyConfig` from nested dicts."""
+    return _build(StudyConfig, data)
+
+
+def _merge(base: dict, override: dict) -> dict:
+    out = dict(base)
+    for k, v in override.items():
+        out[k] = _merge(base[k], v) if isinstance(v, dict) and isinstance(base.get(k), dict) else v
+    return out
+
+
+def preset_text(name: str) -> str:
+    """The TOML text of a shipped preset."""
+    _choice("preset", name, PRESETS)
+    return resources.files("bocurriculum.presets").joinpath(f"{name}.toml").read_text()
+
+
+def load_config(
+    preset: str = "quick",
+    config_file: str | Path | None = None,
+    overrides: dict[str, Any] | None = None,
+) -> StudyConfig:
+    """Resolve a preset, then a user TOML file, then explicit overrides (CLI flags)."""
+    data = tomllib.loads(preset_text(preset))
+    data["preset"] = preset
+    if config_file is not None:
+        path = Path(config_file)
+        if not path.is_file():
+            raise ConfigError(f"--config file {str(path)!r} does not exist")
+        try:
+            user = tomllib.loads(path.read_text())
+        except tomllib.TOMLDecodeError as err:
+            raise ConfigError(f"--config file {str(path)!r} is not valid TOML: {err}") from err
+        data = _merge(data, user)
+    if overrides:
+        data = _merge(data, overrides)
+    return from_dict(data)

@@ -1,0 +1,190 @@
+"""What a curriculum is: stages of environment parameters and the changepoints between them.
+
+A curriculum ``[(0, psi_0), (t_1, psi_1), ..., (t_k, psi_k)]`` trains on ``psi_i`` from
+changepoint ``t_i`` until ``t_{i+1}``. Changepoints count training episodes (summed over all
+parallel environments) or, with ``unit="timesteps"``, agent timesteps. An episode that starts
+once ``t_i`` episodes have finished uses ``psi_i``: with ``t_1 = 198`` episodes ``0..197`` use
+``psi_0`` and episode ``198`` is the first on ``psi_1`` (the paper's Table II reads the same).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+from bocurriculum.errors import ConfigError
+
+PARAM_RANGES = {"turn_rate": (0.05, 1.0), "obstacle_prob": (0.0, 1.0)}
+UNITS = ("episodes", "timesteps")
+
+
+def check_params(params: Mapping[str, Any], where: str = "psi") -> dict[str, float]:
+    """Validate one set of environment parameters ``psi`` (names and ranges)."""
+    if not isinstance(params, Mapping) or not params:
+        raise ConfigError(f"{where} must be a non-empty mapping of env parameters; got {params!r}")
+    out = {}
+    for name, value in params.items():
+        if name not in PARAM_RANGES:
+            raise ConfigError(
+                f"{where}: unknown env parameter {name!r}; known: {sorted(PARAM_RANGES)}"
+            )
+        low, high = PARAM_RANGES[name]
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{where}.{name} must be a number in [{low}, {high}]; got {value!r}")
+        if not low <= value <= high:
+            raise ConfigError(f"{where}.{name} must be in [{low}, {high}]; got {value!r}")
+        out[name] = float(value)
+    return out
+
+
+@dataclass(frozen=True)
+class Stage:
+    """One stage: ``params`` (``psi``) from ``start`` (episodes or timesteps) on."""
+
+    start: int
+    params: Mapping[str, float]
+
+
+@dataclass(frozen=True)
+class Curriculum:
+    """An ordered list of stages, validated on construction.
+
+    Attributes:
+        stages: the stages; the first starts at 0, starts strictly increase and stay below
+            ``budget``.
+        budget: the length of training in ``unit`` (for episodes: the nominal episode count).
+        unit: ``"episodes"`` (default) or ``"timesteps"``.
+    """
+
+    stages: tuple[Stage, ...]
+    budget: int
+    unit: str = "episodes"
+
+    def __post_init__(self):
+        if self.unit not in UNITS:
+            raise ConfigError(f"unit must be one of {UNITS}; got {self.unit!r}")
+        if isinstance(self.budget, bool) or not isinstance(self.budget, int) or self.budget < 1:
+            raise ConfigError(f"budget must be a positive integer; got {self.budget!r}")
+        if not self.stages:
+            raise ConfigError("a curriculum needs at least one stage")
+        stages = tuple(
+            Stage(int(s.start), check_params(s.params, f"stage {i} psi"))
+            for i, s in enumerate(self.stages)
+        )
+        object.__setattr__(self, "stages", stages)
+        starts = [s.start for s in stages]
+        if starts[0] != 0:
+            raise ConfigError(f"the first stage must start at 0; got {starts[0]}")
+        cps = starts[1:]
+        if any(b <= a for a, b in zip(starts, starts[1:])) or (cps and cps[-1] >= self.budget):
+            raise ConfigError(
+                f"changepoints must be strictly increasing within (0, {self.budget}); got {cps}"
+            )
+        keys = {frozenset(s.params) for s in stages}
+        if len(keys) != 1:
+            raise ConfigError("every stage must set the same env parameters")
+
+    @classmethod
+    def from_changepoints(
+        cls,
+        changepoints: Sequence[int],
+        params: Sequence[Mapping[str, float]],
+        budget: int,
+        unit: str = "episodes",
+    ) -> Curriculum:
+        """Build from ``k`` changepoints and ``k + 1`` parameter sets."""
+        if len(params) != len(changepoints) + 1:
+            raise ConfigError(
+                f"{len(changepoints)} changepoints need {len(changepoints) + 1} parameter sets; "
+                f"got {len(params)}"
+            )
+        for c in changepoints:
+            if isinstance(c, bool) or not float(c).is_integer():
+                raise ConfigError(f"changepoints must be integers; got {list(changepoints)}")
+        starts = [0, *(int(c) for c in changepoints)]
+        return cls(tuple(Stage(s, dict(p)) for s, p in zip(starts, params)), budget, unit)
+
+    @classmethod
+    def constant(cls, params: Mapping[str, float], budget: int) -> Curriculum:
+        """A single-stage curriculum (training on a fixed ``psi``)."""
+        return cls((Stage(0, dict(params)),), budget)
+
+    @property
+    def changepoints(self) -> list[int]:
+        return [s.start for s in self.stages[1:]]
+
+    def stage_index(self, count: int) -> int:
+        """Index of the stage in force once ``count`` episodes (or timesteps) are done."""
+        index = 0
+        for i, stage in enumerate(self.stages):
+            if count >= stage.start:
+                index = i
+        return index
+
+    def params_at(self, count: int) -> dict[str, float]:
+        return dict(self.stages[self.stage_index(count)].params)
+
+    def scaled(self, budget: int) -> Curriculum:
+        """The same curriculum with changepoints scaled to a new budget (rounded)."""
+        starts = [0] + [round(s.start * budget / self.budget) for s in self.stages[1:]]
+        return Curriculum(
+            tuple(Stage(s, st.params) for s, st in zip(starts, self.stages)), budget, self.unit
+        )
+
+    # ----------------------------------------------------------------- serialisation
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "unit": self.unit,
+            "budget": self.budget,
+            "stages": [{"start": s.start, "params": dict(s.params)} for s in self.stages],
+        }
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> Curriculum:
+        try:
+            stages = tuple(Stage(int(s["start"]), dict(s["params"])) for s in data["stages"])
+            return cls(stages, int(data["budget"]), str(data.get("unit", "episodes")))
+        except (KeyError, TypeError) as err:
+            raise ConfigError(
+                f"a curriculum needs 'budget' and 'stages' [{{start, params}}]; got {data!r}"
+            ) from err
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), indent=2)
+
+    def save(self, path: str | Path) -> None:
+        path = Path(path)
+        if path.suffix == ".toml":
+            import tomli_w
+
+            path.write_text(tomli_w.dumps(self.to_dict()))
+        else:
+            path.write_text(self.to_json())
+
+    @classmethod
+    def load(cls, path: str | Path) -> Curriculum:
+        path = Path(path)
+        if path.suffix == ".toml":
+            return cls.from_dict(tomllib.loads(path.read_text()))
+        return cls.from_dict(json.loads(path.read_text()))
+
+    def table(self, label: str = "Epoch range") -> list[tuple[str, str]]:
+        """Rows ``(range, psi)`` as in the paper's Table II (inclusive ranges)."""
+        rows = []
+        for i, s in enumerate(self.stages):
+            end = self.stages[i + 1].start - 1 if i + 1 < len(self.stages) else self.budget
+            psi = ", ".join(f"{v:.2f}" for v in s.params.values())
+            rows.append((f"{s.start}-{end}", f"[{psi}]"))
+        return rows
+
+    def __str__(self) -> str:
+        return "\n".join(f"{r:>12}  {p}" for r, p in self.table())

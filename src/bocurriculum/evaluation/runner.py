@@ -1,0 +1,127 @@
+"""Running evaluation episodes fast: environments stepped in lockstep so the policy sees a
+batch of observations per call, and the episode list spread over worker processes.
+
+A *policy factory* builds the policy inside the process that runs the episodes:
+``factory(envs) -> policy`` where ``policy(obs_batch, active) -> actions`` (``active`` is the
+boolean mask of envs still running). It must be picklable when ``workers > 1`` (for example
+:class:`bocurriculum.training.policy.ModelPolicy`).
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
+
+import gymnasium as gym
+import numpy as np
+
+from bocurriculum.envs import ENV_ID
+from bocurriculum.evaluation.metrics import EpisodeResult
+from bocurriculum.evaluation.sets import EpisodeSpec
+
+PolicyFactory = Callable[[list], Callable[[np.ndarray, np.ndarray], np.ndarray]]
+
+
+def run_batch(
+    specs: Sequence[EpisodeSpec], factory: PolicyFactory, env_kwargs: dict
+) -> list[EpisodeResult]:
+    """Run ``specs`` at once, one env each, in this process."""
+    envs = [gym.make(ENV_ID, **env_kwargs).unwrapped for _ in specs]
+    obs = []
+    for env, spec in zip(envs, specs):
+        o, _ = env.reset(
+            seed=spec.seed,
+            options={"turn_rate": spec.turn_rate, "obstacle_prob": spec.obstacle_prob},
+        )
+        obs.append(o)
+    obs = np.stack(obs)
+    policy = factory(envs)
+    active = np.ones(len(envs), dtype=bool)
+    returns = np.zeros(len(envs))
+    lengths = np.zeros(len(envs), dtype=np.int64)
+    infos: list[dict] = [{} for _ in envs]
+    while active.any():
+        actions = policy(obs, active)
+        for k in np.flatnonzero(active):
+            o, r, term, trunc, info = envs[k].step(actions[k])
+            obs[k] = o
+            returns[k] += r
+            lengths[k] += 1
+            if term or trunc:
+                active[k] = False
+                infos[k] = info
+    for env in envs:
+        env.close()
+    return [
+        EpisodeResult(
+            seed=spec.seed,
+            turn_rate=spec.turn_rate,
+            obstacle_prob=spec.obstacle_prob,
+            episode_return=float(returns[k]),
+            length=int(lengths[k]),
+            steps=infos[k]["steps"],
+            tiles_visited=infos[k]["tiles_visited"],
+            tiles_total=infos[k]["tiles_total"],
+            obstacles=infos[k]["obstacles"],
+            collisions=infos[k]["collisions"],
+            grass_steps=infos[k]["grass_steps"],
+            lap_complete=infos[k]["lap_complete"],
+        )
+        for k, spec in enumerate(specs)
+    ]
+
+
+def _run_chunks(chunks, factory, env_kwargs):
+    import torch
+
+    torch.set_num_threads(1)
+    out = []
+    for chunk in chunks:
+        out.extend(run_batch(chunk, factory, env_kwargs))
+    return out
+
+
+def evaluate(
+    specs: Sequence[EpisodeSpec],
+    factory: PolicyFactory,
+    env_kwargs: dict | None = None,
+    workers: int = 1,
+    batch_size: int = 16,
+    progress: Callable[[int], None] | None = None,
+) -> list[EpisodeResult]:
+    """Run every episode of ``specs``; results come back in the order of ``specs``.
+
+    Args:
+        specs: the episodes (from :func:`bocurriculum.evaluation.sets.episode_specs`).
+        factory: builds the policy in the process that runs the episodes.
+        env_kwargs: env arguments besides the parameters (``obs_type``, ``frame_skip``...).
+        workers: processes; ``1`` runs here.
+        batch_size: envs stepped in lockstep per batch.
+        progress: called with the number of episodes just finished.
+    """
+    env_kwargs = dict(env_kwargs or {})
+    specs = list(specs)
+    batches = [specs[i : i + batch_size] for i in range(0, len(specs), batch_size)]
+    if workers <= 1 or len(batches) == 1:
+        results = []
+        for batch in batches:
+            results.extend(run_batch(batch, factory, env_kwargs))
+            if progress:
+                progress(len(batch))
+        return results
+    results_by_batch: dict[int, list[EpisodeResult]] = {}
+    ctx = mp.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+        futures = {
+            pool.submit(_run_chunks, [batch], factory, env_kwargs): i
+            for i, batch in enumerate(batches)
+        }
+        from concurrent.futures import as_completed
+
+        for fut in as_completed(futures):
+            i = futures[fut]
+            results_by_batch[i] = fut.result()
+            if progress:
+                progress(len(batches[i]))
+    return [r for i in range(len(batches)) for r in results_by_batch[i]]

@@ -1,0 +1,81 @@
+"""What every executor offers: run ``fn(*args)`` somewhere, report each result once.
+
+The search loop talks only to this interface, so it runs the same on local worker processes
+and on a Ray cluster. An executor never retries: a failed call is reported, and the caller
+decides (the search loop retries, so its journal counts every attempt).
+"""
+
+from __future__ import annotations
+
+import numbers
+from abc import ABC, abstractmethod
+from collections.abc import Callable, Hashable
+from typing import Any, NamedTuple
+
+
+class Outcome(NamedTuple):
+    """The end of one submitted call.
+
+    Attributes:
+        key: the key it was submitted with.
+        ok: True if ``fn`` returned; False if it raised or its worker died.
+        value: the return value when ``ok``, else a text saying what went wrong (traceback,
+            or how the worker died).
+    """
+
+    key: Hashable
+    ok: bool
+    value: Any
+
+
+def validate_parallel(parallel: int) -> int:
+    """Checks the number of calls to run at once (an integer >= 1)."""
+    if isinstance(parallel, bool) or not isinstance(parallel, numbers.Integral) or parallel < 1:
+        raise ValueError(f"parallel must be an integer >= 1 (calls run at once); got {parallel!r}")
+    return int(parallel)
+
+
+class Executor(ABC):
+    """Runs submitted calls, at most ``parallel`` at once, and hands back their outcomes.
+
+    Calls beyond ``parallel`` wait in a queue. ``fn`` and ``args`` must be picklable (``fn`` a
+    module-level function or a picklable callable object). Use as a context manager or call
+    :meth:`shutdown`.
+    """
+
+    parallel: int
+
+    @abstractmethod
+    def submit(self, key: Hashable, fn: Callable[..., Any], *args: Any) -> None:
+        """Queues ``fn(*args)`` under ``key``, unique among calls not yet reported.
+
+        Raises:
+            ValueError: if ``key`` is already in use.
+        """
+
+    @abstractmethod
+    def wait(self, timeout: float | None = None) -> list[Outcome]:
+        """Waits until at least one call ends, or ``timeout`` seconds pass.
+
+        Args:
+            timeout: seconds to wait at most; ``None`` waits as long as a call is pending.
+
+        Returns:
+            The outcomes of all calls that ended and were not reported before; empty on
+            timeout or when nothing is pending.
+        """
+
+    @property
+    @abstractmethod
+    def pending(self) -> int:
+        """Number of submitted calls not yet reported by :meth:`wait`."""
+
+    @abstractmethod
+    def shutdown(self) -> None:
+        """Stops running calls, drops queued ones, frees the workers (idempotent)."""
+
+    def __enter__(self) -> Executor:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.shutdown()

@@ -1,0 +1,168 @@
+"""Local executor: each call runs in its own fresh worker process on this machine.
+
+One process per call (``spawn`` start method, not ``fork``: safe with threads, torch and
+open files in the driver) rather than a process pool, so a worker that dies (``os._exit``,
+SIGKILL, out of memory) fails only its own call: a pool would break and fail every call in
+flight. Each call also starts from a clean interpreter, which suits long training runs. The
+start-up cost (an interpreter and the imports of ``fn``'s module, about a second) is small
+next to a trial.
+
+A worker watches its driver: if the driver dies (e.g. ``kill -9``) the worker exits within a
+second instead of training on as an orphan next to the trial that a resumed search redoes.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+import signal
+import sys
+import threading
+import time
+import traceback
+from collections import deque
+from collections.abc import Callable, Hashable
+from dataclasses import dataclass
+from multiprocessing.connection import Connection
+from multiprocessing.connection import wait as wait_any
+from typing import Any
+
+from bocurriculum.executors.base import Executor, Outcome, validate_parallel
+
+_PARENT_POLL_S = 0.5
+_EXIT_GRACE_S = 2.0  # how long a worker may take to exit after sending its result / SIGTERM
+
+
+def _watch_parent(parent_pid: int) -> None:
+    def watch() -> None:
+        while True:
+            time.sleep(_PARENT_POLL_S)
+            if os.getppid() != parent_pid:
+                os._exit(70)
+
+    threading.Thread(target=watch, name="watch-driver", daemon=True).start()
+
+
+def _worker_main(conn: Connection, parent_pid: int, fn: Callable[..., Any], args: tuple) -> None:
+    _watch_parent(parent_pid)
+    try:
+        payload: tuple[bool, Any] = (True, fn(*args))
+    except BaseException:  # noqa: BLE001 - everything the call raised goes back as text
+        payload = (False, traceback.format_exc())
+    try:
+        conn.send(payload)
+    except Exception:  # noqa: BLE001 - e.g. an unpicklable result
+        conn.send((False, "the result could not be sent back to the driver:\n"
+                   + traceback.format_exc()))
+    conn.close()
+    sys.stdout.flush()
+    sys.stderr.flush()
+
+
+def _describe_exit(exitcode: int | None) -> str:
+    if exitcode is None:
+        return "worker process vanished"
+    if exitcode < 0:
+        try:
+            name = signal.Signals(-exitcode).name
+        except ValueError:
+            name = f"signal {-exitcode}"
+        return f"worker process died (killed by {name}) before returning a result"
+    return f"worker process exited with code {exitcode} before returning a result (see its stderr)"
+
+
+@dataclass
+class _Job:
+    process: Any  # multiprocessing.context.SpawnProcess
+    conn: Connection
+
+
+class LocalExecutor(Executor):
+    """Runs each call in a fresh ``spawn`` worker process, at most ``parallel`` at once.
+
+    Args:
+        parallel: calls to run at once (>= 1), e.g. the number of cores to use.
+
+    Raises:
+        ValueError: if ``parallel`` is not an integer >= 1.
+    """
+
+    def __init__(self, parallel: int) -> None:
+        self.parallel = validate_parallel(parallel)
+        self._ctx = mp.get_context("spawn")
+        self._queue: deque[tuple[Hashable, Callable[..., Any], tuple]] = deque()
+        self._running: dict[Hashable, _Job] = {}
+
+    @property
+    def pending(self) -> int:
+        return len(self._queue) + len(self._running)
+
+    def submit(self, key: Hashable, fn: Callable[..., Any], *args: Any) -> None:
+        if key in self._running or any(k == key for k, _, _ in self._queue):
+            raise ValueError(f"key must be unique among calls in flight; {key!r} is in use")
+        self._queue.append((key, fn, args))
+        self._start_queued()
+
+    def _start_queued(self) -> None:
+        while self._queue and len(self._running) < self.parallel:
+            key, fn, args = self._queue.popleft()
+            recv, send = self._ctx.Pipe(duplex=False)
+            # Not daemonic: a trial may start processes of its own (e.g. vectorised envs).
+            proc = self._ctx.Process(
+                target=_worker_main, args=(send, os.getpid(), fn, args),
+                name=f"bocurriculum-worker-{key}",
+            )
+            try:
+                proc.start()
+            finally:
+                send.close()  # the child holds its own copy; EOF here then means it is gone
+            self._running[key] = _Job(proc, recv)
+
+    def wait(self, timeout: float | None = None) -> list[Outcome]:
+        if not self._running:
+            return []
+        handles = [h for job in self._running.values() for h in (job.conn, job.process.sentinel)]
+        wait_any(handles, timeout)
+        outcomes = []
+        for key, job in list(self._running.items()):
+            outcome = self._collect(key, job)
+            if outcome is not None:
+                outcomes.append(outcome)
+                del self._running[key]
+                self._reap(job)
+        self._start_queued()
+        return outcomes
+
+    def _collect(self, key: Hashable, job: _Job) -> Outcome | None:
+        """The outcome of a job that has ended, else None."""
+        if job.conn.poll():
+            try:
+                ok, value = job.conn.recv()
+                return Outcome(key, ok, value)
+            except (EOFError, OSError):
+                job.process.join(_EXIT_GRACE_S)
+                return Outcome(key, False, _describe_exit(job.process.exitcode))
+        if not job.process.is_alive():
+            return Outcome(key, False, _describe_exit(job.process.exitcode))
+        return None
+
+    @staticmethod
+    def _reap(job: _Job) -> None:
+        job.conn.close()
+        job.process.join(_EXIT_GRACE_S)
+        if job.process.is_alive():  # lingering after its result, e.g. a non-daemon thread
+            job.process.kill()
+            job.process.join()
+        job.process.close()
+
+    def shutdown(self) -> None:
+        self._queue.clear()
+        for job in self._running.values():
+            job.process.terminate()
+        for job in self._running.values():
+            job.conn.close()
+            job.process.join(_EXIT_GRACE_S)
+            if job.process.is_alive():
+                job.process.kill()
+                job.process.join()
+        self._running.clear()

@@ -1,0 +1,595 @@
+"""Gaussian-process Bayesian optimisation with UCB over strictly increasing integer vectors.
+
+The model is scikit-learn's :class:`~sklearn.gaussian_process.GaussianProcessRegressor` with
+
+``k(x, x') = C * Matern(x, x'; length_scales, nu=5/2) + White(noise)``
+
+and a constant prior mean of 0 (``normalize_y=False``; the paper's ``mu_0 = 0``). The output
+scale ``C`` and the noise level are fitted by maximum marginal likelihood at every ``tell``;
+the length scales (in the units of the inputs, e.g. episodes) are held fixed unless
+``fit_length_scales=True``.
+
+Targets are divided by a positive constant ``y_scale`` before fitting (by default the largest
+``|y|`` told so far). This is a pure change of units: with a zero prior mean and a fitted
+output scale and noise the fitted model, and so every posterior and UCB value reported here
+(always in the units of ``y``), is the same for any positive scale. It keeps the output scale
+near 1, inside the hyperparameter bounds, whatever the range of the objective.
+
+The acquisition is UCB, ``mu(x) + lambda * sigma(x)`` with ``sigma`` the posterior standard
+deviation of the latent function (observation noise excluded). Note ``lambda`` multiplies the
+standard deviation; BoTorch's ``UpperConfidenceBound(beta)`` uses ``sqrt(beta)``, so the
+default ``lambda = 1.9`` is ``beta = 3.61`` there.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import warnings
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+from scipy.optimize import minimize
+from sklearn.exceptions import ConvergenceWarning
+from sklearn.gaussian_process import GaussianProcessRegressor
+from sklearn.gaussian_process.kernels import ConstantKernel, Matern, WhiteKernel
+
+from bocurriculum.search.space import (
+    Point,
+    to_feasible,
+    validate_bounds,
+    validate_point,
+)
+
+_OUTPUT_SCALE_BOUNDS = (1e-4, 1e4)  # for C, in units of y_scale**2
+_LENGTH_SCALE_RANGE = 100.0  # fitted length scales may move this factor either way
+_JITTER = 1e-10  # added to the kernel diagonal for a stable Cholesky factor
+_FD_STEP = 1e-4  # central-difference step for the UCB gradient, in unit-box coordinates
+_NEIGHBOURHOOD_MAX = 20_000  # integer points scored around the continuous optimum at once
+
+
+def _is_int(v: Any) -> bool:
+    return isinstance(v, (int, np.integer)) and not isinstance(v, bool)
+
+
+@dataclass(frozen=True)
+class BOConfig:
+    """Validated settings of :class:`CurriculumBO`; serialisable with :meth:`to_dict`.
+
+    Attributes:
+        bounds: ``d`` pairs ``(lower, upper)`` of integers, one per coordinate.
+        length_scales: Matern length scale per coordinate, in input units (> 0).
+        ucb_lambda: UCB exploration weight on the posterior standard deviation (>= 0).
+        seed: seed of all randomness in ``ask`` and in the GP fit (>= 0).
+        fit_length_scales: fit the length scales by marginal likelihood (from the given
+            values, within a factor 100 either way) instead of holding them fixed.
+        n_restarts: random starting points of the L-BFGS-B UCB maximisation (>= 1).
+        n_candidates: random points scored before the local searches; the best one is also
+            used as a starting point (>= 1).
+        noise: initial White-kernel noise variance, in units of ``y_scale**2`` (> 0).
+        noise_bounds: bounds of the fitted noise variance, in units of ``y_scale**2``.
+        y_scale: fixed positive divisor of the targets, or ``None`` for the largest ``|y|``
+            told so far (see the module docstring: a change of units only).
+        gp_restarts: extra random restarts of the GP hyperparameter fit (>= 0).
+    """
+
+    bounds: tuple[tuple[int, int], ...]
+    length_scales: tuple[float, ...]
+    ucb_lambda: float = 1.9
+    seed: int = 0
+    fit_length_scales: bool = False
+    n_restarts: int = 30
+    n_candidates: int = 2000
+    noise: float = 1e-3
+    noise_bounds: tuple[float, float] = (1e-6, 1e-1)
+    y_scale: float | None = None
+    gp_restarts: int = 2
+
+    def __post_init__(self) -> None:
+        box = validate_bounds(self.bounds)
+        object.__setattr__(self, "bounds", tuple((int(lo), int(hi)) for lo, hi in box))
+        try:
+            ls = np.asarray(self.length_scales, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"length_scales must be a sequence of numbers; got {self.length_scales!r}"
+            ) from None
+        if ls.shape != (len(box),) or not np.all(np.isfinite(ls)) or np.any(ls <= 0):
+            raise ValueError(
+                f"length_scales must be {len(box)} finite positive numbers (one per dimension "
+                f"of bounds); got {self.length_scales!r}"
+            )
+        object.__setattr__(self, "length_scales", tuple(float(v) for v in ls))
+        lam = self.ucb_lambda
+        if isinstance(lam, bool) or not isinstance(lam, (int, float)) or not math.isfinite(lam):
+            raise ValueError(f"ucb_lambda must be a finite number >= 0; got {lam!r}")
+        if lam < 0:
+            raise ValueError(f"ucb_lambda must be >= 0 (0 is pure exploitation); got {lam!r}")
+        object.__setattr__(self, "ucb_lambda", float(lam))
+        if not isinstance(self.fit_length_scales, bool):
+            raise ValueError(
+                f"fit_length_scales must be True or False; got {self.fit_length_scales!r}"
+            )
+        for name, minimum in (("seed", 0), ("n_restarts", 1), ("n_candidates", 1),
+                              ("gp_restarts", 0)):
+            value = getattr(self, name)
+            if not _is_int(value) or value < minimum:
+                raise ValueError(f"{name} must be an integer >= {minimum}; got {value!r}")
+            object.__setattr__(self, name, int(value))
+        nb = tuple(self.noise_bounds)
+        if len(nb) != 2 or not all(
+            isinstance(v, (int, float)) and math.isfinite(v) and v > 0 for v in nb
+        ) or not nb[0] < nb[1]:
+            raise ValueError(
+                f"noise_bounds must be two finite numbers 0 < low < high; got {self.noise_bounds!r}"
+            )
+        object.__setattr__(self, "noise_bounds", (float(nb[0]), float(nb[1])))
+        if not (isinstance(self.noise, (int, float)) and nb[0] <= self.noise <= nb[1]):
+            raise ValueError(
+                f"noise must be a number inside noise_bounds {nb}; got {self.noise!r}"
+            )
+        object.__setattr__(self, "noise", float(self.noise))
+        ys = self.y_scale
+        if ys is not None and not (
+            isinstance(ys, (int, float)) and not isinstance(ys, bool) and math.isfinite(ys)
+            and ys > 0
+        ):
+            raise ValueError(f"y_scale must be None or a finite number > 0; got {ys!r}")
+
+    @property
+    def dim(self) -> int:
+        """Number of coordinates ``d``."""
+        return len(self.bounds)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The settings as JSON-compatible builtins (tuples become lists)."""
+        out = asdict(self)
+        out["bounds"] = [list(b) for b in self.bounds]
+        out["length_scales"] = list(self.length_scales)
+        out["noise_bounds"] = list(self.noise_bounds)
+        return out
+
+
+@dataclass(eq=False)
+class _Model:
+    """A fitted GP and the constant its targets were divided by."""
+
+    gp: GaussianProcessRegressor
+    scale: float
+    noise: float = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.noise = float(self.gp.kernel_.k2.noise_level)
+
+    def predict(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Latent posterior mean and std, in units of ``y / scale``."""
+        mean, std = self.gp.predict(X, return_std=True)
+        # sklearn's std includes the White kernel's observation noise; UCB wants the latent f.
+        return mean, np.sqrt(np.maximum(std**2 - self.noise, 0.0))
+
+
+class CurriculumBO:
+    """Ask/tell Bayesian optimiser of a noisy score over strictly increasing integer vectors.
+
+    It maximises. Points are lists of ``d`` ints with ``x[0] < ... < x[d-1]`` inside the
+    bounds; it knows nothing of what they mean.
+
+    ``ask`` is deterministic given the seed, the observations and the pending points (its
+    random generator is seeded from them), so an optimiser rebuilt from a journal asks the
+    same points as the one that wrote it.
+
+    Batches use the *kriging believer*: the ``k``-th point of a batch maximises UCB under the
+    GP conditioned, with its hyperparameters kept, on the observations plus the pending
+    points and the first ``k - 1`` batch points, each given its posterior mean as a fantasy
+    value. Fantasies at the mean leave the posterior mean unchanged and shrink the standard
+    deviation around them, so the batch spreads out without a refit.
+
+    Args:
+        bounds: ``d`` pairs ``(lower, upper)`` of integers, e.g.
+            ``[[150, 250], [330, 450], [730, 830]]``.
+        length_scales: Matern length scale per coordinate, in input units, e.g.
+            ``[19.9, 26.5, 21.15]``.
+        ucb_lambda: weight of the posterior std in UCB (the paper's 1.9).
+        seed: seed of all randomness.
+        fit_length_scales: fit the length scales instead of holding them fixed.
+        n_restarts: random starts of the L-BFGS-B maximisation of UCB.
+        n_candidates: random points scored to seed that maximisation.
+        noise: initial noise variance in units of ``y_scale**2``; fitted within
+            ``noise_bounds``.
+        noise_bounds: bounds of the fitted noise variance.
+        y_scale: positive divisor of the targets, or ``None`` for the largest ``|y|``.
+        gp_restarts: extra random restarts of the GP hyperparameter fit.
+
+    Raises:
+        ValueError: on invalid settings (see :class:`BOConfig`).
+    """
+
+    def __init__(
+        self,
+        bounds: Sequence[Sequence[int]],
+        length_scales: Sequence[float],
+        ucb_lambda: float = 1.9,
+        seed: int = 0,
+        fit_length_scales: bool = False,
+        n_restarts: int = 30,
+        n_candidates: int = 2000,
+        noise: float = 1e-3,
+        noise_bounds: tuple[float, float] = (1e-6, 1e-1),
+        y_scale: float | None = None,
+        gp_restarts: int = 2,
+    ) -> None:
+        self.config = BOConfig(
+            bounds=bounds,  # type: ignore[arg-type]  # normalised by BOConfig
+            length_scales=length_scales,  # type: ignore[arg-type]
+            ucb_lambda=ucb_lambda,
+            seed=seed,
+            fit_length_scales=fit_length_scales,
+            n_restarts=n_restarts,
+            n_candidates=n_candidates,
+            noise=noise,
+            noise_bounds=noise_bounds,
+            y_scale=y_scale,
+            gp_restarts=gp_restarts,
+        )
+        self._box = np.asarray(self.config.bounds, dtype=np.int64)
+        self._X: list[np.ndarray] = []
+        self._y: list[float] = []
+        self._model: _Model | None = None
+
+    @classmethod
+    def from_config(cls, config: BOConfig) -> CurriculumBO:
+        """Builds an optimiser from a :class:`BOConfig`."""
+        return cls(**asdict(config))
+
+    # ------------------------------------------------------------------ data
+
+    @property
+    def bounds(self) -> np.ndarray:
+        """The box, integer array of shape ``(d, 2)``."""
+        return self._box.copy()
+
+    @property
+    def n_observations(self) -> int:
+        """Number of ``(x, y)`` pairs told so far."""
+        return len(self._y)
+
+    @property
+    def X(self) -> np.ndarray:
+        """Observed points, shape ``(n, d)``."""
+        return np.array(self._X, dtype=float).reshape(-1, self.config.dim)
+
+    @property
+    def y(self) -> np.ndarray:
+        """Observed values, shape ``(n,)``."""
+        return np.array(self._y, dtype=float)
+
+    @property
+    def length_scales(self) -> np.ndarray:
+        """Length scales in use: the fitted ones after a fit, else the configured ones."""
+        if self._model is None:
+            return np.array(self.config.length_scales)
+        return np.atleast_1d(self._model.gp.kernel_.k1.k2.length_scale).astype(float)
+
+    @property
+    def kernel(self) -> Any:
+        """The fitted scikit-learn kernel (``C * Matern + White``), or ``None`` before a fit."""
+        return None if self._model is None else self._model.gp.kernel_
+
+    def tell(self, x: Sequence[float] | Sequence[Sequence[float]], y: float | Sequence[float]
+             ) -> None:
+        """Adds observations and refits the GP hyperparameters (once per call).
+
+        Args:
+            x: one point (``d`` numbers) or a batch (``m`` points).
+            y: its value (a number) or the batch's ``m`` values; finite.
+
+        Raises:
+            ValueError: if a point has the wrong length, lies outside the bounds, or a value
+                is not finite, or the batch sizes differ.
+        """
+        d = self.config.dim
+        try:
+            xs = np.asarray(x, dtype=float)
+        except (TypeError, ValueError):
+            xs = np.empty(0)
+        if xs.ndim == 1 and xs.size:
+            points = [validate_point(xs, self._box)]
+            values: list[Any] = [y]
+        elif xs.ndim == 2:
+            points = [validate_point(p, self._box, f"x[{i}]") for i, p in enumerate(xs)]
+            values = list(y) if isinstance(y, (Sequence, np.ndarray)) else [y]
+            if len(values) != len(points):
+                raise ValueError(
+                    f"y must have one value per point of x; got {len(values)} values for "
+                    f"{len(points)} points"
+                )
+        else:
+            raise ValueError(
+                f"x must be one point of {d} numbers or a list of such points; got {x!r}"
+            )
+        for i, v in enumerate(values):
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)) \
+                    or not math.isfinite(float(v)):
+                name = "y" if xs.ndim == 1 else f"y[{i}]"
+                raise ValueError(f"{name} must be a finite number; got {v!r}")
+        if not points:
+            return
+        self._X.extend(points)
+        self._y.extend(float(v) for v in values)
+        self._model = self._fit()
+
+    def _fit(self) -> _Model:
+        cfg = self.config
+        y = np.asarray(self._y)
+        scale = cfg.y_scale if cfg.y_scale is not None else float(np.max(np.abs(y))) or 1.0
+        ls = np.asarray(cfg.length_scales)
+        ls_bounds: Any = (
+            np.column_stack([ls / _LENGTH_SCALE_RANGE, ls * _LENGTH_SCALE_RANGE])
+            if cfg.fit_length_scales
+            else "fixed"
+        )
+        kernel = ConstantKernel(1.0, _OUTPUT_SCALE_BOUNDS) * Matern(
+            length_scale=ls, length_scale_bounds=ls_bounds, nu=2.5
+        ) + WhiteKernel(cfg.noise, cfg.noise_bounds)
+        gp = GaussianProcessRegressor(
+            kernel=kernel,
+            alpha=_JITTER,
+            normalize_y=False,
+            n_restarts_optimizer=cfg.gp_restarts,
+            random_state=cfg.seed,
+        )
+        with warnings.catch_warnings():
+            # Hitting a bound (e.g. the noise floor on a noise-free objective) is expected.
+            warnings.simplefilter("ignore", ConvergenceWarning)
+            gp.fit(self.X, y / scale)
+        return _Model(gp, scale)
+
+    # ------------------------------------------------------------- posterior
+
+    def _as_matrix(self, X: Any, field_name: str = "X") -> np.ndarray:
+        arr = np.asarray(X, dtype=float)
+        d = self.config.dim
+        if arr.ndim == 1:
+            arr = arr[None, :]
+        if arr.ndim != 2 or arr.shape[1] != d or not np.all(np.isfinite(arr)):
+            raise ValueError(
+                f"{field_name} must be finite points of {d} coordinates, shape (m, {d}) or "
+                f"({d},); got shape {np.shape(X)}"
+            )
+        return arr
+
+    def posterior(self, X: Any) -> tuple[np.ndarray, np.ndarray]:
+        """Posterior mean and standard deviation of the latent function.
+
+        Before any ``tell`` this is the prior: mean 0, std ``sqrt(C) * y_scale`` with the
+        initial ``C = 1`` (``y_scale`` 1 when not set).
+
+        Args:
+            X: points, shape ``(m, d)`` or ``(d,)``; need not be integers or inside the box.
+
+        Returns:
+            ``(mean, std)``, each of shape ``(m,)``, in the units of ``y``.
+        """
+        arr = self._as_matrix(X)
+        if self._model is None:
+            s = self.config.y_scale or 1.0
+            return np.zeros(len(arr)), np.full(len(arr), s)
+        mean, std = self._model.predict(arr)
+        return mean * self._model.scale, std * self._model.scale
+
+    def ucb(self, X: Any) -> np.ndarray:
+        """UCB ``mean + ucb_lambda * std`` at ``X`` (shape ``(m, d)`` or ``(d,)``), units of y."""
+        mean, std = self.posterior(X)
+        return mean + self.config.ucb_lambda * std
+
+    # ------------------------------------------------------------------- ask
+
+    def ask(
+        self,
+        n: int = 1,
+        pending: Sequence[Sequence[int]] | None = None,
+        exclude: Sequence[Sequence[int]] | None = None,
+    ) -> list[Point]:
+        """Suggests ``n`` distinct points to evaluate next.
+
+        Each is the valid integer point of highest UCB near the UCB maximiser (L-BFGS-B from
+        ``n_restarts`` random starts and the best of ``n_candidates`` random points, inside
+        the bounds), rounded, made strictly increasing, and moved to the best nearby unused
+        point if it equals an observed, pending, excluded or earlier batch point. Batches
+        use the kriging believer (see the class docstring). Before any observation the
+        points are drawn uniformly at random.
+
+        Args:
+            n: number of points (>= 1).
+            pending: points being evaluated now; they are fantasised and never returned.
+            exclude: points never to return but not fantasised (e.g. failed evaluations).
+
+        Returns:
+            ``n`` points, each a list of ``d`` strictly increasing ints inside the bounds.
+
+        Raises:
+            ValueError: on invalid ``n``, ``pending`` or ``exclude``.
+            RuntimeError: if every valid point is already used.
+        """
+        if not _is_int(n) or n < 1:
+            raise ValueError(f"n must be an integer >= 1; got {n!r}")
+        pend = [validate_point(p, self._box, f"pending[{i}]") for i, p in enumerate(pending or [])]
+        excl = [validate_point(p, self._box, f"exclude[{i}]") for i, p in enumerate(exclude or [])]
+        used = {tuple(np.rint(p).astype(int).tolist()) for p in [*self._X, *pend, *excl]}
+        rng = np.random.default_rng([self.config.seed, len(self._y), len(pend), len(excl), n])
+        if self._model is None:
+            return self._random_points(n, used, rng)
+        fantasies = list(pend)
+        out: list[Point] = []
+        for _ in range(n):
+            model = self._conditioned(fantasies) if fantasies else self._model
+            point = self._maximise(model, used, rng)
+            out.append(point)
+            used.add(tuple(point))
+            fantasies.append(np.asarray(point, dtype=float))
+        return out
+
+    def _random_points(self, n: int, used: set[tuple[int, ...]], rng: np.random.Generator
+                       ) -> list[Point]:
+        lo, hi = self._box[:, 0], self._box[:, 1]
+        out: list[Point] = []
+        for _ in range(1000 * n):
+            p = to_feasible(lo + rng.random(len(lo)) * (hi - lo), self._box).tolist()
+            if tuple(p) not in used:
+                out.append(p)
+                used.add(tuple(p))
+                if len(out) == n:
+                    return out
+        raise RuntimeError(f"found only {len(out)} unused valid points of {n} asked for")
+
+    def _conditioned(self, fantasies: list[np.ndarray]) -> _Model:
+        """The fitted GP conditioned on fantasies at their posterior mean, no refit."""
+        if self._model is None or not fantasies:
+            raise RuntimeError("internal: conditioning needs a fitted model and fantasies")
+        F = np.asarray(fantasies, dtype=float)
+        base = self._model.gp
+        gp = GaussianProcessRegressor(
+            kernel=base.kernel_, alpha=_JITTER, normalize_y=False, optimizer=None
+        )
+        gp.fit(np.vstack([self.X, F]), np.concatenate([base.y_train_, base.predict(F)]))
+        return _Model(gp, self._model.scale)
+
+    def _maximise(self, model: _Model, used: set[tuple[int, ...]], rng: np.random.Generator
+                  ) -> Point:
+        cfg = self.config
+        lo = self._box[:, 0].astype(float)
+        width = (self._box[:, 1] - self._box[:, 0]).astype(float)
+        d = cfg.dim
+
+        def acq(U: np.ndarray) -> np.ndarray:
+            mean, std = model.predict(lo + U * width)
+            return mean + cfg.ucb_lambda * std
+
+        steps = np.vstack([np.zeros(d), _FD_STEP * np.eye(d), -_FD_STEP * np.eye(d)])
+
+        def neg_acq_and_grad(u: np.ndarray) -> tuple[float, np.ndarray]:
+            a = acq(u + steps)  # one batched prediction: the point and its 2d neighbours
+            return -a[0], -(a[1 : d + 1] - a[d + 1 :]) / (2 * _FD_STEP)
+
+        candidates = rng.random((cfg.n_candidates, d))
+        best_candidate = candidates[int(np.argmax(acq(candidates)))]
+        starts = np.vstack([rng.random((cfg.n_restarts, d)), best_candidate])
+        optima = [best_candidate]
+        for u0 in starts:
+            res = minimize(neg_acq_and_grad, u0, jac=True, method="L-BFGS-B",
+                           bounds=[(0.0, 1.0)] * d)
+            optima.append(np.clip(res.x, 0.0, 1.0))
+        optima_u = np.asarray(optima)
+        centre = to_feasible(lo + optima_u[int(np.argmax(acq(optima_u)))] * width, self._box)
+        local = to_feasible(lo + optima_u * width, self._box)
+
+        radius = 1
+        while radius <= 2 * int(width.max()):
+            pool = np.unique(np.vstack([local, self._neighbours(centre, radius, rng)]), axis=0)
+            free = np.array([tuple(p) not in used for p in pool.tolist()], dtype=bool)
+            if free.any():
+                pool = pool[free]
+                values = acq((pool - lo) / width)
+                return pool[int(np.argmax(values))].tolist()
+            radius *= 2
+        raise RuntimeError(
+            "every valid point near the UCB maximum is observed, pending or excluded; the "
+            "search space is exhausted"
+        )
+
+    def _neighbours(self, centre: np.ndarray, radius: int, rng: np.random.Generator
+                    ) -> np.ndarray:
+        """Valid integer points within ``radius`` (per coordinate) of ``centre``."""
+        d = self.config.dim
+        if (2 * radius + 1) ** d <= _NEIGHBOURHOOD_MAX:
+            offsets = np.array(list(itertools.product(range(-radius, radius + 1), repeat=d)))
+        else:
+            offsets = rng.integers(-radius, radius + 1, size=(_NEIGHBOURHOOD_MAX, d))
+        return to_feasible(centre[None, :] + offsets, self._box)
+
+
+@dataclass(frozen=True, eq=False)
+class PosteriorGrid:
+    """GP posterior over a 2-D slice of the box, for plotting.
+
+    Attributes:
+        dims: the two coordinates ``(i, j)`` that vary.
+        axis_i: values of coordinate ``i``, shape ``(n,)``.
+        axis_j: values of coordinate ``j``, shape ``(n,)``.
+        mean: posterior mean, shape ``(n, n)``; ``mean[a, b]`` is at
+            ``x[i] = axis_i[a], x[j] = axis_j[b]``.
+        std: posterior standard deviation, same shape and layout.
+        fixed: the full point whose other coordinates are held at their values.
+        feasible: whether each grid point is strictly increasing (always true for boxes
+            whose ranges do not overlap), same shape.
+        observed: observed points projected on ``(i, j)``, shape ``(m, 2)``.
+        observed_y: their values, shape ``(m,)``.
+    """
+
+    dims: tuple[int, int]
+    axis_i: np.ndarray
+    axis_j: np.ndarray
+    mean: np.ndarray
+    std: np.ndarray
+    fixed: tuple[float, ...]
+    feasible: np.ndarray
+    observed: np.ndarray
+    observed_y: np.ndarray
+
+
+def posterior_grid(
+    optimizer: CurriculumBO,
+    dims: tuple[int, int] = (0, 1),
+    fixed: Sequence[float] | None = None,
+    n: int = 50,
+) -> PosteriorGrid:
+    """Posterior mean and std on an ``n x n`` grid over two coordinates of the box.
+
+    Args:
+        optimizer: the optimiser whose GP to read.
+        dims: the two distinct coordinates to vary.
+        fixed: a full point giving the values of the other coordinates (its values at
+            ``dims`` are ignored); default the best observed point, or the box centre before
+            any observation.
+        n: grid points per axis (>= 2).
+
+    Returns:
+        A :class:`PosteriorGrid`.
+
+    Raises:
+        ValueError: on invalid ``dims``, ``fixed`` or ``n``.
+    """
+    box = optimizer.bounds
+    d = len(box)
+    if (len(dims) != 2 or not all(_is_int(v) and 0 <= v < d for v in dims)
+            or dims[0] == dims[1]):
+        raise ValueError(f"dims must be two distinct coordinates in [0, {d}); got {dims!r}")
+    if not _is_int(n) or n < 2:
+        raise ValueError(f"n (grid points per axis) must be an integer >= 2; got {n!r}")
+    if fixed is None:
+        base = (optimizer.X[int(np.argmax(optimizer.y))] if optimizer.n_observations
+                else box.mean(axis=1))
+    else:
+        base = np.asarray(fixed, dtype=float)
+        if base.shape != (d,) or not np.all(np.isfinite(base)):
+            raise ValueError(f"fixed must be a point of {d} finite numbers; got {fixed!r}")
+    i, j = int(dims[0]), int(dims[1])
+    axis_i = np.linspace(box[i, 0], box[i, 1], n)
+    axis_j = np.linspace(box[j, 0], box[j, 1], n)
+    gi, gj = np.meshgrid(axis_i, axis_j, indexing="ij")
+    pts = np.tile(base.astype(float), (n * n, 1))
+    pts[:, i], pts[:, j] = gi.ravel(), gj.ravel()
+    mean, std = optimizer.posterior(pts)
+    return PosteriorGrid(
+        dims=(i, j),
+        axis_i=axis_i,
+        axis_j=axis_j,
+        mean=mean.reshape(n, n),
+        std=std.reshape(n, n),
+        fixed=tuple(float(v) for v in base),
+        feasible=np.all(np.diff(pts, axis=1) > 0, axis=1).reshape(n, n),
+        observed=optimizer.X[:, [i, j]],
+        observed_y=optimizer.y,
+    )

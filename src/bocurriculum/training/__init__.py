@@ -1,0 +1,6 @@
+"""One PPO (Stable-Baselines3) training run under a curriculum -> :class:`TrainResult`."""
+
+from bocurriculum.training.policy import ModelPolicy, expected_clipped
+from bocurriculum.training.run import TrainResult, make_env, train
+
+__all__ = ["ModelPolicy", "expected_clipped", "TrainResult", "make_env", "train"]

@@ -1,0 +1,348 @@
+"""One PPO training run under a curriculum, resumable, writing every artefact to a run directory.
+
+Run directory::
+
+    config.json        the resolved configuration (a rerun with another config is refused)
+    curriculum.json    the curriculum
+    episodes.csv       one row per training episode: episode, timestep, stage, psi, return, ...
+    evaluations.csv    periodic validation (hard set, validation seeds): mean and std
+    switches.json      stage switches with the episode and timestep they took effect
+    tb/                TensorBoard logs
+    checkpoint/        model + optimiser (SB3 zip) and counters, rewritten atomically
+    model_best.zip     best model on validation
+    model_final.zip    the final model
+    summary.json       written last: the run is finished when it exists
+
+Rerunning the same call on an interrupted run resumes from the last checkpoint (losing at most
+the episodes since it); on a finished run it does nothing and returns the stored result.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+
+from bocurriculum.config import StudyConfig
+from bocurriculum.curriculum import Curriculum, CurriculumSchedule, CurriculumWrapper
+from bocurriculum.envs import ENV_ID
+from bocurriculum.errors import ResumeError
+from bocurriculum.evaluation import episode_specs, run_batch, summarize
+from bocurriculum.training.policy import ModelPolicy
+
+EPISODE_FIELDS = [
+    "episode", "timestep", "stage", "turn_rate", "obstacle_prob", "return", "length",
+    "tiles_visited", "tiles_total", "obstacles", "collisions", "grass_steps", "steps",
+    "lap_complete",
+]
+EVAL_FIELDS = ["evaluation", "episode", "timestep", "return_mean", "return_std", "tiles_visited",
+               "collisions", "lap_rate"]
+
+
+@dataclass
+class TrainResult:
+    """What a finished run returns (and stores as ``summary.json``)."""
+
+    run_dir: str
+    scheme: str
+    curriculum: dict
+    learning_rate: float
+    seed: int
+    timesteps: int
+    episodes: int
+    wall_seconds: float
+    final_model: str
+    best_model: str
+    best_validation: float
+    evaluations: list[dict] = field(default_factory=list)
+    switches: list[dict] = field(default_factory=list)
+    resumed: int = 0
+
+    def validation_means(self) -> list[float]:
+        return [e["return_mean"] for e in self.evaluations]
+
+    @classmethod
+    def load(cls, run_dir: str | Path) -> TrainResult:
+        return cls(**json.loads((Path(run_dir) / "summary.json").read_text()))
+
+
+def _write_json(path: Path, data) -> None:
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(data, indent=2))
+    os.replace(tmp, path)
+
+
+def _truncate_csv(path: Path, fields: list[str], keep: int) -> None:
+    """Keep the header and the first ``keep`` rows (drop rows written after the checkpoint)."""
+    rows = []
+    if path.exists():
+        with path.open() as f:
+            rows = list(csv.DictReader(f))[:keep]
+    tmp = path.with_suffix(".tmp")
+    with tmp.open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=fields)
+        w.writeheader()
+        w.writerows(rows)
+    os.replace(tmp, path)
+
+
+def make_env(config: StudyConfig, schedule: CurriculumSchedule):
+    """The training env stack: the racing env, driven by the curriculum schedule."""
+    params = schedule.curriculum.params_at(0)
+    env = gym.make(ENV_ID, **config.env.kwargs(), **params)
+    return CurriculumWrapper(env, schedule)
+
+
+def _callback_class():
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class RunCallback(BaseCallback):
+        """Logs episodes, runs periodic validation, checkpoints, shows progress."""
+
+        def __init__(self, run: _Run):
+            super().__init__()
+            self.run = run
+            self._checkpoint_due = False
+
+        def _on_rollout_start(self) -> None:
+            # Between rollouts the model and optimiser are consistent: checkpoint here.
+            if self._checkpoint_due:
+                self.run.checkpoint(self.model)
+                self._checkpoint_due = False
+
+        def _on_step(self) -> bool:
+            run = self.run
+            for k in np.flatnonzero(self.locals["dones"]):
+                info = self.locals["infos"][k]
+                run.log_episode(info, self.num_timesteps)
+                self.logger.record("curriculum/stage", info["stage"])
+                n = run.episodes_logged
+                if n % run.cfg.train.eval_every == 0:
+                    run.validate(self.model, self.num_timesteps)
+                    self.logger.record("validation/return_mean", run.evaluations[-1]["return_mean"])
+                if n % run.cfg.train.checkpoint_every == 0:
+                    self._checkpoint_due = True
+            return True
+
+    return RunCallback
+
+
+class _Run:
+    """State of one run directory during training."""
+
+    def __init__(self, cfg: StudyConfig, curriculum: Curriculum, run_dir: Path, scheme: str,
+                 progress: bool):
+        self.cfg = cfg
+        self.curriculum = curriculum
+        self.dir = run_dir
+        self.scheme = scheme
+        self.schedule = CurriculumSchedule(curriculum)
+        self.episodes_logged = 0
+        self.evaluations: list[dict] = []
+        self.best_validation = -np.inf
+        self.elapsed = 0.0
+        self.resumed = 0
+        self._recent: list[float] = []
+        self._episodes_file = None
+        self._bar = None
+        self.progress = progress
+        self.validation_specs = episode_specs("hard", cfg.train.eval_episodes, "validation")
+
+    # -- bookkeeping
+    def open_logs(self) -> None:
+        _truncate_csv(self.dir / "episodes.csv", EPISODE_FIELDS, self.episodes_logged)
+        _truncate_csv(self.dir / "evaluations.csv", EVAL_FIELDS, len(self.evaluations))
+        self._episodes_file = (self.dir / "episodes.csv").open("a", newline="")
+        self._episodes = csv.DictWriter(self._episodes_file, fieldnames=EPISODE_FIELDS)
+        from tqdm.auto import tqdm
+
+        self._bar = tqdm(
+            total=self.cfg.train.episodes, initial=self.episodes_logged, unit="ep",
+            desc=f"train {self.scheme}", disable=not self.progress, dynamic_ncols=True,
+        )
+
+    def close_logs(self) -> None:
+        if self._episodes_file:
+            self._episodes_file.close()
+        if self._bar is not None:
+            self._bar.close()
+
+    def log_episode(self, info: dict, timestep: int) -> None:
+        ep = info["episode"]
+        row = {
+            "episode": self.episodes_logged, "timestep": timestep, "stage": info["stage"],
+            "turn_rate": info["turn_rate"], "obstacle_prob": info["obstacle_prob"],
+            "return": round(float(ep["r"]), 4), "length": int(ep["l"]),
+            **{k: info[k] for k in ("tiles_visited", "tiles_total", "obstacles", "collisions",
+                                    "grass_steps", "steps", "lap_complete")},
+        }
+        self._episodes.writerow(row)
+        self._episodes_file.flush()
+        self.episodes_logged += 1
+        self._recent = (self._recent + [row["return"]])[-10:]
+        self._bar.update(1)
+        self._bar.set_postfix(stage=info["stage"], ret=f"{np.mean(self._recent):.0f}")
+
+    def validate(self, model, timestep: int) -> None:
+        """Deterministic policy on the validation episodes of the hard set."""
+        results = run_batch(
+            self.validation_specs, ModelPolicy(model=model, mode=self.cfg.eval.policy_mode),
+            self.cfg.env.kwargs(),
+        )
+        s = summarize(results)
+        row = {
+            "evaluation": len(self.evaluations), "episode": self.episodes_logged,
+            "timestep": timestep, **{k: round(s[k], 4) for k in
+                                     ("return_mean", "return_std", "tiles_visited", "collisions",
+                                      "lap_rate")},
+        }
+        self.evaluations.append(row)
+        with (self.dir / "evaluations.csv").open("a", newline="") as f:
+            csv.DictWriter(f, fieldnames=EVAL_FIELDS).writerow(row)
+        if row["return_mean"] > self.best_validation:
+            self.best_validation = row["return_mean"]
+            self._save_model(model, self.dir / "model_best.zip")
+
+    @staticmethod
+    def _save_model(model, path: Path) -> None:
+        tmp = path.with_name(path.stem + ".tmp.zip")
+        model.save(tmp)
+        os.replace(tmp, path)
+
+    def checkpoint(self, model) -> None:
+        ck = self.dir / "checkpoint"
+        ck.mkdir(exist_ok=True)
+        self._save_model(model, ck / "model.zip")
+        _write_json(ck / "state.json", {
+            "schedule": self.schedule.state_dict(),
+            "episodes_logged": self.episodes_logged,
+            "evaluations": self.evaluations,
+            "best_validation": self.best_validation,
+            "elapsed": self.elapsed + (time.perf_counter() - self._t0),
+            "resumed": self.resumed,
+        })
+
+    def restore(self) -> bool:
+        state_path = self.dir / "checkpoint" / "state.json"
+        if not state_path.exists():
+            return False
+        state = json.loads(state_path.read_text())
+        self.schedule.load_state_dict(state["schedule"])
+        self.episodes_logged = state["episodes_logged"]
+        self.evaluations = state["evaluations"]
+        self.best_validation = state["best_validation"]
+        self.elapsed = state["elapsed"]
+        self.resumed = state["resumed"] + 1
+        return True
+
+
+def train(
+    config: StudyConfig,
+    curriculum: Curriculum,
+    run_dir: str | Path,
+    *,
+    learning_rate: float | None = None,
+    scheme: str = "curriculum",
+    seed: int | None = None,
+    progress: bool = True,
+) -> TrainResult:
+    """Train PPO under ``curriculum`` (a single-stage one for a fixed ``psi``) into ``run_dir``.
+
+    Args:
+        config: the study configuration (env, ppo and train sections are used).
+        curriculum: stages in episodes (or timesteps); its budget should be
+            ``config.train.episodes`` for episode curricula.
+        run_dir: where every artefact goes; an interrupted run there is resumed.
+        learning_rate: defaults to ``config.ppo.learning_rate``.
+        scheme: a label for logs (``default``, ``manual``, ``bo-trial-3`` ...).
+        seed: defaults to ``config.train.seed``.
+        progress: show a progress bar.
+    """
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor
+
+    run_dir = Path(run_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    lr = config.ppo.learning_rate if learning_rate is None else float(learning_rate)
+    seed = config.train.seed if seed is None else int(seed)
+    resolved = {"study": config.to_dict(), "curriculum": curriculum.to_dict(),
+                "learning_rate": lr, "seed": seed, "scheme": scheme}
+    resolved = json.loads(json.dumps(resolved))  # tuples -> lists, as stored
+    cfg_path = run_dir / "config.json"
+    if cfg_path.exists():
+        stored = json.loads(cfg_path.read_text())
+        if stored != resolved:
+            diff = sorted(k for k in resolved if stored.get(k) != resolved[k])
+            raise ResumeError(
+                f"{run_dir} holds a run with a different configuration (differs in {diff}); "
+                "use another --out directory or delete it"
+            )
+    else:
+        _write_json(cfg_path, resolved)
+    curriculum.save(run_dir / "curriculum.json")
+    if (run_dir / "summary.json").exists():
+        if progress:
+            print(f"{run_dir}: already finished, nothing to do")
+        return TrainResult.load(run_dir)
+
+    torch.set_num_threads(config.train.torch_threads)
+    run = _Run(config, curriculum, run_dir, scheme, progress)
+    resuming = run.restore()
+    venv = VecMonitor(DummyVecEnv(
+        [lambda: make_env(config, run.schedule) for _ in range(config.train.n_envs)]
+    ))
+    # Fresh track seeds after each resume, so a resumed run does not replay its first tracks.
+    venv.seed(seed * 10_000 + 1_000 * run.resumed)
+    total = config.total_timesteps
+    if resuming:
+        model = PPO.load(run_dir / "checkpoint" / "model.zip", env=venv, device=config.train.device)
+        model.set_random_seed(seed + run.resumed)
+        if progress:
+            print(f"{run_dir}: resuming at episode {run.episodes_logged}, "
+                  f"timestep {model.num_timesteps}")
+    else:
+        policy = "CnnPolicy" if config.env.obs_type == "pixels" else "MlpPolicy"
+        policy_kwargs = {"log_std_init": config.ppo.log_std_init}
+        if policy == "MlpPolicy":
+            policy_kwargs["net_arch"] = list(config.ppo.net_arch)
+        p = config.ppo
+        model = PPO(
+            policy, venv, learning_rate=lr, n_steps=p.n_steps, batch_size=p.batch_size,
+            n_epochs=p.n_epochs, gamma=p.gamma, gae_lambda=p.gae_lambda, clip_range=p.clip_range,
+            ent_coef=p.ent_coef, vf_coef=p.vf_coef, max_grad_norm=p.max_grad_norm,
+            policy_kwargs=policy_kwargs, tensorboard_log=str(run_dir / "tb"), seed=seed,
+            device=config.train.device, verbose=0,
+        )
+    run.open_logs()
+    run._t0 = time.perf_counter()
+    try:
+        model.learn(
+            total_timesteps=max(total - model.num_timesteps, 0), callback=_callback_class()(run),
+            reset_num_timesteps=False, tb_log_name="ppo",
+        )
+        if not run.evaluations or run.evaluations[-1]["episode"] != run.episodes_logged:
+            run.validate(model, model.num_timesteps)
+    finally:
+        run.close_logs()
+        venv.close()
+    run._save_model(model, run_dir / "model_final.zip")
+    if not (run_dir / "model_best.zip").exists():  # pragma: no cover - validate() writes it
+        run._save_model(model, run_dir / "model_best.zip")
+    _write_json(run_dir / "switches.json", [asdict(s) for s in run.schedule.switches])
+    result = TrainResult(
+        run_dir=str(run_dir), scheme=scheme, curriculum=curriculum.to_dict(), learning_rate=lr,
+        seed=seed, timesteps=int(model.num_timesteps), episodes=run.episodes_logged,
+        wall_seconds=round(run.elapsed + time.perf_counter() - run._t0, 2),
+        final_model=str(run_dir / "model_final.zip"), best_model=str(run_dir / "model_best.zip"),
+        best_validation=float(run.best_validation), evaluations=run.evaluations,
+        switches=[asdict(s) for s in run.schedule.switches], resumed=run.resumed,
+    )
+    _write_json(run_dir / "summary.json", asdict(result))
+    return result
