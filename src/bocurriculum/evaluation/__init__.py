@@ -3,7 +3,14 @@ episode metrics with their aggregation (:mod:`.metrics`)."""
 
 from bocurriculum.evaluation.metrics import EpisodeResult, read_csv, summarize, write_csv
 from bocurriculum.evaluation.runner import evaluate, run_batch
-from bocurriculum.evaluation.sets import BUCKETS, EVAL_SETS, EpisodeSpec, episode_specs, get_set
+from bocurriculum.evaluation.sets import (
+    BUCKETS,
+    EVAL_SETS,
+    SETTING_SETS,
+    EpisodeSpec,
+    episode_specs,
+    get_set,
+)
 
 __all__ = [
     "EpisodeResult",
@@ -14,6 +21,7 @@ __all__ = [
     "run_batch",
     "BUCKETS",
     "EVAL_SETS",
+    "SETTING_SETS",
     "EpisodeSpec",
     "episode_specs",
     "get_set",

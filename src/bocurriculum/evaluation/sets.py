@@ -50,8 +50,31 @@ EVAL_SETS: dict[str, EvalSet] = {
     "kappa_hard": EvalSet("kappa_hard", _grid(H_KAPPA, (0.0,)), "appendix: kappa alone, p = 0"),
     "p_easy": EvalSet("p_easy", ((0.31, 0.05),), "appendix: p 0.05, kappa 0.31"),
     "p_hard": EvalSet("p_hard", _grid((0.31,), H_P), "appendix: p alone, kappa = 0.31"),
+    **{
+        f"kappa_bucket{i + 1}": EvalSet(f"kappa_bucket{i + 1}", ((H_KAPPA[i], 0.0),))
+        for i in range(5)
+    },
+    **{f"p_bucket{i + 1}": EvalSet(f"p_bucket{i + 1}", ((0.31, H_P[i]),)) for i in range(5)},
 }
 BUCKETS = tuple(f"bucket{i + 1}" for i in range(5))
+
+
+@dataclass(frozen=True)
+class SettingSets:
+    """The evaluation sets of one curriculum setting: easy, hard and five difficulty levels."""
+
+    easy: str
+    hard: str
+    buckets: tuple[str, ...]
+
+
+SETTING_SETS = {
+    "both": SettingSets("easy", "hard", BUCKETS),
+    "turn_rate": SettingSets(
+        "kappa_easy", "kappa_hard", tuple(f"kappa_bucket{i + 1}" for i in range(5))
+    ),
+    "obstacles": SettingSets("p_easy", "p_hard", tuple(f"p_bucket{i + 1}" for i in range(5))),
+}
 
 
 def get_set(name: str) -> EvalSet:

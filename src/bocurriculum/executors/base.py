@@ -10,7 +10,10 @@ from __future__ import annotations
 import numbers
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Hashable
-from typing import Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
+
+if TYPE_CHECKING:
+    from typing_extensions import Self
 
 
 class Outcome(NamedTuple):
@@ -74,7 +77,7 @@ class Executor(ABC):
     def shutdown(self) -> None:
         """Stops running calls, drops queued ones, frees the workers (idempotent)."""
 
-    def __enter__(self) -> Executor:
+    def __enter__(self) -> Self:
         return self
 
     def __exit__(self, *exc: object) -> None:

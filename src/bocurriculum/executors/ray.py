@@ -9,6 +9,7 @@ the next.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import numbers
 from collections.abc import Callable, Hashable
@@ -121,10 +122,8 @@ class RayExecutor(Executor):
     def shutdown(self) -> None:
         self._queue.clear()
         for ref in self._running:
-            try:
+            with contextlib.suppress(Exception):  # already finished, or the cluster is gone
                 self._ray.cancel(ref, force=True)
-            except Exception:  # noqa: BLE001 - already finished or the cluster is gone
-                pass
         self._running.clear()
         if self._owns_ray and self._ray.is_initialized():
             self._ray.shutdown()

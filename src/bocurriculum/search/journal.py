@@ -19,7 +19,10 @@ import time
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from typing_extensions import Self
 
 PHASES = ("warmup", "bo")
 STATUSES = ("pending", "running", "done", "failed")
@@ -135,7 +138,7 @@ class Journal:
                 if statement.strip():
                     self._conn.execute(statement)
 
-    def __enter__(self) -> Journal:
+    def __enter__(self) -> Self:
         return self
 
     def __exit__(self, *exc: object) -> None:

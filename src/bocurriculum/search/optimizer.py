@@ -35,6 +35,7 @@ from scipy.optimize import minimize
 from sklearn.exceptions import ConvergenceWarning
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import ConstantKernel, Matern, WhiteKernel
+from threadpoolctl import threadpool_limits
 
 from bocurriculum.search.space import (
     Point,
@@ -108,10 +109,11 @@ class BOConfig:
         if lam < 0:
             raise ValueError(f"ucb_lambda must be >= 0 (0 is pure exploitation); got {lam!r}")
         object.__setattr__(self, "ucb_lambda", float(lam))
-        if not isinstance(self.fit_length_scales, bool):
+        if self.fit_length_scales not in (True, False):
             raise ValueError(
                 f"fit_length_scales must be True or False; got {self.fit_length_scales!r}"
             )
+        object.__setattr__(self, "fit_length_scales", bool(self.fit_length_scales))
         for name, minimum in (("seed", 0), ("n_restarts", 1), ("n_candidates", 1),
                               ("gp_restarts", 0)):
             value = getattr(self, name)
@@ -318,7 +320,8 @@ class CurriculumBO:
             return
         self._X.extend(points)
         self._y.extend(float(v) for v in values)
-        self._model = self._fit()
+        with threadpool_limits(1):  # GP matrices are tiny: BLAS threads only add contention
+            self._model = self._fit()
 
     def _fit(self) -> _Model:
         cfg = self.config
@@ -423,12 +426,13 @@ class CurriculumBO:
             return self._random_points(n, used, rng)
         fantasies = list(pend)
         out: list[Point] = []
-        for _ in range(n):
-            model = self._conditioned(fantasies) if fantasies else self._model
-            point = self._maximise(model, used, rng)
-            out.append(point)
-            used.add(tuple(point))
-            fantasies.append(np.asarray(point, dtype=float))
+        with threadpool_limits(1):  # GP matrices are tiny: BLAS threads only add contention
+            for _ in range(n):
+                model = self._conditioned(fantasies) if fantasies else self._model
+                point = self._maximise(model, used, rng)
+                out.append(point)
+                used.add(tuple(point))
+                fantasies.append(np.asarray(point, dtype=float))
         return out
 
     def _random_points(self, n: int, used: set[tuple[int, ...]], rng: np.random.Generator
@@ -469,21 +473,23 @@ class CurriculumBO:
 
         steps = np.vstack([np.zeros(d), _FD_STEP * np.eye(d), -_FD_STEP * np.eye(d)])
 
-        def neg_acq_and_grad(u: np.ndarray) -> tuple[float, np.ndarray]:
-            a = acq(u + steps)  # one batched prediction: the point and its 2d neighbours
-            return -a[0], -(a[1 : d + 1] - a[d + 1 :]) / (2 * _FD_STEP)
+        def neg_acq_and_grad(flat: np.ndarray) -> tuple[float, np.ndarray]:
+            # All starts at once (as BoTorch does): the sum of their UCBs is separable, so its
+            # gradient is each start's own, and one batched prediction at every start and its
+            # 2d central-difference neighbours serves them all.
+            U = flat.reshape(-1, d)
+            a = acq((U[:, None, :] + steps[None, :, :]).reshape(-1, d)).reshape(len(U), -1)
+            grad = (a[:, 1 : d + 1] - a[:, d + 1 :]) / (2 * _FD_STEP)
+            return -float(a[:, 0].sum()), -grad.ravel()
 
         candidates = rng.random((cfg.n_candidates, d))
         best_candidate = candidates[int(np.argmax(acq(candidates)))]
         starts = np.vstack([rng.random((cfg.n_restarts, d)), best_candidate])
-        optima = [best_candidate]
-        for u0 in starts:
-            res = minimize(neg_acq_and_grad, u0, jac=True, method="L-BFGS-B",
-                           bounds=[(0.0, 1.0)] * d)
-            optima.append(np.clip(res.x, 0.0, 1.0))
-        optima_u = np.asarray(optima)
-        centre = to_feasible(lo + optima_u[int(np.argmax(acq(optima_u)))] * width, self._box)
-        local = to_feasible(lo + optima_u * width, self._box)
+        res = minimize(neg_acq_and_grad, starts.ravel(), jac=True, method="L-BFGS-B",
+                       bounds=[(0.0, 1.0)] * starts.size)
+        optima = np.vstack([best_candidate, np.clip(res.x.reshape(-1, d), 0.0, 1.0)])
+        centre = to_feasible(lo + optima[int(np.argmax(acq(optima)))] * width, self._box)
+        local = to_feasible(lo + optima * width, self._box)
 
         radius = 1
         while radius <= 2 * int(width.max()):

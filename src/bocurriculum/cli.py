@@ -1,0 +1,262 @@
+"""The command line: parses, validates, calls the package. ``bocurriculum --help`` lists the
+commands; each has its own ``--help``."""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import json
+import sys
+from pathlib import Path
+
+from bocurriculum.errors import BocurriculumError
+
+SETTINGS_HELP = "curriculum setting: both (kappa and p rise together), turn_rate, obstacles"
+
+
+def _common(p: argparse.ArgumentParser, out_required: bool = False) -> None:
+    p.add_argument("--setting", default="both", choices=["both", "turn_rate", "obstacles"],
+                   help=SETTINGS_HELP + " (default: both)")
+    p.add_argument("--preset", default="quick", choices=["smoke", "quick", "paper"],
+                   help="configuration preset: smoke (seconds, for tests), quick (2-core laptop, "
+                        "about an hour for the whole study), paper (full size, GPUs or a cluster); "
+                        "default: quick")
+    p.add_argument("--config", metavar="FILE", help="TOML file overriding any preset field, e.g. "
+                   "'[train]\\nepisodes = 400' (see `bocurriculum presets show quick`)")
+    p.add_argument("--out", metavar="DIR", required=out_required,
+                   help="output directory; rerunning with the same one resumes")
+    p.add_argument("--seed", type=int, help="training seed (default: the preset's, 0)")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+
+
+def _executor_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--parallel", type=int, metavar="K",
+                   help="trials (and baseline runs) at once (default: the preset's)")
+    p.add_argument("--executor", choices=["local", "ray"],
+                   help="where trials run: local worker processes or Ray tasks (default: local)")
+    p.add_argument("--ray-address", metavar="ADDR",
+                   help="Ray cluster to join ('auto' = the one started on this node); "
+                        "without it a local Ray starts")
+
+
+def _load(args) -> object:
+    from bocurriculum.config import load_config
+
+    overrides: dict = {"setting": args.setting}
+    if getattr(args, "seed", None) is not None:
+        overrides["train"] = {"seed": args.seed}
+    search = {}
+    for key, name in (("parallel", "parallel"), ("executor", "executor"),
+                      ("ray_address", "ray_address")):
+        value = getattr(args, key, None)
+        if value is not None:
+            search[name] = value
+    if search:
+        overrides["search"] = search
+    return load_config(args.preset, args.config, overrides)
+
+
+def cmd_run(args) -> int:
+    from bocurriculum.study import run_study
+    from bocurriculum.study.estimate import describe_plan
+
+    cfg = _load(args)
+    out = Path(args.out or f"runs/{dt.date.today():%Y-%m-%d}-{cfg.setting}-{cfg.preset}")
+    if not args.quiet:
+        print(describe_plan(cfg, out))
+    report = run_study(cfg, out, progress=not args.quiet)
+    print(f"report: {report}")
+    return 0
+
+
+def cmd_train(args) -> int:
+    from bocurriculum.curriculum import get_setting
+    from bocurriculum.study.pipeline import default_curriculum
+    from bocurriculum.study.trial import curriculum_lr
+    from bocurriculum.training import train
+
+    cfg = _load(args)
+    setting = get_setting(cfg.setting)
+    if args.scheme == "default":
+        cur, lr = default_curriculum(cfg), None
+    elif args.scheme == "manual":
+        cur, lr = setting.manual_curriculum(cfg.train.episodes), curriculum_lr(cfg)
+    else:
+        if not args.changepoints:
+            raise BocurriculumError("--scheme curriculum needs --changepoints T1 T2 T3")
+        cur, lr = setting.curriculum(args.changepoints, cfg.train.episodes), curriculum_lr(cfg)
+    out = args.out or f"runs/train-{args.scheme}-{cfg.setting}-{cfg.preset}"
+    if not args.quiet:
+        print(f"training {args.scheme} ({cfg.preset}, {cfg.total_timesteps} timesteps) into {out}")
+        print(cur)
+    res = train(cfg, cur, out, learning_rate=lr, scheme=args.scheme, progress=not args.quiet)
+    print(json.dumps({"run_dir": res.run_dir, "episodes": res.episodes,
+                      "best_validation": res.best_validation,
+                      "wall_seconds": res.wall_seconds}, indent=2))
+    return 0
+
+
+def cmd_evaluate(args) -> int:
+    from bocurriculum.config import EnvConfig, load_config
+    from bocurriculum.evaluation import episode_specs, evaluate, summarize, write_csv
+    from bocurriculum.training import ModelPolicy
+
+    model = Path(args.model)
+    if not model.is_file():
+        raise BocurriculumError(f"MODEL {str(model)!r} is not a file (expected an SB3 .zip)")
+    stored = model.parent / "config.json"
+    if stored.exists():  # evaluate with the env the model was trained on
+        env = EnvConfig(**{k: (tuple(v) if isinstance(v, list) else v)
+                           for k, v in json.loads(stored.read_text())["study"]["env"].items()})
+    else:
+        env = load_config(args.preset).env
+    specs = episode_specs(args.set, args.episodes, args.split)
+    from tqdm.auto import tqdm
+
+    with tqdm(total=len(specs), desc=f"evaluate {args.set}", unit="ep",
+              disable=args.quiet) as bar:
+        results = evaluate(specs, ModelPolicy(path=model, mode=args.mode), env.kwargs(),
+                           workers=args.workers, progress=bar.update)
+    summary = summarize(results)
+    if args.out:
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        write_csv(results, out / f"{args.set}_{args.split}.csv")
+        (out / f"{args.set}_{args.split}.json").write_text(json.dumps(summary, indent=2))
+    print(json.dumps(summary, indent=2))
+    return 0
+
+
+def cmd_search(args) -> int:
+    from bocurriculum.study import Study
+
+    cfg = _load(args)
+    out = Path(args.out or f"runs/search-{cfg.setting}-{cfg.preset}")
+    study = Study(cfg, out, progress=not args.quiet)
+    study.open()
+    best = study.search()
+    from bocurriculum.report.build import build_report
+
+    build_report(out)
+    print(json.dumps(best, indent=2))
+    return 0
+
+
+def cmd_report(args) -> int:
+    from bocurriculum.report.build import build_report
+
+    d = Path(args.dir)
+    if not (d / "study.json").exists():
+        raise BocurriculumError(f"{str(d)!r} is not a study directory (no study.json)")
+    paths = build_report(d)
+    for name, path in paths.items():
+        print(f"{name}: {path}")
+    return 0
+
+
+def cmd_presets(args) -> int:
+    from bocurriculum.config import PRESETS, preset_text
+
+    if args.action == "list":
+        print("\n".join(PRESETS))
+    else:
+        print(preset_text(args.name))
+    return 0
+
+
+def cmd_tracks(args) -> int:
+    from bocurriculum.report.figures import plot_tracks
+
+    path = plot_tracks(args.turn_rate, args.obstacle_prob, args.seeds, args.out)
+    print(f"wrote {path}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="bocurriculum",
+        description="Curriculum learning for robust RL racing, with curricula found by "
+                    "Bayesian optimization.")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("run", help="the whole study: baselines, BO search, evaluation, report",
+                       description="Train PPO-Default and the manual curriculum, search the BO "
+                                   "curriculum, evaluate all three on the same test episodes and "
+                                   "write report.md/html. Rerun the same command to resume.")
+    _common(p)
+    _executor_args(p)
+    p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("train", help="one PPO training run",
+                       description="Train PPO on the default environment, the setting's manual "
+                                   "curriculum, or a curriculum with given changepoints.")
+    p.add_argument("--scheme", choices=["default", "manual", "curriculum"], default="default",
+                   help="default: fixed (0.31, 0.05); manual: the authors' changepoints scaled "
+                        "to the budget; curriculum: --changepoints")
+    p.add_argument("--changepoints", type=int, nargs="+", metavar="T",
+                   help="changepoints in episodes for --scheme curriculum")
+    _common(p)
+    p.set_defaults(func=cmd_train)
+
+    p = sub.add_parser("evaluate", help="evaluate a saved model on an evaluation set",
+                       description="Run MODEL on a fixed list of test (or validation) episodes "
+                                   "and print the paper's metrics.")
+    p.add_argument("model", metavar="MODEL", help="an SB3 model .zip (e.g. RUN/model_best.zip); "
+                   "the env settings come from RUN/config.json when present, else --preset")
+    p.add_argument("--set", default="hard", help="easy, hard, bucket1..bucket5, kappa_easy, "
+                   "kappa_hard, p_easy, p_hard (default: hard)")
+    p.add_argument("--episodes", type=int, default=500, help="episodes (default: 500)")
+    p.add_argument("--split", default="test", choices=["test", "validation"],
+                   help="which seed range (default: test)")
+    p.add_argument("--mode", default="mean", choices=["mean", "mode", "stochastic"],
+                   help="mean: expected clipped action (default); mode: SB3's deterministic; "
+                        "stochastic: seeded samples")
+    p.add_argument("--workers", type=int, default=2, help="processes (default: 2)")
+    p.add_argument("--preset", default="quick", choices=["smoke", "quick", "paper"],
+                   help="env settings when MODEL has no config.json beside it")
+    p.add_argument("--out", metavar="DIR", help="write per-episode CSV and summary JSON here")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_evaluate)
+
+    p = sub.add_parser("search", help="the BO curriculum search alone",
+                       description="Warm-up points, then BO trials, each a full training run; "
+                                   "journaled in DIR/search/journal.sqlite, resumable.")
+    _common(p)
+    _executor_args(p)
+    p.set_defaults(func=cmd_search)
+
+    p = sub.add_parser("report", help="rebuild report.md/html and figures from a study dir")
+    p.add_argument("dir", metavar="DIR", help="a study directory written by `bocurriculum run`")
+    p.set_defaults(func=cmd_report)
+
+    p = sub.add_parser("presets", help="list or show the shipped presets")
+    p.add_argument("action", choices=["list", "show"])
+    p.add_argument("name", nargs="?", default="quick", help="preset to show (default: quick)")
+    p.set_defaults(func=cmd_presets)
+
+    p = sub.add_parser("tracks", help="render full-map images of sample tracks (Figure 1)")
+    p.add_argument("--turn-rate", type=float, nargs="+", default=[0.31, 0.71],
+                   help="turn rates kappa, paired with --obstacle-prob (default: 0.31 0.71)")
+    p.add_argument("--obstacle-prob", type=float, nargs="+", default=[0.05, 0.13],
+                   help="obstacle probabilities p (default: 0.05 0.13)")
+    p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2],
+                   help="track seeds, one column each (default: 0 1 2)")
+    p.add_argument("--out", default="tracks.png", help="PNG path (default: tracks.png)")
+    p.set_defaults(func=cmd_tracks)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except BocurriculumError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("\ninterrupted: rerun the same command to resume", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,51 @@
+"""Tables and figures of a study (the only part of the package that imports matplotlib).
+
+:func:`build_report` turns a study directory into ``report.md``, ``report.html`` and
+``figures/*.png``; :mod:`.tables` holds the pure table and statistics functions,
+:mod:`.figures` the plotting functions, :mod:`.study` the reading of a study directory.
+"""
+
+from bocurriculum.report.build import build_report
+from bocurriculum.report.figures import (
+    plot_bo_progress,
+    plot_buckets,
+    plot_posterior,
+    plot_tracks,
+    plot_training_rewards,
+    plot_validation,
+)
+from bocurriculum.report.study import Study, load_study, posterior_arrays, posterior_pairs
+from bocurriculum.report.tables import (
+    PairedDifference,
+    Table,
+    bootstrap_mean,
+    ordering_statement,
+    paired_bootstrap,
+    paired_differences,
+    table1,
+    table2,
+    trials_table,
+)
+
+__all__ = [
+    "build_report",
+    "load_study",
+    "Study",
+    "posterior_arrays",
+    "posterior_pairs",
+    "plot_tracks",
+    "plot_training_rewards",
+    "plot_validation",
+    "plot_buckets",
+    "plot_bo_progress",
+    "plot_posterior",
+    "Table",
+    "PairedDifference",
+    "paired_bootstrap",
+    "bootstrap_mean",
+    "paired_differences",
+    "ordering_statement",
+    "table1",
+    "table2",
+    "trials_table",
+]

@@ -1,0 +1,301 @@
+"""Builds ``report.md`` and a self-contained ``report.html`` (same content, images inlined)
+from a study directory; figures go to ``STUDY/figures/``.
+
+The report is one list of blocks (headings, paragraphs, tables, images) rendered twice, so the
+Markdown and the HTML never disagree. Every statement in it is generated from the data.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import os
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from bocurriculum.errors import BocurriculumError
+from bocurriculum.evaluation.sets import EVAL_SETS
+from bocurriculum.report import figures, tables
+from bocurriculum.report.study import Study, load_study, posterior_pairs
+
+TRACK_SEEDS = (1, 2, 3)
+"""Track seeds of Figure 1 (not training, validation or test seeds)."""
+
+_CSS = """
+body { font-family: -apple-system, Segoe UI, Helvetica, Arial, sans-serif; max-width: 1100px;
+       margin: 2em auto; padding: 0 1em; color: #222; line-height: 1.45; }
+h1, h2, h3 { color: #111; } h2 { border-bottom: 1px solid #ddd; padding-bottom: .2em; }
+table { border-collapse: collapse; margin: 1em 0; font-size: 0.9em; }
+th, td { border: 1px solid #ccc; padding: 4px 8px; text-align: left; }
+th { background: #f2f2f2; } tr:nth-child(even) td { background: #fafafa; }
+caption { caption-side: bottom; font-style: italic; font-size: 0.85em; text-align: left;
+          padding-top: .4em; color: #555; }
+figure { margin: 1.2em 0; } figure img { max-width: 100%; border: 1px solid #eee; }
+figcaption { font-style: italic; font-size: 0.9em; color: #555; }
+.note { color: #8a5a00; }
+"""
+
+
+@dataclass(frozen=True)
+class _Heading:
+    level: int
+    text: str
+
+
+@dataclass(frozen=True)
+class _Para:
+    text: str
+
+
+@dataclass(frozen=True)
+class _List:
+    items: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class _Image:
+    path: Path
+    rel: str
+    caption: str
+
+
+Block = _Heading | _Para | _List | _Image | tables.Table
+
+
+def render_markdown(blocks: Sequence[Block]) -> str:
+    """The blocks as Markdown (images referenced by their path relative to the study)."""
+    out = []
+    for b in blocks:
+        if isinstance(b, _Heading):
+            out.append("#" * b.level + " " + b.text)
+        elif isinstance(b, _Para):
+            out.append(b.text)
+        elif isinstance(b, _List):
+            out.append("\n".join(f"- {item}" for item in b.items))
+        elif isinstance(b, _Image):
+            out.append(f"![{b.caption}]({b.rel})\n\n*{b.caption}*")
+        elif isinstance(b, tables.Table):
+            out.append(b.to_markdown())
+    return "\n\n".join(out) + "\n"
+
+
+def _data_uri(path: Path) -> str:
+    mime = {".png": "image/png", ".gif": "image/gif", ".jpg": "image/jpeg",
+            ".jpeg": "image/jpeg"}.get(path.suffix.lower(), "application/octet-stream")
+    return f"data:{mime};base64,{base64.b64encode(path.read_bytes()).decode('ascii')}"
+
+
+def render_html(blocks: Sequence[Block], title: str) -> str:
+    """The blocks as one self-contained HTML page (images inlined as base64)."""
+    esc = html.escape
+    body = []
+    for b in blocks:
+        if isinstance(b, _Heading):
+            body.append(f"<h{b.level}>{esc(b.text)}</h{b.level}>")
+        elif isinstance(b, _Para):
+            body.append(f"<p>{esc(b.text)}</p>")
+        elif isinstance(b, _List):
+            body.append("<ul>" + "".join(f"<li>{esc(i)}</li>" for i in b.items) + "</ul>")
+        elif isinstance(b, _Image):
+            body.append(f'<figure><img src="{_data_uri(b.path)}" alt="{esc(b.caption)}">'
+                        f"<figcaption>{esc(b.caption)}</figcaption></figure>")
+        elif isinstance(b, tables.Table):
+            body.append(b.to_html())
+    return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
+            f"<title>{esc(title)}</title><style>{_CSS}</style></head><body>\n"
+            + "\n".join(body) + "\n</body></html>\n")
+
+
+def _write_text(path: Path, text: str) -> Path:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text, encoding="utf-8")
+    os.replace(tmp, path)
+    return path
+
+
+def _track_params(setting: str) -> tuple[tuple[float, float], tuple[float, float]]:
+    """The easy ψ and the hardest bucket's ψ of a setting (Figure 1's two rows)."""
+    roles = {v: k for k, v in tables.set_roles(setting).items() if k in EVAL_SETS}
+    easy = EVAL_SETS[roles.get("easy", "easy")].params[0]
+    hard = EVAL_SETS[roles.get("bucket5", "bucket5")].params[0]
+    return easy, hard
+
+
+def _summary_blocks(study: Study) -> list[Block]:
+    cfg = study.config
+    train, search, ev, env = (study.section(k) for k in ("train", "search", "eval", "env"))
+    facts = [f"setting: {study.setting}"]
+    if cfg.get("preset"):
+        facts.append(f"preset: {cfg['preset']}")
+    if train.get("episodes"):
+        facts.append(f"training budget: {train['episodes']} episodes per run"
+                     + (f" ({train.get('n_envs')} parallel envs)" if train.get("n_envs") else ""))
+    if env.get("obs_type"):
+        facts.append(f"observations: {env['obs_type']}")
+    if search:
+        facts.append(f"search planned: {search.get('n_warmup')} warm-up + {search.get('n_trials')} "
+                     f"BO trials, objective {search.get('objective')}")
+    if ev:
+        facts.append(f"test episodes: {ev.get('test_episodes')} per set, "
+                     f"{ev.get('bucket_episodes')} per difficulty level, policy "
+                     f"{ev.get('policy_mode')}")
+    done = sum(t.status == "done" for t in study.trials)
+    failed = sum(t.status == "failed" for t in study.trials)
+    if study.trials:
+        facts.append(f"trials in the journal: {len(study.trials)} ({done} done, {failed} failed)")
+    if study.best is not None:
+        facts.append(f"chosen BO curriculum: trial {study.best.get('trial')}, changepoints "
+                     f"{list(study.best.get('point', []))}, objective "
+                     f"{float(study.best.get('objective', float('nan'))):.1f}")
+    blocks: list[Block] = [_Heading(2, "What ran"), _List(tuple(facts))]
+    if study.runs:
+        blocks.append(tables.runs_table(study.runs))
+    if study.timings:
+        blocks += [_Para("Wall-clock time per step:"), tables.timings_table(study.timings)]
+    return blocks
+
+
+def build_report(study_dir: str | Path, *, n_boot: int = 10_000, seed: int = 0,
+                 track_seeds: Sequence[int] = TRACK_SEEDS) -> dict[str, Path]:
+    """Writes ``report.md``, ``report.html`` and the figures of a study.
+
+    Missing pieces (no BO search yet, no evaluation, ...) are skipped with a note in the
+    report; whatever exists is reported.
+
+    Args:
+        study_dir: the study directory (``bocurriculum run --out DIR``).
+        n_boot: bootstrap resamples of every confidence interval.
+        seed: base seed of the bootstrap (the same seed gives the same report).
+        track_seeds: seeds of the sample tracks of Figure 1 (empty: no Figure 1).
+
+    Returns:
+        Written paths by name: ``"markdown"``, ``"html"`` and one entry per figure written
+        (``"tracks"``, ``"training"``, ``"validation"``, ``"buckets"``, ``"bo_progress"``,
+        ``"posterior"``), plus ``"video"`` when the study has one.
+
+    Raises:
+        FileNotFoundError: if ``study_dir`` does not exist.
+        BocurriculumError: if it holds no study.
+    """
+    study = load_study(study_dir)
+    root = study.root
+    fig_dir = root / "figures"
+    fig_dir.mkdir(exist_ok=True)
+    written: dict[str, Path] = {}
+    skipped: list[str] = []
+    setting = study.setting
+
+    def figure(name: str, what: str, draw: Callable[[Path], Path]) -> Path | None:
+        try:
+            path = draw(fig_dir / f"{name}.png")
+        except (ValueError, ImportError, BocurriculumError) as err:
+            skipped.append(f"{what} skipped: {err}")
+            return None
+        written[name] = path
+        return path
+
+    blocks: list[Block] = [_Heading(1, f"Study report: {root.resolve().name}")]
+    blocks.append(_Para(
+        "Generated by `bocurriculum report` from the files of this study directory; every "
+        "number and statement below is computed from them. Reference: Banerjee et al. (2023), "
+        "Bayesian optimization of curricula for robust racing (Tables I-II, Figures 1-3)."
+    ))
+    blocks += _summary_blocks(study)
+
+    # ----------------------------------------------------------------- Table I
+    blocks.append(_Heading(2, "Table I: test results"))
+    if study.eval_summary:
+        blocks.append(tables.table1(study.eval_summary, setting))
+    else:
+        blocks.append(_Para("No evaluation results yet (eval/summary.json missing)."))
+
+    # ---------------------------------------------------------------- Table II
+    blocks.append(_Heading(2, "Table II: curricula"))
+    curricula = {k: study.runs[k].curriculum for k in ("manual", "bo") if k in study.runs}
+    blocks.append(tables.table2(curricula, setting))
+
+    # ------------------------------------------------------ paired differences
+    blocks.append(_Heading(2, "Paired differences between schemes"))
+    diffs = tables.paired_differences(study.eval_episodes, setting, n_boot=n_boot, seed=seed)
+    hard = tables.set_roles(setting)
+    hard_name = next((n for n, r in hard.items() if r == "hard"
+                      and any(d.set_name == n for d in diffs)), "hard")
+    if diffs:
+        blocks.append(tables.paired_table(diffs, setting, n_boot))
+    else:
+        blocks.append(_Para("No paired per-episode results yet (eval/{scheme}_{set}.csv)."))
+    blocks.append(_Heading(3, "Does the paper's ordering hold?"))
+    blocks.append(_Para(tables.ordering_statement(diffs, hard_name)))
+
+    # ---------------------------------------------------------------- trials
+    blocks.append(_Heading(2, "BO trials"))
+    best_id = study.best.get("trial") if study.best else None
+    if study.trials:
+        blocks.append(tables.trials_table(study.trials, best_id))
+    else:
+        blocks.append(_Para("No BO trials yet."))
+
+    # --------------------------------------------------------------- figures
+    blocks.append(_Heading(2, "Figures"))
+    fig_blocks: list[Block] = []
+
+    def add(name: str, what: str, caption: str, draw: Callable[[Path], Path]) -> None:
+        path = figure(name, what, draw)
+        if path is not None:
+            fig_blocks.append(_Image(path, f"figures/{path.name}", caption))
+
+    if track_seeds:
+        easy, hardest = _track_params(setting)
+        add("tracks", "Figure 1 (sample tracks)",
+            f"Figure 1: sample tracks for the easy ψ = [{easy[0]:.2f}, {easy[1]:.2f}] (top) "
+            f"and the hardest ψ = [{hardest[0]:.2f}, {hardest[1]:.2f}] (bottom); obstacles "
+            "are the dark blocks on the road.",
+            lambda p: figures.plot_tracks([easy[0], hardest[0]], [easy[1], hardest[1]],
+                                          list(track_seeds), p))
+    curve_runs = {k: v for k, v in study.runs.items() if k in ("manual", "bo")}
+    add("training", "Figure 2 left (training return)",
+        "Figure 2 (left): training return per episode, raw (faint) and smoothed; dashed lines "
+        "are the curriculum changepoints.",
+        lambda p: figures.plot_training_rewards(curve_runs, p))
+    add("validation", "Figure 2 right (validation return)",
+        "Figure 2 (right): validation return during training, mean ± std over the validation "
+        "episodes of each evaluation.",
+        lambda p: figures.plot_validation(study.runs, p))
+    buckets = tables.bucket_rows(study.eval_episodes, setting, n_boot=n_boot, seed=seed)
+    add("buckets", "Figure 3 (difficulty levels)",
+        "Figure 3: mean test return per difficulty level, 95% bootstrap CI error bars.",
+        lambda p: figures.plot_buckets(buckets, p, setting))
+    if buckets:
+        fig_blocks.append(tables.bucket_table(buckets, setting))
+    add("bo_progress", "BO progress",
+        "BO progress: objective of every finished trial, warm-up and BO trials marked apart, "
+        "with the best objective so far.",
+        lambda p: figures.plot_bo_progress(study.trials, p, best_id))
+    if study.posterior is not None:
+        pairs = posterior_pairs(study.posterior)
+        add("posterior", "GP posterior",
+            "GP posterior mean (left) and std (right) of the objective over each pair of "
+            "changepoints (the other changepoint held at the best point), evaluated points "
+            "in white, the best as a star.",
+            lambda p: figures.plot_posterior(pairs, p, study.posterior.get("X"),
+                                             study.posterior.get("y")))
+    else:
+        skipped.append("GP posterior figure skipped: no search/posterior.npz")
+    if study.video is not None:
+        written["video"] = study.video
+        fig_blocks.append(_Image(study.video, os.path.relpath(study.video, root),
+                                 "The BO agent on a hard test track."))
+    else:
+        skipped.append("video skipped: no eval/bo_hard.gif")
+    blocks += fig_blocks
+
+    notes = list(study.notes) + skipped
+    if notes:
+        blocks += [_Heading(2, "Missing pieces"), _List(tuple(notes))]
+
+    title = f"Study report: {root.resolve().name}"
+    written["markdown"] = _write_text(root / "report.md", render_markdown(blocks))
+    written["html"] = _write_text(root / "report.html", render_html(blocks, title))
+    return written
+

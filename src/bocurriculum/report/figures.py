@@ -1,0 +1,363 @@
+"""The report's figures, one PNG each, drawn with matplotlib's object API on the Agg canvas.
+
+No ``pyplot``: figures are plain :class:`matplotlib.figure.Figure` objects, so drawing never
+touches a GUI backend or global figure state. Each function takes loaded data and an output
+path and returns the path written.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from bocurriculum.report.study import PosteriorPair, RunData
+from bocurriculum.report.tables import SCHEME_LABELS, SCHEME_ORDER, set_label
+
+COLORS = {"default": "#7f7f7f", "manual": "#1f77b4", "bo": "#d62728"}
+DPI = 110
+
+
+def _color(scheme: str) -> str:
+    return COLORS.get(scheme, "#2ca02c")
+
+
+def _label(scheme: str) -> str:
+    return SCHEME_LABELS.get(scheme, scheme)
+
+
+def _ordered(keys) -> list[str]:
+    return sorted(keys, key=lambda k: SCHEME_ORDER.index(k) if k in SCHEME_ORDER else 99)
+
+
+def _save(fig: Figure, out_path: str | Path) -> Path:
+    """Writes ``fig`` as PNG atomically (a temporary file, then ``os.replace``)."""
+    out = Path(out_path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    FigureCanvasAgg(fig)
+    tmp = out.with_name(out.name + ".tmp")
+    fig.savefig(tmp, format="png", dpi=DPI)
+    os.replace(tmp, out)
+    return out
+
+
+def smooth(y: Sequence[float] | np.ndarray, window: int) -> np.ndarray:
+    """Centred moving average over ``window`` points; edges average the points available.
+
+    Raises:
+        ValueError: if ``window < 1``.
+    """
+    if window < 1:
+        raise ValueError(f"the smoothing window must be >= 1 points; got {window}")
+    y = np.asarray(y, dtype=float)
+    if y.size == 0 or window == 1:
+        return y.copy()
+    kernel = np.ones(int(window))
+    total = np.convolve(y, kernel, mode="same")
+    count = np.convolve(np.ones_like(y), kernel, mode="same")
+    return total / count
+
+
+# ---------------------------------------------------------------------------- Figure 1
+def _track_scene(turn_rate: float, obstacle_prob: float, seed: int):
+    import gymnasium as gym
+
+    from bocurriculum.envs import ENV_ID
+
+    env = gym.make(ENV_ID, obs_type="state", turn_rate=turn_rate, obstacle_prob=obstacle_prob)
+    try:
+        env.reset(seed=int(seed))
+        u = env.unwrapped
+        return (np.array(u.scene_polygons, dtype=float), np.array(u.scene_colors),
+                len(u.obstacles), len(u.track))
+    finally:
+        env.close()
+
+
+def _draw_track(ax, polygons: np.ndarray, colors: np.ndarray, pixels: int) -> None:
+    extent = float(np.abs(polygons).max()) * 1.06 if len(polygons) else None
+    try:
+        from bocurriculum.envs.render import render_track_map
+    except ImportError:  # the fast renderer is optional: draw the polygons with matplotlib
+        from matplotlib.collections import PolyCollection
+
+        ax.set_facecolor(np.array([102, 204, 102]) / 255)
+        ax.add_collection(PolyCollection(polygons, facecolors=np.asarray(colors) / 255.0,
+                                         edgecolors="none"))
+        ax.set_xlim(-extent, extent)
+        ax.set_ylim(-extent, extent)
+        ax.set_aspect("equal")
+        return
+    image = render_track_map(polygons, colors, (pixels, pixels), extent=extent)
+    ax.imshow(image, interpolation="antialiased")
+
+
+def plot_tracks(turn_rates: Sequence[float], obstacle_probs: Sequence[float],
+                seeds: Sequence[int], out_path: str | Path, *, pixels: int = 400) -> Path:
+    """Figure 1: top-down maps of sample tracks, one row per ψ and one column per seed.
+
+    Args:
+        turn_rates: κ of each row.
+        obstacle_probs: p of each row (as many as ``turn_rates``).
+        seeds: track seeds, one column each.
+        out_path: the PNG to write.
+        pixels: side of each map in pixels.
+
+    Returns:
+        ``out_path`` as a Path.
+
+    Raises:
+        ValueError: if ``turn_rates`` and ``obstacle_probs`` differ in length or a list is empty.
+        ConfigError: for parameters out of the environment's range.
+    """
+    turn_rates, obstacle_probs, seeds = list(turn_rates), list(obstacle_probs), list(seeds)
+    if len(turn_rates) != len(obstacle_probs):
+        raise ValueError(
+            f"turn_rates and obstacle_probs give one ψ per row and must have the same length; "
+            f"got {len(turn_rates)} and {len(obstacle_probs)}"
+        )
+    if not turn_rates or not seeds:
+        raise ValueError("plot_tracks needs at least one ψ (turn rate, obstacle prob) and one seed")
+    rows, cols = len(turn_rates), len(seeds)
+    fig = Figure(figsize=(2.9 * cols, 3.1 * rows), layout="constrained")
+    axes = np.atleast_2d(fig.subplots(rows, cols, squeeze=False))
+    for r, (k, p) in enumerate(zip(turn_rates, obstacle_probs)):
+        for c, seed in enumerate(seeds):
+            polygons, colors, n_obstacles, n_tiles = _track_scene(k, p, seed)
+            ax = axes[r, c]
+            _draw_track(ax, polygons, colors, pixels)
+            ax.set_xticks([])
+            ax.set_yticks([])
+            ax.set_title(f"ψ = [{k:.2f}, {p:.2f}], seed {seed}\n"
+                         f"{n_tiles} tiles, {n_obstacles} obstacles", fontsize=9)
+    return _save(fig, out_path)
+
+
+# ---------------------------------------------------------------------------- Figure 2
+def _x_axis(run: RunData, table: Mapping[str, np.ndarray]) -> tuple[np.ndarray, str]:
+    unit = run.curriculum.unit if run.curriculum is not None else "episodes"
+    if unit == "timesteps" and "timestep" in table:
+        return table["timestep"], "training timesteps"
+    if "episode" in table:
+        return table["episode"], "training episode"
+    return np.arange(len(next(iter(table.values())))), "training episode"
+
+
+def plot_training_rewards(runs: Mapping[str, RunData], out_path: str | Path,
+                          window: int | None = None) -> Path:
+    """Figure 2 (left): training return per episode, raw (faint) and smoothed, with the
+    curricula's changepoints as dashed vertical lines.
+
+    Args:
+        runs: training runs by scheme (the paper shows ``manual`` and ``bo``).
+        out_path: the PNG to write.
+        window: smoothing window in episodes (default: 1/25 of the longest run, >= 1).
+
+    Raises:
+        ValueError: if no run has training episodes.
+    """
+    runs = {k: v for k, v in runs.items() if len(v.episodes.get("return", ())) > 0}
+    if not runs:
+        raise ValueError("no training episodes to plot (episodes.csv empty or missing)")
+    longest = max(len(r.episodes["return"]) for r in runs.values())
+    window = window or max(1, longest // 25)
+    fig = Figure(figsize=(7.0, 4.2), layout="constrained")
+    ax = fig.subplots()
+    xlabel = "training episode"
+    for scheme in _ordered(runs):
+        run = runs[scheme]
+        x, xlabel = _x_axis(run, run.episodes)
+        y = run.episodes["return"]
+        color = _color(scheme)
+        ax.plot(x, y, color=color, alpha=0.18, linewidth=0.7)
+        ax.plot(x, smooth(y, window), color=color, linewidth=1.8,
+                label=f"{_label(scheme)} ({window}-episode mean)")
+        if run.curriculum is not None:
+            for i, cp in enumerate(run.curriculum.changepoints):
+                ax.axvline(cp, color=color, linestyle="--", linewidth=1.1, alpha=0.9,
+                           label=f"{_label(scheme)} changepoints" if i == 0 else None)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel("episode return")
+    ax.set_title("Training return per episode")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="best")
+    return _save(fig, out_path)
+
+
+def plot_validation(runs: Mapping[str, RunData], out_path: str | Path) -> Path:
+    """Figure 2 (right): validation return (mean ± std over the validation episodes) during
+    training, for each run.
+
+    Raises:
+        ValueError: if no run has validations.
+    """
+    runs = {k: v for k, v in runs.items() if len(v.evaluations.get("return_mean", ())) > 0}
+    if not runs:
+        raise ValueError("no validations to plot (evaluations.csv empty or missing)")
+    fig = Figure(figsize=(7.0, 4.2), layout="constrained")
+    ax = fig.subplots()
+    xlabel = "training episode"
+    for scheme in _ordered(runs):
+        run = runs[scheme]
+        x, xlabel = _x_axis(run, run.evaluations)
+        mean = run.evaluations["return_mean"]
+        std = run.evaluations.get("return_std", np.zeros_like(mean))
+        color = _color(scheme)
+        ax.fill_between(x, mean - std, mean + std, color=color, alpha=0.15, linewidth=0)
+        ax.plot(x, mean, color=color, marker="o", markersize=3.5, linewidth=1.6,
+                label=_label(scheme))
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel("validation return (mean ± std)")
+    ax.set_title("Validation return during training (hard set, validation seeds)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="best")
+    return _save(fig, out_path)
+
+
+# ---------------------------------------------------------------------------- Figure 3
+def plot_buckets(rows: Mapping[str, Sequence[tuple[str, float, float, float, int]]],
+                 out_path: str | Path, setting: str = "both") -> Path:
+    """Figure 3: mean test return per difficulty level for each scheme, 95% CI error bars.
+
+    Args:
+        rows: ``{scheme: [(set_name, mean, lo, hi, n), ...]}`` as
+            :func:`bocurriculum.report.tables.bucket_rows` returns.
+        out_path: the PNG to write.
+        setting: the curriculum setting (for the level labels).
+
+    Raises:
+        ValueError: if there is nothing to plot.
+    """
+    if not any(rows.values()):
+        raise ValueError("no bucket results to plot")
+    names: list[str] = []
+    for scheme_rows in rows.values():
+        for r in scheme_rows:
+            if r[0] not in names:
+                names.append(r[0])
+    from bocurriculum.report.tables import bucket_names
+
+    names = bucket_names(names, setting) or names
+    schemes = _ordered(rows)
+    width = 0.8 / len(schemes)
+    fig = Figure(figsize=(7.0, 4.2), layout="constrained")
+    ax = fig.subplots()
+    for s, scheme in enumerate(schemes):
+        by_name = {r[0]: r for r in rows[scheme]}
+        xs, means, err = [], [], [[], []]
+        for i, name in enumerate(names):
+            if name in by_name:
+                _, mean, lo, hi, _ = by_name[name]
+                xs.append(i + (s - (len(schemes) - 1) / 2) * width)
+                means.append(mean)
+                err[0].append(mean - lo)
+                err[1].append(hi - mean)
+        ax.bar(xs, means, width=width * 0.92, color=_color(scheme), label=_label(scheme),
+               yerr=np.array(err), capsize=3, error_kw={"elinewidth": 1.0})
+    ax.set_xticks(range(len(names)))
+    ax.set_xticklabels([set_label(n, setting).replace(" [", "\n[") for n in names], fontsize=8)
+    ax.axhline(0, color="black", linewidth=0.6)
+    ax.set_ylabel("mean test return (95% CI)")
+    ax.set_title("Test return per difficulty level ψ = [κ, p]")
+    ax.grid(axis="y", alpha=0.3)
+    ax.legend(fontsize=8)
+    return _save(fig, out_path)
+
+
+# --------------------------------------------------------------------------- BO figures
+def plot_bo_progress(trials: Sequence[Any], out_path: str | Path,
+                     best_id: int | None = None) -> Path:
+    """Objective of each trial (warm-up and BO marked apart) with the best-so-far line.
+
+    Args:
+        trials: ``TrialRecord``-like objects (``id``, ``phase``, ``status``, ``objective``).
+        out_path: the PNG to write.
+        best_id: the chosen trial, drawn as a star.
+
+    Raises:
+        ValueError: if no trial is done.
+    """
+    done = [t for t in trials if t.status == "done" and t.objective is not None]
+    if not done:
+        raise ValueError("no finished BO trials to plot")
+    done.sort(key=lambda t: t.id)
+    fig = Figure(figsize=(7.0, 4.2), layout="constrained")
+    ax = fig.subplots()
+    ids = np.array([t.id for t in done])
+    obj = np.array([t.objective for t in done], dtype=float)
+    for phase, marker, color, label in (("warmup", "s", "#ff7f0e", "warm-up trial"),
+                                        ("bo", "o", "#d62728", "BO trial")):
+        sel = np.array([t.phase == phase for t in done])
+        if sel.any():
+            ax.scatter(ids[sel], obj[sel], marker=marker, color=color, s=36, zorder=3,
+                       label=label)
+    ax.step(ids, np.maximum.accumulate(obj), where="post", color="black", linewidth=1.4,
+            label="best so far")
+    warm = [t.id for t in trials if t.phase == "warmup"]
+    bo = [t.id for t in trials if t.phase == "bo"]
+    if warm and bo:
+        ax.axvline((max(warm) + min(bo)) / 2, color="gray", linestyle=":", linewidth=1.0)
+        ax.text((max(warm) + min(bo)) / 2, 0.02, " warm-up | BO ", transform=ax.get_xaxis_transform(),
+                ha="center", va="bottom", fontsize=8, color="gray",
+                bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.8})
+    failed = [t.id for t in trials if t.status == "failed"]
+    if failed:
+        ax.scatter(failed, np.full(len(failed), np.nanmin(obj)), marker="x", color="black",
+                   s=36, zorder=3, label="failed trial")
+    if best_id is not None and best_id in set(ids.tolist()):
+        y = obj[ids.tolist().index(best_id)]
+        ax.scatter([best_id], [y], marker="*", s=220, color="gold", edgecolor="black",
+                   zorder=4, label=f"chosen (trial {best_id})")
+    ax.set_xlabel("trial")
+    ax.set_ylabel("objective (validation return)")
+    ax.set_title("Curriculum search progress")
+    ax.xaxis.get_major_locator().set_params(integer=True)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="best")
+    return _save(fig, out_path)
+
+
+def plot_posterior(pairs: Sequence[PosteriorPair], out_path: str | Path,
+                   X: np.ndarray | None = None, y: np.ndarray | None = None) -> Path:
+    """GP posterior mean and std over each pair of changepoints, evaluated points on top.
+
+    Args:
+        pairs: the slices, as :func:`bocurriculum.report.study.posterior_pairs` returns.
+        out_path: the PNG to write.
+        X: evaluated points, shape ``(m, d)``; projected on each pair.
+        y: their objectives; the best is drawn as a star.
+
+    Raises:
+        ValueError: if ``pairs`` is empty.
+    """
+    if not pairs:
+        raise ValueError("no posterior slices to plot")
+    fig = Figure(figsize=(9.0, 3.4 * len(pairs)), layout="constrained")
+    axes = np.atleast_2d(fig.subplots(len(pairs), 2, squeeze=False))
+    X = None if X is None or np.size(X) == 0 else np.atleast_2d(np.asarray(X, float))
+    best = int(np.nanargmax(y)) if X is not None and y is not None and np.size(y) else None
+    for r, pair in enumerate(pairs):
+        i, j = pair.dims
+        for c, (values, title, cmap) in enumerate(((pair.mean, "posterior mean", "viridis"),
+                                                   (pair.std, "posterior std", "magma"))):
+            ax = axes[r, c]
+            # values[a, b] is at (grid_i[a], grid_j[b]): x = t_i, y = t_j
+            mesh = ax.contourf(pair.grid_i, pair.grid_j, values.T, levels=20, cmap=cmap)
+            fig.colorbar(mesh, ax=ax, shrink=0.9)
+            if X is not None and X.shape[1] > max(i, j):
+                ax.scatter(X[:, i], X[:, j], s=22, color="white", edgecolor="black",
+                           linewidth=0.8, zorder=3, label="evaluated")
+                if best is not None:
+                    ax.scatter([X[best, i]], [X[best, j]], marker="*", s=200, color="gold",
+                               edgecolor="black", zorder=4, label="best")
+            ax.set_xlabel(f"t{i + 1} (episodes)")
+            ax.set_ylabel(f"t{j + 1} (episodes)")
+            ax.set_title(f"{title}: t{i + 1} × t{j + 1}", fontsize=10)
+            if r == 0 and c == 0 and X is not None:
+                ax.legend(fontsize=7, loc="upper left")
+    return _save(fig, out_path)

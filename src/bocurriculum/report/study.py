@@ -1,0 +1,404 @@
+"""Reading a study directory into one in-memory :class:`Study` (the only I/O of ``report/``
+besides writing the report itself).
+
+Layout read (written by the pipeline)::
+
+    STUDY/
+      study.json                 {"config": {...}, "setting": "both", "timings": {step: seconds}}
+      default/ manual/           training run dirs (bocurriculum.training.run)
+      search/journal.sqlite      the BO trials (bocurriculum.search.journal)
+      search/trials/trial_NNN/   training run dir of each trial
+      search/best.json           {"trial": id, "point": [...], "objective": y, "run_dir": "..."}
+      search/posterior.npz       optional, see :func:`posterior_arrays`
+      eval/summary.json          {scheme: {set_name: summary}}
+      eval/{scheme}_{set}.csv    per-episode results, the same seeds in the same order per scheme
+      eval/bo_hard.gif           optional video of the BO agent
+
+Every piece is optional: what is missing or unreadable is left empty and described in
+:attr:`Study.notes`, so that a report can be built from a study that is still running.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import re
+import sqlite3
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from bocurriculum.curriculum import Curriculum
+from bocurriculum.errors import BocurriculumError, ConfigError
+from bocurriculum.evaluation.metrics import EpisodeResult, read_csv, summarize
+
+SCHEMES = ("default", "manual", "bo")
+"""Training schemes of a study, in the paper's order."""
+
+_CSV_NAME = re.compile(r"^(default|manual|bo)_(.+)\.csv$")
+_PAIR_KEY = re.compile(r"^mean_(\d+)_?(\d+)$")
+
+
+@dataclass(frozen=True)
+class RunData:
+    """One training run as read from its run directory.
+
+    Attributes:
+        path: the run directory.
+        curriculum: its curriculum, or None if ``curriculum.json`` is missing.
+        episodes: columns of ``episodes.csv`` as float arrays (``episode``, ``timestep``,
+            ``return``, ...), one entry per training episode.
+        evaluations: columns of ``evaluations.csv`` (``episode``, ``return_mean``,
+            ``return_std``, ...), one entry per validation.
+        summary: ``summary.json`` (empty while the run is unfinished).
+    """
+
+    path: Path
+    curriculum: Curriculum | None
+    episodes: Mapping[str, np.ndarray]
+    evaluations: Mapping[str, np.ndarray]
+    summary: Mapping[str, Any]
+
+    @property
+    def finished(self) -> bool:
+        """Whether the run wrote its ``summary.json``."""
+        return bool(self.summary)
+
+
+@dataclass(frozen=True)
+class Study:
+    """Everything the report needs from a study directory.
+
+    Attributes:
+        root: the study directory.
+        config: ``StudyConfig.to_dict()`` as stored in ``study.json`` (empty if missing).
+        setting: the curriculum setting (``both``, ``turn_rate`` or ``obstacles``).
+        timings: wall-clock seconds per pipeline step.
+        runs: training runs by scheme (``default``, ``manual``, ``bo``: the best trial's run).
+        trials: every BO trial in the journal, in id order (``TrialRecord`` objects).
+        best: ``search/best.json`` or, without it, the best done trial; None if no trial is done.
+        posterior: arrays of ``search/posterior.npz`` (see :func:`posterior_arrays`), or None.
+        eval_summary: ``{scheme: {set_name: summary}}``, summaries as
+            :func:`bocurriculum.evaluation.metrics.summarize` returns.
+        eval_episodes: per-episode results by ``(scheme, set_name)``.
+        video: path of the BO agent's video, or None.
+        notes: what was missing or could not be read.
+    """
+
+    root: Path
+    config: Mapping[str, Any]
+    setting: str
+    timings: Mapping[str, float]
+    runs: Mapping[str, RunData]
+    trials: tuple[Any, ...]
+    best: Mapping[str, Any] | None
+    posterior: Mapping[str, np.ndarray] | None
+    eval_summary: Mapping[str, Mapping[str, Mapping[str, float]]]
+    eval_episodes: Mapping[tuple[str, str], list[EpisodeResult]]
+    video: Path | None
+    notes: tuple[str, ...] = field(default_factory=tuple)
+
+    def section(self, name: str) -> Mapping[str, Any]:
+        """One section of the stored configuration (``train``, ``search``, ...), or ``{}``."""
+        value = self.config.get(name, {})
+        return value if isinstance(value, Mapping) else {}
+
+
+def _read_columns(path: Path) -> dict[str, np.ndarray]:
+    """Columns of a CSV file as float arrays; ``True``/``False`` become 1/0, blanks NaN."""
+    if not path.exists():
+        return {}
+    with path.open(newline="") as f:
+        rows = list(csv.DictReader(f))
+    if not rows:
+        return {}
+
+    def num(v: str | None) -> float:
+        if v is None or v == "":
+            return math.nan
+        if v in ("True", "False"):
+            return float(v == "True")
+        try:
+            return float(v)
+        except ValueError:
+            return math.nan
+
+    return {k: np.array([num(r.get(k)) for r in rows]) for k in rows[0]}
+
+
+def _read_json(path: Path, notes: list[str]) -> Any:
+    if not path.exists():
+        return None
+    try:
+        return json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as err:
+        notes.append(f"{path} could not be read ({err}); ignored")
+        return None
+
+
+def load_run(run_dir: str | Path) -> RunData:
+    """Reads one training run directory (missing files give empty fields).
+
+    Raises:
+        FileNotFoundError: if ``run_dir`` is not a directory.
+    """
+    path = Path(run_dir)
+    if not path.is_dir():
+        raise FileNotFoundError(f"training run directory {path} does not exist")
+    curriculum = None
+    if (path / "curriculum.json").exists():
+        curriculum = Curriculum.load(path / "curriculum.json")
+    summary: dict[str, Any] = {}
+    if (path / "summary.json").exists():
+        summary = json.loads((path / "summary.json").read_text())
+    return RunData(
+        path=path,
+        curriculum=curriculum,
+        episodes=_read_columns(path / "episodes.csv"),
+        evaluations=_read_columns(path / "evaluations.csv"),
+        summary=summary,
+    )
+
+
+def _load_trials(search: Path, notes: list[str]) -> tuple[Any, ...]:
+    path = search / "journal.sqlite"
+    if not path.exists():
+        notes.append("no BO search journal (search/journal.sqlite): the BO search has not run")
+        return ()
+    try:
+        from bocurriculum.search.journal import Journal
+
+        with Journal(path) as journal:
+            return tuple(journal.trials())
+    except (sqlite3.Error, ImportError, OSError, ValueError) as err:
+        notes.append(f"the BO journal {path} could not be read ({err}); trials omitted")
+        return ()
+
+
+def _best_from_trials(trials: Sequence[Any]) -> dict[str, Any] | None:
+    done = [t for t in trials if t.status == "done" and t.objective is not None]
+    if not done:
+        return None
+    best = max(done, key=lambda t: (t.objective, -t.id))
+    return {"trial": best.id, "point": list(best.point), "objective": best.objective}
+
+
+def _trial_dir(search: Path, trial_id: int) -> Path | None:
+    for candidate in sorted((search / "trials").glob("trial_*")):
+        suffix = candidate.name[len("trial_"):]
+        if suffix.isdigit() and int(suffix) == int(trial_id) and candidate.is_dir():
+            return candidate
+    return None
+
+
+def _bo_run_dir(root: Path, best: Mapping[str, Any] | None) -> Path | None:
+    if best is None:
+        return None
+    if best.get("run_dir"):
+        stored = Path(best["run_dir"])
+        for candidate in (stored, root / stored, root / "search" / stored):
+            if candidate.is_dir():
+                return candidate
+    if best.get("trial") is not None:
+        return _trial_dir(root / "search", int(best["trial"]))
+    return None
+
+
+def _load_posterior(path: Path, notes: list[str]) -> dict[str, np.ndarray] | None:
+    if not path.exists():
+        return None
+    try:
+        with np.load(path) as data:
+            return {k: np.asarray(data[k]) for k in data.files}
+    except (OSError, ValueError) as err:
+        notes.append(f"{path} could not be read ({err}); posterior figure omitted")
+        return None
+
+
+def _load_eval(root: Path, notes: list[str]):
+    eval_dir = root / "eval"
+    summary: dict[str, dict[str, dict[str, float]]] = {}
+    episodes: dict[tuple[str, str], list[EpisodeResult]] = {}
+    if not eval_dir.is_dir():
+        notes.append("no evaluation results (eval/): the final evaluation has not run")
+        return summary, episodes
+    stored = _read_json(eval_dir / "summary.json", notes) or {}
+    for scheme, sets in stored.items():
+        if isinstance(sets, Mapping):
+            summary[scheme] = {name: dict(s) for name, s in sets.items() if isinstance(s, Mapping)}
+    for path in sorted(eval_dir.glob("*.csv")):
+        match = _CSV_NAME.match(path.name)
+        if not match:
+            continue
+        try:
+            results = read_csv(path)
+        except (KeyError, ValueError, OSError) as err:
+            notes.append(f"{path} could not be read ({err}); ignored")
+            continue
+        if not results:
+            continue
+        scheme, set_name = match.groups()
+        episodes[(scheme, set_name)] = results
+        # the summary is recomputed where summary.json lacks it (e.g. a partial evaluation)
+        summary.setdefault(scheme, {}).setdefault(set_name, summarize(results))
+    return summary, episodes
+
+
+def load_study(study_dir: str | Path) -> Study:
+    """Reads a study directory; every missing piece is left empty and noted.
+
+    Args:
+        study_dir: the directory a ``bocurriculum run`` wrote.
+
+    Returns:
+        A :class:`Study`.
+
+    Raises:
+        FileNotFoundError: if ``study_dir`` is not a directory.
+        BocurriculumError: if it holds none of the pieces of a study.
+    """
+    root = Path(study_dir)
+    if not root.is_dir():
+        raise FileNotFoundError(f"study directory {root} does not exist")
+    notes: list[str] = []
+    meta = _read_json(root / "study.json", notes)
+    if meta is None:
+        notes.append("no study.json: configuration and timings unknown")
+        meta = {}
+    config = meta.get("config") or {}
+    setting = str(meta.get("setting") or config.get("setting") or "both")
+    timings = {str(k): float(v) for k, v in (meta.get("timings") or {}).items()
+               if isinstance(v, (int, float)) and not isinstance(v, bool)}
+
+    runs: dict[str, RunData] = {}
+    for scheme in ("default", "manual"):
+        if (root / scheme).is_dir():
+            runs[scheme] = load_run(root / scheme)
+        else:
+            notes.append(f"no {scheme} training run ({scheme}/)")
+
+    search = root / "search"
+    trials = _load_trials(search, notes)
+    best = _read_json(search / "best.json", notes)
+    if best is None:
+        best = _best_from_trials(trials)
+        if best is not None:
+            notes.append("no search/best.json: the best done trial of the journal is shown")
+    bo_dir = _bo_run_dir(root, best)
+    if bo_dir is not None:
+        runs["bo"] = load_run(bo_dir)
+    elif best is not None:
+        notes.append(f"the run directory of the best BO trial {best.get('trial')} was not found")
+
+    posterior = _load_posterior(search / "posterior.npz", notes)
+    eval_summary, eval_episodes = _load_eval(root, notes)
+    video = root / "eval" / "bo_hard.gif"
+
+    if not (meta or runs or trials or eval_summary):
+        raise BocurriculumError(
+            f"{root} holds no study (no study.json, no training runs, no search journal, no "
+            "evaluation); pass the directory that `bocurriculum run --out DIR` wrote"
+        )
+    return Study(
+        root=root,
+        config=config,
+        setting=setting,
+        timings=timings,
+        runs=runs,
+        trials=trials,
+        best=best,
+        posterior=posterior,
+        eval_summary=eval_summary,
+        eval_episodes=eval_episodes,
+        video=video if video.exists() else None,
+        notes=tuple(notes),
+    )
+
+
+# ---------------------------------------------------------------------------- posterior
+def posterior_arrays(grids: Sequence[Any], X: Any | None = None, y: Any | None = None
+                     ) -> dict[str, np.ndarray]:
+    """The arrays of ``search/posterior.npz`` from 2-D posterior slices.
+
+    The pipeline writes the file with
+    ``np.savez(path, **posterior_arrays([posterior_grid(bo, (i, j)) for i, j in pairs], bo.X, bo.y))``.
+
+    Args:
+        grids: :class:`bocurriculum.search.optimizer.PosteriorGrid` objects (or anything with
+            ``dims``, ``axis_i``, ``axis_j``, ``mean``, ``std``), one per pair of changepoints.
+        X: evaluated points, shape ``(m, d)`` (default: none).
+        y: their objectives, shape ``(m,)``.
+
+    Returns:
+        ``{"mean_ij", "std_ij"}`` (``n_i x n_j``; ``[a, b]`` is at ``grid_i[a], grid_j[b]``) for
+        each pair, ``grid_i`` for each coordinate, ``fixed_ij`` (the full point the other
+        coordinates are held at) where known, and ``X``, ``y``.
+
+    Raises:
+        ConfigError: if shapes disagree.
+    """
+    out: dict[str, np.ndarray] = {}
+    for g in grids:
+        i, j = (int(v) for v in g.dims)
+        mean, std = np.asarray(g.mean, float), np.asarray(g.std, float)
+        ai, aj = np.asarray(g.axis_i, float), np.asarray(g.axis_j, float)
+        if mean.shape != (len(ai), len(aj)) or std.shape != mean.shape:
+            raise ConfigError(
+                f"posterior pair ({i}, {j}): mean and std must have shape "
+                f"(len(axis_i), len(axis_j)) = {(len(ai), len(aj))}; got {mean.shape}, {std.shape}"
+            )
+        out[f"mean_{i}{j}"], out[f"std_{i}{j}"] = mean, std
+        out[f"grid_{i}"], out[f"grid_{j}"] = ai, aj
+        if getattr(g, "fixed", None) is not None:
+            out[f"fixed_{i}{j}"] = np.asarray(g.fixed, float)
+    if X is not None:
+        out["X"] = np.asarray(X, float).reshape(len(np.asarray(X)), -1)
+        out["y"] = np.asarray(y if y is not None else np.full(len(out["X"]), np.nan), float)
+    return out
+
+
+@dataclass(frozen=True)
+class PosteriorPair:
+    """One 2-D slice of the GP posterior, ready to plot.
+
+    Attributes:
+        dims: the coordinates ``(i, j)``.
+        grid_i, grid_j: axis values, shapes ``(n_i,)`` and ``(n_j,)``.
+        mean, std: shape ``(n_i, n_j)``; ``[a, b]`` is at ``grid_i[a], grid_j[b]``.
+    """
+
+    dims: tuple[int, int]
+    grid_i: np.ndarray
+    grid_j: np.ndarray
+    mean: np.ndarray
+    std: np.ndarray
+
+
+def posterior_pairs(arrays: Mapping[str, np.ndarray]) -> list[PosteriorPair]:
+    """The pairs stored in ``posterior.npz`` arrays (see :func:`posterior_arrays`).
+
+    Keys ``mean_ij``/``mean_i_j`` are accepted, and axes as ``grid_i`` or ``grid_ij_i``.
+    Pairs whose arrays are missing or inconsistent are skipped.
+    """
+    pairs = []
+    for key in sorted(arrays):
+        match = _PAIR_KEY.match(key)
+        if not match:
+            continue
+        i, j = int(match.group(1)), int(match.group(2))
+        tag = key[len("mean_"):]
+        std = arrays.get(f"std_{tag}")
+        gi = arrays.get(f"grid_{tag}_{i}", arrays.get(f"grid_{i}"))
+        gj = arrays.get(f"grid_{tag}_{j}", arrays.get(f"grid_{j}"))
+        mean = np.asarray(arrays[key], float)
+        if std is None or gi is None or gj is None:
+            continue
+        gi, gj, std = np.ravel(gi).astype(float), np.ravel(gj).astype(float), np.asarray(std, float)
+        if mean.shape != (len(gi), len(gj)) or std.shape != mean.shape:
+            continue
+        pairs.append(PosteriorPair((i, j), gi, gj, mean, std))
+    return pairs

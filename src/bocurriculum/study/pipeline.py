@@ -1,0 +1,311 @@
+"""The paper's whole study, resumable step by step.
+
+``run_study`` trains PPO-Default and the manual curriculum (at once, on the executor), runs
+the BO curriculum search, evaluates the three agents on the same test episodes, and writes the
+report. Each step leaves its results in the study directory and is skipped when they are
+there, so rerunning the same command continues where it stopped::
+
+    STUDY/study.json       the configuration (a different one is refused) and step timings
+    STUDY/default/         PPO-Default training run
+    STUDY/manual/          manual-curriculum training run
+    STUDY/search/          journal.sqlite, trials/, best.json, posterior.npz
+    STUDY/eval/            {scheme}_{set}.csv per-episode results, summary.json, bo_hard.gif
+    STUDY/report.md, report.html, figures/
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+from bocurriculum.config import StudyConfig, from_dict
+from bocurriculum.curriculum import DEFAULT_PARAMS, Curriculum, get_setting
+from bocurriculum.errors import ResumeError
+from bocurriculum.evaluation import SETTING_SETS, episode_specs, evaluate, summarize, write_csv
+from bocurriculum.study.trial import CurriculumTrial, Reevaluation, curriculum_lr
+from bocurriculum.training import ModelPolicy, TrainResult, train
+
+SCHEMES = ("default", "manual", "bo")
+
+
+def _write_json(path: Path, data) -> None:
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(data, indent=2))
+    os.replace(tmp, path)
+
+
+def default_curriculum(cfg: StudyConfig) -> Curriculum:
+    """PPO-Default trains on the default environment: kappa 0.31, p 0.05 (kappa 0.31 and p 0
+    in the turn-rate setting, whose environments have no obstacles)."""
+    params = dict(DEFAULT_PARAMS)
+    if cfg.setting == "turn_rate":
+        params["obstacle_prob"] = 0.0
+    return Curriculum.constant(params, cfg.train.episodes)
+
+
+def _train_baseline(config: dict, scheme: str, run_dir: str) -> dict:
+    """Worker entry point: train one baseline (module level, so it pickles)."""
+    cfg = from_dict(config)
+    if scheme == "default":
+        res = train(cfg, default_curriculum(cfg), run_dir, scheme="default", progress=False)
+    else:
+        cur = get_setting(cfg.setting).manual_curriculum(cfg.train.episodes)
+        res = train(cfg, cur, run_dir, learning_rate=curriculum_lr(cfg), scheme="manual",
+                    progress=False)
+    return {"run_dir": res.run_dir, "wall_seconds": res.wall_seconds}
+
+
+def _count_rows(path: Path) -> int:
+    try:
+        with path.open() as f:
+            return max(sum(1 for _ in f) - 1, 0)
+    except FileNotFoundError:
+        return 0
+
+
+class Study:
+    """A study directory and the steps that fill it."""
+
+    def __init__(self, cfg: StudyConfig, out: str | Path, progress: bool = True):
+        self.cfg = cfg
+        self.dir = Path(out)
+        self.progress = progress
+        self.sets = SETTING_SETS[cfg.setting]
+
+    # ------------------------------------------------------------------ bookkeeping
+    def _meta(self) -> dict:
+        path = self.dir / "study.json"
+        return json.loads(path.read_text()) if path.exists() else {}
+
+    def open(self) -> None:
+        self.dir.mkdir(parents=True, exist_ok=True)
+        meta = self._meta()
+        config = json.loads(json.dumps(self.cfg.to_dict()))
+        if meta and meta["config"] != config:
+            diff = sorted(k for k in config if meta["config"].get(k) != config[k])
+            raise ResumeError(
+                f"{self.dir} holds a study with another configuration (differs in {diff}); "
+                "use another --out directory, or the same preset and --config as before"
+            )
+        if not meta:
+            _write_json(self.dir / "study.json",
+                        {"config": config, "setting": self.cfg.setting, "timings": {}})
+
+    def _timing(self, step: str, seconds: float) -> None:
+        meta = self._meta()
+        meta["timings"][step] = round(seconds + meta["timings"].get(step, 0.0), 1)
+        _write_json(self.dir / "study.json", meta)
+
+    def say(self, text: str) -> None:
+        if self.progress:
+            print(text, flush=True)
+
+    def _executor(self):
+        from bocurriculum.executors import make_executor
+
+        s = self.cfg.search
+        return make_executor(s.executor, s.parallel, s.ray_address or None)
+
+    # ------------------------------------------------------------------ steps
+    def baselines(self) -> None:
+        """Train PPO-Default and the manual curriculum (concurrently when parallel > 1)."""
+        todo = [s for s in ("default", "manual") if not (self.dir / s / "summary.json").exists()]
+        if not todo:
+            self.say("baselines: done before, reused")
+            return
+        from tqdm.auto import tqdm
+
+        t0 = time.perf_counter()
+        total = self.cfg.train.episodes * len(todo)
+        bar = tqdm(total=total, desc=f"baselines ({', '.join(todo)})", unit="ep",
+                   disable=not self.progress, dynamic_ncols=True)
+        with self._executor() as ex:
+            for scheme in todo:
+                ex.submit(scheme, _train_baseline, self.cfg.to_dict(), scheme,
+                          str(self.dir / scheme))
+            left = set(todo)
+            while left:
+                for outcome in ex.wait(timeout=2.0):
+                    left.discard(outcome.key)
+                    if not outcome.ok:
+                        bar.close()
+                        raise RuntimeError(f"training {outcome.key} failed:\n{outcome.value}")
+                done = sum(min(_count_rows(self.dir / s / "episodes.csv"), self.cfg.train.episodes)
+                           for s in todo)
+                bar.n = done
+                bar.refresh()
+        bar.close()
+        self._timing("baselines", time.perf_counter() - t0)
+
+    def search(self):
+        """The BO curriculum search; writes ``search/best.json`` and ``posterior.npz``."""
+        from bocurriculum.search.journal import Journal
+        from bocurriculum.search.loop import run_search
+        from bocurriculum.search.optimizer import CurriculumBO
+        from bocurriculum.search.space import warmup_points
+
+        cfg, s = self.cfg, self.cfg.search
+        setting = get_setting(cfg.setting)
+        sdir = self.dir / "search"
+        sdir.mkdir(parents=True, exist_ok=True)
+        best_path = sdir / "best.json"
+        if best_path.exists():
+            self.say("search: done before, reused")
+            return json.loads(best_path.read_text())
+        bounds = setting.scaled_bounds(cfg.train.episodes)
+        optimizer = CurriculumBO(
+            bounds, setting.scaled_length_scales(cfg.train.episodes),
+            ucb_lambda=s.ucb_lambda or setting.ucb_lambda, seed=cfg.train.seed,
+            fit_length_scales=s.fit_length_scales,
+        )
+        warm = warmup_points(bounds, s.n_warmup)
+        t0 = time.perf_counter()
+        objective = CurriculumTrial(cfg.to_dict(), str(sdir))
+        reeval = Reevaluation(cfg.to_dict(), s.reeval_episodes) if s.reeval_top_k else None
+        with Journal(sdir / "journal.sqlite") as journal, self._executor() as ex:
+            result = run_search(
+                objective, optimizer, journal, ex, warm, s.n_trials, parallel=s.parallel,
+                max_retries=s.max_retries, progress=self.progress,
+                config={"train": cfg.to_dict()["train"], "ppo": cfg.to_dict()["ppo"],
+                        "env": cfg.to_dict()["env"], "objective": s.objective,
+                        "objective_k": s.objective_k, "seeds": s.seeds},
+                reevaluate=reeval, top_k=max(s.reeval_top_k, 1),
+            )
+            done = journal.completed()
+        if result.best is None:
+            raise RuntimeError("the search finished without a single successful trial")
+        self._save_posterior(bounds, setting, done, sdir)
+        best = {"trial": result.best.id, "point": list(result.best.point),
+                "objective": result.best.objective,
+                "run_dir": result.best.artefacts["run_dir"],
+                "reevaluated": {str(k): v for k, v in result.reevaluated.items()}}
+        _write_json(best_path, best)
+        self._timing("search", time.perf_counter() - t0)
+        return best
+
+    def _save_posterior(self, bounds, setting, done, sdir: Path, n: int = 40) -> None:
+        """GP posterior over each pair of changepoints (the others at the best point)."""
+        from bocurriculum.search.optimizer import CurriculumBO
+
+        s = self.cfg.search
+        opt = CurriculumBO(bounds, setting.scaled_length_scales(self.cfg.train.episodes),
+                           ucb_lambda=s.ucb_lambda or setting.ucb_lambda, seed=self.cfg.train.seed,
+                           fit_length_scales=s.fit_length_scales)
+        X = np.array([t.point for t in done], dtype=float)
+        y = np.array([t.objective for t in done], dtype=float)
+        opt.tell(X.tolist(), y.tolist())
+        best = X[int(np.argmax(y))]
+        arrays = {"X": X, "y": y, "bounds": np.array(bounds, dtype=float)}
+        d = len(bounds)
+        for i in range(d):
+            for j in range(i + 1, d):
+                gi = np.linspace(*bounds[i], n)
+                gj = np.linspace(*bounds[j], n)
+                grid = np.tile(best, (n * n, 1))
+                grid[:, i] = np.repeat(gi, n)
+                grid[:, j] = np.tile(gj, n)
+                mean, std = opt.posterior(grid)
+                arrays[f"mean_{i}{j}"] = mean.reshape(n, n)
+                arrays[f"std_{i}{j}"] = std.reshape(n, n)
+                arrays[f"grid_{i}{j}_i"] = gi
+                arrays[f"grid_{i}{j}_j"] = gj
+        np.savez(sdir / "posterior.npz", **arrays)
+
+    def _model(self, scheme: str) -> str:
+        run_dir = (self.dir / scheme) if scheme != "bo" else Path(
+            json.loads((self.dir / "search" / "best.json").read_text())["run_dir"])
+        return str(TrainResult.load(run_dir).best_model)
+
+    def evaluation_jobs(self) -> list[tuple[str, str, str, int]]:
+        """``(scheme, set name, file label, episodes)`` of the final evaluation."""
+        e, sets = self.cfg.eval, self.sets
+        jobs = []
+        for scheme in SCHEMES:
+            jobs.append((scheme, sets.easy, "easy", e.test_episodes))
+            jobs.append((scheme, sets.hard, "hard", e.test_episodes))
+            if e.compare_stochastic:
+                jobs.append((scheme, sets.hard, "hard_stochastic", e.test_episodes))
+            for i, b in enumerate(sets.buckets):
+                jobs.append((scheme, b, f"bucket{i + 1}", e.bucket_episodes))
+        return jobs
+
+    def evaluate(self) -> dict:
+        """Every scheme on the same test episodes; per-episode CSVs and ``summary.json``."""
+        from tqdm.auto import tqdm
+
+        edir = self.dir / "eval"
+        edir.mkdir(exist_ok=True)
+        summary_path = edir / "summary.json"
+        summary = json.loads(summary_path.read_text()) if summary_path.exists() else {}
+        jobs = [j for j in self.evaluation_jobs() if j[2] not in summary.get(j[0], {})]
+        if not jobs:
+            self.say("evaluation: done before, reused")
+            return summary
+        t0 = time.perf_counter()
+        bar = tqdm(total=sum(j[3] for j in jobs), desc="evaluate", unit="ep",
+                   disable=not self.progress, dynamic_ncols=True)
+        e = self.cfg.eval
+        for scheme, set_name, label, n in jobs:
+            bar.set_postfix_str(f"{scheme} {label}")
+            mode = "stochastic" if label == "hard_stochastic" else e.policy_mode
+            specs = episode_specs(set_name, n, "test")
+            results = evaluate(specs, ModelPolicy(path=self._model(scheme), mode=mode),
+                               self.cfg.env.kwargs(), workers=e.workers, batch_size=e.batch_size,
+                               progress=bar.update)
+            write_csv(results, edir / f"{scheme}_{label}.csv")
+            summary.setdefault(scheme, {})[label] = {"set": set_name, "mode": mode,
+                                                     **summarize(results)}
+            _write_json(summary_path, summary)  # after each job: a kill loses one job at most
+        bar.close()
+        self._timing("evaluation", time.perf_counter() - t0)
+        return summary
+
+    def video(self, max_frames: int = 250) -> Path | None:
+        """A GIF of the BO agent on a hard test track (every other frame)."""
+        path = self.dir / "eval" / "bo_hard.gif"
+        if path.exists() or not self.cfg.eval.video:
+            return path if path.exists() else None
+        import gymnasium as gym
+        import imageio.v3 as iio
+
+        from bocurriculum.envs import ENV_ID
+
+        spec = episode_specs(self.sets.hard, 1, "test")[0]
+        env = gym.make(ENV_ID, **self.cfg.env.kwargs(), render_mode="rgb_array")
+        obs, _ = env.reset(seed=spec.seed, options={"turn_rate": 0.71, "obstacle_prob": 0.13}
+                           if self.cfg.setting == "both" else None)
+        act = ModelPolicy(path=self._model("bo"), mode=self.cfg.eval.policy_mode)([env])
+        frames = []
+        for t in range(max_frames * 2):
+            obs, _, term, trunc, _ = env.step(act(obs[None], np.ones(1, bool))[0])
+            if t % 2 == 0:
+                frames.append(env.render())
+            if term or trunc:
+                break
+        env.close()
+        iio.imwrite(path, np.stack(frames), duration=40, loop=0)
+        return path
+
+    def report(self) -> dict:
+        from bocurriculum.report.build import build_report
+
+        return build_report(self.dir)
+
+
+def run_study(cfg: StudyConfig, out: str | Path, progress: bool = True) -> Path:
+    """Run (or resume) the whole study into ``out``; returns the report path."""
+    study = Study(cfg, out, progress)
+    study.open()
+    study.baselines()
+    study.search()
+    study.evaluate()
+    try:
+        study.video()
+    except ImportError as err:  # the fast renderer is needed for frames
+        study.say(f"video skipped: {err}")
+    paths = study.report()
+    return Path(paths.get("report.md", study.dir / "report.md"))

@@ -1,0 +1,89 @@
+"""One BO trial: train PPO with the curriculum of a changepoint vector, return its objective.
+
+This is the only place where the search meets RL: :class:`CurriculumTrial` is the picklable
+``objective(point, trial_id, attempt)`` handed to :func:`bocurriculum.search.loop.run_search`.
+Each trial trains in ``SEARCH/trials/trial_NNN`` (one subdirectory per seed for
+``mean_seeds``); an interrupted attempt resumes from the checkpoints there.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from bocurriculum.config import StudyConfig, from_dict
+from bocurriculum.curriculum import get_setting
+from bocurriculum.evaluation import episode_specs, evaluate, summarize
+from bocurriculum.training import ModelPolicy, TrainResult, train
+
+# Validation episodes of the final-evaluation objective and of re-evaluations: offsets that
+# never meet the periodic validation episodes (offset 0) nor each other.
+FINAL_EVAL_OFFSET = 100_000
+REEVAL_OFFSET = 200_000
+
+
+def curriculum_lr(cfg: StudyConfig) -> float:
+    return cfg.ppo.curriculum_learning_rate or get_setting(cfg.setting).learning_rate
+
+
+def objective_from(result: TrainResult, kind: str, k: int) -> float:
+    """The periodic-validation objectives: ``max_last`` or ``mean_last`` of the last ``k``."""
+    last = result.validation_means()[-k:]
+    if not last:
+        raise RuntimeError(f"{result.run_dir}: no validation evaluations to score")
+    return float(np.max(last) if kind in ("max_last", "mean_seeds") else np.mean(last))
+
+
+@dataclass(frozen=True)
+class CurriculumTrial:
+    """The BO objective. ``config`` is ``StudyConfig.to_dict()`` (plain data, picklable)."""
+
+    config: dict
+    search_dir: str
+
+    def trial_dir(self, trial_id: int) -> Path:
+        return Path(self.search_dir) / "trials" / f"trial_{trial_id:03d}"
+
+    def __call__(self, point: list[int], trial_id: int, attempt: int) -> dict:
+        cfg = from_dict(self.config)
+        s = cfg.search
+        curriculum = get_setting(cfg.setting).curriculum(point, budget=cfg.train.episodes)
+        seeds = [cfg.train.seed + i for i in range(s.seeds if s.objective == "mean_seeds" else 1)]
+        results = []
+        for seed in seeds:
+            run_dir = self.trial_dir(trial_id)
+            if len(seeds) > 1:
+                run_dir = run_dir / f"seed{seed}"
+            results.append(train(cfg, curriculum, run_dir, learning_rate=curriculum_lr(cfg),
+                                 scheme=f"bo-trial-{trial_id}", seed=seed, progress=False))
+        if s.objective == "final_eval":
+            specs = episode_specs("hard", s.final_eval_episodes, "validation", FINAL_EVAL_OFFSET)
+            policy = ModelPolicy(path=results[0].final_model, mode=cfg.eval.policy_mode)
+            value = summarize(evaluate(specs, policy, cfg.env.kwargs()))["return_mean"]
+        else:
+            value = float(np.mean([objective_from(r, s.objective, s.objective_k) for r in results]))
+        return {
+            "objective": value,
+            "validation": [r.validation_means() for r in results],
+            "wall_seconds": sum(r.wall_seconds for r in results),
+            "artefacts": {"run_dir": results[0].run_dir, "best_model": results[0].best_model,
+                          "final_model": results[0].final_model},
+        }
+
+
+@dataclass(frozen=True)
+class Reevaluation:
+    """Scores a finished trial's best model on fresh validation episodes (top-k re-check)."""
+
+    config: dict
+    episodes: int
+
+    def __call__(self, trial) -> float:
+        cfg = from_dict(self.config)
+        specs = episode_specs("hard", self.episodes, "validation", REEVAL_OFFSET)
+        policy = ModelPolicy(path=trial.artefacts["best_model"], mode=cfg.eval.policy_mode)
+        return summarize(evaluate(specs, policy, cfg.env.kwargs(), workers=cfg.eval.workers))[
+            "return_mean"
+        ]

@@ -1,0 +1,66 @@
+import pytest
+
+from bocurriculum.curriculum import Curriculum, get_setting
+from bocurriculum.errors import ConfigError
+
+BOTH = get_setting("both")
+
+
+def test_paper_manual_curriculum_reads_as_table_ii():
+    rows = BOTH.manual_curriculum().table()
+    assert rows == [
+        ("0-197", "[0.31, 0.05]"),
+        ("198-395", "[0.41, 0.07]"),
+        ("396-774", "[0.51, 0.09]"),
+        ("775-1000", "[0.61, 0.11]"),
+    ]
+
+
+def test_stage_index_switches_exactly_at_changepoints():
+    c = BOTH.curriculum([161, 418, 737])
+    assert [c.stage_index(n) for n in (0, 160, 161, 417, 418, 736, 737, 5000)] == [
+        0, 0, 1, 1, 2, 2, 3, 3]
+
+
+@pytest.mark.parametrize(
+    "cps, match",
+    [
+        ([400, 300, 900], r"strictly increasing within \(0, 1000\); got \[400, 300, 900\]"),
+        ([100, 200, 1000], "strictly increasing"),
+        ([0, 200, 300], "strictly increasing"),
+        ([100, 200], "2 changepoints need 3 parameter sets; got 4"),
+        ([100.5, 200, 300], "integers"),
+    ],
+)
+def test_bad_changepoints_are_rejected_with_the_fix(cps, match):
+    with pytest.raises(ConfigError, match=match):
+        BOTH.curriculum(cps)
+
+
+def test_unknown_or_out_of_range_parameters():
+    with pytest.raises(ConfigError, match="unknown env parameter 'friction'"):
+        Curriculum.constant({"friction": 1.0}, 10)
+    with pytest.raises(ConfigError, match=r"obstacle_prob must be in \[0.0, 1.0\]; got 1.5"):
+        Curriculum.constant({"obstacle_prob": 1.5}, 10)
+    with pytest.raises(ConfigError, match="unit"):
+        Curriculum(Curriculum.constant({"turn_rate": 0.3}, 10).stages, 10, unit="epochs")
+
+
+@pytest.mark.parametrize("suffix", [".json", ".toml"])
+def test_round_trip_json_and_toml(tmp_path, suffix):
+    c = BOTH.curriculum([161, 418, 737])
+    path = tmp_path / f"c{suffix}"
+    c.save(path)
+    assert Curriculum.load(path) == c
+
+
+def test_scaling_to_a_smaller_budget_keeps_fractions():
+    c = BOTH.manual_curriculum(300)
+    assert c.budget == 300 and c.changepoints == [59, 119, 232]
+    assert BOTH.scaled_bounds(300) == [(45, 75), (99, 135), (219, 249)]
+    assert BOTH.scaled_length_scales(300)[0] == pytest.approx(5.97)
+
+
+def test_unknown_setting():
+    with pytest.raises(ConfigError, match="setting must be one of"):
+        get_setting("weather")

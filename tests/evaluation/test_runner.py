@@ -1,0 +1,76 @@
+import math
+
+import numpy as np
+import pytest
+
+from bocurriculum.envs.scripted import TrackFollower
+from bocurriculum.evaluation import episode_specs, evaluate, read_csv, summarize, write_csv
+
+ENV = {"obs_type": "state", "frame_skip": 2}
+
+
+class Idle:
+    """Never moves: no tiles beyond the start, no collisions, never on grass."""
+
+    def __call__(self, envs):
+        return lambda obs, active: np.zeros((len(envs), 3), dtype=np.float32)
+
+
+class Followers:
+    """The scripted centre-line driver, one per env."""
+
+    def __init__(self, lateral=0.0):
+        self.lateral = lateral
+
+    def __call__(self, envs):
+        drivers = [TrackFollower(e, lateral=self.lateral) for e in envs]
+        return lambda obs, active: np.stack([d() for d in drivers])
+
+
+class GrassDriver:
+    """Full throttle, hard right: leaves the road at once."""
+
+    def __call__(self, envs):
+        return lambda obs, active: np.tile(np.array([1.0, 1.0, 0.0], np.float32), (len(envs), 1))
+
+
+def test_idle_policy_has_known_metrics():
+    res = evaluate(episode_specs("easy", 3), Idle(), ENV)
+    for r in res:
+        assert r.steps == 1000 and r.length == 500 and r.collisions == 0
+        assert r.grass_steps == 0 and not r.lap_complete
+        assert r.episode_return == pytest.approx(-100.0 + 1000.0 / r.tiles_total * r.tiles_visited)
+    s = summarize(res)
+    assert s["collisions"] == 0 and s["grass_fraction"] == 0 and s["lap_rate"] == 0
+
+
+def test_follower_drives_far_and_hits_obstacles_on_its_line():
+    res = evaluate(episode_specs("bucket5", 4), Followers(), ENV, batch_size=4)
+    s = summarize(res)
+    assert s["tiles_visited"] > 100
+    assert 0 < s["collision_ratio"] <= 1
+    assert all(r.collisions <= r.obstacles for r in res)
+
+
+def test_grass_driver_is_mostly_on_grass():
+    s = summarize(evaluate(episode_specs("easy", 2), GrassDriver(), ENV))
+    assert s["grass_fraction"] > 0.8
+
+
+def test_summary_matches_rows_and_csv_round_trip(tmp_path):
+    res = evaluate(episode_specs("hard", 5), Followers(lateral=2.0), ENV)
+    s = summarize(res)
+    assert s["return_mean"] == pytest.approx(np.mean([r.episode_return for r in res]))
+    ratios = [r.collisions / r.obstacles for r in res if r.obstacles]
+    assert s["collision_ratio"] == pytest.approx(np.mean(ratios)) if ratios else math.isnan(
+        s["collision_ratio"])
+    write_csv(res, tmp_path / "e.csv")
+    assert read_csv(tmp_path / "e.csv") == res
+
+
+def test_workers_give_the_same_results_in_the_same_order():
+    specs = episode_specs("hard", 4)
+    one = evaluate(specs, Followers(), {**ENV, "max_steps": 300}, workers=1, batch_size=2)
+    two = evaluate(specs, Followers(), {**ENV, "max_steps": 300}, workers=2, batch_size=2)
+    assert one == two
+    assert [r.seed for r in two] == [s.seed for s in specs]

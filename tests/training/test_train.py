@@ -1,0 +1,106 @@
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from bocurriculum.config import load_config
+from bocurriculum.curriculum import get_setting
+from bocurriculum.errors import ResumeError
+from bocurriculum.training import TrainResult, expected_clipped, train
+
+CFG = load_config("smoke")
+
+
+def read(path):
+    with open(path) as f:
+        return list(csv.DictReader(f))
+
+CUR = get_setting("both").manual_curriculum(CFG.train.episodes)
+ARTEFACTS = ["config.json", "curriculum.json", "episodes.csv", "evaluations.csv", "switches.json",
+             "model_best.zip", "model_final.zip", "summary.json", "checkpoint/model.zip",
+             "checkpoint/state.json"]
+
+
+def test_smoke_training_writes_every_artefact(tmp_path):
+    res = train(CFG, CUR, tmp_path / "run", scheme="manual", progress=False)
+    for name in ARTEFACTS:
+        assert (tmp_path / "run" / name).exists(), name
+    assert any((tmp_path / "run" / "tb").rglob("events.out.tfevents*"))
+    eps = read(tmp_path / "run" / "episodes.csv")
+    assert [int(r["episode"]) for r in eps] == list(range(len(eps)))
+    assert len(eps) == res.episodes >= 12
+    # Each episode ran on the psi of the stage that was in force when it started.
+    assert {int(r["stage"]) for r in eps} == {0, 1, 2, 3}
+    for row in eps:
+        psi = CUR.stages[int(row["stage"])].params
+        assert (float(row["turn_rate"]), float(row["obstacle_prob"])) == (
+            psi["turn_rate"], psi["obstacle_prob"])
+    assert [s["episode"] for s in res.switches][1:] == CUR.changepoints
+    evals = read(tmp_path / "run" / "evaluations.csv")
+    assert len(evals) == len(res.evaluations) >= 3
+    assert res.best_validation == pytest.approx(max(float(e["return_mean"]) for e in evals))
+    assert TrainResult.load(tmp_path / "run") == res
+
+
+def test_rerun_of_a_finished_run_does_nothing(tmp_path, capsys):
+    train(CFG, CUR, tmp_path / "run", progress=False)
+    mtime = os.path.getmtime(tmp_path / "run" / "model_final.zip")
+    res = train(CFG, CUR, tmp_path / "run", progress=True)
+    assert "already finished" in capsys.readouterr().out
+    assert os.path.getmtime(tmp_path / "run" / "model_final.zip") == mtime
+    assert res.episodes >= 12
+
+
+def test_other_config_in_the_same_dir_is_refused(tmp_path):
+    train(CFG, CUR, tmp_path / "run", progress=False)
+    with pytest.raises(ResumeError, match="different configuration"):
+        train(CFG, CUR, tmp_path / "run", learning_rate=1e-3, progress=False)
+
+
+SCRIPT = """
+import sys
+from bocurriculum.config import load_config
+from bocurriculum.curriculum import get_setting
+from bocurriculum.training import train
+cfg = load_config("smoke", overrides={"train": {"episodes": 40}})
+train(cfg, get_setting("both").manual_curriculum(40), sys.argv[1], scheme="manual",
+      progress=False)
+"""
+
+
+def test_resume_after_a_kill(tmp_path):
+    run = tmp_path / "run"
+    proc = subprocess.Popen([sys.executable, "-c", SCRIPT, str(run)])
+    deadline = time.time() + 120
+    state = run / "checkpoint" / "state.json"
+    while time.time() < deadline:
+        if state.exists() and json.loads(state.read_text())["episodes_logged"] >= 8:
+            break
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert not (run / "summary.json").exists()
+    saved = json.loads(state.read_text())
+    cfg = load_config("smoke", overrides={"train": {"episodes": 40}})
+    res = train(cfg, get_setting("both").manual_curriculum(40), run, scheme="manual",
+                progress=False)
+    assert res.resumed == 1
+    eps = read(run / "episodes.csv")
+    # Rows are contiguous: those logged after the checkpoint were dropped and redone.
+    assert [int(r["episode"]) for r in eps] == list(range(len(eps)))
+    assert len(eps) >= 40 and res.episodes == len(eps)
+    assert res.evaluations[: len(saved["evaluations"])] == saved["evaluations"]
+
+
+def test_expected_clipped_action_matches_monte_carlo():
+    rng = np.random.default_rng(0)
+    mu = np.array([-1.5, 0.2, 0.9, 3.0])
+    sigma = np.array([0.5, 1.0, 0.3, 2.0])
+    x = np.clip(mu + sigma * rng.standard_normal((400_000, 4)), 0.0, 1.0)
+    assert expected_clipped(mu, sigma, 0.0, 1.0) == pytest.approx(x.mean(0), abs=3e-3)
