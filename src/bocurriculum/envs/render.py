@@ -285,16 +285,12 @@ class _Shrinkable:
         self._cached = None
 
     def at(self, zoom: float, idx=None) -> np.ndarray:
-        if idx is None:
-            if self._zoom != zoom:
-                s = np.minimum(1.0 / zoom, self.cap)
-                self._cached = self.polys + self.U * s[:, None, None]
-                self._zoom = zoom
-            return self._cached
-        if self._zoom == zoom:
-            return self._cached[idx]
-        s = np.minimum(1.0 / zoom, self.cap[idx])
-        return self.polys[idx] + self.U[idx] * s[:, None, None]
+        """The polygons shrunk for ``zoom`` (all, or those at ``idx``)."""
+        if self._zoom != zoom:
+            s = np.minimum(1.0 / zoom, self.cap)
+            self._cached = self.polys + self.U * s[:, None, None]
+            self._zoom = zoom
+        return self._cached if idx is None else self._cached.take(idx, axis=0)
 
 
 class FrameRenderer:
@@ -364,9 +360,10 @@ class FrameRenderer:
             self._shrink_free = self._shrink_shared = 0.0
         self._init_grass()
         self._init_indicators()
-        self._text_cache: OrderedDict[str, tuple | None] = OrderedDict()
         self._font = None
         self._car_cache = None
+        self._hull_color_src = None
+        self._hull_color = (204, 0, 0)
         self.set_scene(np.zeros((0, 4, 2)), np.zeros((0, 3), dtype=np.uint8))
 
     # ------------------------------------------------------------------ scene
@@ -436,8 +433,16 @@ class FrameRenderer:
             self._scene = _Shrinkable(polys, self._edge_dist[order], self._kiso)
             centres = polys.mean(axis=1)
             self._centres_s = np.ascontiguousarray(centres.reshape(-1, 1, 2))
-            self._radii_s = np.sqrt(((polys - centres[:, None]) ** 2).sum(-1)).max(axis=1)
-        self._key_s = key[order]
+            radii = np.sqrt(((polys - centres[:, None]) ** 2).sum(-1)).max(axis=1)
+            self._radii_s = radii.reshape(-1, 1, 1)
+            self._lim_zoom = None
+        ks = key[order]
+        self._key_s = ks
+        starts = np.flatnonzero(np.r_[True, ks[1:] != ks[:-1]]) if len(ks) else np.zeros(0, int)
+        self._group_starts = starts
+        self._group_colors = [
+            ((k >> 16) & 255, (k >> 8) & 255, k & 255) for k in ks[starts].tolist()
+        ]
         self._dirty = False
 
     # -------------------------------------------------------------- geometry
@@ -464,23 +469,28 @@ class FrameRenderer:
         by = ky * (WINDOW_H * 3 / 4) - 0.5 - (a10 * x + a11 * y)
         return np.array([[a00, a01, bx], [a10, a11, by]]), z
 
-    def _visible(self, centres: np.ndarray, radii: np.ndarray, M: np.ndarray, z: float):
-        c = cv2.transform(centres, M).reshape(-1, 2)
-        margin = radii * (z * self._kmax) + 2.0
-        hx = 0.5 * self._cw
-        hy = 0.5 * self._ch
-        return (np.abs(c[:, 0] - (hx - 0.5)) <= hx + margin) & (
-            np.abs(c[:, 1] - (hy - 0.5)) <= hy + margin
-        )
+    def _visible(self, centres: np.ndarray, lim: np.ndarray, M: np.ndarray) -> np.ndarray:
+        """Sorted indices of the polygons whose centre ``(K, 1, 2)`` lies within ``lim``
+        ``(K, 1, 2)`` of the canvas centre."""
+        Mc = M.copy()
+        Mc[:, 2] -= self._canvas_ctr
+        c = cv2.transform(centres, Mc)
+        np.abs(c, out=c)
+        inside = c <= lim  # (K, 1, 2) bool; both coordinates inside <=> the uint16 is 0x0101
+        return np.flatnonzero(inside.view(np.uint16).ravel() == 0x0101)
+
+    def _scene_lim(self, z: float) -> np.ndarray:
+        if self._lim_zoom != z:
+            self._lim = self._half + (self._radii_s * (z * self._kmax) + 2.0)
+            self._lim_zoom = z
+        return self._lim
 
     @staticmethod
     def _fixed(world: np.ndarray, M1: np.ndarray) -> np.ndarray:
         """World polygons ``(K, N, 2)`` -> fixed-point canvas coordinates (``M1``: the view
-        transform scaled by ``2**shift``)."""
+        transform scaled by ``2**shift``; truncation biases by 1/512 pixel at most)."""
         k, n = world.shape[:2]
-        q = cv2.transform(world.reshape(-1, 1, 2), M1)
-        np.rint(q, out=q)
-        return q.astype(np.int32).reshape(k, n, 2)
+        return cv2.transform(world.reshape(-1, 1, 2), M1).astype(np.int32).reshape(k, n, 2)
 
     # ---------------------------------------------------------------- render
     def render(self, car, t: float, indicators: bool = True, score: float | None = None) -> np.ndarray:
@@ -505,14 +515,12 @@ class FrameRenderer:
         M, z = self._transform(pos[0], pos[1], hull.angle, t)
         M1 = M * _ONE
         canvas = self._canvas
-        self._draw_background(canvas, M, M1, z)
+        self._draw_background(canvas, pos[0], pos[1], hull.angle, M1, z)
         self._draw_scene(canvas, M, M1, z)
         self._draw_car(canvas, car, M1, z)
         out = self._downsample(canvas)
         if indicators:
-            self._draw_indicators(out, car)
-            if score is not None:
-                self._draw_score(out, score)
+            self._draw_indicators(out, car, score)
         if self._level_loss:
             cv2.subtract(out, (self._level_loss,) * 3 + (0,), dst=out)
         return out
@@ -532,9 +540,10 @@ class FrameRenderer:
 
     def _init_grass(self) -> None:
         g = self.playfield / 20.0
+        self._grass_dim = g
         xs, ys = np.meshgrid(np.arange(-20, 20, 2), np.arange(-20, 20, 2), indexing="ij")
-        x0 = (g * xs).ravel()
-        y0 = (g * ys).ravel()
+        x0 = g * xs
+        y0 = g * ys
         grass = np.stack(
             [
                 np.stack([x0 + g, y0], -1),
@@ -542,146 +551,168 @@ class FrameRenderer:
                 np.stack([x0, y0 + g], -1),
                 np.stack([x0 + g, y0 + g], -1),
             ],
-            axis=1,
-        )
-        self._grass = _Shrinkable(grass, np.full((len(grass), 4), self._shrink_free), self._kiso)
-        self._grass_c = np.ascontiguousarray(grass.mean(axis=1).reshape(-1, 1, 2))
-        self._grass_r = np.full(len(grass), g / math.sqrt(2.0))
+            axis=2,
+        )  # (20, 20, 4, 2): patch [ix, iy] covers x in g*(2ix-20) + [0, g], same for y
+        flat = grass.reshape(-1, 4, 2)
+        self._grass = _Shrinkable(flat, np.full((len(flat), 4), self._shrink_free), self._kiso)
+        self._grass_n = grass.shape[0]
+        self._grass_zoom = None
         f = self.playfield
         field = np.array([[[f, f], [f, -f], [-f, -f], [-f, f]]])
         self._field = _Shrinkable(field, np.full((1, 4), self._shrink_free), self._kiso)
-        # radius of the canvas around the view centre, in reference-window pixels
-        self._view_radius = math.hypot(WINDOW_W, WINDOW_H)
+        self._canvas_ctr = np.array([0.5 * self._cw - 0.5, 0.5 * self._ch - 0.5])
+        self._half = np.array([0.5 * self._cw, 0.5 * self._ch])
+        # half-diagonal of the view, in reference-window pixels
+        self._view_radius = math.hypot(WINDOW_W / 2, WINDOW_H / 2) + 2.0
 
-    def _draw_background(self, canvas, M, M1, z) -> None:
-        # the whole canvas is inside the playfield when the world point at the view centre is
-        # far enough from its border
-        ci = np.linalg.inv(M[:, :2]) @ (np.array([0.5 * self._cw - 0.5, 0.5 * self._ch - 0.5]) - M[:, 2])
-        if max(abs(ci[0]), abs(ci[1])) + self._view_radius / z <= self.playfield:
+    def _draw_background(self, canvas, car_x, car_y, angle, M1, z) -> None:
+        # world point at the view centre: reference-window (500, 400), i.e. 200 px ahead of the
+        # car; the view lies within view_radius / z of it
+        r = self._view_radius / z
+        cx = car_x - math.sin(angle) * (WINDOW_H / 4) / z
+        cy = car_y + math.cos(angle) * (WINDOW_H / 4) / z
+        if max(abs(cx), abs(cy)) + r <= self.playfield:
             np.copyto(canvas, self._bg_template)
         else:
             canvas.fill(0)
             cv2.fillPoly(canvas, self._fixed(self._field.at(z), M1), self.bg_color, _LINE, _SHIFT)
-        vis = self._visible(self._grass_c, self._grass_r, M, z)
-        idx = np.flatnonzero(vis)
-        if len(idx):
-            pts = self._fixed(self._grass.at(z, idx), M1)
-            cv2.fillPoly(canvas, pts, self.grass_color, _LINE, _SHIFT)
+        # grass patches whose cell meets the view's bounding box
+        g = self._grass_dim
+        n = self._grass_n
+        ix0 = max(0, math.ceil(((cx - r) / g - 1 + 20) / 2))
+        ix1 = min(n - 1, math.floor(((cx + r) / g + 20) / 2))
+        iy0 = max(0, math.ceil(((cy - r) / g - 1 + 20) / 2))
+        iy1 = min(n - 1, math.floor(((cy + r) / g + 20) / 2))
+        if ix1 < ix0 or iy1 < iy0:
+            return
+        if self._grass_zoom != z:
+            self._grass_grid = self._grass.at(z).reshape(n, n, 4, 2)
+            self._grass_zoom = z
+        block = self._grass_grid[ix0 : ix1 + 1, iy0 : iy1 + 1].reshape(-1, 4, 2)
+        cv2.fillPoly(canvas, self._fixed(block, M1), self.grass_color, _LINE, _SHIFT)
 
     def _draw_scene(self, canvas, M, M1, z) -> None:
         if len(self._key_s) == 0:
             return
-        idx = np.flatnonzero(self._visible(self._centres_s, self._radii_s, M, z))
+        idx = self._visible(self._centres_s, self._scene_lim(z), M)
         if len(idx) == 0:
             return
         pts = self._fixed(self._scene.at(z, idx), M1)
-        keys = self._key_s[idx]
-        cuts = (np.flatnonzero(keys[1:] != keys[:-1]) + 1).tolist()
-        for s, e in zip([0, *cuts], [*cuts, len(idx)]):
-            k = int(keys[s])
-            cv2.fillPoly(canvas, pts[s:e], ((k >> 16) & 255, (k >> 8) & 255, k & 255), _LINE, _SHIFT)
+        cuts = np.searchsorted(idx, self._group_starts).tolist()
+        cuts.append(len(idx))
+        colors = self._group_colors
+        for g in range(len(colors)):
+            s, e = cuts[g], cuts[g + 1]
+            if e > s:
+                cv2.fillPoly(canvas, pts[s:e], colors[g], _LINE, _SHIFT)
 
     # ------------------------------------------------------------------- car
-    def _car_geometry(self, car) -> dict:
+    def _car_geometry(self, car, z: float) -> dict:
         cache = self._car_cache
+        if cache is not None and cache[0] is car and cache[1] == z:
+            return cache[2]
         if cache is not None and cache[0] is car:
-            return cache[1]
-        wheel = np.array(car.wheels[0].fixtures[0].shape.vertices, dtype=np.float64)
-        hull = [np.array(f.shape.vertices, dtype=np.float64) for f in car.hull.fixtures]
-        stock = len(hull) == len(_HULL_POLYS) and all(
-            len(h) == len(p)
-            and np.allclose(np.sort(h / _SIZE, axis=0), np.sort(np.array(p, float), axis=0), atol=1e-3)
-            for h, p in zip(hull, _HULL_POLYS)
-        )
-        d = self._shrink_free
-        # the stock hull is drawn as the outline of its union (shrinking separate, overlapping
-        # fixtures would open seams between them); any other hull as its fixtures, unshrunk
-        hulls = [np.array(_HULL_UNION, dtype=np.float64) * _SIZE] if stock else hull
-        hull_shapes = [
-            _Shrinkable(h[None], np.full((1, len(h)), d if stock else 0.0), self._kiso) for h in hulls
-        ]
-        ww = float(np.abs(wheel[:, 0]).max())
+            base = cache[3]
+        else:
+            wheel = np.array(car.wheels[0].fixtures[0].shape.vertices, dtype=np.float64)
+            hull = [np.array(f.shape.vertices, dtype=np.float64) for f in car.hull.fixtures]
+            stock = len(hull) == len(_HULL_POLYS) and all(
+                len(h) == len(p)
+                and np.allclose(
+                    np.sort(h / _SIZE, axis=0), np.sort(np.array(p, float), axis=0), atol=1e-3
+                )
+                for h, p in zip(hull, _HULL_POLYS)
+            )
+            d = self._shrink_free
+            # the stock hull is drawn as the outline of its union (shrinking separate,
+            # overlapping fixtures would open seams between them); any other hull as its
+            # fixtures, unshrunk
+            hulls = [np.array(_HULL_UNION, dtype=np.float64) * _SIZE] if stock else hull
+            base = {
+                "wheel": _Shrinkable(wheel[None], np.full((1, len(wheel)), d), self._kiso),
+                "hull": [
+                    _Shrinkable(h[None], np.full((1, len(h)), d if stock else 0.0), self._kiso)
+                    for h in hulls
+                ],
+                "half_width": float(np.abs(wheel[:, 0]).max()),
+                "wheel_colors": [_as_color(np.asarray(w.color, float) * 255) for w in car.wheels],
+            }
+        hulls = [h.at(z)[0] for h in base["hull"]]
+        wheel = base["wheel"].at(z)[0]
+        d_m = min(self._shrink_free / (self._kiso * z), 0.25 * base["half_width"])
+        colors = base["wheel_colors"]
         geo = {
-            "wheel": _Shrinkable(wheel[None], np.full((1, len(wheel)), d), self._kiso),
-            "wheel_colors": [_as_color(np.asarray(w.color, float) * 255) for w in car.wheels],
-            "hull": hull_shapes,
-            "stripe_half_width": ww,
+            "wheel": [complex(x, y) for x, y in wheel.tolist()],
+            "hull": [[complex(x, y) for x, y in h.tolist()] for h in hulls],
+            "stripe_x": _WHEEL_W * _SIZE - d_m,
+            "stripe_d": d_m,
+            "same_color": all(c == colors[0] for c in colors),
+            "wheel_colors": colors,
         }
-        self._car_cache = (car, geo)
+        self._car_cache = (car, z, geo, base)
         return geo
 
     def _draw_car(self, canvas, car, M1, z) -> None:
-        geo = self._car_geometry(car)
+        geo = self._car_geometry(car, z)
         wheels = car.wheels
-        nw = len(wheels)
-        wheel = geo["wheel"].at(z)[0]  # (4, 2) local, shrunk
-        # stripe (stock: white band of the rotating tyre), shrunk like the wheel
-        d_m = min(self._shrink_free / (self._kiso * z), 0.25 * geo["stripe_half_width"])
-        ww = _WHEEL_W * _SIZE - d_m
-        wr = _WHEEL_R * _SIZE
-        hull = car.hull
-        hulls = [h.at(z)[0] for h in geo["hull"]]
-        n_local = 4 * nw + 4 * nw + sum(len(h) for h in hulls)
-        local = np.empty((n_local, 2))
-        body = np.empty((n_local, 4))  # x, y, cos, sin of the body each vertex belongs to
-        k = 0
-        n_stripes = 0
+        wheel = geo["wheel"]
+        verts = []
         stripes = []
+        sx = geo["stripe_x"]
+        sd = geo["stripe_d"]
+        wr = _WHEEL_R * _SIZE
+        cos, sin = math.cos, math.sin
         for w in wheels:
             p = w.position
             a = w.angle
-            bt = (p[0], p[1], math.cos(a), math.sin(a))
-            local[k : k + 4] = wheel
-            body[k : k + 4] = bt
-            k += 4
+            pc = complex(p[0], p[1])
+            rc = complex(cos(a), sin(a))
+            verts += [pc + rc * v for v in wheel]
+            # the white band of the rotating tyre (stock Car.draw)
             ph = w.phase
-            s1, s2 = math.sin(ph), math.sin(ph + 1.2)
+            s1, s2 = sin(ph), sin(ph + 1.2)
             if s1 > 0 and s2 > 0:
                 continue
-            c1, c2 = math.cos(ph), math.cos(ph + 1.2)
-            if s1 > 0:
-                c1 = math.copysign(1.0, c1)
-            if s2 > 0:
-                c2 = math.copysign(1.0, c2)
-            ya, yb = sorted((wr * c1, wr * c2))
-            dy = min(d_m, 0.25 * (yb - ya))
-            stripes.append(((-ww, ya + dy), (ww, ya + dy), (ww, yb - dy), (-ww, yb - dy), bt))
-        for st in stripes:
-            local[k : k + 4] = st[:4]
-            body[k : k + 4] = st[4]
-            k += 4
-            n_stripes += 1
+            c1 = math.copysign(1.0, cos(ph)) if s1 > 0 else cos(ph)
+            c2 = math.copysign(1.0, cos(ph + 1.2)) if s2 > 0 else cos(ph + 1.2)
+            ya, yb = (wr * c1, wr * c2) if c1 <= c2 else (wr * c2, wr * c1)
+            dy = min(sd, 0.25 * (yb - ya))
+            ya += dy
+            yb -= dy
+            stripes += [pc + rc * complex(-sx, ya), pc + rc * complex(sx, ya),
+                        pc + rc * complex(sx, yb), pc + rc * complex(-sx, yb)]  # fmt: skip
+        n_wheel = len(verts)
+        n_stripe = len(stripes)
+        verts += stripes
+        hull = car.hull
         hp = hull.position
         ha = hull.angle
-        hb = (hp[0], hp[1], math.cos(ha), math.sin(ha))
-        hull_start = k
-        for h in hulls:
-            local[k : k + len(h)] = h
-            body[k : k + len(h)] = hb
-            k += len(h)
-        local = local[:k]
-        body = body[:k]
-        world = np.empty_like(local)
-        world[:, 0] = body[:, 0] + body[:, 2] * local[:, 0] - body[:, 3] * local[:, 1]
-        world[:, 1] = body[:, 1] + body[:, 3] * local[:, 0] + body[:, 2] * local[:, 1]
-        q = cv2.transform(world.reshape(-1, 1, 2), M1)
-        np.rint(q, out=q)
-        pts = q.astype(np.int32).reshape(-1, 2)
-        colors = geo["wheel_colors"]
-        wpts = pts[: 4 * nw].reshape(nw, 4, 2)
-        if all(c == colors[0] for c in colors):
-            cv2.fillPoly(canvas, wpts, colors[0], _LINE, _SHIFT)
+        pc = complex(hp[0], hp[1])
+        rc = complex(cos(ha), sin(ha))
+        sizes = []
+        for h in geo["hull"]:
+            verts += [pc + rc * v for v in h]
+            sizes.append(len(h))
+        world = np.array(verts, dtype=np.complex128).view(np.float64).reshape(-1, 1, 2)
+        pts = cv2.transform(world, M1).astype(np.int32).reshape(-1, 2)
+        nw = len(wheels)
+        wpts = pts[:n_wheel].reshape(nw, -1, 2)
+        if geo["same_color"]:
+            cv2.fillPoly(canvas, wpts, geo["wheel_colors"][0], _LINE, _SHIFT)
         else:
             for i in range(nw):
-                cv2.fillPoly(canvas, wpts[i : i + 1], colors[i], _LINE, _SHIFT)
-        if n_stripes:
-            sp = pts[4 * nw : 4 * nw + 4 * n_stripes].reshape(n_stripes, 4, 2)
+                cv2.fillPoly(canvas, wpts[i : i + 1], geo["wheel_colors"][i], _LINE, _SHIFT)
+        if n_stripe:
+            sp = pts[n_wheel : n_wheel + n_stripe].reshape(-1, 4, 2)
             cv2.fillPoly(canvas, sp, _WHEEL_WHITE, _LINE, _SHIFT)
-        color = _as_color(np.asarray(hull.color, float) * 255)
-        k = hull_start
-        for h in hulls:
-            cv2.fillPoly(canvas, pts[None, k : k + len(h)], color, _LINE, _SHIFT)
-            k += len(h)
+        hc = hull.color
+        if hc is not self._hull_color_src:
+            self._hull_color = _as_color(np.asarray(hc, float) * 255)
+            self._hull_color_src = hc
+        k = n_wheel + n_stripe
+        for n in sizes:
+            cv2.fillPoly(canvas, pts[None, k : k + n], self._hull_color, _LINE, _SHIFT)
+            k += n
 
     # ------------------------------------------------------------ indicators
     def _init_indicators(self) -> None:
@@ -693,102 +724,99 @@ class FrameRenderer:
         # the black bar covers reference rows [700, 800)
         self._bar_top = WINDOW_H - 5 * h
         bar = _coverage([self._bar_top], [WINDOW_H], self._sy, H)[0]
-        self._bar_row0 = int(np.flatnonzero(bar)[0])
-        self._bar_cov = bar[self._bar_row0 :]
-        self._bar_exact = bool(np.all(self._bar_cov == 1.0))
-        self._bar_rows = np.arange(self._bar_row0, H, dtype=np.float64)
+        r0 = int(np.flatnonzero(bar)[0])
+        self._bar_row0 = r0
+        self._bar_keep = (1.0 - bar[r0:])[:, None, None]  # what is left of the view there
+        self._bar_exact = bool(np.all(bar[r0:] == 1.0))
         # vertical bars at places 5 (speed), 7..10 (wheel omegas); pygame fills the columns
-        # place*s .. (place+1)*s inclusive. Precomputed: column coverage x colour, (5, W*3).
-        places = np.array([5, 7, 8, 9, 10], dtype=np.float64)
-        vcols = _coverage(np.floor(places * s), np.floor((places + 1) * s) + 1, self._sx, W)
-        vcolors = np.array(
-            [(255, 255, 255), (0, 0, 255), (0, 0, 255), (51, 0, 255), (51, 0, 255)], np.float64
-        )
-        self._vcols = vcols
-        self._vpaint = (vcols[:, :, None] * vcolors[:, None, :]).reshape(5, W * 3)
-        self._vscale = np.array([0.02, 0.01, 0.01, 0.01, 0.01])
-        # horizontal bars (steering, angular velocity): rows H-4h .. H-2h inclusive
-        hr = _coverage([math.floor(WINDOW_H - 4 * h)], [math.floor(WINDOW_H - 2 * h) + 1], self._sy, H)
-        self._hrows = hr[0, self._bar_row0 :]
-        self._hcolors = np.array([(0, 255, 0), (255, 0, 0)], np.float64)
-        self._jcols = np.arange(W, dtype=np.float64)
+        # place*s .. (place+1)*s inclusive, i.e. pixel edges [floor(place*s), floor(..)+1)
+        self._vbars = [
+            (math.floor(p * s), math.floor((p + 1) * s) + 1, k, c)
+            for p, k, c in (
+                (5, 0.02, (255, 255, 255)),
+                (7, 0.01, (0, 0, 255)),
+                (8, 0.01, (0, 0, 255)),
+                (9, 0.01, (51, 0, 255)),
+                (10, 0.01, (51, 0, 255)),
+            )
+        ]
+        # horizontal bars (steering at place 20, angular velocity at 30): rows H-4h .. H-2h
+        self._hrows = (math.floor(WINDOW_H - 4 * h), math.floor(WINDOW_H - 2 * h) + 1)
+        self._patches: dict = {}
 
-    def _draw_indicators(self, out: np.ndarray, car) -> None:
-        H, W = self.height, self.width
+    def _patch(self, x0: int, x1: int, y0: int, y1: int, color) -> tuple:
+        """Output-resolution rendering of the rectangle of reference pixel edges
+        ``[x0, x1) x [y0, y1)`` over black: ``(r0, r1, c0, c1, uint8 patch)`` (cached)."""
+        key = (x0, x1, y0, y1, color)
+        p = self._patches.get(key)
+        if p is None:
+            if len(self._patches) > 4096:
+                self._patches.clear()
+            cx = _coverage([x0], [x1], self._sx, self.width)[0]
+            cy = _coverage([y0], [y1], self._sy, self.height)[0]
+            cs, rs = np.flatnonzero(cx), np.flatnonzero(cy)
+            if len(cs) == 0 or len(rs) == 0:
+                p = (0, 0, 0, 0, None)
+            else:
+                c0, c1, r0, r1 = cs[0], cs[-1] + 1, rs[0], rs[-1] + 1
+                a = cy[r0:r1, None, None] * cx[None, c0:c1, None]
+                patch = np.rint(a * np.array(color, np.float64)).astype(np.uint8)
+                p = (int(r0), int(r1), int(c0), int(c1), patch)
+            self._patches[key] = p
+        return p
+
+    def _indicator_rects(self, car) -> list:
+        """Stock's indicator rectangles, as reference pixel edges ``(x0, x1, y0, y1, color)``
+        (pygame truncates the corners and fills inclusively)."""
         h = WINDOW_H / 40.0
         s = WINDOW_W / 40.0
         hull = car.hull
         wheels = car.wheels
         v = hull.linearVelocity
-        vals = np.array(
-            [math.sqrt(v[0] * v[0] + v[1] * v[1]), wheels[0].omega, wheels[1].omega,
-             wheels[2].omega, wheels[3].omega]
-        )  # fmt: skip
-        use = np.abs(vals) > 1e-4  # stock's render_if_min
-        # vertical bars span reference rows trunc(H - h - h*val) .. H - h, inclusive
-        y0 = np.floor(WINDOW_H - (h + h * self._vscale * vals))
-        lo = np.minimum(y0, WINDOW_H - h)
-        hi = np.maximum(y0, WINDOW_H - h) + 1
-        top = self._bar_row0
-        if use.any() and lo[use].min() < self._bar_top:
-            return self._draw_indicators_slow(out, car)
-        rows = self._bar_rows
-        rc = np.clip(
-            np.minimum(rows + 1, hi[:, None] * self._sy) - np.maximum(rows, lo[:, None] * self._sy),
-            0.0,
-            1.0,
-        )
-        rc[~use] = 0.0
-        paint = rc.T @ self._vpaint  # (rows, W*3)
-        for val, place, k, color in (
-            (wheels[0].joint.angle, 20, -10.0, self._hcolors[0]),
-            (hull.angularVelocity, 30, -0.8, self._hcolors[1]),
-        ):
-            if abs(val) > 1e-4:
-                xa, xb = place * s, (place + k * val) * s
-                x0 = math.floor(min(xa, xb)) * self._sx
-                x1 = (math.floor(max(xa, xb)) + 1) * self._sx
-                j = self._jcols
-                cc = np.clip(np.minimum(j + 1, x1) - np.maximum(j, x0), 0.0, 1.0)
-                paint += np.outer(self._hrows, (cc[:, None] * color).reshape(-1))
-        paint = paint.reshape(H - top, W, 3)
-        if self._bar_exact:
-            np.clip(paint, 0, 255, out=paint)
-            out[top:] = np.rint(paint).astype(np.uint8)
-        else:
-            f = out[top:].astype(np.float64) * (1.0 - self._bar_cov)[:, None, None] + paint
-            np.clip(f, 0, 255, out=f)
-            out[top:] = np.rint(f).astype(np.uint8)
-
-    def _draw_indicators_slow(self, out: np.ndarray, car) -> None:
-        """General case (a bar reaching above the black bar, speed > ~200): rectangles
-        composited one by one over the picture."""
-        H, W = self.height, self.width
-        h = WINDOW_H / 40.0
-        s = WINDOW_W / 40.0
-        hull = car.hull
-        wheels = car.wheels
-        v = hull.linearVelocity
-        rects = []  # (x0, x1, y0, y1) reference pixel edges, colour
-        vals = [math.hypot(v[0], v[1])] + [w.omega for w in wheels[:4]]
-        colors = [(255, 255, 255), (0, 0, 255), (0, 0, 255), (51, 0, 255), (51, 0, 255)]
-        for place, val, k, color in zip((5, 7, 8, 9, 10), vals, self._vscale, colors):
-            if abs(val) > 1e-4:
+        vals = (math.sqrt(v[0] * v[0] + v[1] * v[1]), wheels[0].omega, wheels[1].omega,
+                wheels[2].omega, wheels[3].omega)  # fmt: skip
+        rects = []
+        base = int(WINDOW_H - h)  # 780
+        for val, (x0, x1, k, color) in zip(vals, self._vbars):
+            if abs(val) > 1e-4:  # stock's render_if_min
                 y0 = math.floor(WINDOW_H - (h + h * k * val))
-                lo, hi = min(y0, WINDOW_H - h), max(y0, WINDOW_H - h) + 1
-                rects.append((math.floor(place * s), math.floor((place + 1) * s) + 1, lo, hi, color))
+                rects.append((x0, x1, max(min(y0, base), 0), min(max(y0, base) + 1, WINDOW_H), color))
         for val, place, k, color in (
             (wheels[0].joint.angle, 20, -10.0, (0, 255, 0)),
             (hull.angularVelocity, 30, -0.8, (255, 0, 0)),
         ):
             if abs(val) > 1e-4:
                 xa, xb = place * s, (place + k * val) * s
-                rects.append((math.floor(min(xa, xb)), math.floor(max(xa, xb)) + 1,
-                              math.floor(WINDOW_H - 4 * h), math.floor(WINDOW_H - 2 * h) + 1, color))  # fmt: skip
+                x0 = min(max(math.floor(min(xa, xb)), 0), WINDOW_W)
+                x1 = min(max(math.floor(max(xa, xb)) + 1, 0), WINDOW_W)
+                rects.append((x0, x1, self._hrows[0], self._hrows[1], color))
+        return rects
+
+    def _draw_indicators(self, out: np.ndarray, car, score) -> None:
+        rects = self._indicator_rects(car)
+        if any(r[2] < self._bar_top for r in rects):
+            self._draw_indicators_slow(out, rects)
+        else:
+            top = self._bar_row0
+            if self._bar_exact:
+                out[top:] = 0
+            else:
+                out[top:] = np.rint(out[top:] * self._bar_keep).astype(np.uint8)
+            # the rectangles are (all but) disjoint and lie on black: add them
+            for rect in rects:
+                r0, r1, c0, c1, patch = self._patch(*rect)
+                if patch is not None:
+                    sub = out[r0:r1, c0:c1]
+                    cv2.add(sub, patch, dst=sub)
+        if score is not None:
+            self._draw_score(out, score)
+
+    def _draw_indicators_slow(self, out: np.ndarray, rects: list) -> None:
+        """General case (a bar reaching above the black bar, at speeds above ~200): the
+        rectangles composited one by one over the picture."""
+        H, W = self.height, self.width
         f = out.astype(np.float64)
-        bar = np.zeros(H)
-        bar[self._bar_row0 :] = self._bar_cov
-        f *= (1.0 - bar)[:, None, None]
+        f[self._bar_row0 :] *= self._bar_keep
         for x0, x1, y0, y1, color in rects:
             a = np.outer(
                 _coverage([y0], [y1], self._sy, H)[0], _coverage([x0], [x1], self._sx, W)[0]
@@ -800,21 +828,17 @@ class FrameRenderer:
     # ----------------------------------------------------------------- score
     def _draw_score(self, out: np.ndarray, score: float) -> None:
         text = f"{score:04.0f}"
-        if text in self._text_cache:
-            patch = self._text_cache[text]
-            self._text_cache.move_to_end(text)
-        else:
-            patch = self._render_text(text)
-            self._text_cache[text] = patch
-            if len(self._text_cache) > 256:
-                self._text_cache.popitem(last=False)
+        patch = self._patches.get(text)
         if patch is None:
-            return
-        r0, c0, grey, alpha = patch
-        sub = out[r0 : r0 + alpha.shape[0], c0 : c0 + alpha.shape[1]]
-        # an opaque black box with white (grey anti-aliased) glyphs, drawn last
-        f = sub * (1.0 - alpha)[..., None] + grey[..., None]
-        sub[:] = np.rint(f).astype(np.uint8)
+            if len(self._patches) > 4096:
+                self._patches.clear()
+            patch = self._render_text(text)
+            self._patches[text] = patch
+        r0, r1, c0, c1, p = patch
+        if p is not None:
+            # white glyphs in an opaque black box, on the black bar (away from the bars): add
+            sub = out[r0:r1, c0:c1]
+            cv2.add(sub, p, dst=sub)
 
     def _render_text(self, text: str):
         """Stock draws the score with pygame's default font, size 42, white on black, centred at
@@ -824,7 +848,7 @@ class FrameRenderer:
             os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
             import pygame
         except Exception:  # pragma: no cover
-            return None
+            return (0, 0, 0, 0, None)
         if self._font is None:
             pygame.font.init()
             self._font = pygame.font.Font(pygame.font.get_default_font(), 42)
@@ -840,12 +864,11 @@ class FrameRenderer:
         cs = np.flatnonzero(wx.sum(0))
         rs = np.flatnonzero(wy.sum(0))
         if len(cs) == 0 or len(rs) == 0:
-            return None
+            return (0, 0, 0, 0, None)
         c0, c1, r0, r1 = cs[0], cs[-1] + 1, rs[0], rs[-1] + 1
-        wx, wy = wx[:, c0:c1], wy[:, r0:r1]
-        g = wy.T @ grey @ wx
-        alpha = np.clip(np.outer(wy.sum(0), wx.sum(0)), 0.0, 1.0)
-        return int(r0), int(c0), g, alpha
+        g = wy[:, r0:r1].T @ grey @ wx[:, c0:c1]
+        patch = np.repeat(np.rint(np.clip(g, 0, 255)).astype(np.uint8)[..., None], 3, axis=2)
+        return int(r0), int(r1), int(c0), int(c1), patch
 
 
 def render_track_map(

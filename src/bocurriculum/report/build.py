@@ -58,6 +58,7 @@ class _Image:
     path: Path
     rel: str
     caption: str
+    alt: str
 
 
 Block = _Heading | _Para | _List | _Image | tables.Table
@@ -74,7 +75,7 @@ def render_markdown(blocks: Sequence[Block]) -> str:
         elif isinstance(b, _List):
             out.append("\n".join(f"- {item}" for item in b.items))
         elif isinstance(b, _Image):
-            out.append(f"![{b.caption}]({b.rel})\n\n*{b.caption}*")
+            out.append(f"![{b.alt}]({b.rel})\n\n*{b.caption}*")
         elif isinstance(b, tables.Table):
             out.append(b.to_markdown())
     return "\n\n".join(out) + "\n"
@@ -98,7 +99,7 @@ def render_html(blocks: Sequence[Block], title: str) -> str:
         elif isinstance(b, _List):
             body.append("<ul>" + "".join(f"<li>{esc(i)}</li>" for i in b.items) + "</ul>")
         elif isinstance(b, _Image):
-            body.append(f'<figure><img src="{_data_uri(b.path)}" alt="{esc(b.caption)}">'
+            body.append(f'<figure><img src="{_data_uri(b.path)}" alt="{esc(b.alt)}">'
                         f"<figcaption>{esc(b.caption)}</figcaption></figure>")
         elif isinstance(b, tables.Table):
             body.append(b.to_html())
@@ -170,9 +171,10 @@ def build_report(study_dir: str | Path, *, n_boot: int = 10_000, seed: int = 0,
         track_seeds: seeds of the sample tracks of Figure 1 (empty: no Figure 1).
 
     Returns:
-        Written paths by name: ``"markdown"``, ``"html"`` and one entry per figure written
-        (``"tracks"``, ``"training"``, ``"validation"``, ``"buckets"``, ``"bo_progress"``,
-        ``"posterior"``), plus ``"video"`` when the study has one.
+        The files of the report, keyed by their path relative to ``study_dir``:
+        ``"report.md"``, ``"report.html"``, one ``"figures/NAME.png"`` per figure written
+        (``tracks``, ``training``, ``validation``, ``buckets``, ``bo_progress``,
+        ``posterior``) and ``"eval/bo_hard.gif"`` when the study has the video.
 
     Raises:
         FileNotFoundError: if ``study_dir`` does not exist.
@@ -192,7 +194,7 @@ def build_report(study_dir: str | Path, *, n_boot: int = 10_000, seed: int = 0,
         except (ValueError, ImportError, BocurriculumError) as err:
             skipped.append(f"{what} skipped: {err}")
             return None
-        written[name] = path
+        written[f"figures/{path.name}"] = path
         return path
 
     blocks: list[Block] = [_Heading(1, f"Study report: {root.resolve().name}")]
@@ -243,14 +245,14 @@ def build_report(study_dir: str | Path, *, n_boot: int = 10_000, seed: int = 0,
     def add(name: str, what: str, caption: str, draw: Callable[[Path], Path]) -> None:
         path = figure(name, what, draw)
         if path is not None:
-            fig_blocks.append(_Image(path, f"figures/{path.name}", caption))
+            fig_blocks.append(_Image(path, f"figures/{path.name}", caption, what))
 
     if track_seeds:
         easy, hardest = _track_params(setting)
         add("tracks", "Figure 1 (sample tracks)",
             f"Figure 1: sample tracks for the easy ψ = [{easy[0]:.2f}, {easy[1]:.2f}] (top) "
             f"and the hardest ψ = [{hardest[0]:.2f}, {hardest[1]:.2f}] (bottom); obstacles "
-            "are the dark blocks on the road.",
+            "are outlined in black (red and white stripes are kerbs).",
             lambda p: figures.plot_tracks([easy[0], hardest[0]], [easy[1], hardest[1]],
                                           list(track_seeds), p))
     curve_runs = {k: v for k, v in study.runs.items() if k in ("manual", "bo")}
@@ -283,9 +285,9 @@ def build_report(study_dir: str | Path, *, n_boot: int = 10_000, seed: int = 0,
     else:
         skipped.append("GP posterior figure skipped: no search/posterior.npz")
     if study.video is not None:
-        written["video"] = study.video
-        fig_blocks.append(_Image(study.video, os.path.relpath(study.video, root),
-                                 "The BO agent on a hard test track."))
+        written[study.video.relative_to(root).as_posix()] = study.video
+        fig_blocks.append(_Image(study.video, study.video.relative_to(root).as_posix(),
+                                 "The BO agent on a hard test track.", "video"))
     else:
         skipped.append("video skipped: no eval/bo_hard.gif")
     blocks += fig_blocks
@@ -295,7 +297,7 @@ def build_report(study_dir: str | Path, *, n_boot: int = 10_000, seed: int = 0,
         blocks += [_Heading(2, "Missing pieces"), _List(tuple(notes))]
 
     title = f"Study report: {root.resolve().name}"
-    written["markdown"] = _write_text(root / "report.md", render_markdown(blocks))
-    written["html"] = _write_text(root / "report.html", render_html(blocks, title))
+    written["report.md"] = _write_text(root / "report.md", render_markdown(blocks))
+    written["report.html"] = _write_text(root / "report.html", render_html(blocks, title))
     return written
 

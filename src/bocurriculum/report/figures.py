@@ -20,6 +20,7 @@ from bocurriculum.report.study import PosteriorPair, RunData
 from bocurriculum.report.tables import SCHEME_LABELS, SCHEME_ORDER, set_label
 
 COLORS = {"default": "#7f7f7f", "manual": "#1f77b4", "bo": "#d62728"}
+MARKERS = {"default": "o", "manual": "s", "bo": "^"}  # tell overlapping curves apart
 DPI = 110
 
 
@@ -65,6 +66,7 @@ def smooth(y: Sequence[float] | np.ndarray, window: int) -> np.ndarray:
 
 # ---------------------------------------------------------------------------- Figure 1
 def _track_scene(turn_rate: float, obstacle_prob: float, seed: int):
+    """Polygons and colours of the track of ``seed``, which of them are obstacles, tile count."""
     import gymnasium as gym
 
     from bocurriculum.envs import ENV_ID
@@ -73,32 +75,47 @@ def _track_scene(turn_rate: float, obstacle_prob: float, seed: int):
     try:
         env.reset(seed=int(seed))
         u = env.unwrapped
-        return (np.array(u.scene_polygons, dtype=float), np.array(u.scene_colors),
-                len(u.obstacles), len(u.track))
+        polygons = np.array(u.scene_polygons, dtype=float)
+        colors = np.array(u.scene_colors)
+        # the env appends one polygon per obstacle after all road and kerb polygons
+        is_obstacle = np.zeros(len(polygons), dtype=bool)
+        if len(u.obstacles):
+            is_obstacle[-len(u.obstacles):] = True
+        return polygons, colors, is_obstacle, len(u.track)
     finally:
         env.close()
 
 
-def _draw_track(ax, polygons: np.ndarray, colors: np.ndarray, pixels: int) -> None:
-    extent = float(np.abs(polygons).max()) * 1.06 if len(polygons) else None
+def _draw_track(ax, polygons: np.ndarray, colors: np.ndarray, is_obstacle: np.ndarray,
+                pixels: int) -> None:
+    """The track in world coordinates (metres), framed on its bounding box; obstacles are
+    outlined in black so that they stand out from the red and white kerbs."""
+    from matplotlib.collections import PolyCollection
+
+    points = polygons.reshape(-1, 2)
+    centre = (points.min(axis=0) + points.max(axis=0)) / 2
+    half = float((points.max(axis=0) - points.min(axis=0)).max()) / 2 * 1.08
+    shifted = polygons - centre
     try:
         from bocurriculum.envs.render import render_track_map
-    except ImportError:  # the fast renderer is optional: draw the polygons with matplotlib
-        from matplotlib.collections import PolyCollection
-
+    except ImportError:  # the fast renderer is optional: draw every polygon with matplotlib
         ax.set_facecolor(np.array([102, 204, 102]) / 255)
-        ax.add_collection(PolyCollection(polygons, facecolors=np.asarray(colors) / 255.0,
+        ax.add_collection(PolyCollection(shifted, facecolors=np.asarray(colors) / 255.0,
                                          edgecolors="none"))
-        ax.set_xlim(-extent, extent)
-        ax.set_ylim(-extent, extent)
-        ax.set_aspect("equal")
-        return
-    image = render_track_map(polygons, colors, (pixels, pixels), extent=extent)
-    ax.imshow(image, interpolation="antialiased")
+    else:
+        image = render_track_map(shifted, colors, (pixels, pixels), extent=half)
+        ax.imshow(image, extent=(-half, half, -half, half), interpolation="antialiased")
+    if is_obstacle.any():
+        ax.add_collection(PolyCollection(shifted[is_obstacle],
+                                         facecolors=np.asarray(colors[is_obstacle]) / 255.0,
+                                         edgecolors="black", linewidths=0.8))
+    ax.set_xlim(-half, half)
+    ax.set_ylim(-half, half)
+    ax.set_aspect("equal")
 
 
 def plot_tracks(turn_rates: Sequence[float], obstacle_probs: Sequence[float],
-                seeds: Sequence[int], out_path: str | Path, *, pixels: int = 400) -> Path:
+                seeds: Sequence[int], out_path: str | Path, *, pixels: int = 500) -> Path:
     """Figure 1: top-down maps of sample tracks, one row per ψ and one column per seed.
 
     Args:
@@ -128,13 +145,13 @@ def plot_tracks(turn_rates: Sequence[float], obstacle_probs: Sequence[float],
     axes = np.atleast_2d(fig.subplots(rows, cols, squeeze=False))
     for r, (k, p) in enumerate(zip(turn_rates, obstacle_probs)):
         for c, seed in enumerate(seeds):
-            polygons, colors, n_obstacles, n_tiles = _track_scene(k, p, seed)
+            polygons, colors, is_obstacle, n_tiles = _track_scene(k, p, seed)
             ax = axes[r, c]
-            _draw_track(ax, polygons, colors, pixels)
+            _draw_track(ax, polygons, colors, is_obstacle, pixels)
             ax.set_xticks([])
             ax.set_yticks([])
             ax.set_title(f"ψ = [{k:.2f}, {p:.2f}], seed {seed}\n"
-                         f"{n_tiles} tiles, {n_obstacles} obstacles", fontsize=9)
+                         f"{n_tiles} tiles, {int(is_obstacle.sum())} obstacles", fontsize=9)
     return _save(fig, out_path)
 
 
@@ -174,9 +191,13 @@ def plot_training_rewards(runs: Mapping[str, RunData], out_path: str | Path,
         x, xlabel = _x_axis(run, run.episodes)
         y = run.episodes["return"]
         color = _color(scheme)
-        ax.plot(x, y, color=color, alpha=0.18, linewidth=0.7)
-        ax.plot(x, smooth(y, window), color=color, linewidth=1.8,
-                label=f"{_label(scheme)} ({window}-episode mean)")
+        if window > 1:
+            ax.plot(x, y, color=color, alpha=0.18, linewidth=0.7)
+            ax.plot(x, smooth(y, window), color=color, linewidth=1.8,
+                    label=f"{_label(scheme)} ({window}-episode mean)")
+        else:
+            ax.plot(x, y, color=color, linewidth=1.4, marker=MARKERS.get(scheme, "o"),
+                    markersize=4, markerfacecolor="none", label=_label(scheme))
         if run.curriculum is not None:
             for i, cp in enumerate(run.curriculum.changepoints):
                 ax.axvline(cp, color=color, linestyle="--", linewidth=1.1, alpha=0.9,
@@ -209,8 +230,8 @@ def plot_validation(runs: Mapping[str, RunData], out_path: str | Path) -> Path:
         std = run.evaluations.get("return_std", np.zeros_like(mean))
         color = _color(scheme)
         ax.fill_between(x, mean - std, mean + std, color=color, alpha=0.15, linewidth=0)
-        ax.plot(x, mean, color=color, marker="o", markersize=3.5, linewidth=1.6,
-                label=_label(scheme))
+        ax.plot(x, mean, color=color, marker=MARKERS.get(scheme, "o"), markersize=5,
+                markerfacecolor="none", linewidth=1.6, label=_label(scheme))
     ax.set_xlabel(xlabel)
     ax.set_ylabel("validation return (mean ± std)")
     ax.set_title("Validation return during training (hard set, validation seeds)")
@@ -265,7 +286,7 @@ def plot_buckets(rows: Mapping[str, Sequence[tuple[str, float, float, float, int
     ax.set_ylabel("mean test return (95% CI)")
     ax.set_title("Test return per difficulty level ψ = [κ, p]")
     ax.grid(axis="y", alpha=0.3)
-    ax.legend(fontsize=8)
+    fig.legend(loc="outside lower center", ncols=len(schemes), fontsize=8, frameon=False)
     return _save(fig, out_path)
 
 
@@ -301,8 +322,9 @@ def plot_bo_progress(trials: Sequence[Any], out_path: str | Path,
     warm = [t.id for t in trials if t.phase == "warmup"]
     bo = [t.id for t in trials if t.phase == "bo"]
     if warm and bo:
-        ax.axvline((max(warm) + min(bo)) / 2, color="gray", linestyle=":", linewidth=1.0)
-        ax.text((max(warm) + min(bo)) / 2, 0.02, " warm-up | BO ", transform=ax.get_xaxis_transform(),
+        split = (max(warm) + min(bo)) / 2
+        ax.axvline(split, color="gray", linestyle=":", linewidth=1.0)
+        ax.text(split, 0.02, " warm-up | BO ", transform=ax.get_xaxis_transform(),
                 ha="center", va="bottom", fontsize=8, color="gray",
                 bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.8})
     failed = [t.id for t in trials if t.status == "failed"]
@@ -350,14 +372,17 @@ def plot_posterior(pairs: Sequence[PosteriorPair], out_path: str | Path,
             mesh = ax.contourf(pair.grid_i, pair.grid_j, values.T, levels=20, cmap=cmap)
             fig.colorbar(mesh, ax=ax, shrink=0.9)
             if X is not None and X.shape[1] > max(i, j):
+                # points on the box's edge are common: draw them unclipped
                 ax.scatter(X[:, i], X[:, j], s=22, color="white", edgecolor="black",
-                           linewidth=0.8, zorder=3, label="evaluated")
+                           linewidth=0.8, zorder=3, clip_on=False,
+                           label="evaluated points" if r == 0 and c == 0 else None)
                 if best is not None:
                     ax.scatter([X[best, i]], [X[best, j]], marker="*", s=200, color="gold",
-                               edgecolor="black", zorder=4, label="best")
+                               edgecolor="black", zorder=4, clip_on=False,
+                               label="best point" if r == 0 and c == 0 else None)
             ax.set_xlabel(f"t{i + 1} (episodes)")
             ax.set_ylabel(f"t{j + 1} (episodes)")
             ax.set_title(f"{title}: t{i + 1} × t{j + 1}", fontsize=10)
-            if r == 0 and c == 0 and X is not None:
-                ax.legend(fontsize=7, loc="upper left")
+    if X is not None:
+        fig.legend(loc="outside upper center", ncols=2, fontsize=8, frameon=False)
     return _save(fig, out_path)

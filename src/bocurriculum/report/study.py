@@ -191,6 +191,10 @@ def _trial_dir(search: Path, trial_id: int) -> Path | None:
     for candidate in sorted((search / "trials").glob("trial_*")):
         suffix = candidate.name[len("trial_"):]
         if suffix.isdigit() and int(suffix) == int(trial_id) and candidate.is_dir():
+            if not (candidate / "curriculum.json").exists():
+                # objective "mean_seeds" trains one run per seed in seed* subdirectories
+                seeds = sorted(p for p in candidate.glob("seed*") if p.is_dir())
+                return seeds[0] if seeds else candidate
             return candidate
     return None
 
@@ -324,8 +328,13 @@ def posterior_arrays(grids: Sequence[Any], X: Any | None = None, y: Any | None =
                      ) -> dict[str, np.ndarray]:
     """The arrays of ``search/posterior.npz`` from 2-D posterior slices.
 
-    The pipeline writes the file with
-    ``np.savez(path, **posterior_arrays([posterior_grid(bo, (i, j)) for i, j in pairs], bo.X, bo.y))``.
+    One way to write the file::
+
+        grids = [posterior_grid(bo, (i, j)) for i, j in pairs]
+        np.savez(path, **posterior_arrays(grids, bo.X, bo.y))
+
+    (:func:`posterior_pairs` also reads the ``grid_ij_i``/``grid_ij_j`` names that
+    ``bocurriculum.study.pipeline`` writes.)
 
     Args:
         grids: :class:`bocurriculum.search.optimizer.PosteriorGrid` objects (or anything with
@@ -378,11 +387,19 @@ class PosteriorPair:
     std: np.ndarray
 
 
+def _first(arrays: Mapping[str, np.ndarray], *keys: str) -> np.ndarray | None:
+    for key in keys:
+        if key in arrays:
+            return arrays[key]
+    return None
+
+
 def posterior_pairs(arrays: Mapping[str, np.ndarray]) -> list[PosteriorPair]:
     """The pairs stored in ``posterior.npz`` arrays (see :func:`posterior_arrays`).
 
-    Keys ``mean_ij``/``mean_i_j`` are accepted, and axes as ``grid_i`` or ``grid_ij_i``.
-    Pairs whose arrays are missing or inconsistent are skipped.
+    Keys ``mean_ij``/``mean_i_j`` are accepted, and axes as ``grid_ij_i``/``grid_ij_j``
+    (the pipeline's names), ``grid_ij_<i>`` or ``grid_<i>``. Pairs whose arrays are missing or
+    inconsistent are skipped.
     """
     pairs = []
     for key in sorted(arrays):
@@ -392,8 +409,8 @@ def posterior_pairs(arrays: Mapping[str, np.ndarray]) -> list[PosteriorPair]:
         i, j = int(match.group(1)), int(match.group(2))
         tag = key[len("mean_"):]
         std = arrays.get(f"std_{tag}")
-        gi = arrays.get(f"grid_{tag}_{i}", arrays.get(f"grid_{i}"))
-        gj = arrays.get(f"grid_{tag}_{j}", arrays.get(f"grid_{j}"))
+        gi = _first(arrays, f"grid_{tag}_i", f"grid_{tag}_{i}", f"grid_{i}")
+        gj = _first(arrays, f"grid_{tag}_j", f"grid_{tag}_{j}", f"grid_{j}")
         mean = np.asarray(arrays[key], float)
         if std is None or gi is None or gj is None:
             continue

@@ -1,8 +1,9 @@
-"""The report's tables and statistics, as pure functions of loaded data.
+"""The report's tables, as pure functions of loaded data.
 
 Every table is a :class:`Table` (headers, rows of strings, a caption) that renders itself as
 Markdown or HTML; the numbers behind it come from ``*_rows`` functions or from the
-:class:`PairedDifference` records, so tests and other tools can use them directly.
+statistics of :mod:`bocurriculum.report.stats` (re-exported here: :func:`paired_bootstrap`,
+:func:`paired_differences`, ...), so tests and other tools can use them directly.
 """
 
 from __future__ import annotations
@@ -10,21 +11,40 @@ from __future__ import annotations
 import html
 import math
 import re
-import zlib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
-
 from bocurriculum.curriculum import PAPER_EPISODES, Curriculum, get_setting
-from bocurriculum.evaluation.metrics import EpisodeResult
-from bocurriculum.evaluation.sets import EVAL_SETS
+from bocurriculum.report.labels import (
+    SCHEME_LABELS,
+    SCHEME_ORDER,
+    _role,
+    _scheme_rank,
+    _set_rank,
+    bucket_names,
+    set_label,
+    set_roles,
+)
+from bocurriculum.report.stats import (
+    COMPARISONS,
+    PairedDifference,
+    _signed,
+    bootstrap_mean,
+    bucket_rows,
+    ordering_statement,
+    pair_episodes,
+    paired_bootstrap,
+    paired_differences,
+)
 
-SCHEME_LABELS = {"default": "PPO-Default", "manual": "Manual curriculum", "bo": "BO curriculum"}
-SCHEME_ORDER = ("default", "manual", "bo")
-COMPARISONS = (("bo", "manual"), ("bo", "default"), ("manual", "default"))
-"""Paired comparisons ``(first, second)``: differences are ``first - second``."""
+__all__ = [
+    "COMPARISONS", "METRICS", "PAPER_TABLE1", "SCHEME_LABELS", "SCHEME_ORDER",
+    "PairedDifference", "Table", "bootstrap_mean", "bucket_names", "bucket_rows",
+    "bucket_table", "ordering_statement", "pair_episodes", "paired_bootstrap",
+    "paired_differences", "paired_table", "runs_table", "set_label", "set_roles", "table1",
+    "table1_rows", "table2", "timings_table", "trial_rows", "trials_table",
+]
 
 METRICS = ("return_mean", "collision_ratio", "tiles_visited", "grass_fraction", "collisions",
            "lap_rate")
@@ -119,65 +139,6 @@ def _fmt(value: Any, digits: int) -> str:
     return "–" if math.isnan(v) else f"{v:.{digits}f}"
 
 
-def _signed(value: float, digits: int = 1) -> str:
-    return f"{value:+.{digits}f}"
-
-
-# ------------------------------------------------------------------------- sets, labels
-def set_roles(setting: str) -> dict[str, str]:
-    """Names of the evaluation sets of a setting by role: ``easy``, ``hard``, ``bucket1..5``.
-
-    Uses :data:`bocurriculum.evaluation.sets.SETTING_SETS` (``kappa_hard`` for ``turn_rate``,
-    ...); the generic names ``easy``, ``hard``, ``bucketN`` are accepted for every setting.
-    """
-    from bocurriculum.evaluation import sets
-
-    roles = {"easy": "easy", "hard": "hard", **{f"bucket{i}": f"bucket{i}" for i in range(1, 6)}}
-    known = getattr(sets, "SETTING_SETS", {}).get(setting)
-    if known is not None:
-        roles[known.easy] = "easy"
-        roles[known.hard] = "hard"
-        for i, name in enumerate(known.buckets):
-            roles[name] = f"bucket{i + 1}"
-    return roles
-
-
-def _role(set_name: str, setting: str) -> str | None:
-    return set_roles(setting).get(set_name)
-
-
-def set_label(set_name: str, setting: str = "both") -> str:
-    """Display name of an evaluation set: ``Easy``, ``Hard``, ``Hard (stochastic policy)``,
-    ``Level 3 [0.51, 0.09]``."""
-    if set_name.endswith("_stochastic"):
-        return f"{set_label(set_name[: -len('_stochastic')], setting)} (stochastic policy)"
-    role = _role(set_name, setting)
-    if role in ("easy", "hard"):
-        return role.capitalize()
-    if role is not None and role.startswith("bucket"):
-        params = EVAL_SETS[set_name].params[0] if set_name in EVAL_SETS else None
-        psi = f" [{params[0]:.2f}, {params[1]:.2f}]" if params else ""
-        return f"Level {role[len('bucket'):]}{psi}"
-    return set_name
-
-
-def bucket_names(names: Sequence[str], setting: str = "both") -> list[str]:
-    """The difficulty-bucket sets among ``names``, from easiest to hardest."""
-    roles = set_roles(setting)
-    found = [(roles[n], n) for n in names if roles.get(n, "").startswith("bucket")]
-    return [n for _, n in sorted(found)]
-
-
-def _set_rank(set_name: str, setting: str) -> tuple[int, int, str]:
-    base = set_name[: -len("_stochastic")] if set_name.endswith("_stochastic") else set_name
-    rank = {"easy": 0, "hard": 1}.get(_role(base, setting) or "", 2)
-    return (rank, int(set_name != base), set_name)
-
-
-def _scheme_rank(scheme: str) -> int:
-    return SCHEME_ORDER.index(scheme) if scheme in SCHEME_ORDER else len(SCHEME_ORDER)
-
-
 # ------------------------------------------------------------------------------ Table I
 def table1_rows(eval_summary: Mapping[str, Mapping[str, Mapping[str, float]]],
                 setting: str = "both") -> list[dict[str, Any]]:
@@ -222,6 +183,9 @@ def table1(eval_summary: Mapping[str, Mapping[str, Mapping[str, float]]],
             _fmt(r["tiles_visited"], 1), _fmt(r["grass_fraction"], 3), _fmt(r["collisions"], 3),
             _fmt(r["lap_rate"], 2),
         ))
+    modes = sorted({str(s["mode"]) for sets in eval_summary.values() for name, s in sets.items()
+                    if "mode" in s and not name.endswith("_stochastic")})
+    policy = f" Policy actions: {', '.join(modes)} unless marked stochastic." if modes else ""
     return Table(
         ("Training scheme", "Test setting", "Source", "Episodes", "Average reward",
          "Collision/obstacle ratio", "Tiles visited", "Time on grass", "Collisions",
@@ -230,7 +194,7 @@ def table1(eval_summary: Mapping[str, Mapping[str, Mapping[str, float]]],
         "Average reward: mean ± std over the test episodes. Time on grass: fraction of steps "
         "with no wheel on the road. Collisions: per episode. Lap completion: fraction of "
         "episodes that finished the lap (not reported by the paper). Paper rows: 500 "
-        "episodes, the paper's own numbers.",
+        "episodes, the paper's own numbers." + policy,
     )
 
 
@@ -278,179 +242,6 @@ def table2(curricula: Mapping[str, Curriculum | None], setting: str = "both") ->
     )
 
 
-# --------------------------------------------------------------------- paired bootstrap
-def _generator(seed: int | np.random.Generator) -> np.random.Generator:
-    if isinstance(seed, np.random.Generator):
-        return seed
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ValueError(f"seed must be a non-negative integer or a numpy Generator; got {seed!r}")
-    return np.random.default_rng(int(seed))
-
-
-def bootstrap_mean(x: Sequence[float] | np.ndarray, n_boot: int = 10_000,
-                   seed: int | np.random.Generator = 0) -> tuple[float, float, float]:
-    """Mean of ``x`` with a percentile-bootstrap 95% confidence interval.
-
-    Args:
-        x: the sample, at least one finite value.
-        n_boot: bootstrap resamples (>= 1).
-        seed: seed or generator of the resampling.
-
-    Returns:
-        ``(mean, lo, hi)``.
-
-    Raises:
-        ValueError: on an empty or non-finite sample or ``n_boot < 1``.
-    """
-    x = np.asarray(x, dtype=float).ravel()
-    if x.size == 0:
-        raise ValueError("the sample is empty; bootstrap needs at least one value")
-    if not np.all(np.isfinite(x)):
-        raise ValueError(f"the sample must be finite; got {int(np.sum(~np.isfinite(x)))} NaN/inf")
-    if isinstance(n_boot, bool) or not isinstance(n_boot, (int, np.integer)) or n_boot < 1:
-        raise ValueError(f"n_boot must be an integer >= 1; got {n_boot!r}")
-    rng = _generator(seed)
-    n = x.size
-    means = np.empty(int(n_boot))
-    chunk = max(1, 2_000_000 // n)  # bounds memory at ~16 MB of indices
-    for s in range(0, int(n_boot), chunk):
-        e = min(int(n_boot), s + chunk)
-        means[s:e] = x[rng.integers(0, n, size=(e - s, n))].mean(axis=1)
-    lo, hi = np.percentile(means, [2.5, 97.5])
-    return float(x.mean()), float(lo), float(hi)
-
-
-def paired_bootstrap(a: Sequence[float] | np.ndarray, b: Sequence[float] | np.ndarray,
-                     n_boot: int = 10_000, seed: int | np.random.Generator = 0
-                     ) -> tuple[float, float, float]:
-    """Mean paired difference ``a - b`` with a percentile-bootstrap 95% CI.
-
-    Episode ``k`` of ``a`` and of ``b`` must be the same test episode (same track seed and
-    psi); the episodes are resampled with replacement as pairs.
-
-    Args:
-        a, b: per-episode values of two policies, same length.
-        n_boot: bootstrap resamples (>= 1).
-        seed: seed or ``np.random.Generator``; the same seed gives the same interval.
-
-    Returns:
-        ``(mean_diff, lo, hi)``.
-
-    Raises:
-        ValueError: if the lengths differ, a sample is empty or not finite, or ``n_boot < 1``.
-    """
-    a = np.asarray(a, dtype=float).ravel()
-    b = np.asarray(b, dtype=float).ravel()
-    if a.shape != b.shape:
-        raise ValueError(
-            f"paired samples must have the same length (one value per shared test episode); "
-            f"got {a.size} and {b.size}"
-        )
-    return bootstrap_mean(a - b, n_boot, seed)
-
-
-@dataclass(frozen=True)
-class PairedDifference:
-    """``first - second`` on the same test episodes of one set.
-
-    Attributes:
-        set_name: the evaluation set.
-        first, second: the schemes compared.
-        metric: the per-episode field compared (``episode_return``, ...).
-        n: number of paired episodes.
-        mean_diff, lo, hi: mean difference and its bootstrap 95% CI.
-    """
-
-    set_name: str
-    first: str
-    second: str
-    metric: str
-    n: int
-    mean_diff: float
-    lo: float
-    hi: float
-
-    @property
-    def verdict(self) -> str:
-        """``first better``, ``second better`` (the CI excludes 0) or ``not resolved``."""
-        if self.lo > 0:
-            return f"{SCHEME_LABELS.get(self.first, self.first)} higher"
-        if self.hi < 0:
-            return f"{SCHEME_LABELS.get(self.second, self.second)} higher"
-        return "not resolved (CI contains 0)"
-
-
-def pair_episodes(a: Sequence[EpisodeResult], b: Sequence[EpisodeResult]
-                  ) -> tuple[list[EpisodeResult], list[EpisodeResult]]:
-    """The episodes of ``a`` and ``b`` that are the same test episode, in ``a``'s order.
-
-    Episodes match on (seed, turn_rate, obstacle_prob).
-    """
-    def key(r: EpisodeResult) -> tuple[int, float, float]:
-        return (r.seed, round(r.turn_rate, 6), round(r.obstacle_prob, 6))
-
-    by_key = {key(r): r for r in b}
-    pairs = [(r, by_key[key(r)]) for r in a if key(r) in by_key]
-    return [p[0] for p in pairs], [p[1] for p in pairs]
-
-
-def paired_differences(
-    eval_episodes: Mapping[tuple[str, str], Sequence[EpisodeResult]],
-    setting: str = "both",
-    comparisons: Sequence[tuple[str, str]] = COMPARISONS,
-    metric: str = "episode_return",
-    n_boot: int = 10_000,
-    seed: int = 0,
-) -> list[PairedDifference]:
-    """Paired differences of every comparison on every set both schemes were evaluated on.
-
-    Each (set, comparison) draws from its own generator, seeded by ``seed`` and the names, so
-    a result does not depend on which other comparisons are computed.
-
-    Args:
-        eval_episodes: per-episode results by ``(scheme, set_name)``.
-        setting: the curriculum setting (orders the sets: hard, its stochastic variant, the
-            buckets, easy, others).
-        comparisons: ``(first, second)`` pairs.
-        metric: an :class:`EpisodeResult` field or property.
-        n_boot: bootstrap resamples.
-        seed: base seed.
-
-    Returns:
-        One :class:`PairedDifference` per (set, comparison) with at least one shared episode.
-    """
-    sets = {name for _, name in eval_episodes}
-
-    def order(name: str) -> tuple[int, str]:
-        base = name[: -len("_stochastic")] if name.endswith("_stochastic") else name
-        role = _role(base, setting) or ""
-        if role == "hard":
-            return (0 if base == name else 1, name)
-        if role.startswith("bucket"):
-            return (2, role)
-        return (3 if role == "easy" else 4, name)
-
-    out = []
-    for name in sorted(sets, key=order):
-        for first, second in comparisons:
-            if (first, name) not in eval_episodes or (second, name) not in eval_episodes:
-                continue
-            a, b = pair_episodes(eval_episodes[(first, name)], eval_episodes[(second, name)])
-            if not a:
-                continue
-            va = np.array([float(getattr(r, metric)) for r in a])
-            vb = np.array([float(getattr(r, metric)) for r in b])
-            keep = np.isfinite(va) & np.isfinite(vb)
-            if not keep.any():
-                continue
-            rng = np.random.default_rng([seed, zlib.crc32(f"{name}/{first}-{second}/{metric}"
-                                                          .encode())])
-            mean, lo, hi = paired_bootstrap(va[keep], vb[keep], n_boot, rng)
-            out.append(PairedDifference(name, first, second, metric, int(keep.sum()),
-                                        mean, lo, hi))
-    return out
-
-
 def paired_table(diffs: Sequence[PairedDifference], setting: str = "both",
                  n_boot: int | None = None) -> Table:
     """The paired differences as a table (one row per set and comparison)."""
@@ -468,76 +259,6 @@ def paired_table(diffs: Sequence[PairedDifference], setting: str = "both",
         f"Differences of {metric} on the very same test episodes (track seed and ψ); 95% "
         f"percentile-bootstrap intervals over {boot}resamples of the episodes.",
     )
-
-
-def ordering_statement(diffs: Sequence[PairedDifference], set_name: str = "hard") -> str:
-    """Whether the paper's ordering BO ≥ manual > default holds on ``set_name``, from the CIs.
-
-    ``BO ≥ manual`` holds unless the BO − manual interval lies entirely below 0 (it is
-    *shown* better when the interval lies above 0); ``manual > default`` holds when the
-    manual − default interval lies above 0.
-    """
-    by = {(d.first, d.second): d for d in diffs if d.set_name == set_name}
-    bm, md, bd = by.get(("bo", "manual")), by.get(("manual", "default")), by.get(("bo", "default"))
-    if bm is None or md is None:
-        missing = [n for n, d in (("BO − manual", bm), ("manual − default", md)) if d is None]
-        return (f"The paper's ordering BO ≥ manual > default on the {set_name} set cannot be "
-                f"checked: no paired results for {' and '.join(missing)}.")
-
-    def ci(d: PairedDifference) -> str:
-        return f"{_signed(d.mean_diff)} [{_signed(d.lo)}, {_signed(d.hi)}] over {d.n} episodes"
-
-    if bm.lo > 0:
-        first = f"BO ≥ manual holds, and BO is higher beyond the interval (BO − manual {ci(bm)})"
-    elif bm.hi < 0:
-        first = f"BO ≥ manual does not hold: manual is higher (BO − manual {ci(bm)})"
-    else:
-        lead = "BO" if bm.mean_diff >= 0 else "manual"
-        first = (f"BO ≥ manual is not contradicted, but the interval contains 0, so the data "
-                 f"do not resolve the order (BO − manual {ci(bm)}; point estimate favours {lead})")
-    if md.lo > 0:
-        second = f"manual > default holds (manual − default {ci(md)})"
-    elif md.hi < 0:
-        second = f"manual > default does not hold: default is higher (manual − default {ci(md)})"
-    else:
-        second = (f"manual > default is not established: the interval contains 0 "
-                  f"(manual − default {ci(md)})")
-    holds = bm.hi >= 0 and md.lo > 0
-    verdict = "holds" if holds else "does not hold"
-    text = (f"On the {set_name} set the paper's ordering BO ≥ manual > default {verdict} in "
-            f"this run: {first}; {second}.")
-    if bd is not None:
-        text += f" For reference, BO − default is {ci(bd)}."
-    return text
-
-
-# --------------------------------------------------------------------- buckets (Fig. 3)
-def bucket_rows(
-    eval_episodes: Mapping[tuple[str, str], Sequence[EpisodeResult]],
-    setting: str = "both",
-    n_boot: int = 10_000,
-    seed: int = 0,
-) -> dict[str, list[tuple[str, float, float, float, int]]]:
-    """Mean return per difficulty bucket for each scheme, with bootstrap 95% CIs.
-
-    Returns:
-        ``{scheme: [(set_name, mean, lo, hi, n), ...]}`` from easiest to hardest bucket,
-        schemes in the paper's order; schemes without bucket results are left out.
-    """
-    names = bucket_names(sorted({name for _, name in eval_episodes}), setting)
-    out: dict[str, list[tuple[str, float, float, float, int]]] = {}
-    for scheme in sorted({s for s, _ in eval_episodes}, key=_scheme_rank):
-        rows = []
-        for name in names:
-            results = eval_episodes.get((scheme, name))
-            if not results:
-                continue
-            rng = np.random.default_rng([seed, zlib.crc32(f"{name}/{scheme}".encode())])
-            mean, lo, hi = bootstrap_mean([r.episode_return for r in results], n_boot, rng)
-            rows.append((name, mean, lo, hi, len(results)))
-        if rows:
-            out[scheme] = rows
-    return out
 
 
 def bucket_table(rows: Mapping[str, Sequence[tuple[str, float, float, float, int]]],
@@ -600,7 +321,7 @@ def trials_table(trials: Sequence[Any], best_id: int | None = None) -> Table:
 
 # ------------------------------------------------------------------------ what ran
 def _hms(seconds: float) -> str:
-    s = int(round(seconds))
+    s = round(float(seconds))
     return f"{s // 3600}:{s % 3600 // 60:02d}:{s % 60:02d}"
 
 

@@ -91,7 +91,8 @@ class TrialRecord:
         started: start of the latest attempt, seconds since the epoch.
         finished: end of the latest attempt, seconds since the epoch.
         duration: ``finished - started`` of the latest attempt, seconds.
-        error: error text of the latest failed or interrupted attempt.
+        error: error text of the latest failed or interrupted attempt (kept after a later
+            success, as a record of what happened).
     """
 
     id: int
@@ -244,7 +245,7 @@ class Journal:
         with self._write():
             self._conn.execute(
                 "UPDATE trials SET status = 'done', objective = ?, metrics = ?, artefacts = ?, "
-                "finished = ?, duration = ?, error = NULL WHERE id = ?",
+                "finished = ?, duration = ? WHERE id = ?",
                 (float(objective), to_json(dict(metrics or {})), to_json(dict(artefacts or {})),
                  now, now - (rec.started or now), trial_id),
             )

@@ -1,0 +1,66 @@
+"""Display names and orderings of schemes and evaluation sets, shared by tables and figures."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+from bocurriculum.evaluation.sets import EVAL_SETS
+
+SCHEME_LABELS = {"default": "PPO-Default", "manual": "Manual curriculum", "bo": "BO curriculum"}
+SCHEME_ORDER = ("default", "manual", "bo")
+
+
+def set_roles(setting: str) -> dict[str, str]:
+    """Names of the evaluation sets of a setting by role: ``easy``, ``hard``, ``bucket1..5``.
+
+    Uses :data:`bocurriculum.evaluation.sets.SETTING_SETS` (``kappa_hard`` for ``turn_rate``,
+    ...); the generic names ``easy``, ``hard``, ``bucketN`` are accepted for every setting.
+    """
+    from bocurriculum.evaluation import sets
+
+    roles = {"easy": "easy", "hard": "hard", **{f"bucket{i}": f"bucket{i}" for i in range(1, 6)}}
+    known = getattr(sets, "SETTING_SETS", {}).get(setting)
+    if known is not None:
+        roles[known.easy] = "easy"
+        roles[known.hard] = "hard"
+        for i, name in enumerate(known.buckets):
+            roles[name] = f"bucket{i + 1}"
+    return roles
+
+
+def _role(set_name: str, setting: str) -> str | None:
+    return set_roles(setting).get(set_name)
+
+
+def set_label(set_name: str, setting: str = "both") -> str:
+    """Display name of an evaluation set: ``Easy``, ``Hard``, ``Hard (stochastic policy)``,
+    ``Level 3 [0.51, 0.09]``."""
+    if set_name.endswith("_stochastic"):
+        return f"{set_label(set_name[: -len('_stochastic')], setting)} (stochastic policy)"
+    role = _role(set_name, setting)
+    if role in ("easy", "hard"):
+        return role.capitalize()
+    if role is not None and role.startswith("bucket"):
+        # generic labels (bucket3) stand for the setting's own set (kappa_bucket3, ...)
+        actual = {r: n for n, r in set_roles(setting).items()}.get(role, set_name)
+        params = EVAL_SETS[actual].params[0] if actual in EVAL_SETS else None
+        psi = f" [{params[0]:.2f}, {params[1]:.2f}]" if params else ""
+        return f"Level {role[len('bucket'):]}{psi}"
+    return set_name
+
+
+def bucket_names(names: Sequence[str], setting: str = "both") -> list[str]:
+    """The difficulty-bucket sets among ``names``, from easiest to hardest."""
+    roles = set_roles(setting)
+    found = [(roles[n], n) for n in names if roles.get(n, "").startswith("bucket")]
+    return [n for _, n in sorted(found)]
+
+
+def _set_rank(set_name: str, setting: str) -> tuple[int, int, str]:
+    base = set_name.removesuffix("_stochastic")
+    rank = {"easy": 0, "hard": 1}.get(_role(base, setting) or "", 2)
+    return (rank, int(set_name != base), set_name)
+
+
+def _scheme_rank(scheme: str) -> int:
+    return SCHEME_ORDER.index(scheme) if scheme in SCHEME_ORDER else len(SCHEME_ORDER)
