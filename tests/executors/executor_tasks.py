@@ -43,3 +43,38 @@ def unpicklable_result() -> object:
 
 def parent_pid() -> int:
     return os.getppid()
+
+
+class KillFirstAttempt:
+    """A search objective whose worker SIGKILLs itself the first time it meets ``trial``.
+
+    A marker file in ``root`` remembers the first attempt across processes.
+    """
+
+    def __init__(self, root: str, trial: int) -> None:
+        self.root, self.trial = root, trial
+
+    def __call__(self, point: list[int], trial_id: int, attempt: int) -> dict:
+        if trial_id == self.trial:
+            kill_self_once(str(Path(self.root) / f"killed-{trial_id}"), 0)
+        return {"objective": -float(sum((p - 200) ** 2 for p in point)), "pid": os.getpid()}
+
+
+def write_pid_and_sleep(path: str, seconds: float) -> None:
+    Path(path).write_text(str(os.getpid()))
+    time.sleep(seconds)
+
+
+def orphan_driver(pid_file: str) -> None:
+    """Driver for the orphan test: starts a long call, then waits to be killed."""
+    from bocurriculum.executors import LocalExecutor
+
+    executor = LocalExecutor(1)
+    executor.submit("long", write_pid_and_sleep, pid_file, 60.0)
+    executor.wait(120)
+
+
+if __name__ == "__main__":
+    import sys
+
+    orphan_driver(sys.argv[1])

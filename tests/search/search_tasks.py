@@ -6,6 +6,7 @@ Kept free of heavy imports: the local executor's spawned workers import this mod
 from __future__ import annotations
 
 import os
+import signal
 import sys
 import time
 from collections.abc import Callable, Hashable
@@ -60,6 +61,31 @@ class FlakyObjective:
         if trial_id in self.fail_trials and attempt <= self.n_fail:
             raise RuntimeError(f"flaky failure of trial {trial_id} attempt {attempt}")
         return {"objective": bump(point)}
+
+
+@dataclass(frozen=True)
+class KillOnceObjective:
+    """SIGKILLs its own worker on the first attempt of ``trial``; the bump otherwise."""
+
+    trial: int
+
+    def __call__(self, point: list[int], trial_id: int, attempt: int) -> dict[str, Any]:
+        if trial_id == self.trial and attempt == 1:
+            os.kill(os.getpid(), signal.SIGKILL)
+        return {"objective": bump(point), "pid": os.getpid()}
+
+
+@dataclass(frozen=True)
+class InterruptAt:
+    """Raises KeyboardInterrupt in the driver (inline executor) when ``trial`` starts."""
+
+    trial: int
+    inner: Any
+
+    def __call__(self, point: list[int], trial_id: int, attempt: int) -> dict[str, Any]:
+        if trial_id == self.trial:
+            raise KeyboardInterrupt
+        return self.inner(point, trial_id, attempt)
 
 
 class InlineExecutor:

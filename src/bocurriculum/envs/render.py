@@ -728,46 +728,57 @@ class FrameRenderer:
         self._bar_row0 = r0
         self._bar_keep = (1.0 - bar[r0:])[:, None, None]  # what is left of the view there
         self._bar_exact = bool(np.all(bar[r0:] == 1.0))
+        # cumulative coverage: output rows (from the bar's top) / columns covered by reference
+        # pixel edges [a, b) are table[b] - table[a]
+        crow = _coverage(np.zeros(WINDOW_H + 1), np.arange(WINDOW_H + 1), self._sy, H)[:, r0:]
+        ccol = _coverage(np.zeros(WINDOW_W + 1), np.arange(WINDOW_W + 1), self._sx, W)
+        self._crow, self._ccol = crow, ccol
+        base = int(WINDOW_H - h)  # 780: the bottom of the vertical bars
         # vertical bars at places 5 (speed), 7..10 (wheel omegas); pygame fills the columns
-        # place*s .. (place+1)*s inclusive, i.e. pixel edges [floor(place*s), floor(..)+1)
-        self._vbars = [
-            (math.floor(p * s), math.floor((p + 1) * s) + 1, k, c)
-            for p, k, c in (
-                (5, 0.02, (255, 255, 255)),
-                (7, 0.01, (0, 0, 255)),
-                (8, 0.01, (0, 0, 255)),
-                (9, 0.01, (51, 0, 255)),
-                (10, 0.01, (51, 0, 255)),
+        # place*s .. (place+1)*s inclusive, i.e. pixel edges [floor(place*s), floor(..)+1).
+        # Their top (bottom, for negative values) is an integer row: precompute every patch.
+        # Table index: top row - 700 for rows 700..780, 81 + bottom - 781 for 781..800.
+        tops = np.arange(int(self._bar_top), base + 1)
+        bots = np.arange(base + 1, WINDOW_H + 1)
+        rows = np.concatenate([crow[base + 1] - crow[tops], crow[bots] - crow[base]])
+        self._vbars = []
+        for p, k, color in (
+            (5, 0.02, (255, 255, 255)),
+            (7, 0.01, (0, 0, 255)),
+            (8, 0.01, (0, 0, 255)),
+            (9, 0.01, (51, 0, 255)),
+            (10, 0.01, (51, 0, 255)),
+        ):
+            x0, x1 = math.floor(p * s), math.floor((p + 1) * s) + 1
+            cc = ccol[x1] - ccol[x0]
+            cs = np.flatnonzero(cc)
+            c0, c1 = int(cs[0]), int(cs[-1]) + 1
+            paint = rows[:, :, None, None] * (cc[c0:c1, None] * np.array(color, np.float64))
+            table = np.rint(paint).astype(np.uint8)  # (101, rows, c1 - c0, 3)
+            self._vbars.append((x0, x1, k, color, c0, c1, table))
+        self._vbase = base
+        # horizontal bars (steering at place 20, angular velocity at 30): rows H-4h .. H-2h;
+        # full columns come from a template, the two end columns from a table of 257 coverages
+        ya, yb = math.floor(WINDOW_H - 4 * h), math.floor(WINDOW_H - 2 * h) + 1
+        self._hrows = (ya, yb)
+        hr = crow[yb] - crow[ya]
+        hs = np.flatnonzero(hr)
+        self._hr0, self._hr1 = r0 + int(hs[0]), r0 + int(hs[-1]) + 1
+        prof = hr[hs[0] : hs[-1] + 1]
+        frac = np.arange(257) / 256.0
+        self._hbars = []
+        for color in ((0, 255, 0), (255, 0, 0)):
+            col = prof[:, None] * np.array(color, np.float64)  # (rows, 3)
+            full = np.ascontiguousarray(
+                np.broadcast_to(np.rint(col).astype(np.uint8)[:, None, :], (len(prof), W, 3))
             )
-        ]
-        # horizontal bars (steering at place 20, angular velocity at 30): rows H-4h .. H-2h
-        self._hrows = (math.floor(WINDOW_H - 4 * h), math.floor(WINDOW_H - 2 * h) + 1)
-        self._patches: dict = {}
-
-    def _patch(self, x0: int, x1: int, y0: int, y1: int, color) -> tuple:
-        """Output-resolution rendering of the rectangle of reference pixel edges
-        ``[x0, x1) x [y0, y1)`` over black: ``(r0, r1, c0, c1, uint8 patch)`` (cached)."""
-        key = (x0, x1, y0, y1, color)
-        p = self._patches.get(key)
-        if p is None:
-            if len(self._patches) > 4096:
-                self._patches.clear()
-            cx = _coverage([x0], [x1], self._sx, self.width)[0]
-            cy = _coverage([y0], [y1], self._sy, self.height)[0]
-            cs, rs = np.flatnonzero(cx), np.flatnonzero(cy)
-            if len(cs) == 0 or len(rs) == 0:
-                p = (0, 0, 0, 0, None)
-            else:
-                c0, c1, r0, r1 = cs[0], cs[-1] + 1, rs[0], rs[-1] + 1
-                a = cy[r0:r1, None, None] * cx[None, c0:c1, None]
-                patch = np.rint(a * np.array(color, np.float64)).astype(np.uint8)
-                p = (int(r0), int(r1), int(c0), int(c1), patch)
-            self._patches[key] = p
-        return p
+            ends = np.rint(frac[:, None, None, None] * col[None, :, None, :]).astype(np.uint8)
+            self._hbars.append((color, full, ends))  # ends: (257, rows, 1, 3)
+        self._text: dict = {}  # score text patches
 
     def _indicator_rects(self, car) -> list:
-        """Stock's indicator rectangles, as reference pixel edges ``(x0, x1, y0, y1, color)``
-        (pygame truncates the corners and fills inclusively)."""
+        """Stock's indicator rectangles ``(x0, x1, y0, y1, color)``, in reference pixel edges
+        (pygame truncates the corners and fills inclusively), in drawing order."""
         h = WINDOW_H / 40.0
         s = WINDOW_W / 40.0
         hull = car.hull
@@ -776,38 +787,84 @@ class FrameRenderer:
         vals = (math.sqrt(v[0] * v[0] + v[1] * v[1]), wheels[0].omega, wheels[1].omega,
                 wheels[2].omega, wheels[3].omega)  # fmt: skip
         rects = []
-        base = int(WINDOW_H - h)  # 780
-        for val, (x0, x1, k, color) in zip(vals, self._vbars):
-            if abs(val) > 1e-4:  # stock's render_if_min
-                y0 = math.floor(WINDOW_H - (h + h * k * val))
-                rects.append((x0, x1, max(min(y0, base), 0), min(max(y0, base) + 1, WINDOW_H), color))
-        for val, place, k, color in (
-            (wheels[0].joint.angle, 20, -10.0, (0, 255, 0)),
-            (hull.angularVelocity, 30, -0.8, (255, 0, 0)),
+        floor = math.floor
+        base = self._vbase
+        for val, (x0, x1, k, color, *_) in zip(vals, self._vbars):
+            if val > 1e-4:  # stock's render_if_min
+                y0 = floor(WINDOW_H - (h + h * k * val))
+                rects.append((x0, x1, max(y0, 0), base + 1, color))
+            elif val < -1e-4:
+                y1 = floor(WINDOW_H - (h + h * k * val)) + 1
+                rects.append((x0, x1, base, min(y1, WINDOW_H), color))
+        y0, y1 = self._hrows
+        for val, place, k, (color, *_) in zip(
+            (wheels[0].joint.angle, hull.angularVelocity), (20, 30), (-10.0, -0.8), self._hbars
         ):
             if abs(val) > 1e-4:
                 xa, xb = place * s, (place + k * val) * s
-                x0 = min(max(math.floor(min(xa, xb)), 0), WINDOW_W)
-                x1 = min(max(math.floor(max(xa, xb)) + 1, 0), WINDOW_W)
-                rects.append((x0, x1, self._hrows[0], self._hrows[1], color))
+                if xb < xa:
+                    xa, xb = xb, xa
+                x0 = min(max(floor(xa), 0), WINDOW_W)
+                x1 = min(max(floor(xb) + 1, 0), WINDOW_W)
+                rects.append((x0, x1, y0, y1, color))
         return rects
 
     def _draw_indicators(self, out: np.ndarray, car, score) -> None:
-        rects = self._indicator_rects(car)
-        if any(r[2] < self._bar_top for r in rects):
-            self._draw_indicators_slow(out, rects)
+        h = WINDOW_H / 40.0
+        s = WINDOW_W / 40.0
+        hull = car.hull
+        wheels = car.wheels
+        v = hull.linearVelocity
+        floor = math.floor
+        top = self._bar_row0
+        if self._bar_exact:
+            out[top:] = 0
         else:
-            top = self._bar_row0
-            if self._bar_exact:
-                out[top:] = 0
+            out[top:] = np.rint(out[top:] * self._bar_keep).astype(np.uint8)
+        add = cv2.add
+        base = self._vbase
+        # the bars are (all but) disjoint and lie on the black bar: add their patches
+        for val, (_, _, k, _, c0, c1, table) in zip(
+            (math.sqrt(v[0] * v[0] + v[1] * v[1]), wheels[0].omega, wheels[1].omega,
+             wheels[2].omega, wheels[3].omega), self._vbars  # fmt: skip
+        ):
+            if val > 1e-4:  # stock's render_if_min
+                i = floor(WINDOW_H - (h + h * k * val)) - 700
+                if i < 0:  # reaches above the black bar (speed above ~200)
+                    self._draw_indicators_slow(out, self._indicator_rects(car))
+                    break
+            elif val < -1e-4:
+                i = min(floor(WINDOW_H - (h + h * k * val)), WINDOW_H - 1) - base + 80
             else:
-                out[top:] = np.rint(out[top:] * self._bar_keep).astype(np.uint8)
-            # the rectangles are (all but) disjoint and lie on black: add them
-            for rect in rects:
-                r0, r1, c0, c1, patch = self._patch(*rect)
-                if patch is not None:
-                    sub = out[r0:r1, c0:c1]
-                    cv2.add(sub, patch, dst=sub)
+                continue
+            sub = out[top:, c0:c1]
+            add(sub, table[i], dst=sub)
+        else:
+            sx = self._sx
+            r0, r1 = self._hr0, self._hr1
+            W = self.width
+            for val, place, k, (_, full, ends) in zip(
+                (wheels[0].joint.angle, hull.angularVelocity), (20, 30), (-10.0, -0.8), self._hbars
+            ):
+                if abs(val) > 1e-4:
+                    xa, xb = place * s, (place + k * val) * s
+                    if xb < xa:
+                        xa, xb = xb, xa
+                    u0 = min(max(floor(xa), 0), WINDOW_W) * sx
+                    u1 = min(max(floor(xb) + 1, 0), WINDOW_W) * sx
+                    cl, cr = floor(u0), min(math.ceil(u1), W) - 1
+                    if cl == cr:
+                        e = ends[round((u1 - u0) * 256)]
+                        sub = out[r0:r1, cl : cl + 1]
+                        add(sub, e, dst=sub)
+                        continue
+                    sub = out[r0:r1, cl : cl + 1]
+                    add(sub, ends[round((cl + 1 - u0) * 256)], dst=sub)
+                    sub = out[r0:r1, cr : cr + 1]
+                    add(sub, ends[round((u1 - cr) * 256)], dst=sub)
+                    if cr > cl + 1:
+                        sub = out[r0:r1, cl + 1 : cr]
+                        add(sub, full[:, cl + 1 : cr], dst=sub)
         if score is not None:
             self._draw_score(out, score)
 
@@ -828,12 +885,12 @@ class FrameRenderer:
     # ----------------------------------------------------------------- score
     def _draw_score(self, out: np.ndarray, score: float) -> None:
         text = f"{score:04.0f}"
-        patch = self._patches.get(text)
+        patch = self._text.get(text)
         if patch is None:
-            if len(self._patches) > 4096:
-                self._patches.clear()
+            if len(self._text) > 4096:
+                self._text.clear()
             patch = self._render_text(text)
-            self._patches[text] = patch
+            self._text[text] = patch
         r0, r1, c0, c1, p = patch
         if p is not None:
             # white glyphs in an opaque black box, on the black bar (away from the bars): add

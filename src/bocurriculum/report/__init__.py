@@ -1,8 +1,10 @@
 """Tables and figures of a study (the only part of the package that imports matplotlib).
 
 :func:`build_report` turns a study directory into ``report.md``, ``report.html`` and
-``figures/*.png``; :mod:`.tables` holds the pure table and statistics functions,
-:mod:`.figures` the plotting functions, :mod:`.study` the reading of a study directory.
+``figures/*.png``. :mod:`.study` reads a study directory, :mod:`.tables` builds the tables,
+:mod:`.stats` the bootstrap intervals and paired comparisons, :mod:`.figures` draws the
+figures, :mod:`.labels` names schemes and sets; all but :mod:`.build` and :mod:`.study` are
+pure functions of data.
 """
 
 from bocurriculum.report.build import build_report

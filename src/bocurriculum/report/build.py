@@ -10,13 +10,15 @@ from __future__ import annotations
 import base64
 import html
 import os
+import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 from bocurriculum.errors import BocurriculumError
 from bocurriculum.evaluation.sets import EVAL_SETS
-from bocurriculum.report import figures, tables
+from bocurriculum.report import figures, stats, tables
+from bocurriculum.report.labels import set_roles
 from bocurriculum.report.study import Study, load_study, posterior_pairs
 
 TRACK_SEEDS = (1, 2, 3)
@@ -87,6 +89,11 @@ def _data_uri(path: Path) -> str:
     return f"data:{mime};base64,{base64.b64encode(path.read_bytes()).decode('ascii')}"
 
 
+def _inline(text: str) -> str:
+    """Escaped text with Markdown code spans as ``<code>``."""
+    return re.sub(r"`([^`]+)`", r"<code>\1</code>", html.escape(text))
+
+
 def render_html(blocks: Sequence[Block], title: str) -> str:
     """The blocks as one self-contained HTML page (images inlined as base64)."""
     esc = html.escape
@@ -95,9 +102,9 @@ def render_html(blocks: Sequence[Block], title: str) -> str:
         if isinstance(b, _Heading):
             body.append(f"<h{b.level}>{esc(b.text)}</h{b.level}>")
         elif isinstance(b, _Para):
-            body.append(f"<p>{esc(b.text)}</p>")
+            body.append(f"<p>{_inline(b.text)}</p>")
         elif isinstance(b, _List):
-            body.append("<ul>" + "".join(f"<li>{esc(i)}</li>" for i in b.items) + "</ul>")
+            body.append("<ul>" + "".join(f"<li>{_inline(i)}</li>" for i in b.items) + "</ul>")
         elif isinstance(b, _Image):
             body.append(f'<figure><img src="{_data_uri(b.path)}" alt="{esc(b.alt)}">'
                         f"<figcaption>{esc(b.caption)}</figcaption></figure>")
@@ -117,7 +124,7 @@ def _write_text(path: Path, text: str) -> Path:
 
 def _track_params(setting: str) -> tuple[tuple[float, float], tuple[float, float]]:
     """The easy ψ and the hardest bucket's ψ of a setting (Figure 1's two rows)."""
-    roles = {v: k for k, v in tables.set_roles(setting).items() if k in EVAL_SETS}
+    roles = {v: k for k, v in set_roles(setting).items() if k in EVAL_SETS}
     easy = EVAL_SETS[roles.get("easy", "easy")].params[0]
     hard = EVAL_SETS[roles.get("bucket5", "bucket5")].params[0]
     return easy, hard
@@ -219,8 +226,8 @@ def build_report(study_dir: str | Path, *, n_boot: int = 10_000, seed: int = 0,
 
     # ------------------------------------------------------ paired differences
     blocks.append(_Heading(2, "Paired differences between schemes"))
-    diffs = tables.paired_differences(study.eval_episodes, setting, n_boot=n_boot, seed=seed)
-    hard = tables.set_roles(setting)
+    diffs = stats.paired_differences(study.eval_episodes, setting, n_boot=n_boot, seed=seed)
+    hard = set_roles(setting)
     hard_name = next((n for n, r in hard.items() if r == "hard"
                       and any(d.set_name == n for d in diffs)), "hard")
     if diffs:
@@ -228,7 +235,7 @@ def build_report(study_dir: str | Path, *, n_boot: int = 10_000, seed: int = 0,
     else:
         blocks.append(_Para("No paired per-episode results yet (eval/{scheme}_{set}.csv)."))
     blocks.append(_Heading(3, "Does the paper's ordering hold?"))
-    blocks.append(_Para(tables.ordering_statement(diffs, hard_name)))
+    blocks.append(_Para(stats.ordering_statement(diffs, hard_name)))
 
     # ---------------------------------------------------------------- trials
     blocks.append(_Heading(2, "BO trials"))
@@ -264,7 +271,7 @@ def build_report(study_dir: str | Path, *, n_boot: int = 10_000, seed: int = 0,
         "Figure 2 (right): validation return during training, mean ± std over the validation "
         "episodes of each evaluation.",
         lambda p: figures.plot_validation(study.runs, p))
-    buckets = tables.bucket_rows(study.eval_episodes, setting, n_boot=n_boot, seed=seed)
+    buckets = stats.bucket_rows(study.eval_episodes, setting, n_boot=n_boot, seed=seed)
     add("buckets", "Figure 3 (difficulty levels)",
         "Figure 3: mean test return per difficulty level, 95% bootstrap CI error bars.",
         lambda p: figures.plot_buckets(buckets, p, setting))

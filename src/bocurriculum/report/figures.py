@@ -16,8 +16,9 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from bocurriculum.errors import ConfigError
+from bocurriculum.report.labels import SCHEME_LABELS, SCHEME_ORDER, bucket_names, set_label
 from bocurriculum.report.study import PosteriorPair, RunData
-from bocurriculum.report.tables import SCHEME_LABELS, SCHEME_ORDER, set_label
 
 COLORS = {"default": "#7f7f7f", "manual": "#1f77b4", "bo": "#d62728"}
 MARKERS = {"default": "o", "manual": "s", "bo": "^"}  # tell overlapping curves apart
@@ -129,17 +130,18 @@ def plot_tracks(turn_rates: Sequence[float], obstacle_probs: Sequence[float],
         ``out_path`` as a Path.
 
     Raises:
-        ValueError: if ``turn_rates`` and ``obstacle_probs`` differ in length or a list is empty.
-        ConfigError: for parameters out of the environment's range.
+        ConfigError: (a ``ValueError``) if ``turn_rates`` and ``obstacle_probs`` differ in
+            length, a list is empty, or a parameter is out of the environment's range.
     """
     turn_rates, obstacle_probs, seeds = list(turn_rates), list(obstacle_probs), list(seeds)
     if len(turn_rates) != len(obstacle_probs):
-        raise ValueError(
+        raise ConfigError(
             f"turn_rates and obstacle_probs give one ψ per row and must have the same length; "
             f"got {len(turn_rates)} and {len(obstacle_probs)}"
         )
     if not turn_rates or not seeds:
-        raise ValueError("plot_tracks needs at least one ψ (turn rate, obstacle prob) and one seed")
+        raise ConfigError("plot_tracks needs at least one ψ (turn rate, obstacle prob) and one "
+                          "seed")
     rows, cols = len(turn_rates), len(seeds)
     fig = Figure(figsize=(2.9 * cols, 3.1 * rows), layout="constrained")
     axes = np.atleast_2d(fig.subplots(rows, cols, squeeze=False))
@@ -261,8 +263,6 @@ def plot_buckets(rows: Mapping[str, Sequence[tuple[str, float, float, float, int
         for r in scheme_rows:
             if r[0] not in names:
                 names.append(r[0])
-    from bocurriculum.report.tables import bucket_names
-
     names = bucket_names(names, setting) or names
     schemes = _ordered(rows)
     width = 0.8 / len(schemes)

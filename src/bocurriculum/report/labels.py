@@ -28,7 +28,8 @@ def set_roles(setting: str) -> dict[str, str]:
     return roles
 
 
-def _role(set_name: str, setting: str) -> str | None:
+def set_role(set_name: str, setting: str) -> str | None:
+    """The role (``easy``, ``hard``, ``bucketN``) of a set name in a setting, or None."""
     return set_roles(setting).get(set_name)
 
 
@@ -37,7 +38,7 @@ def set_label(set_name: str, setting: str = "both") -> str:
     ``Level 3 [0.51, 0.09]``."""
     if set_name.endswith("_stochastic"):
         return f"{set_label(set_name[: -len('_stochastic')], setting)} (stochastic policy)"
-    role = _role(set_name, setting)
+    role = set_role(set_name, setting)
     if role in ("easy", "hard"):
         return role.capitalize()
     if role is not None and role.startswith("bucket"):
@@ -56,11 +57,18 @@ def bucket_names(names: Sequence[str], setting: str = "both") -> list[str]:
     return [n for _, n in sorted(found)]
 
 
-def _set_rank(set_name: str, setting: str) -> tuple[int, int, str]:
+def set_rank(set_name: str, setting: str) -> tuple[int, int, str]:
+    """Sort key of sets in Table I: easy, hard (its stochastic variant next), others."""
     base = set_name.removesuffix("_stochastic")
-    rank = {"easy": 0, "hard": 1}.get(_role(base, setting) or "", 2)
+    rank = {"easy": 0, "hard": 1}.get(set_role(base, setting) or "", 2)
     return (rank, int(set_name != base), set_name)
 
 
-def _scheme_rank(scheme: str) -> int:
+def scheme_rank(scheme: str) -> int:
+    """Sort key of schemes: the paper's order (default, manual, BO), unknown ones last."""
     return SCHEME_ORDER.index(scheme) if scheme in SCHEME_ORDER else len(SCHEME_ORDER)
+
+
+def fmt_signed(value: float, digits: int = 1) -> str:
+    """``+12.3`` / ``-4.0``."""
+    return f"{value:+.{digits}f}"

@@ -14,15 +14,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from bocurriculum.evaluation.metrics import EpisodeResult
-from bocurriculum.report.labels import SCHEME_LABELS, _role, _scheme_rank, bucket_names
+from bocurriculum.report.labels import (
+    SCHEME_LABELS,
+    bucket_names,
+    fmt_signed,
+    scheme_rank,
+    set_role,
+)
 
 COMPARISONS = (("bo", "manual"), ("bo", "default"), ("manual", "default"))
 """Paired comparisons ``(first, second)``: differences are ``first - second``."""
-
-
-
-def _signed(value: float, digits: int = 1) -> str:
-    return f"{value:+.{digits}f}"
 
 
 def _generator(seed: int | np.random.Generator) -> np.random.Generator:
@@ -169,7 +170,7 @@ def paired_differences(
 
     def order(name: str) -> tuple[int, str]:
         base = name.removesuffix("_stochastic")
-        role = _role(base, setting) or ""
+        role = set_role(base, setting) or ""
         if role == "hard":
             return (0 if base == name else 1, name)
         if role.startswith("bucket"):
@@ -212,7 +213,7 @@ def ordering_statement(diffs: Sequence[PairedDifference], set_name: str = "hard"
                 f"checked: no paired results for {' and '.join(missing)}.")
 
     def ci(d: PairedDifference) -> str:
-        return f"{_signed(d.mean_diff)} [{_signed(d.lo)}, {_signed(d.hi)}] over {d.n} episodes"
+        return f"{fmt_signed(d.mean_diff)} [{fmt_signed(d.lo)}, {fmt_signed(d.hi)}] over {d.n} episodes"
 
     if bm.lo > 0:
         first = f"BO ≥ manual holds, and BO is higher beyond the interval (BO − manual {ci(bm)})"
@@ -254,7 +255,7 @@ def bucket_rows(
     """
     names = bucket_names(sorted({name for _, name in eval_episodes}), setting)
     out: dict[str, list[tuple[str, float, float, float, int]]] = {}
-    for scheme in sorted({s for s, _ in eval_episodes}, key=_scheme_rank):
+    for scheme in sorted({s for s, _ in eval_episodes}, key=scheme_rank):
         rows = []
         for name in names:
             results = eval_episodes.get((scheme, name))

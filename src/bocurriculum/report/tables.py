@@ -19,17 +19,17 @@ from bocurriculum.curriculum import PAPER_EPISODES, Curriculum, get_setting
 from bocurriculum.report.labels import (
     SCHEME_LABELS,
     SCHEME_ORDER,
-    _role,
-    _scheme_rank,
-    _set_rank,
     bucket_names,
+    fmt_signed,
+    scheme_rank,
     set_label,
+    set_rank,
+    set_role,
     set_roles,
 )
 from bocurriculum.report.stats import (
     COMPARISONS,
     PairedDifference,
-    _signed,
     bootstrap_mean,
     bucket_rows,
     ordering_statement,
@@ -156,15 +156,15 @@ def table1_rows(eval_summary: Mapping[str, Mapping[str, Mapping[str, float]]],
     """
     paper = PAPER_TABLE1.get(setting, {})
     entries = [(scheme, name) for scheme, sets in eval_summary.items() for name in sets
-               if not (_role(name, setting) or "").startswith("bucket")]
-    entries.sort(key=lambda e: (_scheme_rank(e[0]), _set_rank(e[1], setting)))
+               if not (set_role(name, setting) or "").startswith("bucket")]
+    entries.sort(key=lambda e: (scheme_rank(e[0]), set_rank(e[1], setting)))
     rows: list[dict[str, Any]] = []
     for scheme, name in entries:
         s = eval_summary[scheme][name]
         rows.append({"scheme": scheme, "set": name, "source": "this run",
                      "episodes": s.get("episodes"), "return_std": s.get("return_std"),
                      **{k: s.get(k) for k in METRICS}})
-        ref = paper.get((scheme, _role(name, setting) or ""))
+        ref = paper.get((scheme, set_role(name, setting) or ""))
         if ref is not None:
             rows.append({"scheme": scheme, "set": name, "source": "paper", "episodes": 500, **ref})
     return rows
@@ -248,7 +248,7 @@ def paired_table(diffs: Sequence[PairedDifference], setting: str = "both",
     rows = tuple(
         (set_label(d.set_name, setting),
          f"{SCHEME_LABELS.get(d.first, d.first)} − {SCHEME_LABELS.get(d.second, d.second)}",
-         str(d.n), _signed(d.mean_diff), f"[{_signed(d.lo)}, {_signed(d.hi)}]", d.verdict)
+         str(d.n), fmt_signed(d.mean_diff), f"[{fmt_signed(d.lo)}, {fmt_signed(d.hi)}]", d.verdict)
         for d in diffs
     )
     metric = diffs[0].metric if diffs else "episode_return"
@@ -341,7 +341,7 @@ def runs_table(runs: Mapping[str, Any]) -> Table:
         runs: ``RunData``-like objects (``path``, ``summary``, ``episodes``) by scheme.
     """
     rows = []
-    for scheme in sorted(runs, key=_scheme_rank):
+    for scheme in sorted(runs, key=scheme_rank):
         run = runs[scheme]
         s = run.summary or {}
         n_ep = s.get("episodes", len(run.episodes.get("episode", ())))

@@ -1,0 +1,101 @@
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import executor_tasks as tasks
+import pytest
+
+from bocurriculum.executors import LocalExecutor, make_executor
+
+
+def drain(executor, timeout=60):
+    out, deadline = {}, time.time() + timeout
+    while executor.pending and time.time() < deadline:
+        out.update({o.key: o for o in executor.wait(5)})
+    assert not executor.pending, "calls did not finish in time"
+    return out
+
+
+def test_results_errors_and_dead_workers_are_reported(tmp_path):
+    with make_executor("local", 2) as ex:
+        ex.submit("ok", tasks.square, 7)
+        ex.submit("raises", tasks.fail, "nope")
+        ex.submit("exit", tasks.exit_hard, 3)
+        ex.submit("sigkill", tasks.kill_self_once, str(tmp_path / "marker"), 5)
+        ex.submit("unpicklable", tasks.unpicklable_result)
+        out = drain(ex)
+    assert out["ok"].ok and out["ok"].value == 49
+    assert not out["raises"].ok and "RuntimeError: nope" in out["raises"].value
+    assert not out["exit"].ok and "exited with code 3" in out["exit"].value
+    assert not out["sigkill"].ok and "killed by SIGKILL" in out["sigkill"].value
+    assert not out["unpicklable"].ok and "could not be sent back" in out["unpicklable"].value
+
+
+def test_a_killed_worker_fails_only_its_call_and_a_retry_succeeds(tmp_path):
+    marker = str(tmp_path / "marker")
+    with LocalExecutor(2) as ex:
+        ex.submit("other", tasks.interval, 0.5)
+        ex.submit("victim", tasks.kill_self_once, marker, 5)
+        first = drain(ex)
+        ex.submit("victim", tasks.kill_self_once, marker, 5)
+        second = drain(ex)
+    assert not first["victim"].ok and first["other"].ok  # no pool-wide breakage
+    assert second["victim"].ok and second["victim"].value == 5
+
+
+def test_runs_parallel_calls_at_once_and_queues_the_rest():
+    with LocalExecutor(2) as ex:
+        for key in "abc":
+            ex.submit(key, tasks.interval, 0.5)
+        assert ex.pending == 3
+        out = drain(ex)
+    (a0, a1, _), (b0, b1, _), (c0, _, _) = out["a"].value, out["b"].value, out["c"].value
+    assert max(a0, b0) < min(a1, b1)  # a and b overlapped
+    assert c0 >= min(a1, b1) - 0.05  # c waited for a free slot
+
+
+def test_wait_times_out_and_keys_must_be_unique():
+    with LocalExecutor(1) as ex:
+        assert ex.wait(0.1) == []
+        ex.submit(1, tasks.interval, 1.5)
+        with pytest.raises(ValueError, match="key must be unique among calls in flight; 1"):
+            ex.submit(1, tasks.square, 2)
+        t = time.time()
+        assert ex.wait(0.2) == [] and time.time() - t < 1.0
+    assert ex.pending == 0  # shutdown dropped it
+
+
+def test_worker_exits_when_its_driver_is_killed(tmp_path):
+    pid_file = tmp_path / "pid"
+    driver = subprocess.Popen([sys.executable, tasks.__file__, str(pid_file)])
+    deadline = time.time() + 30
+    while not pid_file.exists() or not pid_file.read_text():
+        assert time.time() < deadline, "worker did not start"
+        time.sleep(0.05)
+    worker = int(pid_file.read_text())
+    driver.send_signal(signal.SIGKILL)
+    driver.wait(10)
+    deadline = time.time() + 5
+    while alive(worker) and time.time() < deadline:
+        time.sleep(0.1)
+    assert not alive(worker)
+
+
+def alive(pid):
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except FileNotFoundError:
+        return False
+    return state != "Z"
+
+
+@pytest.mark.parametrize(("args", "match"), [
+    (("dask", 2), r"executor must be one of \('local', 'ray'\); got 'dask'"),
+    (("local", 0), "parallel must be an integer >= 1"),
+    (("local", 2, "auto"), "ray_address is only used by the ray executor"),
+])
+def test_make_executor_validates(args, match):
+    with pytest.raises(ValueError, match=match):
+        make_executor(*args)

@@ -1,0 +1,58 @@
+"""The Ray executor on a real local Ray (num_cpus=2), started once for the module."""
+
+import sys
+
+import executor_tasks as tasks
+import pytest
+
+from bocurriculum.executors import make_executor
+
+pytestmark = pytest.mark.ray
+
+
+@pytest.fixture(scope="module")
+def ray_executor():
+    ray = pytest.importorskip("ray")
+    # Workers cannot import the test modules: ship them by value instead.
+    ray.cloudpickle.register_pickle_by_value(tasks)
+    executor = make_executor("ray", 2)  # starts a local Ray with num_cpus=2
+    yield executor
+    executor.shutdown()
+    ray.cloudpickle.unregister_pickle_by_value(tasks)
+    assert not ray.is_initialized()  # the executor stops the Ray it started
+
+
+def test_two_trials_run_concurrently_and_errors_come_back(ray_executor):
+    ray_executor.submit("a", tasks.interval, 1.5)
+    ray_executor.submit("b", tasks.interval, 1.5)
+    ray_executor.submit("err", tasks.fail, "nope")
+    out = {}
+    while ray_executor.pending:
+        out.update({o.key: o for o in ray_executor.wait(60)})
+    (a0, a1, pa), (b0, b1, pb) = out["a"].value, out["b"].value
+    assert max(a0, b0) < min(a1, b1) and pa != pb  # overlapping, in two worker processes
+    assert not out["err"].ok and "RuntimeError: nope" in out["err"].value
+
+
+def test_search_survives_a_worker_killed_by_sigkill(ray_executor, tmp_path):
+    from bocurriculum.search import CurriculumBO, Journal, run_search
+
+    bounds = [[150, 250], [330, 450], [730, 830]]
+    optimizer = CurriculumBO(bounds, [19.9, 26.5, 21.15], n_restarts=5)
+    objective = tasks.KillFirstAttempt(str(tmp_path), trial=1)
+    with Journal(tmp_path / "j.sqlite") as journal:
+        result = run_search(objective, optimizer, journal, ray_executor,
+                            [[160, 342, 740], [240, 438, 820]], 1, progress=False, poll_s=0.5)
+    assert (tmp_path / "killed-1").exists()
+    first = result.trials[0]
+    assert (first.status, first.attempts, first.failures) == ("done", 2, 1)
+    assert "WorkerCrashedError" in first.error  # the failed attempt's error is kept
+    assert result.n_done == 3
+
+
+def test_missing_ray_names_the_extra(monkeypatch):
+    monkeypatch.setitem(sys.modules, "ray", None)
+    from bocurriculum.executors.ray import RayExecutor
+
+    with pytest.raises(ImportError, match=r"pip install bocurriculum\[ray\]"):
+        RayExecutor(1)

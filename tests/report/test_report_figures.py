@@ -1,0 +1,73 @@
+"""Figure functions: each writes a valid PNG and refuses empty input clearly."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import matplotlib.image as mpimg
+import numpy as np
+import pytest
+
+from bocurriculum.report import figures
+from bocurriculum.report.study import load_study, posterior_arrays, posterior_pairs
+
+
+def _check(path):
+    image = mpimg.imread(path)
+    assert image.ndim == 3 and image.shape[0] > 100 and np.ptp(image[..., :3]) > 0
+
+
+def test_plot_tracks(tmp_path):
+    out = figures.plot_tracks([0.31, 0.71], [0.05, 0.13], [5], tmp_path / "t.png", pixels=150)
+    _check(out)
+    with pytest.raises(ValueError, match="same length"):
+        figures.plot_tracks([0.31], [0.05, 0.1], [1], tmp_path / "x.png")
+    with pytest.raises(ValueError, match="at least one"):
+        figures.plot_tracks([0.31], [0.05], [], tmp_path / "x.png")
+
+
+def test_smooth():
+    y = np.arange(10.0)
+    assert np.allclose(figures.smooth(y, 3)[1:-1], y[1:-1])
+    assert figures.smooth(y, 3)[0] == pytest.approx(0.5)  # edge: mean of what exists
+    with pytest.raises(ValueError, match="window"):
+        figures.smooth(y, 0)
+
+
+def test_empty_inputs_are_refused(tmp_path):
+    with pytest.raises(ValueError, match="no training episodes"):
+        figures.plot_training_rewards({}, tmp_path / "a.png")
+    with pytest.raises(ValueError, match="no validations"):
+        figures.plot_validation({}, tmp_path / "a.png")
+    with pytest.raises(ValueError, match="no bucket"):
+        figures.plot_buckets({}, tmp_path / "a.png")
+    with pytest.raises(ValueError, match="no finished BO trials"):
+        figures.plot_bo_progress([SimpleNamespace(id=1, phase="warmup", status="failed",
+                                                  objective=None)], tmp_path / "a.png")
+    with pytest.raises(ValueError, match="no posterior"):
+        figures.plot_posterior([], tmp_path / "a.png")
+
+
+def test_posterior_from_the_real_optimizer(tmp_path):
+    optimizer = pytest.importorskip("bocurriculum.search.optimizer")
+    try:
+        bo = optimizer.CurriculumBO.from_config(optimizer.BOConfig(
+            bounds=[(150, 250), (330, 450), (730, 830)], length_scales=[19.9, 26.5, 21.15]))
+    except TypeError as err:  # the optimiser's config is still changing
+        pytest.skip(f"BOConfig signature differs: {err}")
+    bo.tell([[160, 340, 740], [200, 400, 780], [240, 440, 820]], [300.0, 420.0, 350.0])
+    grids = [optimizer.posterior_grid(bo, dims, n=12) for dims in ((0, 1), (0, 2), (1, 2))]
+    arrays = posterior_arrays(grids, bo.X, bo.y)
+    np.savez(tmp_path / "posterior.npz", **arrays)
+    with np.load(tmp_path / "posterior.npz") as data:
+        pairs = posterior_pairs({k: data[k] for k in data.files})
+    assert [p.dims for p in pairs] == [(0, 1), (0, 2), (1, 2)]
+    assert pairs[0].mean.shape == (12, 12)
+    _check(figures.plot_posterior(pairs, tmp_path / "p.png", arrays["X"], arrays["y"]))
+
+
+def test_figures_from_the_study(study_dir, tmp_path):
+    study = load_study(study_dir)
+    _check(figures.plot_training_rewards(study.runs, tmp_path / "train.png", window=5))
+    _check(figures.plot_validation({"manual": study.runs["manual"]}, tmp_path / "val.png"))
+    _check(figures.plot_bo_progress(study.trials, tmp_path / "bo.png", best_id=3))

@@ -1,0 +1,170 @@
+"""Tables and statistics of the report (pure functions)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from bocurriculum.curriculum import Curriculum, get_setting
+from bocurriculum.evaluation.metrics import EpisodeResult
+from bocurriculum.report.tables import (
+    PAPER_TABLE1,
+    PairedDifference,
+    Table,
+    bootstrap_mean,
+    ordering_statement,
+    paired_bootstrap,
+    paired_differences,
+    set_label,
+    table1,
+    table1_rows,
+    table2,
+    trials_table,
+)
+from bocurriculum.search.journal import TrialRecord
+
+
+def test_paired_bootstrap_covers_known_difference_and_is_deterministic():
+    rng = np.random.default_rng(1)
+    base = rng.normal(400, 150, size=300)  # large shared per-episode variation
+    a = base + 25.0 + rng.normal(0, 10, size=300)
+    b = base + rng.normal(0, 10, size=300)
+    mean, lo, hi = paired_bootstrap(a, b, n_boot=4000, seed=3)
+    assert lo < 25.0 < hi
+    assert lo < mean < hi
+    assert hi - lo < 5.0  # pairing removes the shared variation
+    assert paired_bootstrap(a, b, n_boot=4000, seed=3) == (mean, lo, hi)
+    assert paired_bootstrap(a, b, n_boot=4000, seed=4) != (mean, lo, hi)
+    # a Generator is accepted as well
+    g1 = paired_bootstrap(a, b, 500, np.random.default_rng(9))
+    assert g1 == paired_bootstrap(a, b, 500, np.random.default_rng(9))
+
+
+def test_paired_bootstrap_rejects_bad_input():
+    with pytest.raises(ValueError, match="same length"):
+        paired_bootstrap([1, 2, 3], [1, 2])
+    with pytest.raises(ValueError, match="empty"):
+        paired_bootstrap([], [])
+    with pytest.raises(ValueError, match="finite"):
+        paired_bootstrap([1.0, np.nan], [0.0, 0.0])
+    with pytest.raises(ValueError, match="n_boot"):
+        paired_bootstrap([1.0], [0.0], n_boot=0)
+    with pytest.raises(ValueError, match="seed"):
+        paired_bootstrap([1.0], [0.0], seed=-1)
+
+
+def test_bootstrap_mean_single_value_is_degenerate():
+    assert bootstrap_mean([5.0], 100, 0) == (5.0, 5.0, 5.0)
+
+
+def _episodes(returns, seeds=None):
+    seeds = seeds if seeds is not None else range(len(returns))
+    return [EpisodeResult(seed=s, turn_rate=0.51, obstacle_prob=0.09, episode_return=float(r),
+                          length=1000, steps=1000, tiles_visited=200, tiles_total=300,
+                          obstacles=10, collisions=1, grass_steps=100, lap_complete=False)
+            for s, r in zip(seeds, returns)]
+
+
+def test_paired_differences_pair_by_seed_not_position():
+    a = _episodes([10, 20, 30], seeds=[1, 2, 3])
+    b = _episodes([3, 2, 1], seeds=[3, 2, 1])  # same episodes, other order: diff 9, 18, 27
+    c = _episodes([0, 0, 0, 0], seeds=[1, 2, 3, 4])
+    diffs = paired_differences({("bo", "hard"): a, ("manual", "hard"): b,
+                                ("default", "hard"): c}, n_boot=200)
+    by = {(d.first, d.second): d for d in diffs}
+    assert by[("bo", "manual")].mean_diff == pytest.approx(18.0)
+    assert by[("bo", "manual")].n == 3
+    assert by[("manual", "default")].n == 3  # episode 4 has no partner
+    again = paired_differences({("bo", "hard"): a, ("manual", "hard"): b}, n_boot=200)
+    assert again[0] == by[("bo", "manual")]  # independent of the other comparisons
+
+
+def _diff(first, second, mean, lo, hi):
+    return PairedDifference("hard", first, second, "episode_return", 100, mean, lo, hi)
+
+
+def test_ordering_statement_follows_the_intervals():
+    holds = ordering_statement([_diff("bo", "manual", 5, -3, 12),
+                                _diff("manual", "default", 80, 60, 100)])
+    assert "BO ≥ manual > default holds" in holds
+    assert "contains 0" in holds
+    fails = ordering_statement([_diff("bo", "manual", -30, -50, -10),
+                                _diff("manual", "default", 80, 60, 100)])
+    assert "does not hold" in fails and "manual is higher" in fails
+    weak = ordering_statement([_diff("bo", "manual", 30, 10, 50),
+                               _diff("manual", "default", 5, -5, 15)])
+    assert "does not hold" in weak and "not established" in weak
+    assert "cannot be checked" in ordering_statement([_diff("manual", "default", 5, 1, 9)])
+
+
+def _summary(ret):
+    return {"episodes": 40, "return_mean": ret, "return_std": 100.0, "collision_ratio": 0.1,
+            "tiles_visited": 200.0, "grass_fraction": 0.2, "collisions": 1.0, "lap_rate": 0.1}
+
+
+def test_table1_puts_paper_numbers_beside_ours():
+    summary = {"bo": {"hard": _summary(500.0), "bucket1": _summary(1.0)},
+               "default": {"easy": _summary(300.0), "hard": _summary(250.0),
+                           "hard_stochastic": _summary(240.0)},
+               "manual": {"hard": _summary(450.0)}}
+    rows = table1_rows(summary, "both")
+    order = [(r["scheme"], r["set"], r["source"]) for r in rows]
+    assert order == [
+        ("default", "easy", "this run"), ("default", "easy", "paper"),
+        ("default", "hard", "this run"), ("default", "hard", "paper"),
+        ("default", "hard_stochastic", "this run"),
+        ("manual", "hard", "this run"), ("manual", "hard", "paper"),
+        ("bo", "hard", "this run"), ("bo", "hard", "paper"),
+    ]  # buckets are not in Table I
+    assert rows[-1]["return_mean"] == PAPER_TABLE1["both"][("bo", "hard")]["return_mean"] == 696
+    md = table1(summary, "both").to_markdown()
+    paper_bo = "| BO curriculum | Hard | paper | 500 | 696 ± 113 | 0.133 | 248.0 | 0.032 | 1.088 |"
+    assert paper_bo in md
+    assert "Hard (stochastic policy)" in md
+    # the appendix settings take their own reference table and set names
+    kappa = table1_rows({"bo": {"kappa_hard": _summary(1.0)}}, "turn_rate")
+    assert kappa[1]["return_mean"] == 793 and kappa[1]["collision_ratio"] is None
+
+
+def test_table2_matches_the_paper_layout():
+    setting = get_setting("both")
+    t = table2({"manual": setting.manual_curriculum(1000),
+                "bo": setting.curriculum((161, 418, 737))}, "both")
+    assert t.rows[0] == ("[0.31, 0.05]", "0-197", "0-160", "0-197", "0-160")
+    assert t.rows[-1] == ("[0.61, 0.11]", "775-1000", "737-1000", "775-1000", "737-1000")
+    empty = table2({}, "both")  # no run yet: the paper's columns still show
+    assert empty.rows[1][1:3] == ("–", "–") and empty.rows[1][3] == "198-395"
+    small = table2({"bo": Curriculum.from_changepoints(
+        [20, 50, 90], list(setting.stages), 120)}, "both")
+    assert "scaled to 1000: [167, 417, 750]" in small.caption
+
+
+def test_trials_table_lists_every_trial():
+    def rec(i, phase, status, obj):
+        return TrialRecord(id=i, phase=phase, point=(20 + i, 50, 90), status=status, attempts=1,
+                           failures=int(status == "failed"), objective=obj, metrics={},
+                           artefacts={}, created=0.0, started=0.0, finished=3.0, duration=3.0,
+                           error="boom" if status == "failed" else None)
+
+    t = trials_table([rec(1, "warmup", "done", 10.0), rec(2, "bo", "failed", None),
+                      rec(3, "bo", "done", 12.5)], best_id=3)
+    assert [r[0] for r in t.rows] == ["1", "2", "3"]
+    assert t.rows[2][2:4] == ("[23, 50, 90]", "12.5") and t.rows[2][-1] == "chosen"
+    assert t.rows[1][3] == "–" and "boom" in t.rows[1][-1]
+
+
+def test_table_rejects_ragged_rows_and_escapes():
+    with pytest.raises(ValueError, match="2 cells but there are 3 columns"):
+        Table(("a", "b", "c"), (("1", "2"),))
+    t = Table(("a|b",), (("<x>",),), "cap")
+    assert "a\\|b" in t.to_markdown() and "&lt;x&gt;" in t.to_html()
+
+
+def test_set_labels():
+    assert set_label("hard") == "Hard"
+    assert set_label("hard_stochastic") == "Hard (stochastic policy)"
+    assert set_label("bucket5") == "Level 5 [0.71, 0.13]"
+    assert set_label("kappa_bucket2", "turn_rate") == "Level 2 [0.41, 0.00]"
+    # the pipeline labels files bucketN for every setting: the setting decides the psi
+    assert set_label("bucket2", "turn_rate") == "Level 2 [0.41, 0.00]"
+    assert set_label("bucket5", "obstacles") == "Level 5 [0.31, 0.13]"
