@@ -103,7 +103,7 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=3, help="tracks for the pixel difference")
     args = ap.parse_args()
     if hasattr(os, "sched_setaffinity"):
-        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})  # one core
+        os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})  # one core
     import torch
 
     torch.set_num_threads(1)

@@ -1,3 +1,5 @@
+import itertools
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -50,7 +52,7 @@ def test_obstacle_rules_over_many_seeds():
         tiles = [o.tile for o in env.obstacles]
         total += len(tiles)
         assert all(t > MIN_GAP for t in tiles)
-        assert all(b - a > MIN_GAP for a, b in zip(tiles, tiles[1:]))
+        assert all(b - a > MIN_GAP for a, b in itertools.pairwise(tiles))
         assert not any(env.track.border[t] for t in tiles)
         sides |= {o.side for o in env.obstacles}
     assert sides == {-1, 1}
@@ -76,7 +78,7 @@ def _drive_into_first_obstacle(solid=False):
     driver = TrackFollower(env, speed=20.0, lateral=first.side * 3.3)
     rows = []
     while True:
-        obs, r, term, trunc, info = env.step(driver())
+        _obs, r, term, trunc, info = env.step(driver())
         rows.append((r, info))
         idx = u._sensors.idx
         if idx > first.tile + 3 or term or trunc:
@@ -86,14 +88,14 @@ def _drive_into_first_obstacle(solid=False):
 def test_driving_into_an_obstacle_is_exactly_one_collision_and_minus_50():
     u, rows = _drive_into_first_obstacle()
     assert rows[-1][1]["collisions"] == 1
-    hit = [k for k, (_, info) in enumerate(rows) if info["collisions"] == 1][0]
+    hit = next(k for k, (_, info) in enumerate(rows) if info["collisions"] == 1)
     prev_tiles = rows[hit - 1][1]["tiles_visited"]
     tiles_gain = (rows[hit][1]["tiles_visited"] - prev_tiles) * 1000.0 / u.track.points.shape[0]
     assert rows[hit][0] == pytest.approx(-0.1 + tiles_gain - 50.0)
 
 
 def test_solid_obstacle_is_bumped_into():
-    u, rows = _drive_into_first_obstacle(solid=True)
+    _u, rows = _drive_into_first_obstacle(solid=True)
     assert rows[-1][1]["collisions"] == 1
 
 
@@ -178,7 +180,7 @@ def test_bad_reset_options_raise():
 
 def test_state_observation_is_bounded_and_informative():
     env = make(obstacle_prob=0.13)
-    obs, _ = env.reset(seed=3)
+    _obs, _ = env.reset(seed=3)
     rows = run(env, TrackFollower(env), n=300)
     X = np.array([o for o, *_ in rows])
     assert X.dtype == np.float32 and X.shape[1] == env.observation_space.shape[0]

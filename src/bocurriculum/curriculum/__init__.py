@@ -6,14 +6,14 @@ from bocurriculum.curriculum.schedule import CurriculumSchedule, CurriculumWrapp
 from bocurriculum.curriculum.settings import DEFAULT_PARAMS, PAPER_EPISODES, SETTINGS, get_setting
 
 __all__ = [
-    "Curriculum",
-    "Stage",
-    "check_params",
-    "CurriculumSchedule",
-    "CurriculumWrapper",
-    "StageSwitch",
-    "SETTINGS",
     "DEFAULT_PARAMS",
     "PAPER_EPISODES",
+    "SETTINGS",
+    "Curriculum",
+    "CurriculumSchedule",
+    "CurriculumWrapper",
+    "Stage",
+    "StageSwitch",
+    "check_params",
     "get_setting",
 ]

@@ -21,6 +21,8 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
+import itertools
+
 from bocurriculum.errors import ConfigError
 
 PARAM_RANGES = {"turn_rate": (0.05, 1.0), "obstacle_prob": (0.0, 1.0)}
@@ -85,7 +87,7 @@ class Curriculum:
         if starts[0] != 0:
             raise ConfigError(f"the first stage must start at 0; got {starts[0]}")
         cps = starts[1:]
-        if any(b <= a for a, b in zip(starts, starts[1:])) or (cps and cps[-1] >= self.budget):
+        if any(b <= a for a, b in itertools.pairwise(starts)) or (cps and cps[-1] >= self.budget):
             raise ConfigError(
                 f"changepoints must be strictly increasing within (0, {self.budget}); got {cps}"
             )

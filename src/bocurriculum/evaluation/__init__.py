@@ -13,16 +13,16 @@ from bocurriculum.evaluation.sets import (
 )
 
 __all__ = [
-    "EpisodeResult",
-    "summarize",
-    "write_csv",
-    "read_csv",
-    "evaluate",
-    "run_batch",
     "BUCKETS",
     "EVAL_SETS",
     "SETTING_SETS",
+    "EpisodeResult",
     "EpisodeSpec",
     "episode_specs",
+    "evaluate",
     "get_set",
+    "read_csv",
+    "run_batch",
+    "summarize",
+    "write_csv",
 ]

@@ -3,4 +3,4 @@
 from bocurriculum.study.pipeline import Study, run_study
 from bocurriculum.study.trial import CurriculumTrial
 
-__all__ = ["Study", "run_study", "CurriculumTrial"]
+__all__ = ["CurriculumTrial", "Study", "run_study"]

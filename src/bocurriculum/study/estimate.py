@@ -20,8 +20,8 @@ def measure_throughput(cfg: StudyConfig) -> dict[str, float]:
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor
 
-    from bocurriculum.study.pipeline import default_curriculum
     from bocurriculum.curriculum import CurriculumSchedule
+    from bocurriculum.study.pipeline import default_curriculum
     from bocurriculum.training.run import make_env
 
     torch.set_num_threads(cfg.train.torch_threads)
@@ -80,16 +80,16 @@ def describe_plan(cfg: StudyConfig, out: Path, measure: bool = True) -> str:
     s, e = cfg.search, cfg.eval
     lines = [
         f"study: setting '{cfg.setting}', preset '{cfg.preset}' -> {out}",
-        f"  each training run: {cfg.total_timesteps:,} timesteps (~{cfg.train.episodes} "
+        (f"  each training run: {cfg.total_timesteps:,} timesteps (~{cfg.train.episodes} "
         f"episodes), {cfg.env.obs_type} observations, {cfg.train.n_envs} envs, "
-        f"validation every {cfg.train.eval_every} episodes",
+        f"validation every {cfg.train.eval_every} episodes"),
         "  1. PPO-Default on (0.31, 0.05)",
-        f"  2. manual curriculum, changepoints "
-        f"{setting.manual_curriculum(cfg.train.episodes).changepoints}",
-        f"  3. BO search: {s.n_warmup} warm-up + {s.n_trials} trials, {s.parallel} at once "
-        f"({s.executor}), bounds {setting.scaled_bounds(cfg.train.episodes)}",
-        f"  4. evaluation: 3 schemes x (easy, hard{', hard stochastic' if e.compare_stochastic else ''}"
-        f": {e.test_episodes} episodes; 5 buckets x {e.bucket_episodes})",
+        (f"  2. manual curriculum, changepoints "
+        f"{setting.manual_curriculum(cfg.train.episodes).changepoints}"),
+        (f"  3. BO search: {s.n_warmup} warm-up + {s.n_trials} trials, {s.parallel} at once "
+        f"({s.executor}), bounds {setting.scaled_bounds(cfg.train.episodes)}"),
+        (f"  4. evaluation: 3 schemes x (easy, hard{', hard stochastic' if e.compare_stochastic else ''}"
+        f": {e.test_episodes} episodes; 5 buckets x {e.bucket_episodes})"),
         "  5. report.md / report.html with tables and figures",
     ]
     if measure:

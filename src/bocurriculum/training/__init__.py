@@ -3,4 +3,4 @@
 from bocurriculum.training.policy import ModelPolicy, expected_clipped
 from bocurriculum.training.run import TrainResult, make_env, train
 
-__all__ = ["ModelPolicy", "expected_clipped", "TrainResult", "make_env", "train"]
+__all__ = ["ModelPolicy", "TrainResult", "expected_clipped", "make_env", "train"]
