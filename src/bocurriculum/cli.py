@@ -225,12 +225,18 @@ def build_parser() -> argparse.ArgumentParser:
     _executor_args(p)
     p.set_defaults(func=cmd_search)
 
-    p = sub.add_parser("report", help="rebuild report.md/html and figures from a study dir")
+    p = sub.add_parser("report", help="rebuild report.md/html and figures from a study dir",
+                       description="Rebuild report.md, report.html and figures/ of a study "
+                                   "directory from what it holds (no training, no evaluation); "
+                                   "missing pieces are listed in the report.")
     p.add_argument("dir", metavar="DIR", help="a study directory written by `bocurriculum run`")
     p.set_defaults(func=cmd_report)
 
-    p = sub.add_parser("presets", help="list or show the shipped presets")
-    p.add_argument("action", choices=["list", "show"])
+    p = sub.add_parser("presets", help="list or show the shipped presets",
+                       description="The presets are TOML files shipped in the package; `show` "
+                                   "prints one, which you can copy, edit and pass with --config.")
+    p.add_argument("action", choices=["list", "show"],
+                   help="list: the preset names; show: the TOML of one preset")
     p.add_argument("name", nargs="?", default="quick", help="preset to show (default: quick)")
     p.set_defaults(func=cmd_presets)
 

@@ -67,6 +67,21 @@ def test_ucb_is_mean_plus_lambda_std():
     assert mean.shape == std.shape == (2,) and np.all(std >= 0)
 
 
+def test_std_is_of_the_latent_function_without_observation_noise():
+    from sklearn.gaussian_process import GaussianProcessRegressor
+
+    bo = fitted_small(n=8)
+    scale = np.abs(bo.y).max()  # the default y_scale
+    gp = GaussianProcessRegressor(kernel=bo.kernel, optimizer=None, alpha=1e-10)
+    gp.fit(bo.X, bo.y / scale)
+    X = np.vstack([bo.X, [[30, 40, 110], [0, 70, 80]]])
+    mean, std = bo.posterior(X)
+    ref_mean, ref_std = gp.predict(X, return_std=True)  # includes the White noise
+    np.testing.assert_allclose(mean, ref_mean * scale, rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(std**2, (ref_std**2 - bo.kernel.k2.noise_level) * scale**2,
+                               rtol=1e-6, atol=1e-9)
+
+
 def test_length_scales_stay_fixed_unless_fitting_is_asked_for():
     fixed = fitted_small(n=12)
     np.testing.assert_array_equal(fixed.length_scales, [8.0, 8.0, 8.0])

@@ -1,0 +1,47 @@
+import subprocess
+import sys
+import time
+
+import pytest
+
+from bocurriculum.cli import build_parser, main
+
+COMMANDS = ["run", "train", "evaluate", "search", "report", "presets", "tracks"]
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+def test_every_command_has_help(command, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        build_parser().parse_args([command, "--help"])
+    assert exit_.value.code == 0
+    assert len(capsys.readouterr().out) > 200
+
+
+def test_presets_show_prints_the_preset(capsys):
+    assert main(["presets", "show", "quick"]) == 0
+    assert "[train]" in capsys.readouterr().out
+
+
+def test_bad_config_fails_fast_before_any_work(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[train]\nepisodes = -3\n")
+    out = tmp_path / "study"
+    t0 = time.perf_counter()
+    proc = subprocess.run(
+        [sys.executable, "-m", "bocurriculum.cli", "run", "--preset", "smoke", "--config", str(bad),
+         "--out", str(out)], capture_output=True, text=True)
+    assert proc.returncode == 2
+    assert "train.episodes must be >= 2; got -3" in proc.stderr
+    assert not out.exists() and time.perf_counter() - t0 < 30
+
+
+def test_tracks_command_writes_a_png(tmp_path):
+    out = tmp_path / "tracks.png"
+    assert main(["tracks", "--turn-rate", "0.31", "0.71", "--obstacle-prob", "0.05", "0.13",
+                 "--seeds", "0", "--out", str(out)]) == 0
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_report_on_a_non_study_dir(tmp_path, capsys):
+    assert main(["report", str(tmp_path)]) == 2
+    assert "not a study directory" in capsys.readouterr().err

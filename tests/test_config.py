@@ -1,0 +1,61 @@
+import pytest
+
+from bocurriculum.config import PRESETS, load_config, preset_text
+from bocurriculum.errors import ConfigError
+
+
+@pytest.mark.parametrize("name", PRESETS)
+def test_every_preset_loads(name):
+    cfg = load_config(name)
+    assert cfg.preset == name and cfg.total_timesteps > 0
+
+
+def test_paper_preset_is_the_paper():
+    cfg = load_config("paper")
+    assert cfg.env.obs_type == "pixels" and cfg.env.frame_skip == 1
+    assert cfg.total_timesteps == 1_000_000
+    assert (cfg.ppo.n_steps, cfg.ppo.batch_size, cfg.ppo.n_epochs) == (1000, 1000, 10)
+    assert cfg.ppo.learning_rate == 5e-4
+    assert (cfg.search.n_warmup, cfg.search.n_trials) == (5, 14)
+    assert cfg.eval.test_episodes == 500
+
+
+def write(tmp_path, text):
+    path = tmp_path / "c.toml"
+    path.write_text(text)
+    return path
+
+
+@pytest.mark.parametrize(
+    "text, match",
+    [
+        ("[train]\nepisodse = 5\n", r"unknown config key train.'episodse'"),
+        ("[trian]\nepisodes = 5\n", r"unknown config key 'trian'"),
+        ("[train]\nepisodes = 'many'\n", "train.episodes must be an integer; got 'many'"),
+        ("[train]\nepisodes = 1\n", "train.episodes must be >= 2; got 1"),
+        ("[ppo]\nlearning_rate = 2.0\n", r"ppo.learning_rate must be in \(0, 1\); got 2.0"),
+        ("[search]\nexecutor = 'slurm'\n", r"search.executor must be one of \['local', 'ray'\]"),
+        ("[env]\nobs_type = 'lidar'\n", "env.obs_type"),
+        ("setting = 'rain'\n", "setting must be one of"),
+        ("[eval]\nvideo = 1\n", "eval.video must be true or false"),
+        ("[ppo]\nnet_arch = [64, 0]\n", "net_arch"),
+        ("[train\n", "not valid TOML"),
+    ],
+)
+def test_bad_config_files_name_key_rule_and_value(tmp_path, text, match):
+    with pytest.raises(ConfigError, match=match):
+        load_config("quick", write(tmp_path, text))
+
+
+def test_overrides_merge_over_the_preset(tmp_path):
+    cfg = load_config("quick", write(tmp_path, "[train]\nepisodes = 123\n"),
+                      {"search": {"parallel": 1}})
+    assert cfg.train.episodes == 123 and cfg.search.parallel == 1
+    assert cfg.train.n_envs == load_config("quick").train.n_envs
+
+
+def test_missing_file_and_unknown_preset():
+    with pytest.raises(ConfigError, match="does not exist"):
+        load_config("quick", "/nonexistent.toml")
+    with pytest.raises(ConfigError, match="preset must be one of"):
+        preset_text("huge")
