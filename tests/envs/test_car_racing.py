@@ -188,3 +188,24 @@ def test_state_observation_is_bounded_and_informative():
     assert (X.std(axis=0) > 0).sum() >= X.shape[1] - 6  # most fields move
     centre_ray = FIELD_NAMES.index("obstacle_ray_+0")
     assert X[:, centre_ray].min() < 0.9  # an obstacle ahead is seen
+
+
+@pytest.mark.parametrize("obs_type", ["state", "pixels"])
+def test_gymnasium_env_checker_and_sb3_check_env_pass(obs_type, recwarn):
+    from gymnasium.utils.env_checker import check_env as gym_check
+    from stable_baselines3.common.env_checker import check_env as sb3_check
+
+    gym_check(CarRacingObstacles(obs_type=obs_type), skip_render_check=True)
+    sb3_check(CarRacingObstacles(obs_type=obs_type), warn=True)
+    ours = [w for w in recwarn if "bocurriculum" in str(w.filename)]
+    assert not ours, [str(w.message) for w in ours]
+
+
+def test_pixel_observation_and_video_frame():
+    env = make(obs_type="pixels", render_mode="rgb_array", obstacle_prob=0.13)
+    obs, _ = env.reset(seed=3)
+    assert obs.shape == (96, 96, 3) and obs.dtype == np.uint8
+    frame = env.render()
+    assert frame.shape == (400, 600, 3)
+    # The indicator bar (black) fills the bottom rows; the road, grass and car the rest.
+    assert obs[-3:].mean() < 60 and obs[:80].std() > 10
