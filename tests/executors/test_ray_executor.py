@@ -15,11 +15,13 @@ def ray_executor():
     ray = pytest.importorskip("ray")
     # Workers cannot import the test modules: ship them by value instead.
     ray.cloudpickle.register_pickle_by_value(tasks)
+    started_here = not ray.is_initialized()
     executor = make_executor("ray", 2)  # starts a local Ray with num_cpus=2
     yield executor
     executor.shutdown()
     ray.cloudpickle.unregister_pickle_by_value(tasks)
-    assert not ray.is_initialized()  # the executor stops the Ray it started
+    if started_here:
+        assert not ray.is_initialized()  # the executor stops the Ray it started
 
 
 def test_two_trials_run_concurrently_and_errors_come_back(ray_executor):

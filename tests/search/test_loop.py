@@ -240,3 +240,12 @@ def n_done(path):
             return conn.execute("SELECT COUNT(*) FROM trials WHERE status = 'done'").fetchone()[0]
     except sqlite3.OperationalError:  # not created yet
         return 0
+
+
+def test_a_search_of_a_tiny_box_stops_when_every_point_is_used(tmp_path):
+    bounds = [[0, 3], [1, 4]]  # 10 valid points
+    optimizer = CurriculumBO(bounds, [1.0, 1.0], n_restarts=2, n_candidates=10)
+    with Journal(tmp_path / "j.sqlite") as journal:
+        result = run_search(lambda p, *_: {"objective": float(p[0] - p[1])}, optimizer, journal,
+                            InlineExecutor(1), [[0, 1], [3, 4]], 20, progress=False)
+    assert result.n_done == 10 and len({t.point for t in result.trials}) == 10

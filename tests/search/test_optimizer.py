@@ -176,6 +176,7 @@ def test_tell_single_and_batch_agree():
     for x in X[:3]:
         b.tell(x, bump(x))
     b.tell(X[3:], [bump(X[3])])
+    b.tell([], [])  # an empty batch changes nothing
     np.testing.assert_allclose(a.posterior(X)[0], b.posterior(X)[0], rtol=1e-6)
 
 

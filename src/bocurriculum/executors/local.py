@@ -44,6 +44,9 @@ def _watch_parent(parent_pid: int) -> None:
 
 
 def _worker_main(conn: Connection, parent_pid: int, fn: Callable[..., Any], args: tuple) -> None:
+    # Ctrl-C reaches the whole process group: let the driver alone handle it (it stops the
+    # workers on shutdown) rather than every worker reporting a spurious failure.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     _watch_parent(parent_pid)
     try:
         payload: tuple[bool, Any] = (True, fn(*args))
@@ -114,6 +117,9 @@ class LocalExecutor(Executor):
             )
             try:
                 proc.start()
+            except BaseException:
+                recv.close()
+                raise
             finally:
                 send.close()  # the child holds its own copy; EOF here then means it is gone
             self._running[key] = _Job(proc, recv)

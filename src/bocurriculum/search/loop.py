@@ -191,7 +191,8 @@ def run_search(
             objective); stored with the optimiser settings and the warm-up points, and a
             resume with different values is refused.
         reevaluate: optional hook scoring the ``top_k`` trials before the best is chosen
-            (see :func:`select_best`); its scores are kept in the journal.
+            (see :func:`select_best`); it runs here in the driver, one trial after another,
+            and each score is kept in the journal at once.
         top_k: trials to re-evaluate (>= 1).
         poll_s: seconds between progress refreshes while waiting (> 0).
 
@@ -241,8 +242,8 @@ def run_search(
     best = max((t.objective for t in done), default=None)
 
     def show() -> None:
-        bar.set_postfix(running=len(in_flight), failed=len(failed_points),
-                        best="-" if best is None else f"{best:.4g}", refresh=True)
+        bar.set_postfix({"running": len(in_flight), "failed": len(failed_points),
+                         "best": "-" if best is None else f"{best:.4g}"}, refresh=True)
 
     try:
         show()
@@ -252,8 +253,12 @@ def run_search(
             free = min(parallel - len(in_flight), n_trials - n_bo)
             # BO points wait for a first observation, unless nothing else could produce one.
             if free > 0 and not queue and (optimizer.n_observations or not in_flight):
-                points = optimizer.ask(free, pending=list(in_flight.values()),
-                                       exclude=failed_points)
+                try:
+                    points = optimizer.ask(free, pending=list(in_flight.values()),
+                                           exclude=failed_points)
+                except RuntimeError as exc:  # every valid point is used: a tiny box
+                    logger.warning("no new BO trials: %s", exc)
+                    points, n_trials = [], n_bo
                 for point in points:
                     trial_id = journal.add_trial("bo", point)
                     n_bo += 1
@@ -287,12 +292,12 @@ def run_search(
     known = {int(k): float(v) for k, v in (journal.get_meta(_REEVALUATION_KEY) or {}).items()}
 
     def reevaluate_and_keep(trial: TrialRecord) -> float:
-        score = reevaluate(trial)  # type: ignore[misc]  # only called when given
+        score = reevaluate(trial)  # type: ignore[misc]  # only passed on when given
         if _is_finite_number(score):  # kept at once: a resumed search does not redo it
             known[trial.id] = float(score)
             journal.set_meta(_REEVALUATION_KEY, {str(k): v for k, v in known.items()})
         return score
 
-    chosen, scores = select_best(journal.trials(), reevaluate and reevaluate_and_keep, top_k,
-                                 known)
+    hook = reevaluate_and_keep if reevaluate is not None else None
+    chosen, scores = select_best(journal.trials(), hook, top_k, known)
     return SearchResult(best=chosen, trials=tuple(journal.trials()), reevaluated=scores)

@@ -39,6 +39,7 @@ from threadpoolctl import threadpool_limits
 
 from bocurriculum.search.space import (
     Point,
+    is_integer,
     to_feasible,
     validate_bounds,
     validate_point,
@@ -50,9 +51,6 @@ _JITTER = 1e-10  # added to the kernel diagonal for a stable Cholesky factor
 _FD_STEP = 1e-4  # central-difference step for the UCB gradient, in unit-box coordinates
 _NEIGHBOURHOOD_MAX = 20_000  # integer points scored around the continuous optimum at once
 
-
-def _is_int(v: Any) -> bool:
-    return isinstance(v, (int, np.integer)) and not isinstance(v, bool)
 
 
 @dataclass(frozen=True)
@@ -117,7 +115,7 @@ class BOConfig:
         for name, minimum in (("seed", 0), ("n_restarts", 1), ("n_candidates", 1),
                               ("gp_restarts", 0)):
             value = getattr(self, name)
-            if not _is_int(value) or value < minimum:
+            if not is_integer(value) or value < minimum:
                 raise ValueError(f"{name} must be an integer >= {minimum}; got {value!r}")
             object.__setattr__(self, name, int(value))
         nb = tuple(self.noise_bounds)
@@ -284,7 +282,7 @@ class CurriculumBO:
         """Adds observations and refits the GP hyperparameters (once per call).
 
         Args:
-            x: one point (``d`` numbers) or a batch (``m`` points).
+            x: one point (``d`` numbers) or a batch (``m`` points; an empty batch is a no-op).
             y: its value (a number) or the batch's ``m`` values; finite.
 
         Raises:
@@ -295,7 +293,9 @@ class CurriculumBO:
         try:
             xs = np.asarray(x, dtype=float)
         except (TypeError, ValueError):
-            xs = np.empty(0)
+            xs = np.empty((0, 0, 0))
+        if xs.size == 0 and xs.ndim == 1 and isinstance(y, Sequence) and len(y) == 0:
+            return  # an empty batch
         if xs.ndim == 1 and xs.size:
             points = [validate_point(xs, self._box)]
             values: list[Any] = [y]
@@ -316,8 +316,6 @@ class CurriculumBO:
                     or not math.isfinite(float(v)):
                 name = "y" if xs.ndim == 1 else f"y[{i}]"
                 raise ValueError(f"{name} must be a finite number; got {v!r}")
-        if not points:
-            return
         self._X.extend(points)
         self._y.extend(float(v) for v in values)
         with threadpool_limits(1):  # GP matrices are tiny: BLAS threads only add contention
@@ -351,14 +349,14 @@ class CurriculumBO:
 
     # ------------------------------------------------------------- posterior
 
-    def _as_matrix(self, X: Any, field_name: str = "X") -> np.ndarray:
+    def _as_matrix(self, X: Any) -> np.ndarray:
         arr = np.asarray(X, dtype=float)
         d = self.config.dim
         if arr.ndim == 1:
             arr = arr[None, :]
         if arr.ndim != 2 or arr.shape[1] != d or not np.all(np.isfinite(arr)):
             raise ValueError(
-                f"{field_name} must be finite points of {d} coordinates, shape (m, {d}) or "
+                f"X must be finite points of {d} coordinates, shape (m, {d}) or "
                 f"({d},); got shape {np.shape(X)}"
             )
         return arr
@@ -397,10 +395,11 @@ class CurriculumBO:
     ) -> list[Point]:
         """Suggests ``n`` distinct points to evaluate next.
 
-        Each is the valid integer point of highest UCB near the UCB maximiser (L-BFGS-B from
-        ``n_restarts`` random starts and the best of ``n_candidates`` random points, inside
-        the bounds), rounded, made strictly increasing, and moved to the best nearby unused
-        point if it equals an observed, pending, excluded or earlier batch point. Batches
+        Each is the valid integer point of highest UCB near the UCB maximiser, rounded, made
+        strictly increasing, and moved to the best nearby unused point if it equals an
+        observed, pending, excluded or earlier batch point. The maximiser is found by bounded
+        L-BFGS-B (inside the box) from ``n_restarts`` random starts and the best of
+        ``n_candidates`` random points, all starts solved as one batched problem. Batches
         use the kriging believer (see the class docstring). Before any observation the
         points are drawn uniformly at random.
 
@@ -416,19 +415,20 @@ class CurriculumBO:
             ValueError: on invalid ``n``, ``pending`` or ``exclude``.
             RuntimeError: if every valid point is already used.
         """
-        if not _is_int(n) or n < 1:
+        if not is_integer(n) or n < 1:
             raise ValueError(f"n must be an integer >= 1; got {n!r}")
         pend = [validate_point(p, self._box, f"pending[{i}]") for i, p in enumerate(pending or [])]
         excl = [validate_point(p, self._box, f"exclude[{i}]") for i, p in enumerate(exclude or [])]
         used = {tuple(np.rint(p).astype(int).tolist()) for p in [*self._X, *pend, *excl]}
         rng = np.random.default_rng([self.config.seed, len(self._y), len(pend), len(excl), n])
-        if self._model is None:
+        base = self._model
+        if base is None:
             return self._random_points(n, used, rng)
         fantasies = list(pend)
         out: list[Point] = []
         with threadpool_limits(1):  # GP matrices are tiny: BLAS threads only add contention
             for _ in range(n):
-                model = self._conditioned(fantasies) if fantasies else self._model
+                model = self._conditioned(base, fantasies) if fantasies else base
                 point = self._maximise(model, used, rng)
                 out.append(point)
                 used.add(tuple(point))
@@ -448,17 +448,14 @@ class CurriculumBO:
                     return out
         raise RuntimeError(f"found only {len(out)} unused valid points of {n} asked for")
 
-    def _conditioned(self, fantasies: list[np.ndarray]) -> _Model:
-        """The fitted GP conditioned on fantasies at their posterior mean, no refit."""
-        if self._model is None or not fantasies:
-            raise RuntimeError("internal: conditioning needs a fitted model and fantasies")
+    def _conditioned(self, base: _Model, fantasies: list[np.ndarray]) -> _Model:
+        """``base`` conditioned on fantasies at its posterior mean, hyperparameters kept."""
         F = np.asarray(fantasies, dtype=float)
-        base = self._model.gp
         gp = GaussianProcessRegressor(
-            kernel=base.kernel_, alpha=_JITTER, normalize_y=False, optimizer=None
+            kernel=base.gp.kernel_, alpha=_JITTER, normalize_y=False, optimizer=None
         )
-        gp.fit(np.vstack([self.X, F]), np.concatenate([base.y_train_, base.predict(F)]))
-        return _Model(gp, self._model.scale)
+        gp.fit(np.vstack([self.X, F]), np.concatenate([base.gp.y_train_, base.gp.predict(F)]))
+        return _Model(gp, base.scale)
 
     def _maximise(self, model: _Model, used: set[tuple[int, ...]], rng: np.random.Generator
                   ) -> Point:
@@ -569,10 +566,10 @@ def posterior_grid(
     """
     box = optimizer.bounds
     d = len(box)
-    if (len(dims) != 2 or not all(_is_int(v) and 0 <= v < d for v in dims)
+    if (len(dims) != 2 or not all(is_integer(v) and 0 <= v < d for v in dims)
             or dims[0] == dims[1]):
         raise ValueError(f"dims must be two distinct coordinates in [0, {d}); got {dims!r}")
-    if not _is_int(n) or n < 2:
+    if not is_integer(n) or n < 2:
         raise ValueError(f"n (grid points per axis) must be an integer >= 2; got {n!r}")
     if fixed is None:
         base = (optimizer.X[int(np.argmax(optimizer.y))] if optimizer.n_observations

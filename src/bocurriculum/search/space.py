@@ -15,6 +15,11 @@ import numpy as np
 Point = list[int]
 
 
+def is_integer(value: object) -> bool:
+    """Whether ``value`` is a Python or numpy integer (not a bool)."""
+    return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
+
+
 def validate_bounds(bounds: Sequence[Sequence[float]], field: str = "bounds") -> np.ndarray:
     """Checks a box and returns it as an integer array.
 
@@ -156,7 +161,7 @@ def warmup_points(bounds: Sequence[Sequence[float]], n: int) -> list[Point]:
             distinct points on its diagonal.
     """
     box = validate_bounds(bounds)
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+    if not is_integer(n) or n < 1:
         raise ValueError(f"n (number of warm-up points) must be an integer >= 1; got {n!r}")
     t = (np.arange(n) + 0.5) / n
     pts = to_feasible(box[:, 0] + t[:, None] * (box[:, 1] - box[:, 0]), box)
