@@ -13,7 +13,7 @@ one Python call per polygon), flips it, draws the indicator bar and smooth-scale
   ``cv2.INTER_AREA`` (a box filter, as pygame's ``smoothscale``);
 * the indicator bar is composited at the output resolution with exact (analytic) pixel coverage.
 
-Three details keep the picture faithful to stock:
+A few details keep the picture faithful to stock:
 
 * ``cv2.fillPoly`` fills the contours of one call by the even-odd rule (overlaps become holes),
   while Gymnasium paints later polygons over earlier ones. :meth:`FrameRenderer.set_scene`
@@ -22,36 +22,44 @@ Three details keep the picture faithful to stock:
   layers are drawn in order.
 * OpenCV rasterises "fat": a filled polygon also covers the pixels its outline touches, i.e. each
   edge lies ``0.5 * max(|nx|, |ny|)`` pixels (``n`` the unit normal) outside the true one.
-  With ``edge_compensation`` visible polygons are shrunk by that amount (minus pygame's own
-  over-coverage) before filling; edges shared with a neighbouring scene polygon are shrunk by half
-  of it only, so that neighbours still overlap by a hair and no background shows through seams.
+  With ``edge_compensation`` polygons are shrunk by that amount on average over edge directions,
+  minus pygame's own over-coverage (the vertex offsets are precomputed in world space per scene,
+  so this costs one gather per frame); edges shared with a neighbouring scene polygon are shrunk
+  by half of it only, so that neighbours still overlap by a hair and no grass shows through.
+* The view is centred on the hull and turns with it, so after the first second stock draws the
+  hull on the same pixels in every frame, with its vertices truncated to integers. The hull is
+  composited after the downscale from a sprite rendered once at 8x, exactly there.
 * pygame's ``smoothscale`` truncates: a flat area loses 2 levels at 96x96 (1 at 600x400);
   ``match_stock_levels`` applies the same loss.
+* The score text (stock: pygame's default font, size 42) is drawn only when ``render`` gets a
+  ``score``; each distinct string is rendered with pygame once and cached.
 
 The view is Gymnasium ``CarRacing-v3``'s: the car sits at 1/2 of the width and 3/4 of the height
 of a 1000x800 reference window, heading up, at ``ZOOM * SCALE`` pixels per metre after the first
 second (zooming in from ``0.1 * SCALE`` during it); any output size is that window scaled (stock
 ``rgb_array`` is 600x400, ``state_pixels`` 96x96). Skid particles are not drawn (stock does not
-draw them in ``state_pixels`` either).
+draw them in ``state_pixels`` either, only in ``rgb_array``/``human``).
+
+A renderer reuses internal buffers: use one per thread. ``python -m bocurriculum.envs.render``
+prints its speed and its difference to stock frames (docs/renderer-notes.md).
 """
 
 from __future__ import annotations
 
 import math
 import os
-from collections import OrderedDict
 from collections.abc import Sequence
 
 import cv2
 import numpy as np
 
 __all__ = [
-    "FrameRenderer",
-    "render_track_map",
     "BG_COLOR",
     "GRASS_COLOR",
-    "ROAD_COLOR",
     "KERB_COLORS",
+    "ROAD_COLOR",
+    "FrameRenderer",
+    "render_track_map",
     "tile_shade",
 ]
 
@@ -230,7 +238,7 @@ def _stock_level_loss(width: int, height: int) -> int:
     try:
         os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
         import pygame
-    except Exception:  # pragma: no cover - pygame comes with gymnasium[box2d]
+    except ImportError:  # pragma: no cover - pygame comes with gymnasium[box2d]
         return 0
     surf = pygame.Surface((WINDOW_W, WINDOW_H))
     surf.fill((200, 200, 200))
@@ -245,6 +253,15 @@ def _coverage(lo, hi, k: float, n: int) -> np.ndarray:
     hi = np.clip(np.asarray(hi, np.float64) * k, 0, n)
     j = np.arange(n, dtype=np.float64)
     return np.clip(np.minimum(j + 1, hi[:, None]) - np.maximum(j, lo[:, None]), 0.0, 1.0)
+
+
+def _body_to_world(body, local: np.ndarray) -> np.ndarray:
+    """Local vertices ``(N, 2)`` of a Box2D body -> world coordinates."""
+    p = body.position
+    a = body.angle
+    c, s = math.cos(a), math.sin(a)
+    x, y = local[:, 0], local[:, 1]
+    return np.stack([p[0] + c * x - s * y, p[1] + s * x + c * y], -1)
 
 
 def _miter_offsets(polys: np.ndarray, orient: np.ndarray, dist: np.ndarray) -> np.ndarray:
@@ -300,9 +317,10 @@ class FrameRenderer:
         width, height: output size in pixels (96x96 = stock ``state_pixels``, 600x400 = stock
             ``rgb_array``). The view is the stock 1000x800 window scaled to this size.
         supersample: polygons are drawn at ``supersample`` times the output size, then
-            box-filtered down (``cv2.INTER_AREA``). 2 is the default: 1 is ~20% faster and
-            visibly more aliased; 3 and 4 are only slightly closer to stock and much slower
-            (OpenCV has a fast path for exactly 2x; 4 is done as two 2x steps).
+            box-filtered down (``cv2.INTER_AREA``). 2 is the default: 1 is only ~15% faster
+            but twice as far from stock (aliased edges); 3 and 4 are closer to stock but ~1.7x
+            slower (OpenCV has a fast path for exactly 2x; 4 is done as two 2x steps). See
+            docs/renderer-notes.md.
         bg_color, grass_color: playfield colour and colour of the lighter grass patches.
         zoom, scale: Gymnasium's ``ZOOM`` and ``SCALE``; after the first second the view shows
             ``zoom * scale`` reference-window pixels per metre.
@@ -364,6 +382,9 @@ class FrameRenderer:
         self._car_cache = None
         self._hull_color_src = None
         self._hull_color = (204, 0, 0)
+        self._sprites: dict = {}
+        self._sprite = None
+        self._steady_zoom = self.zoom * self.scale
         self.set_scene(np.zeros((0, 4, 2)), np.zeros((0, 3), dtype=np.uint8))
 
     # ------------------------------------------------------------------ scene
@@ -401,14 +422,23 @@ class FrameRenderer:
         # an edge against another polygon is shrunk by half as much, so neighbours keep
         # overlapping by a hair and no background shows through the seam
         shared = _shared_edges(polys, 1e-6 * extent)
-        self._edge_dist = np.where(shared, self._shrink_shared, self._shrink_free)
+        dist = np.where(shared, self._shrink_shared, self._shrink_free)
+        self._scene = _Shrinkable(polys, dist, self._kiso)
+        centres = polys.mean(axis=1)
+        self._centres = np.ascontiguousarray(centres.reshape(-1, 1, 2))
+        radii = np.sqrt(((polys - centres[:, None]) ** 2).sum(-1)).max(axis=1)
+        self._radii = radii.reshape(-1, 1, 1)
+        self._lim_key = None
+        cols = self._colors.astype(np.int64)
+        self._key = (self._layer << 24) | (cols[:, 0] << 16) | (cols[:, 1] << 8) | cols[:, 2]
         self._regroup()
 
     def set_color(self, index: int, color) -> None:
         """Recolour polygon ``index`` (stock repaints a road tile when a wheel first touches it)."""
-        c = np.asarray(_as_color(color), dtype=np.uint8)
-        if not np.array_equal(self._colors[index], c):
+        c = _as_color(color)
+        if tuple(self._colors[index].tolist()) != c:
             self._colors[index] = c
+            self._key[index] = (int(self._layer[index]) << 24) | (c[0] << 16) | (c[1] << 8) | c[2]
             self._dirty = True
 
     @property
@@ -424,20 +454,13 @@ class FrameRenderer:
         return int(self._layer.max()) + 1 if len(self._layer) else 0
 
     def _regroup(self) -> None:
-        cols = self._colors.astype(np.int64)
-        key = (self._layer << 24) | (cols[:, 0] << 16) | (cols[:, 1] << 8) | cols[:, 2]
+        """Order of the polygons by (layer, colour) and where each group starts in it."""
+        key = self._key
         order = np.argsort(key, kind="stable")
-        if getattr(self, "_order", None) is None or not np.array_equal(order, self._order):
-            polys = self._polys[order]
-            self._order = order
-            self._scene = _Shrinkable(polys, self._edge_dist[order], self._kiso)
-            centres = polys.mean(axis=1)
-            self._centres_s = np.ascontiguousarray(centres.reshape(-1, 1, 2))
-            radii = np.sqrt(((polys - centres[:, None]) ** 2).sum(-1)).max(axis=1)
-            self._radii_s = radii.reshape(-1, 1, 1)
-            self._lim_zoom = None
+        self._order = order
+        self._rank = np.empty_like(order)
+        self._rank[order] = np.arange(len(order))
         ks = key[order]
-        self._key_s = ks
         starts = np.flatnonzero(np.r_[True, ks[1:] != ks[:-1]]) if len(ks) else np.zeros(0, int)
         self._group_starts = starts
         self._group_colors = [
@@ -448,7 +471,8 @@ class FrameRenderer:
     # -------------------------------------------------------------- geometry
     def zoom_at(self, t: float) -> float:
         """Reference-window pixels per metre at time ``t`` (stock's first-second zoom-in)."""
-        return 0.1 * self.scale * max(1.0 - t, 0.0) + self.zoom * self.scale * min(t, 1.0)
+        t = min(max(float(t), 0.0), 1.0)
+        return 0.1 * self.scale * (1.0 - t) + self.zoom * self.scale * t
 
     def view_transform(self, x: float, y: float, angle: float, t: float) -> np.ndarray:
         """``(2, 3)`` affine map from world to output pixel coordinates (pixel centres at
@@ -469,20 +493,20 @@ class FrameRenderer:
         by = ky * (WINDOW_H * 3 / 4) - 0.5 - (a10 * x + a11 * y)
         return np.array([[a00, a01, bx], [a10, a11, by]]), z
 
-    def _visible(self, centres: np.ndarray, lim: np.ndarray, M: np.ndarray) -> np.ndarray:
+    def _visible(self, centres: np.ndarray, lim: np.ndarray, M: np.ndarray, rows: int):
         """Sorted indices of the polygons whose centre ``(K, 1, 2)`` lies within ``lim``
-        ``(K, 1, 2)`` of the canvas centre."""
-        Mc = M.copy()
-        Mc[:, 2] -= self._canvas_ctr
+        ``(K, 1, 2)`` of the centre of the canvas' first ``rows`` rows."""
+        Mc = M - np.array([[0.0, 0.0, 0.5 * self._cw - 0.5], [0.0, 0.0, 0.5 * rows - 0.5]])
         c = cv2.transform(centres, Mc)
         np.abs(c, out=c)
         inside = c <= lim  # (K, 1, 2) bool; both coordinates inside <=> the uint16 is 0x0101
         return np.flatnonzero(inside.view(np.uint16).ravel() == 0x0101)
 
-    def _scene_lim(self, z: float) -> np.ndarray:
-        if self._lim_zoom != z:
-            self._lim = self._half + (self._radii_s * (z * self._kmax) + 2.0)
-            self._lim_zoom = z
+    def _scene_lim(self, z: float, rows: int) -> np.ndarray:
+        if self._lim_key != (z, rows):
+            half = np.array([0.5 * self._cw, 0.5 * rows])
+            self._lim = half + (self._radii * (z * self._kmax) + 2.0)
+            self._lim_key = (z, rows)
         return self._lim
 
     @staticmethod
@@ -493,7 +517,9 @@ class FrameRenderer:
         return cv2.transform(world.reshape(-1, 1, 2), M1).astype(np.int32).reshape(k, n, 2)
 
     # ---------------------------------------------------------------- render
-    def render(self, car, t: float, indicators: bool = True, score: float | None = None) -> np.ndarray:
+    def render(
+        self, car, t: float, indicators: bool = True, score: float | None = None
+    ) -> np.ndarray:
         """Render the car-centred view.
 
         Args:
@@ -514,29 +540,43 @@ class FrameRenderer:
         pos = hull.position
         M, z = self._transform(pos[0], pos[1], hull.angle, t)
         M1 = M * _ONE
-        canvas = self._canvas
+        # the indicator bar covers whole output rows: leave them out of the drawing
+        rows = self._bar_row0 if indicators and self._bar_exact else self.height
+        canvas = self._canvas[: rows * self.supersample]
         self._draw_background(canvas, pos[0], pos[1], hull.angle, M1, z)
         self._draw_scene(canvas, M, M1, z)
+        self._sprite = None
         self._draw_car(canvas, car, M1, z)
-        out = self._downsample(canvas)
+        out = self._downsample(canvas, rows)
+        if self._sprite is not None:
+            r0, r1, c0, c1, inv, alpha, color = self._sprite
+            sub = out[r0:r1, c0:c1]
+            sub[...] = cv2.blendLinear(sub, color, inv, alpha)
         if indicators:
             self._draw_indicators(out, car, score)
         if self._level_loss:
             cv2.subtract(out, (self._level_loss,) * 3 + (0,), dst=out)
         return out
 
-    def _downsample(self, canvas: np.ndarray) -> np.ndarray:
+    def _downsample(self, canvas: np.ndarray, rows: int) -> np.ndarray:
+        """The output image: ``canvas`` box-filtered into its first ``rows`` rows."""
         ss = self.supersample
+        out = np.empty((self.height, self.width, 3), np.uint8)
+        top = out[:rows]
         if ss == 1:
-            return canvas.copy()
-        if ss & (ss - 1) == 0:  # powers of two: repeated 2x (OpenCV's fast path)
+            np.copyto(top, canvas)
+        elif ss == 2:
+            cv2.resize(canvas, (self.width, rows), dst=top, interpolation=cv2.INTER_AREA)
+        elif ss & (ss - 1) == 0:  # other powers of two: repeated 2x (OpenCV's fast path)
             img = canvas
             while ss > 1:
                 h, w = img.shape[:2]
                 img = cv2.resize(img, (w // 2, h // 2), interpolation=cv2.INTER_AREA)
                 ss //= 2
-            return img
-        return cv2.resize(canvas, (self.width, self.height), interpolation=cv2.INTER_AREA)
+            np.copyto(top, img)
+        else:
+            cv2.resize(canvas, (self.width, rows), dst=top, interpolation=cv2.INTER_AREA)
+        return out
 
     def _init_grass(self) -> None:
         g = self.playfield / 20.0
@@ -560,8 +600,6 @@ class FrameRenderer:
         f = self.playfield
         field = np.array([[[f, f], [f, -f], [-f, -f], [-f, f]]])
         self._field = _Shrinkable(field, np.full((1, 4), self._shrink_free), self._kiso)
-        self._canvas_ctr = np.array([0.5 * self._cw - 0.5, 0.5 * self._ch - 0.5])
-        self._half = np.array([0.5 * self._cw, 0.5 * self._ch])
         # half-diagonal of the view, in reference-window pixels
         self._view_radius = math.hypot(WINDOW_W / 2, WINDOW_H / 2) + 2.0
 
@@ -572,7 +610,7 @@ class FrameRenderer:
         cx = car_x - math.sin(angle) * (WINDOW_H / 4) / z
         cy = car_y + math.cos(angle) * (WINDOW_H / 4) / z
         if max(abs(cx), abs(cy)) + r <= self.playfield:
-            np.copyto(canvas, self._bg_template)
+            np.copyto(canvas, self._bg_template[: len(canvas)])
         else:
             canvas.fill(0)
             cv2.fillPoly(canvas, self._fixed(self._field.at(z), M1), self.bg_color, _LINE, _SHIFT)
@@ -592,13 +630,16 @@ class FrameRenderer:
         cv2.fillPoly(canvas, self._fixed(block, M1), self.grass_color, _LINE, _SHIFT)
 
     def _draw_scene(self, canvas, M, M1, z) -> None:
-        if len(self._key_s) == 0:
+        if len(self._key) == 0:
             return
-        idx = self._visible(self._centres_s, self._scene_lim(z), M)
+        rows = len(canvas)
+        idx = self._visible(self._centres, self._scene_lim(z, rows), M, rows)
         if len(idx) == 0:
             return
-        pts = self._fixed(self._scene.at(z, idx), M1)
-        cuts = np.searchsorted(idx, self._group_starts).tolist()
+        # visible polygons in (layer, colour) order, and where each group starts among them
+        rank = np.sort(self._rank[idx])
+        pts = self._fixed(self._scene.at(z, self._order[rank]), M1)
+        cuts = np.searchsorted(rank, self._group_starts).tolist()
         cuts.append(len(idx))
         colors = self._group_colors
         for g in range(len(colors)):
@@ -635,6 +676,7 @@ class FrameRenderer:
                     for h in hulls
                 ],
                 "half_width": float(np.abs(wheel[:, 0]).max()),
+                "hull_fixtures": hull if stock else None,
                 "wheel_colors": [_as_color(np.asarray(w.color, float) * 255) for w in car.wheels],
             }
         hulls = [h.at(z)[0] for h in base["hull"]]
@@ -642,8 +684,9 @@ class FrameRenderer:
         d_m = min(self._shrink_free / (self._kiso * z), 0.25 * base["half_width"])
         colors = base["wheel_colors"]
         geo = {
+            "hull_fixtures": base["hull_fixtures"],
+            "hull_local": hulls,
             "wheel": [complex(x, y) for x, y in wheel.tolist()],
-            "hull": [[complex(x, y) for x, y in h.tolist()] for h in hulls],
             "stripe_x": _WHEEL_W * _SIZE - d_m,
             "stripe_d": d_m,
             "same_color": all(c == colors[0] for c in colors),
@@ -679,20 +722,15 @@ class FrameRenderer:
             dy = min(sd, 0.25 * (yb - ya))
             ya += dy
             yb -= dy
-            stripes += [pc + rc * complex(-sx, ya), pc + rc * complex(sx, ya),
-                        pc + rc * complex(sx, yb), pc + rc * complex(-sx, yb)]  # fmt: skip
+            stripes += [
+                pc + rc * complex(-sx, ya),
+                pc + rc * complex(sx, ya),
+                pc + rc * complex(sx, yb),
+                pc + rc * complex(-sx, yb),
+            ]
         n_wheel = len(verts)
         n_stripe = len(stripes)
         verts += stripes
-        hull = car.hull
-        hp = hull.position
-        ha = hull.angle
-        pc = complex(hp[0], hp[1])
-        rc = complex(cos(ha), sin(ha))
-        sizes = []
-        for h in geo["hull"]:
-            verts += [pc + rc * v for v in h]
-            sizes.append(len(h))
         world = np.array(verts, dtype=np.complex128).view(np.float64).reshape(-1, 1, 2)
         pts = cv2.transform(world, M1).astype(np.int32).reshape(-1, 2)
         nw = len(wheels)
@@ -703,16 +741,68 @@ class FrameRenderer:
             for i in range(nw):
                 cv2.fillPoly(canvas, wpts[i : i + 1], geo["wheel_colors"][i], _LINE, _SHIFT)
         if n_stripe:
-            sp = pts[n_wheel : n_wheel + n_stripe].reshape(-1, 4, 2)
-            cv2.fillPoly(canvas, sp, _WHEEL_WHITE, _LINE, _SHIFT)
+            cv2.fillPoly(canvas, pts[n_wheel:].reshape(-1, 4, 2), _WHEEL_WHITE, _LINE, _SHIFT)
+        hull = car.hull
         hc = hull.color
         if hc is not self._hull_color_src:
             self._hull_color = _as_color(np.asarray(hc, float) * 255)
             self._hull_color_src = hc
-        k = n_wheel + n_stripe
-        for n in sizes:
-            cv2.fillPoly(canvas, pts[None, k : k + n], self._hull_color, _LINE, _SHIFT)
-            k += n
+        if geo["hull_fixtures"] is not None and z == self._steady_zoom:
+            # stock hull, zoom settled: drawn after the downscale from an exact sprite
+            self._sprite = self._hull_sprite(geo["hull_fixtures"], z)
+            return
+        # the view is centred on the hull and turns with it: for a given zoom the hull always
+        # lands on the same canvas pixels, so transform it once
+        hull_pts = geo.get("hull_pts")
+        if hull_pts is None:
+            hull_pts = geo["hull_pts"] = [
+                self._fixed(_body_to_world(hull, h)[None], M1) for h in geo["hull_local"]
+            ]
+        for p in hull_pts:
+            cv2.fillPoly(canvas, p, self._hull_color, _LINE, _SHIFT)
+
+    def _hull_sprite(self, hulls: list, z: float) -> tuple:
+        """``(r0, r1, c0, c1, 1 - alpha, colour image)`` of the hull at the output resolution.
+
+        The view is centred on the hull and turns with it, so stock draws the hull on the same
+        pixels in every frame (after the first second): vertex ``v`` (car coordinates, metres)
+        at reference pixel ``(W/2 + z vx, H/4 + z vy)`` before the flip, truncated to integers,
+        and pygame fills the pixels whose centres are inside. That shape is rendered once here at
+        8x the output resolution and box-filtered, instead of at ``supersample``x every frame."""
+        key = (z, self._hull_color, tuple(h.tobytes() for h in hulls))
+        sprite = self._sprites.get(key)
+        if sprite is not None:
+            return sprite
+        S = 8
+        polys = []
+        for local in hulls:
+            ref = np.trunc(np.array([WINDOW_W / 2, WINDOW_H / 4]) + z * local) + 0.5
+            # output pixel-edge coordinates of the pixel centres, then S-times canvas centres
+            polys.append(np.stack([ref[:, 0] * self._sx, (WINDOW_H - ref[:, 1]) * self._sy], -1))
+        allp = np.concatenate(polys)
+        c0 = max(0, math.floor(allp[:, 0].min()) - 1)
+        c1 = min(self.width, math.ceil(allp[:, 0].max()) + 1)
+        r0 = max(0, math.floor(allp[:, 1].min()) - 1)
+        r1 = min(self.height, math.ceil(allp[:, 1].max()) + 1)
+        mask = np.zeros(((r1 - r0) * S, (c1 - c0) * S), np.uint8)
+        pygame_fat = self.stock_overcoverage * S * 0.5 * (self._sx + self._sy)
+        for p in polys:
+            q = (p - np.array([c0, r0])) * S - 0.5
+            orient = np.where(_signed_area(q[None]) < 0, -1.0, 1.0)
+            e = np.roll(q, -1, axis=0) - q
+            n = np.abs(e) / np.maximum(np.sqrt((e**2).sum(-1)), 1e-12)[:, None]
+            d = 0.5 * n.max(axis=1) - pygame_fat  # negative: grows by pygame's over-coverage
+            q = q + _miter_offsets(q[None], orient, d[None])[0]
+            cv2.fillPoly(mask, (q[None] * _ONE).astype(np.int32), 255, _LINE, _SHIFT)
+        alpha = cv2.resize(mask, (c1 - c0, r1 - r0), interpolation=cv2.INTER_AREA)
+        alpha = alpha.astype(np.float32) / 255.0
+        color = np.empty((r1 - r0, c1 - c0, 3), np.uint8)
+        color[...] = np.array(self._hull_color, np.uint8)
+        sprite = (r0, r1, c0, c1, 1.0 - alpha, alpha, color)
+        if len(self._sprites) > 16:
+            self._sprites.clear()
+        self._sprites[key] = sprite
+        return sprite
 
     # ------------------------------------------------------------ indicators
     def _init_indicators(self) -> None:
@@ -734,14 +824,18 @@ class FrameRenderer:
         ccol = _coverage(np.zeros(WINDOW_W + 1), np.arange(WINDOW_W + 1), self._sx, W)
         self._crow, self._ccol = crow, ccol
         base = int(WINDOW_H - h)  # 780: the bottom of the vertical bars
-        # vertical bars at places 5 (speed), 7..10 (wheel omegas); pygame fills the columns
-        # place*s .. (place+1)*s inclusive, i.e. pixel edges [floor(place*s), floor(..)+1).
-        # Their top (bottom, for negative values) is an integer row: precompute every patch.
-        # Table index: top row - 700 for rows 700..780, 81 + bottom - 781 for 781..800.
+        # vertical bars at places 5 (speed), 7..10 (wheel omegas): pygame fills the columns
+        # place*s .. (place+1)*s inclusive, i.e. pixel edges [floor(place*s), floor(..)+1),
+        # and the rows from an integer top (bottom, for a negative value) to row 780. Their
+        # paint is separable: row coverage (a table over the possible tops and bottoms) times
+        # column coverage (fixed). Row table index: top - 700 for rows [top, 781), top in
+        # 700..780; bottom - 700 for rows [780, bottom), bottom in 781..800; 101: not drawn.
         tops = np.arange(int(self._bar_top), base + 1)
         bots = np.arange(base + 1, WINDOW_H + 1)
         rows = np.concatenate([crow[base + 1] - crow[tops], crow[bots] - crow[base]])
+        self._vrows = np.concatenate([rows, np.zeros((1, rows.shape[1]))])  # (102, rows)
         self._vbars = []
+        cols = []
         for p, k, color in (
             (5, 0.02, (255, 255, 255)),
             (7, 0.01, (0, 0, 255)),
@@ -750,12 +844,23 @@ class FrameRenderer:
             (10, 0.01, (51, 0, 255)),
         ):
             x0, x1 = math.floor(p * s), math.floor((p + 1) * s) + 1
-            cc = ccol[x1] - ccol[x0]
-            cs = np.flatnonzero(cc)
-            c0, c1 = int(cs[0]), int(cs[-1]) + 1
-            paint = rows[:, :, None, None] * (cc[c0:c1, None] * np.array(color, np.float64))
-            table = np.rint(paint).astype(np.uint8)  # (101, rows, c1 - c0, 3)
-            self._vbars.append((x0, x1, k, color, c0, c1, table))
+            self._vbars.append((x0, x1, k, color))
+            cols.append((ccol[x1] - ccol[x0])[:, None] * np.array(color, np.float64))
+        # The wheel bars 7..10 touch: each one's last pixel column is also the next one's first,
+        # which stock paints over where the next bar reaches. So bars 7, 8, 9 own that column
+        # only in the rows the next bar leaves free (an extra "rectangle" each).
+        extra = []
+        for i in (1, 2, 3):
+            x1, color = self._vbars[i][1], self._vbars[i][3]
+            shared = (ccol[x1] - ccol[x1 - 1])[:, None] * np.array(color, np.float64)
+            cols[i] = cols[i] - shared
+            extra.append(shared)
+        cols = np.array(cols + extra)  # (8, W, 3)
+        used = np.flatnonzero(cols.sum(axis=(0, 2)))
+        self._vblock = (int(used[0]), int(used[-1]) + 1)
+        self._vcols = np.ascontiguousarray(
+            cols[:, self._vblock[0] : self._vblock[1]].reshape(len(cols), -1)
+        )  # (8, block width * 3)
         self._vbase = base
         # horizontal bars (steering at place 20, angular velocity at 30): rows H-4h .. H-2h;
         # full columns come from a template, the two end columns from a table of 257 coverages
@@ -784,8 +889,8 @@ class FrameRenderer:
         hull = car.hull
         wheels = car.wheels
         v = hull.linearVelocity
-        vals = (math.sqrt(v[0] * v[0] + v[1] * v[1]), wheels[0].omega, wheels[1].omega,
-                wheels[2].omega, wheels[3].omega)  # fmt: skip
+        speed = math.sqrt(v[0] * v[0] + v[1] * v[1])
+        vals = (speed, wheels[0].omega, wheels[1].omega, wheels[2].omega, wheels[3].omega)
         rects = []
         floor = math.floor
         base = self._vbase
@@ -815,31 +920,39 @@ class FrameRenderer:
         hull = car.hull
         wheels = car.wheels
         v = hull.linearVelocity
+        speed = math.sqrt(v[0] * v[0] + v[1] * v[1])
         floor = math.floor
         top = self._bar_row0
         if self._bar_exact:
             out[top:] = 0
         else:
             out[top:] = np.rint(out[top:] * self._bar_keep).astype(np.uint8)
-        add = cv2.add
-        base = self._vbase
-        # the bars are (all but) disjoint and lie on the black bar: add their patches
-        for val, (_, _, k, _, c0, c1, table) in zip(
-            (math.sqrt(v[0] * v[0] + v[1] * v[1]), wheels[0].omega, wheels[1].omega,
-             wheels[2].omega, wheels[3].omega), self._vbars  # fmt: skip
+        # vertical bars: (all but) disjoint, so their paint adds up: rows.T @ columns
+        idx = []
+        for val, (_, _, k, _) in zip(
+            (speed, wheels[0].omega, wheels[1].omega, wheels[2].omega, wheels[3].omega),
+            self._vbars,
         ):
             if val > 1e-4:  # stock's render_if_min
                 i = floor(WINDOW_H - (h + h * k * val)) - 700
                 if i < 0:  # reaches above the black bar (speed above ~200)
                     self._draw_indicators_slow(out, self._indicator_rects(car))
                     break
+                idx.append(i)
             elif val < -1e-4:
-                i = min(floor(WINDOW_H - (h + h * k * val)), WINDOW_H - 1) - base + 80
+                bottom = min(floor(WINDOW_H - (h + h * k * val)) + 1, WINDOW_H)
+                idx.append(bottom - 700)
             else:
-                continue
-            sub = out[top:, c0:c1]
-            add(sub, table[i], dst=sub)
+                idx.append(101)
         else:
+            rows = self._vrows[idx]  # (5, rows)
+            free = np.maximum(rows[1:4] - rows[2:5], 0.0)  # rows the next wheel bar leaves
+            paint = np.concatenate([rows, free]).T @ self._vcols
+            b0, b1 = self._vblock
+            if not self._bar_exact:  # the top row keeps part of the view
+                paint += out[top:, b0:b1].reshape(paint.shape)
+            out[top:, b0:b1] = cv2.convertScaleAbs(paint).reshape(-1, b1 - b0, 3)
+            # horizontal bars: full columns from a template, end columns by coverage
             sx = self._sx
             r0, r1 = self._hr0, self._hr1
             W = self.width
@@ -853,32 +966,33 @@ class FrameRenderer:
                     u0 = min(max(floor(xa), 0), WINDOW_W) * sx
                     u1 = min(max(floor(xb) + 1, 0), WINDOW_W) * sx
                     cl, cr = floor(u0), min(math.ceil(u1), W) - 1
-                    if cl == cr:
-                        e = ends[round((u1 - u0) * 256)]
-                        sub = out[r0:r1, cl : cl + 1]
-                        add(sub, e, dst=sub)
+                    if cr < cl:
                         continue
-                    sub = out[r0:r1, cl : cl + 1]
-                    add(sub, ends[round((cl + 1 - u0) * 256)], dst=sub)
-                    sub = out[r0:r1, cr : cr + 1]
-                    add(sub, ends[round((u1 - cr) * 256)], dst=sub)
+                    if cl == cr:
+                        out[r0:r1, cl : cl + 1] = ends[round((u1 - u0) * 256)]
+                        continue
+                    out[r0:r1, cl : cl + 1] = ends[round((cl + 1 - u0) * 256)]
+                    out[r0:r1, cr : cr + 1] = ends[round((u1 - cr) * 256)]
                     if cr > cl + 1:
-                        sub = out[r0:r1, cl + 1 : cr]
-                        add(sub, full[:, cl + 1 : cr], dst=sub)
+                        out[r0:r1, cl + 1 : cr] = full[:, cl + 1 : cr]
         if score is not None:
             self._draw_score(out, score)
 
     def _draw_indicators_slow(self, out: np.ndarray, rects: list) -> None:
         """General case (a bar reaching above the black bar, at speeds above ~200): the
-        rectangles composited one by one over the picture."""
+        rectangles' exact coverage, added up (they are all but disjoint), over the picture."""
         H, W = self.height, self.width
         f = out.astype(np.float64)
         f[self._bar_row0 :] *= self._bar_keep
+        cover = np.zeros((H, W))
+        paint = np.zeros((H, W, 3))
         for x0, x1, y0, y1, color in rects:
             a = np.outer(
                 _coverage([y0], [y1], self._sy, H)[0], _coverage([x0], [x1], self._sx, W)[0]
-            )[..., None]
-            f = f * (1.0 - a) + a * np.array(color, np.float64)
+            )
+            cover += a
+            paint += a[..., None] * np.array(color, np.float64)
+        f = f * np.clip(1.0 - cover, 0.0, 1.0)[..., None] + paint
         np.clip(f, 0, 255, out=f)
         out[:] = np.rint(f).astype(np.uint8)
 
@@ -900,11 +1014,12 @@ class FrameRenderer:
     def _render_text(self, text: str):
         """Stock draws the score with pygame's default font, size 42, white on black, centred at
         (60, 750) of the 1000x800 window. Render it once per distinct string and box-filter it
-        to the output size. Returns ``(row0, col0, grey, alpha)`` or None without pygame."""
+        to the output size: ``(r0, r1, c0, c1, uint8 patch)``; the patch is None without
+        pygame."""
         try:
             os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
             import pygame
-        except Exception:  # pragma: no cover
+        except ImportError:  # pragma: no cover
             return (0, 0, 0, 0, None)
         if self._font is None:
             pygame.font.init()
@@ -995,3 +1110,152 @@ def render_track_map(
     if ss > 1:
         canvas = cv2.resize(canvas, (width, height), interpolation=cv2.INTER_AREA)
     return canvas
+
+
+# ---------------------------------------------------------------------- benchmark
+def _stock_scene(env) -> tuple[np.ndarray, np.ndarray]:
+    road_poly = env.unwrapped.road_poly
+    polys = np.array([np.asarray(p, dtype=np.float64) for p, _ in road_poly])
+    colors = np.array([np.asarray(c, dtype=np.float64) for _, c in road_poly])
+    return polys, colors
+
+
+def _scripted_action(i: int) -> np.ndarray:
+    return np.array([0.5 * math.sin(i / 15.0), 0.3 if i < 100 else 0.1, 0.0])
+
+
+def _compare_with_stock(seeds, steps: int, supersample: int) -> np.ndarray:
+    """Mean absolute difference per frame and channel, ``(frames, 3)``, between stock
+    ``CarRacing-v3`` observations and this renderer along a scripted drive."""
+    import gymnasium as gym
+
+    diffs = []
+    for seed in seeds:
+        env = gym.make("CarRacing-v3")
+        obs, _ = env.reset(seed=seed)
+        u = env.unwrapped
+        r = FrameRenderer(96, 96, supersample)
+        r.set_scene(*_stock_scene(env))
+        score = u.reward
+        for i in range(steps + 1):
+            if i:
+                obs, *_ = env.step(_scripted_action(i - 1))
+                score = u.reward + 0.1  # stock shows the return before the step's -0.1
+                for k, (_, c) in enumerate(u.road_poly):
+                    r.set_color(k, c)
+            mine = r.render(u.car, u.t, score=score)
+            d = np.abs(mine.astype(np.int16) - obs.astype(np.int16))
+            diffs.append(d.reshape(-1, 3).mean(axis=0))
+        env.close()
+    return np.array(diffs)
+
+
+def _time_renders(supersample: int, frames: int, size=(96, 96), score: bool = False, seed=0):
+    """CPU times (s) per frame of ``render`` and of the physics step, along a drive of the
+    stock physics with its own rendering switched off (as an environment would use it)."""
+    import time
+
+    import gymnasium as gym
+
+    env = gym.make("CarRacing-v3")
+    env.reset(seed=seed)
+    u = env.unwrapped
+    blank = np.zeros((96, 96, 3), np.uint8)
+    r = FrameRenderer(size[0], size[1], supersample)
+
+    def new_episode():
+        u._render = lambda mode: blank  # physics only
+        r.set_scene(*_stock_scene(env))
+        return [c for _, c in u.road_poly], r.colors.copy()
+
+    tile_colors, known = new_episode()
+    times, physics = [], []
+    clock = time.thread_time
+    for i in range(frames):
+        t0 = clock()
+        _, _, term, trunc, _ = env.step(np.array([0.6 * math.sin(i / 25.0), 0.5, 0.0]))
+        physics.append(clock() - t0)
+        # stock repaints touched tiles in place; an environment calls set_color for those
+        now = np.array(tile_colors).astype(np.uint8)
+        for k in np.flatnonzero((now != known).any(axis=1)):
+            r.set_color(k, now[k])
+        known = now
+        t0 = clock()
+        r.render(u.car, u.t, score=u.reward if score else None)
+        times.append(clock() - t0)
+        if term or trunc:
+            env.reset()
+            tile_colors, known = new_episode()
+    env.close()
+    return np.array(times), np.array(physics)
+
+
+def _time_stock(steps: int, seed: int = 0) -> np.ndarray:
+    """CPU time (s) of stock ``CarRacing-v3`` steps (physics + its pygame rendering)."""
+    import time
+
+    import gymnasium as gym
+
+    env = gym.make("CarRacing-v3")
+    env.reset(seed=seed)
+    out = []
+    for i in range(steps):
+        t0 = time.thread_time()
+        env.step(np.array([0.6 * math.sin(i / 25.0), 0.5, 0.0]))
+        out.append(time.thread_time() - t0)
+    env.close()
+    return np.array(out)
+
+
+def _main(argv=None) -> None:
+    """``python -m bocurriculum.envs.render``: speed of the renderer and its difference to
+    stock CarRacing-v3 (the numbers in docs/renderer-notes.md)."""
+    import argparse
+    import warnings
+
+    p = argparse.ArgumentParser(description=_main.__doc__)
+    p.add_argument("--supersample", type=int, nargs="+", default=[1, 2, 3, 4])
+    p.add_argument("--frames", type=int, default=1200, help="frames timed per supersample")
+    p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4, 5])
+    p.add_argument("--steps", type=int, default=110, help="steps compared per seed")
+    args = p.parse_args(argv)
+    warnings.filterwarnings("ignore", module="gymnasium")
+    cv2.setNumThreads(1)
+    us = 1e6
+    stock = _time_stock(200)
+    runs = {ss: _time_renders(ss, args.frames) for ss in args.supersample}
+    stock = np.concatenate([stock, _time_stock(200)])  # before and after
+    times = {ss: t for ss, (t, _) in runs.items()}
+    physics = np.concatenate([ph for _, ph in runs.values()])
+    t_s = _time_renders(2, args.frames, score=True)[0]
+    t_v = _time_renders(2, 100, size=(600, 400))[0]
+    st, ph = np.median(stock), np.median(physics)
+    print(f"CPU time per step/frame, median / mean (us), {args.frames} frames:")
+    print(f"  stock CarRacing-v3 step (physics + pygame) {st * us:6.0f} / {stock.mean() * us:6.0f}")
+    print(
+        f"  physics alone (stock step, render off)     {ph * us:6.0f} / {physics.mean() * us:6.0f}"
+    )
+    for ss, t in times.items():
+        tm = np.median(t)
+        print(
+            f"  FrameRenderer 96x96, supersample {ss}          {tm * us:6.0f} / {t.mean() * us:6.0f}"
+            f"   -> physics + render {st / (ph + tm):4.1f}x faster than stock"
+        )
+    print(
+        f"  ... supersample 2 with the score text      {np.median(t_s) * us:6.0f} / {t_s.mean() * us:6.0f}"
+    )
+    print(
+        f"  FrameRenderer 600x400, supersample 2       {np.median(t_v) * us:6.0f} / {t_v.mean() * us:6.0f}"
+    )
+    print(f"mean |ours - stock| (levels) over seeds {args.seeds}, {args.steps + 1} frames each:")
+    for ss in args.supersample:
+        d = _compare_with_stock(args.seeds, args.steps, ss)
+        zoom = np.concatenate([d[k : k + 50] for k in range(0, len(d), args.steps + 1)])
+        print(
+            f"  supersample {ss}: all {d.mean():.3f}  RGB {np.round(d.mean(axis=0), 3).tolist()}"
+            f"  zoom-in (t<1) {zoom.mean():.3f}  worst frame {d.mean(axis=1).max():.3f}"
+        )
+
+
+if __name__ == "__main__":
+    _main()
