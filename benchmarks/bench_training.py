@@ -21,8 +21,6 @@ import os
 import tempfile
 import time
 
-import numpy as np
-
 
 def _train_rate(n_envs: int, timesteps: int, subproc: bool = False) -> float:
     import torch
@@ -91,12 +89,11 @@ def main() -> None:
     for name, rate in rows:
         print(f"{name:55s} {rate:12,.0f} {rate / base:8.2f}")
 
+    import gymnasium as gym
     from stable_baselines3 import PPO
 
-    from bocurriculum.training.run import make_env  # noqa: F401  (env registration)
-    import gymnasium as gym
-
     from bocurriculum.envs import ENV_ID
+    from bocurriculum.training.run import make_env  # noqa: F401  (env registration)
 
     with tempfile.TemporaryDirectory() as tmp:
         env = gym.make(ENV_ID, obs_type="state", frame_skip=4)

@@ -29,7 +29,7 @@ def test_bad_config_fails_fast_before_any_work(tmp_path):
     t0 = time.perf_counter()
     proc = subprocess.run(
         [sys.executable, "-m", "bocurriculum.cli", "run", "--preset", "smoke", "--config", str(bad),
-         "--out", str(out)], capture_output=True, text=True)
+         "--out", str(out)], capture_output=True, text=True, check=False)
     assert proc.returncode == 2
     assert "train.episodes must be >= 2; got -3" in proc.stderr
     assert not out.exists() and time.perf_counter() - t0 < 30

@@ -15,8 +15,8 @@ SETTINGS_HELP = "curriculum setting: both (kappa and p rise together), turn_rate
 
 
 def _common(p: argparse.ArgumentParser, out_required: bool = False) -> None:
-    p.add_argument("--setting", default="both", choices=["both", "turn_rate", "obstacles"],
-                   help=SETTINGS_HELP + " (default: both)")
+    p.add_argument("--setting", choices=["both", "turn_rate", "obstacles"],
+                   help=SETTINGS_HELP + " (default: the preset's or --config's, both)")
     p.add_argument("--preset", default="quick", choices=["smoke", "quick", "paper"],
                    help="configuration preset: smoke (seconds, for tests), quick (2-core laptop, "
                         "about an hour for the whole study), paper (full size, GPUs or a cluster); "
@@ -42,7 +42,7 @@ def _executor_args(p: argparse.ArgumentParser) -> None:
 def _load(args) -> object:
     from bocurriculum.config import load_config
 
-    overrides: dict = {"setting": args.setting}
+    overrides: dict = {} if args.setting is None else {"setting": args.setting}
     if getattr(args, "seed", None) is not None:
         overrides["train"] = {"seed": args.seed}
     search = {}
@@ -102,8 +102,8 @@ def cmd_evaluate(args) -> int:
     from bocurriculum.training import ModelPolicy
 
     model = Path(args.model)
-    if not model.is_file():
-        raise BocurriculumError(f"MODEL {str(model)!r} is not a file (expected an SB3 .zip)")
+    if not model.is_file() or model.suffix != ".zip":
+        raise BocurriculumError(f"MODEL {str(model)!r} is not a saved SB3 model (.zip file)")
     stored = model.parent / "config.json"
     if stored.exists():  # evaluate with the env the model was trained on
         env = EnvConfig(**{k: (tuple(v) if isinstance(v, list) else v)

@@ -6,6 +6,8 @@ refines, so callers can catch either ``ValueError`` or the package's own type.
 
 from __future__ import annotations
 
+import numbers
+
 
 class BocurriculumError(Exception):
     """Base class of the package's errors."""
@@ -25,7 +27,7 @@ def check_range(name: str, value: object, low: float, high: float) -> float:
     Raises:
         ConfigError: naming the parameter, the allowed range and the value.
     """
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise ConfigError(
             f"{name} must be a number in [{low}, {high}]; got {value!r} of type "
             f"{type(value).__name__}"

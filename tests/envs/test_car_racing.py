@@ -209,3 +209,18 @@ def test_pixel_observation_and_video_frame():
     assert frame.shape == (400, 600, 3)
     # The indicator bar (black) fills the bottom rows; the road, grass and car the rest.
     assert obs[-3:].mean() < 60 and obs[:80].std() > 10
+
+
+def test_frame_skip_is_a_true_action_repeat():
+    """k physics steps of one agent step equal k single steps with the same action."""
+    a = make(frame_skip=4, obstacle_prob=0.1)
+    b = make(frame_skip=1, obstacle_prob=0.1)
+    a.reset(seed=3)
+    b.reset(seed=3)
+    driver = TrackFollower(a)
+    for _ in range(60):
+        action = driver()
+        _, ra, *_ = a.step(action)
+        rb = sum(b.step(action)[1] for _ in range(4))
+        assert tuple(a.unwrapped.car.hull.position) == tuple(b.unwrapped.car.hull.position)
+        assert ra == pytest.approx(rb)

@@ -12,7 +12,7 @@ ENV = {"obs_type": "state", "frame_skip": 2}
 class Idle:
     """Never moves: no tiles beyond the start, no collisions, never on grass."""
 
-    def __call__(self, envs):
+    def __call__(self, envs, seeds):
         return lambda obs, active: np.zeros((len(envs), 3), dtype=np.float32)
 
 
@@ -22,7 +22,7 @@ class Followers:
     def __init__(self, lateral=0.0):
         self.lateral = lateral
 
-    def __call__(self, envs):
+    def __call__(self, envs, seeds):
         drivers = [TrackFollower(e, lateral=self.lateral) for e in envs]
         return lambda obs, active: np.stack([d() for d in drivers])
 
@@ -30,7 +30,7 @@ class Followers:
 class GrassDriver:
     """Full throttle, hard right: leaves the road at once."""
 
-    def __call__(self, envs):
+    def __call__(self, envs, seeds):
         return lambda obs, active: np.tile(np.array([1.0, 1.0, 0.0], np.float32), (len(envs), 1))
 
 
@@ -74,3 +74,22 @@ def test_workers_give_the_same_results_in_the_same_order():
     two = evaluate(specs, Followers(), {**ENV, "max_steps": 300}, workers=2, batch_size=2)
     assert one == two
     assert [r.seed for r in two] == [s.seed for s in specs]
+
+
+def test_stochastic_results_do_not_depend_on_batching(tmp_path):
+    import gymnasium as gym
+    from stable_baselines3 import PPO
+
+    from bocurriculum.envs import ENV_ID
+    from bocurriculum.training import ModelPolicy
+
+    env = gym.make(ENV_ID, **ENV)
+    PPO("MlpPolicy", env, policy_kwargs={"net_arch": [8]}, seed=0, device="cpu").save(
+        tmp_path / "m.zip")
+    specs = episode_specs("hard", 4)
+    small = {**ENV, "max_steps": 200}
+    a = evaluate(specs, ModelPolicy(path=tmp_path / "m.zip", mode="stochastic"), small,
+                 batch_size=4)
+    b = evaluate(specs, ModelPolicy(path=tmp_path / "m.zip", mode="stochastic"), small,
+                 batch_size=1)
+    assert a == b

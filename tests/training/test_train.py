@@ -23,14 +23,17 @@ def read(path):
 
 CUR = get_setting("both").manual_curriculum(CFG.train.episodes)
 ARTEFACTS = ["config.json", "curriculum.json", "episodes.csv", "evaluations.csv", "switches.json",
-             "model_best.zip", "model_final.zip", "summary.json", "checkpoint/model.zip",
-             "checkpoint/state.json"]
+             "model_best.zip", "model_final.zip", "summary.json", "checkpoint/state.json"]
 
 
 def test_smoke_training_writes_every_artefact(tmp_path):
     res = train(CFG, CUR, tmp_path / "run", scheme="manual", progress=False)
     for name in ARTEFACTS:
         assert (tmp_path / "run" / name).exists(), name
+    state = json.loads((tmp_path / "run" / "checkpoint" / "state.json").read_text())
+    # Exactly the checkpoint's model and best model are kept, named by their timestep.
+    assert sorted(p.name for p in (tmp_path / "run" / "checkpoint").glob("*.zip")) == sorted(
+        [state["model"], state["best"]])
     assert any((tmp_path / "run" / "tb").rglob("events.out.tfevents*"))
     eps = read(tmp_path / "run" / "episodes.csv")
     assert [int(r["episode"]) for r in eps] == list(range(len(eps)))

@@ -33,7 +33,8 @@ Arguments:
 Info:
     At every step, cumulative over the episode: ``tiles_visited``, ``tiles_total``,
     ``obstacles``, ``collisions``, ``grass_steps`` (steps on which no wheel touches a road
-    tile), ``steps`` (physics steps), ``lap_complete``, ``turn_rate``, ``obstacle_prob``.
+    tile nor an obstacle, i.e. the car is off the road), ``steps`` (physics steps),
+    ``lap_complete``, ``out_of_playfield``, ``turn_rate``, ``obstacle_prob``.
 
 Version History:
     v0: first version.
@@ -41,7 +42,7 @@ Version History:
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, ClassVar
 
 import Box2D
 import gymnasium as gym
@@ -97,7 +98,7 @@ class _Contacts(contactListener):
 class CarRacingObstacles(gym.Env):
     """CarRacing with obstacles and turn rate; see the module docstring."""
 
-    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": FPS}
+    metadata: ClassVar[dict] = {"render_modes": ["human", "rgb_array"], "render_fps": FPS}
 
     def __init__(
         self,
@@ -266,6 +267,8 @@ class CarRacingObstacles(gym.Env):
         if obj is None:
             return
         wheel = "tiles" in obj.__dict__
+        if wheel:  # road tiles and obstacles are both "not grass"
+            self._wheels_on_road[obj.wheel_index] += 1 if begin else -1
         if tile.kind == "road":
             # CarRacing recolours any touched tile to the plain road colour.
             self._set_color(self._tile_poly[tile.idx], ROAD_COLOR)
@@ -273,7 +276,6 @@ class CarRacingObstacles(gym.Env):
                 return
             if begin:
                 obj.tiles.add(tile)
-                self._wheels_on_road[obj.wheel_index] += 1
                 if not tile.road_visited:
                     tile.road_visited = True
                     self.reward += 1000.0 / len(self.track)
@@ -285,7 +287,6 @@ class CarRacingObstacles(gym.Env):
                         self.new_lap = True
             else:
                 obj.tiles.discard(tile)
-                self._wheels_on_road[obj.wheel_index] -= 1
             return
         # An obstacle: the car (hull or a wheel) touching it for the first time is a collision.
         is_car = wheel or (self.car is not None and obj is self.car.hull)
@@ -320,12 +321,14 @@ class CarRacingObstacles(gym.Env):
         if action.shape != (3,) or not np.all(np.isfinite(action)):
             raise ValueError(f"action must be 3 finite numbers (steer, gas, brake); got {action!r}")
         action = np.clip(action, self.action_space.low, self.action_space.high)
-        self.car.steer(-action[0])
-        self.car.gas(action[1])
-        self.car.brake(action[2])
         total = 0.0
         terminated = False
         for _ in range(self.frame_skip):
+            # Every physics step, as CarRacing does: Car.gas moves the throttle by at most 0.1
+            # per call, so applying it once per agent step would slow down acceleration.
+            self.car.steer(-action[0])
+            self.car.gas(action[1])
+            self.car.brake(action[2])
             self._physics_step()
             self.steps += 1
             if sum(self._wheels_on_road) == 0:

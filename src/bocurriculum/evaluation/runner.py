@@ -2,8 +2,9 @@
 batch of observations per call, and the episode list spread over worker processes.
 
 A *policy factory* builds the policy inside the process that runs the episodes:
-``factory(envs) -> policy`` where ``policy(obs_batch, active) -> actions`` (``active`` is the
-boolean mask of envs still running). It must be picklable when ``workers > 1`` (for example
+``factory(envs, seeds) -> policy`` (``seeds``: the episode seeds, e.g. to seed sampling per
+episode so results do not depend on batching) where ``policy(obs_batch, active) -> actions``
+(``active`` is the boolean mask of envs still running). It must be picklable when ``workers > 1`` (for example
 :class:`bocurriculum.training.policy.ModelPolicy`).
 """
 
@@ -20,7 +21,7 @@ from bocurriculum.envs import ENV_ID
 from bocurriculum.evaluation.metrics import EpisodeResult
 from bocurriculum.evaluation.sets import EpisodeSpec
 
-PolicyFactory = Callable[[list], Callable[[np.ndarray, np.ndarray], np.ndarray]]
+PolicyFactory = Callable[[list, list], Callable[[np.ndarray, np.ndarray], np.ndarray]]
 
 
 def run_batch(
@@ -36,7 +37,7 @@ def run_batch(
         )
         obs.append(o)
     obs = np.stack(obs)
-    policy = factory(envs)
+    policy = factory(envs, [spec.seed for spec in specs])
     active = np.ones(len(envs), dtype=bool)
     returns = np.zeros(len(envs))
     lengths = np.zeros(len(envs), dtype=np.int64)

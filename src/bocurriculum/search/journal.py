@@ -21,6 +21,8 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from bocurriculum.errors import ResumeError
+
 if TYPE_CHECKING:
     from typing_extensions import Self
 
@@ -53,7 +55,7 @@ CREATE TABLE IF NOT EXISTS trials (
 _CONFIG_KEY = "search_config"
 
 
-class JournalConfigError(ValueError):
+class JournalConfigError(ResumeError, ValueError):
     """A journal was opened to resume a search with a different configuration."""
 
 

@@ -11,6 +11,7 @@ import numpy as np
 
 from bocurriculum.config import StudyConfig
 from bocurriculum.curriculum import get_setting
+from bocurriculum.study.pipeline import default_curriculum
 
 
 def measure_throughput(cfg: StudyConfig) -> dict[str, float]:
@@ -83,7 +84,8 @@ def describe_plan(cfg: StudyConfig, out: Path, measure: bool = True) -> str:
         (f"  each training run: {cfg.total_timesteps:,} timesteps (~{cfg.train.episodes} "
         f"episodes), {cfg.env.obs_type} observations, {cfg.train.n_envs} envs, "
         f"validation every {cfg.train.eval_every} episodes"),
-        "  1. PPO-Default on (0.31, 0.05)",
+        "  1. PPO-Default on ({turn_rate}, {obstacle_prob})".format(
+            **default_curriculum(cfg).stages[0].params),
         (f"  2. manual curriculum, changepoints "
         f"{setting.manual_curriculum(cfg.train.episodes).changepoints}"),
         (f"  3. BO search: {s.n_warmup} warm-up + {s.n_trials} trials, {s.parallel} at once "

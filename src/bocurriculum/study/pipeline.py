@@ -28,14 +28,27 @@ from bocurriculum.errors import ResumeError
 from bocurriculum.evaluation import SETTING_SETS, episode_specs, evaluate, summarize, write_csv
 from bocurriculum.study.trial import CurriculumTrial, Reevaluation, curriculum_lr
 from bocurriculum.training import ModelPolicy, TrainResult, train
+from bocurriculum.training.run import result_identity
+from bocurriculum.utils import write_json_atomic
 
 SCHEMES = ("default", "manual", "bo")
 
 
-def _write_json(path: Path, data) -> None:
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(data, indent=2))
-    os.replace(tmp, path)
+
+def warmup_design(setting, budget: int, n: int) -> list[list[int]]:
+    """The warm-up points: the authors' five (scaled to the budget) where the setting has them
+    and ``n == 5`` (they include the manual curriculum), else ``n`` points evenly spaced along
+    the diagonal of the bounds."""
+    from bocurriculum.search.space import is_feasible, validate_bounds, warmup_points
+
+    bounds = setting.scaled_bounds(budget)
+    if setting.warmup and n == len(setting.warmup):
+        f = budget / 1000
+        points = [[round(v * f) for v in p] for p in setting.warmup]
+        box = validate_bounds(bounds)
+        if len({tuple(p) for p in points}) == n and all(is_feasible(p, box) for p in points):
+            return points
+    return warmup_points(bounds, n)
 
 
 def default_curriculum(cfg: StudyConfig) -> Curriculum:
@@ -84,7 +97,7 @@ class Study:
     def open(self) -> None:
         self.dir.mkdir(parents=True, exist_ok=True)
         meta = self._meta()
-        config = json.loads(json.dumps(self.cfg.to_dict()))
+        config = result_identity(self.cfg)
         if meta and meta["config"] != config:
             diff = sorted(k for k in config if meta["config"].get(k) != config[k])
             raise ResumeError(
@@ -92,13 +105,13 @@ class Study:
                 "use another --out directory, or the same preset and --config as before"
             )
         if not meta:
-            _write_json(self.dir / "study.json",
+            write_json_atomic(self.dir / "study.json",
                         {"config": config, "setting": self.cfg.setting, "timings": {}})
 
     def _timing(self, step: str, seconds: float) -> None:
         meta = self._meta()
         meta["timings"][step] = round(seconds + meta["timings"].get(step, 0.0), 1)
-        _write_json(self.dir / "study.json", meta)
+        write_json_atomic(self.dir / "study.json", meta)
 
     def say(self, text: str) -> None:
         if self.progress:
@@ -146,7 +159,6 @@ class Study:
         from bocurriculum.search.journal import Journal
         from bocurriculum.search.loop import run_search
         from bocurriculum.search.optimizer import CurriculumBO
-        from bocurriculum.search.space import warmup_points
 
         cfg, s = self.cfg, self.cfg.search
         setting = get_setting(cfg.setting)
@@ -162,7 +174,7 @@ class Study:
             ucb_lambda=s.ucb_lambda or setting.ucb_lambda, seed=cfg.train.seed,
             fit_length_scales=s.fit_length_scales,
         )
-        warm = warmup_points(bounds, s.n_warmup)
+        warm = warmup_design(setting, cfg.train.episodes, s.n_warmup)
         t0 = time.perf_counter()
         objective = CurriculumTrial(cfg.to_dict(), str(sdir))
         reeval = Reevaluation(cfg.to_dict(), s.reeval_episodes) if s.reeval_top_k else None
@@ -183,7 +195,7 @@ class Study:
                 "objective": result.best.objective,
                 "run_dir": result.best.artefacts["run_dir"],
                 "reevaluated": {str(k): v for k, v in result.reevaluated.items()}}
-        _write_json(best_path, best)
+        write_json_atomic(best_path, best)
         self._timing("search", time.perf_counter() - t0)
         return best
 
@@ -259,7 +271,7 @@ class Study:
             write_csv(results, edir / f"{scheme}_{label}.csv")
             summary.setdefault(scheme, {})[label] = {"set": set_name, "mode": mode,
                                                      **summarize(results)}
-            _write_json(summary_path, summary)  # after each job: a kill loses one job at most
+            write_json_atomic(summary_path, summary)  # after each job: a kill loses one job at most
         bar.close()
         self._timing("evaluation", time.perf_counter() - t0)
         return summary
@@ -274,11 +286,12 @@ class Study:
 
         from bocurriculum.envs import ENV_ID
 
-        spec = episode_specs(self.sets.hard, 1, "test")[0]
+        spec = episode_specs(self.sets.buckets[-1], 1, "test")[0]  # the hardest level
         env = gym.make(ENV_ID, **self.cfg.env.kwargs(), render_mode="rgb_array")
-        obs, _ = env.reset(seed=spec.seed, options={"turn_rate": 0.71, "obstacle_prob": 0.13}
-                           if self.cfg.setting == "both" else None)
-        act = ModelPolicy(path=self._model("bo"), mode=self.cfg.eval.policy_mode)([env])
+        obs, _ = env.reset(seed=spec.seed, options={"turn_rate": spec.turn_rate,
+                                                    "obstacle_prob": spec.obstacle_prob})
+        act = ModelPolicy(path=self._model("bo"), mode=self.cfg.eval.policy_mode)([env],
+                                                                                   [spec.seed])
         frames = []
         for t in range(max_frames * 2):
             obs, _, term, trunc, _ = env.step(act(obs[None], np.ones(1, bool))[0])
@@ -287,7 +300,9 @@ class Study:
             if term or trunc:
                 break
         env.close()
-        iio.imwrite(path, np.stack(frames), duration=40, loop=0)
+        tmp = path.with_name("bo_hard.tmp.gif")
+        iio.imwrite(tmp, np.stack(frames), duration=40, loop=0)
+        os.replace(tmp, path)  # a kill mid-write leaves no half GIF that looks finished
         return path
 
     def report(self) -> dict:

@@ -15,7 +15,7 @@ import numpy as np
 
 from bocurriculum.config import StudyConfig, from_dict
 from bocurriculum.curriculum import get_setting
-from bocurriculum.evaluation import episode_specs, evaluate, summarize
+from bocurriculum.evaluation import SETTING_SETS, episode_specs, evaluate, summarize
 from bocurriculum.training import ModelPolicy, TrainResult, train
 
 # Validation episodes of the final-evaluation objective and of re-evaluations: offsets that
@@ -59,7 +59,8 @@ class CurriculumTrial:
             results.append(train(cfg, curriculum, run_dir, learning_rate=curriculum_lr(cfg),
                                  scheme=f"bo-trial-{trial_id}", seed=seed, progress=False))
         if s.objective == "final_eval":
-            specs = episode_specs("hard", s.final_eval_episodes, "validation", FINAL_EVAL_OFFSET)
+            specs = episode_specs(SETTING_SETS[cfg.setting].hard, s.final_eval_episodes,
+                                  "validation", FINAL_EVAL_OFFSET)
             policy = ModelPolicy(path=results[0].final_model, mode=cfg.eval.policy_mode)
             value = summarize(evaluate(specs, policy, cfg.env.kwargs()))["return_mean"]
         else:
@@ -82,7 +83,8 @@ class Reevaluation:
 
     def __call__(self, trial) -> float:
         cfg = from_dict(self.config)
-        specs = episode_specs("hard", self.episodes, "validation", REEVAL_OFFSET)
+        specs = episode_specs(SETTING_SETS[cfg.setting].hard, self.episodes, "validation",
+                              REEVAL_OFFSET)
         policy = ModelPolicy(path=trial.artefacts["best_model"], mode=cfg.eval.policy_mode)
         return summarize(evaluate(specs, policy, cfg.env.kwargs(), workers=cfg.eval.workers))[
             "return_mean"

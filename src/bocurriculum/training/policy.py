@@ -35,7 +35,8 @@ class ModelPolicy:
         path: a saved SB3 model (``.zip``), loaded in the process that runs the episodes.
         model: an in-memory model instead (same process only).
         mode: ``"mean"``, ``"mode"`` or ``"stochastic"``.
-        seed: seed of the sampling generator (``"stochastic"``).
+        seed: seed of the sampling generators (``"stochastic"``); each episode samples from
+            its own generator, seeded by ``(seed, episode seed)``.
     """
 
     def __init__(self, path=None, model=None, mode: str = "mean", seed: int = 0):
@@ -53,7 +54,7 @@ class ModelPolicy:
             raise TypeError("a ModelPolicy holding an in-memory model cannot be pickled; pass path")
         return self.__dict__
 
-    def __call__(self, envs):
+    def __call__(self, envs, seeds=None):
         import torch
         from stable_baselines3 import PPO
 
@@ -61,7 +62,8 @@ class ModelPolicy:
         policy = model.policy
         space = model.action_space
         low, high = space.low.astype(np.float64), space.high.astype(np.float64)
-        rng = np.random.default_rng(self.seed)
+        seeds = list(range(len(envs))) if seeds is None else list(seeds)
+        rngs = [np.random.default_rng([self.seed, s]) for s in seeds]
         mode = self.mode
 
         def act(obs: np.ndarray, active: np.ndarray) -> np.ndarray:
@@ -74,6 +76,7 @@ class ModelPolicy:
                 return expected_clipped(mu, sigma, low, high)
             if mode == "mode":
                 return np.clip(mu, low, high)
-            return np.clip(mu + sigma * rng.standard_normal(mu.shape), low, high)
+            noise = np.stack([r.standard_normal(mu.shape[1]) for r in rngs])[: len(mu)]
+            return np.clip(mu + sigma * noise, low, high)
 
         return act

@@ -22,6 +22,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import shutil
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -33,8 +34,9 @@ from bocurriculum.config import StudyConfig
 from bocurriculum.curriculum import Curriculum, CurriculumSchedule, CurriculumWrapper
 from bocurriculum.envs import ENV_ID
 from bocurriculum.errors import ResumeError
-from bocurriculum.evaluation import episode_specs, run_batch, summarize
+from bocurriculum.evaluation import SETTING_SETS, episode_specs, run_batch, summarize
 from bocurriculum.training.policy import ModelPolicy
+from bocurriculum.utils import write_json_atomic
 
 EPISODE_FIELDS = [
     "episode", "timestep", "stage", "turn_rate", "obstacle_prob", "return", "length",
@@ -72,11 +74,6 @@ class TrainResult:
         return cls(**json.loads((Path(run_dir) / "summary.json").read_text()))
 
 
-def _write_json(path: Path, data) -> None:
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(data, indent=2))
-    os.replace(tmp, path)
-
 
 def _truncate_csv(path: Path, fields: list[str], keep: int) -> None:
     """Keep the header and the first ``keep`` rows (drop rows written after the checkpoint)."""
@@ -90,6 +87,21 @@ def _truncate_csv(path: Path, fields: list[str], keep: int) -> None:
         w.writeheader()
         w.writerows(rows)
     os.replace(tmp, path)
+
+
+def result_identity(config: StudyConfig) -> dict:
+    """The configuration minus the fields that change where and how fast work runs but not
+    its results (executor, parallelism, workers, device, threads): a run or study may be
+    resumed with other values of these."""
+    data = json.loads(json.dumps(config.to_dict()))
+    for section, key in NOT_RESULTS:
+        data[section].pop(key, None)
+    return data
+
+
+NOT_RESULTS = (("search", "parallel"), ("search", "executor"), ("search", "ray_address"),
+               ("eval", "workers"), ("eval", "batch_size"), ("train", "device"),
+               ("train", "torch_threads"))
 
 
 def make_env(config: StudyConfig, schedule: CurriculumSchedule):
@@ -152,7 +164,9 @@ class _Run:
         self._episodes_file = None
         self._bar = None
         self.progress = progress
-        self.validation_specs = episode_specs("hard", cfg.train.eval_episodes, "validation")
+        # Validation: the setting's hard set, on validation seeds (never the test seeds).
+        self.validation_specs = episode_specs(
+            SETTING_SETS[cfg.setting].hard, cfg.train.eval_episodes, "validation")
 
     # -- bookkeeping
     def open_logs(self) -> None:
@@ -216,10 +230,21 @@ class _Run:
         os.replace(tmp, path)
 
     def checkpoint(self, model) -> None:
+        """Model, optimiser, best model and counters. The model file is named by its timestep
+        and ``state.json`` (written last, atomically) names it, so a kill at any moment leaves
+        a consistent pair; older model files are removed afterwards."""
         ck = self.dir / "checkpoint"
         ck.mkdir(exist_ok=True)
-        self._save_model(model, ck / "model.zip")
-        _write_json(ck / "state.json", {
+        name = f"model-{model.num_timesteps}.zip"
+        self._save_model(model, ck / name)
+        if (self.dir / "model_best.zip").exists():
+            shutil.copyfile(self.dir / "model_best.zip", ck / "model_best.tmp.zip")
+            os.replace(ck / "model_best.tmp.zip", ck / f"best-{model.num_timesteps}.zip")
+        write_json_atomic(self.dir / "switches.json", [asdict(s) for s in self.schedule.switches])
+        write_json_atomic(ck / "state.json", {
+            "model": name,
+            "best": f"best-{model.num_timesteps}.zip",
+            "num_timesteps": int(model.num_timesteps),
             "schedule": self.schedule.state_dict(),
             "episodes_logged": self.episodes_logged,
             "evaluations": self.evaluations,
@@ -227,12 +252,19 @@ class _Run:
             "elapsed": self.elapsed + (time.perf_counter() - self._t0),
             "resumed": self.resumed,
         })
+        for old in ck.glob("*.zip"):
+            if old.name not in (name, f"best-{model.num_timesteps}.zip"):
+                old.unlink()
 
     def restore(self) -> bool:
         state_path = self.dir / "checkpoint" / "state.json"
         if not state_path.exists():
             return False
         state = json.loads(state_path.read_text())
+        self.checkpoint_model = self.dir / "checkpoint" / state["model"]
+        best = self.dir / "checkpoint" / state["best"]
+        if best.exists():  # the best model of this timeline, not one saved after the checkpoint
+            shutil.copyfile(best, self.dir / "model_best.zip")
         self.schedule.load_state_dict(state["schedule"])
         self.episodes_logged = state["episodes_logged"]
         self.evaluations = state["evaluations"]
@@ -272,7 +304,7 @@ def train(
     run_dir.mkdir(parents=True, exist_ok=True)
     lr = config.ppo.learning_rate if learning_rate is None else float(learning_rate)
     seed = config.train.seed if seed is None else int(seed)
-    resolved = {"study": config.to_dict(), "curriculum": curriculum.to_dict(),
+    resolved = {"study": result_identity(config), "curriculum": curriculum.to_dict(),
                 "learning_rate": lr, "seed": seed, "scheme": scheme}
     resolved = json.loads(json.dumps(resolved))  # tuples -> lists, as stored
     cfg_path = run_dir / "config.json"
@@ -285,7 +317,7 @@ def train(
                 "use another --out directory or delete it"
             )
     else:
-        _write_json(cfg_path, resolved)
+        write_json_atomic(cfg_path, resolved)
     curriculum.save(run_dir / "curriculum.json")
     if (run_dir / "summary.json").exists():
         if progress:
@@ -298,12 +330,10 @@ def train(
     venv = VecMonitor(DummyVecEnv(
         [lambda: make_env(config, run.schedule) for _ in range(config.train.n_envs)]
     ))
-    # Fresh track seeds after each resume, so a resumed run does not replay its first tracks.
-    venv.seed(seed * 10_000 + 1_000 * run.resumed)
     total = config.total_timesteps
     if resuming:
-        model = PPO.load(run_dir / "checkpoint" / "model.zip", env=venv, device=config.train.device)
-        model.set_random_seed(seed + run.resumed)
+        model = PPO.load(run.checkpoint_model, env=venv, device=config.train.device)
+        model.set_random_seed(seed + 7919 * run.resumed)
         if progress:
             print(f"{run_dir}: resuming at episode {run.episodes_logged}, "
                   f"timestep {model.num_timesteps}")
@@ -320,6 +350,9 @@ def train(
             policy_kwargs=policy_kwargs, tensorboard_log=str(run_dir / "tb"), seed=seed,
             device=config.train.device, verbose=0,
         )
+    # After SB3's set_random_seed (which seeds the envs with seed + rank): track seeds of
+    # their own per training seed, fresh after each resume so it does not replay its tracks.
+    venv.seed(seed * 10_000 + 1_000 * run.resumed)
     run.open_logs()
     run._t0 = time.perf_counter()
     try:
@@ -327,7 +360,9 @@ def train(
             total_timesteps=max(total - model.num_timesteps, 0), callback=_callback_class()(run),
             reset_num_timesteps=False, tb_log_name="ppo",
         )
-        if not run.evaluations or run.evaluations[-1]["episode"] != run.episodes_logged:
+        # A last validation unless the last periodic one is recent (it would nearly repeat).
+        last = run.evaluations[-1]["episode"] if run.evaluations else -10**9
+        if run.episodes_logged - last >= max(1, config.train.eval_every // 2):
             run.validate(model, model.num_timesteps)
     finally:
         run.close_logs()
@@ -335,7 +370,7 @@ def train(
     run._save_model(model, run_dir / "model_final.zip")
     if not (run_dir / "model_best.zip").exists():  # pragma: no cover - validate() writes it
         run._save_model(model, run_dir / "model_best.zip")
-    _write_json(run_dir / "switches.json", [asdict(s) for s in run.schedule.switches])
+    write_json_atomic(run_dir / "switches.json", [asdict(s) for s in run.schedule.switches])
     result = TrainResult(
         run_dir=str(run_dir), scheme=scheme, curriculum=curriculum.to_dict(), learning_rate=lr,
         seed=seed, timesteps=int(model.num_timesteps), episodes=run.episodes_logged,
@@ -344,5 +379,5 @@ def train(
         best_validation=float(run.best_validation), evaluations=run.evaluations,
         switches=[asdict(s) for s in run.schedule.switches], resumed=run.resumed,
     )
-    _write_json(run_dir / "summary.json", asdict(result))
+    write_json_atomic(run_dir / "summary.json", asdict(result))
     return result
