@@ -79,11 +79,9 @@ def main() -> None:
         (f"1 run, SubprocVecEnv n_envs={cores}", _train_rate(cores, ts, subproc=True)),
     ]
     ctx = mp.get_context("spawn")
-    t0 = time.perf_counter()
-    with ctx.Pool(2) as pool:
-        pool.map(_worker, [(4, ts)] * 2)
-    rows.append(("2 runs at once, DummyVecEnv n_envs=4 each (total)", 2 * ts /
-                 (time.perf_counter() - t0)))
+    with ctx.Pool(2) as pool:  # each worker times its own run after its warm-up
+        rates = pool.map(_worker, [(4, ts)] * 2)
+    rows.append(("2 runs at once, DummyVecEnv n_envs=4 each (total)", sum(rates)))
     base = rows[0][1]
     print(f"{'layout':55s} {'timesteps/s':>12s} {'x first':>8s}")
     for name, rate in rows:
