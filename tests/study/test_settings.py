@@ -42,3 +42,19 @@ def test_warmup_is_the_authors_design_and_contains_the_manual_curriculum():
     pts = warmup_design(both, 1000, 3)
     assert len(pts) == 3 and all(lo <= v <= hi for p in pts for v, (lo, hi) in
                                  zip(p, both.bounds))
+
+
+def test_tiny_budgets_keep_valid_bounds_for_every_setting():
+    for name in ("both", "turn_rate", "obstacles"):
+        for lo, hi in get_setting(name).scaled_bounds(12):
+            assert hi > lo
+
+
+def test_a_budget_too_small_for_the_setting_fails_before_any_work(tmp_path):
+    from bocurriculum.errors import ConfigError
+
+    cfg = load_config("smoke", overrides={"setting": "obstacles", "train": {"episodes": 3},
+                                          "search": {"n_warmup": 5}})
+    with pytest.raises(ConfigError, match="train.episodes = 3 is too small for setting"):
+        Study(cfg, tmp_path / "study").open()
+    assert not (tmp_path / "study").exists()

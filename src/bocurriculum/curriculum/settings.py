@@ -38,8 +38,14 @@ class Setting:
         return self.curriculum(self.manual).scaled(budget)
 
     def scaled_bounds(self, budget: int) -> list[tuple[int, int]]:
+        """The BO bounds for ``budget`` episodes; a range that rounds to a single value is
+        widened to two (tiny budgets such as the smoke preset's)."""
         f = budget / PAPER_EPISODES
-        return [(round(lo * f), round(hi * f)) for lo, hi in self.bounds]
+        out = []
+        for lo, hi in self.bounds:
+            lo_s, hi_s = round(lo * f), round(hi * f)
+            out.append((lo_s, max(hi_s, lo_s + 1)))
+        return out
 
     def scaled_length_scales(self, budget: int) -> list[float]:
         return [ls * budget / PAPER_EPISODES for ls in self.length_scales]

@@ -24,7 +24,7 @@ import numpy as np
 
 from bocurriculum.config import StudyConfig, from_dict
 from bocurriculum.curriculum import DEFAULT_PARAMS, Curriculum, get_setting
-from bocurriculum.errors import ResumeError
+from bocurriculum.errors import ConfigError, ResumeError
 from bocurriculum.evaluation import SETTING_SETS, episode_specs, evaluate, summarize, write_csv
 from bocurriculum.study.trial import CurriculumTrial, Reevaluation, curriculum_lr
 from bocurriculum.training import ModelPolicy, TrainResult, train
@@ -94,7 +94,26 @@ class Study:
         path = self.dir / "study.json"
         return json.loads(path.read_text()) if path.exists() else {}
 
+    def validate(self) -> None:
+        """Checks that need the setting and the budget together, before any work starts."""
+        from bocurriculum.search.space import validate_bounds
+
+        setting = get_setting(self.cfg.setting)
+        budget = self.cfg.train.episodes
+        bounds = setting.scaled_bounds(budget)
+        try:
+            validate_bounds(bounds)
+            setting.manual_curriculum(budget)
+            warmup_design(setting, budget, self.cfg.search.n_warmup)
+        except ValueError as err:
+            raise ConfigError(
+                f"train.episodes = {budget} is too small for setting '{setting.name}' "
+                f"(its BO bounds scale to {bounds}): {err}; use more episodes or fewer "
+                "search.n_warmup"
+            ) from err
+
     def open(self) -> None:
+        self.validate()
         self.dir.mkdir(parents=True, exist_ok=True)
         meta = self._meta()
         config = result_identity(self.cfg)
