@@ -249,3 +249,17 @@ def test_a_search_of_a_tiny_box_stops_when_every_point_is_used(tmp_path):
         result = run_search(lambda p, *_: {"objective": float(p[0] - p[1])}, optimizer, journal,
                             InlineExecutor(1), [[0, 1], [3, 4]], 20, progress=False)
     assert result.n_done == 10 and len({t.point for t in result.trials}) == 10
+
+
+def test_status_hook_is_shown_with_the_trials_in_flight(tmp_path, capsys):
+    seen = []
+
+    def status(ids):
+        seen.append(list(ids))
+        return f"{len(ids)} busy"
+
+    with Journal(tmp_path / "j.sqlite") as journal:
+        run_search(bump_objective, fresh(), journal, InlineExecutor(1), WARMUP[:2], 1,
+                   progress=True, status=status)
+    assert seen and all(len(ids) == 1 for ids in seen)
+    assert "1 busy" in capsys.readouterr().err

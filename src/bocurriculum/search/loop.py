@@ -167,6 +167,7 @@ def run_search(
     reevaluate: Reevaluate | None = None,
     top_k: int = 3,
     poll_s: float = 1.0,
+    status: Callable[[list[int]], str] | None = None,
 ) -> SearchResult:
     """Runs (or resumes) a search: the warm-up points, then ``n_trials`` BO trials.
 
@@ -195,6 +196,8 @@ def run_search(
             and each score is kept in the journal at once.
         top_k: trials to re-evaluate (>= 1).
         poll_s: seconds between progress refreshes while waiting (> 0).
+        status: optional ``status(trial_ids_in_flight) -> str`` shown in the progress bar
+            (e.g. how far each running trial's training is); it must be cheap.
 
     Returns:
         A :class:`SearchResult`.
@@ -242,8 +245,11 @@ def run_search(
     best = max((t.objective for t in done), default=None)
 
     def show() -> None:
-        bar.set_postfix({"running": len(in_flight), "failed": len(failed_points),
-                         "best": "-" if best is None else f"{best:.4g}"}, refresh=True)
+        post = {"running": len(in_flight), "failed": len(failed_points),
+                "best": "-" if best is None else f"{best:.4g}"}
+        if status is not None and in_flight:
+            post["now"] = status(sorted(in_flight))
+        bar.set_postfix(post, refresh=True)
 
     try:
         show()

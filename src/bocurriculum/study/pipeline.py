@@ -205,6 +205,7 @@ class Study:
                         "env": cfg.to_dict()["env"], "objective": s.objective,
                         "objective_k": s.objective_k, "seeds": s.seeds},
                 reevaluate=reeval, top_k=max(s.reeval_top_k, 1),
+                status=self._trial_status(objective),
             )
             done = journal.completed()
         if result.best is None:
@@ -217,6 +218,19 @@ class Study:
         write_json_atomic(best_path, best)
         self._timing("search", time.perf_counter() - t0)
         return best
+
+    def _trial_status(self, objective: CurriculumTrial):
+        """Episodes done by each running trial, for the search's progress bar."""
+        budget = self.cfg.train.episodes
+
+        def status(ids: list[int]) -> str:
+            parts = []
+            for i in ids:
+                done = sum(_count_rows(p) for p in objective.trial_dir(i).glob("**/episodes.csv"))
+                parts.append(f"#{i} {done}/{budget} ep")
+            return ", ".join(parts)
+
+        return status
 
     def _save_posterior(self, bounds, setting, done, sdir: Path, n: int = 40) -> None:
         """GP posterior over each pair of changepoints (the others at the best point)."""
