@@ -107,3 +107,15 @@ def test_expected_clipped_action_matches_monte_carlo():
     sigma = np.array([0.5, 1.0, 0.3, 2.0])
     x = np.clip(mu + sigma * rng.standard_normal((400_000, 4)), 0.0, 1.0)
     assert expected_clipped(mu, sigma, 0.0, 1.0) == pytest.approx(x.mean(0), abs=3e-3)
+
+
+def test_pixel_observations_train_the_cnn_policy(tmp_path):
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.policies import ActorCriticCnnPolicy
+
+    cfg = CFG.replace(env={"obs_type": "pixels"}, train={"episodes": 4, "eval_every": 4,
+                                                         "eval_episodes": 1})
+    res = train(cfg, get_setting("both").manual_curriculum(4), tmp_path / "run", progress=False)
+    model = PPO.load(res.final_model, device="cpu")
+    assert isinstance(model.policy, ActorCriticCnnPolicy)
+    assert model.observation_space.shape == (3, 96, 96)  # SB3 transposes the 96x96x3 frames
