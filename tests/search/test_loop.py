@@ -263,3 +263,33 @@ def test_status_hook_is_shown_with_the_trials_in_flight(tmp_path, capsys):
                    progress=True, status=status)
     assert seen and all(len(ids) == 1 for ids in seen)
     assert "1 busy" in capsys.readouterr().err
+
+
+class ShipsFiles:
+    """Returns its result files as bytes, as a trial on another machine would."""
+
+    def __call__(self, point, trial_id, attempt):
+        return {"objective": float(sum(point)), "artefacts": {"run_dir": f"trials/{trial_id}"},
+                "files": {f"trials/{trial_id}/model.zip": bytes([trial_id]) * 10}}
+
+
+def test_returned_files_are_written_by_the_driver_not_kept_in_the_journal(tmp_path):
+    root = tmp_path / "search"
+    with Journal(tmp_path / "j.sqlite") as journal:
+        result = run_search(ShipsFiles(), fresh(), journal, InlineExecutor(1), WARMUP[:2], 0,
+                            progress=False, files_root=root)
+    for t in result.trials:
+        assert (root / "trials" / str(t.id) / "model.zip").read_bytes() == bytes([t.id]) * 10
+        assert "files" not in t.metrics
+
+
+class EscapingFiles:
+    def __call__(self, point, trial_id, attempt):
+        return {"objective": 1.0, "files": {"../outside.zip": b"x"}}
+
+
+def test_returned_files_must_stay_inside_the_root(tmp_path):
+    with Journal(tmp_path / "j.sqlite") as journal, pytest.raises(ValueError, match="inside"):
+        run_search(EscapingFiles(), fresh(), journal, InlineExecutor(1), WARMUP[:1], 0,
+                   progress=False, files_root=tmp_path / "search")
+    assert not (tmp_path / "outside.zip").exists()

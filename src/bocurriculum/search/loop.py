@@ -3,8 +3,10 @@
 It knows nothing of what a trial does. ``objective(point, trial_id, attempt)`` runs on an
 executor's worker and returns a dict with at least ``"objective"`` (a finite number, higher is
 better); an optional ``"artefacts"`` mapping (file paths by name) goes to the journal's
-artefacts column and every other key to its metrics. The driver (this loop) is the only writer
-of the journal.
+artefacts column, an optional ``"files"`` mapping (relative path -> bytes) is written by the
+driver under ``files_root`` (so a trial's results come back even from another machine of a
+cluster), and every other key goes to the journal's metrics. The driver (this loop) is the
+only writer of the journal.
 
 Resume: rerunning with the same journal and configuration rebuilds the optimiser from the done
 trials, redoes the trials that were running when the search stopped (the objective should pick
@@ -17,9 +19,11 @@ from __future__ import annotations
 import logging
 import math
 import numbers
+import os
 from collections import deque
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 from tqdm.auto import tqdm
@@ -138,6 +142,24 @@ def _split_result(result: Any) -> tuple[float, dict[str, Any], dict[str, Any]] |
     return float(value), metrics, dict(artefacts)
 
 
+def _write_files(root: str | Path | None, files: Mapping[str, bytes]) -> None:
+    """Write a trial's returned files under ``root`` (atomically, skipping identical ones)."""
+    if root is None:
+        logger.warning("a trial returned %d files but run_search has no files_root", len(files))
+        return
+    root = Path(root).resolve()
+    for rel, data in files.items():
+        path = (root / rel).resolve()
+        if root not in path.parents or not isinstance(data, (bytes, bytearray)):
+            raise ValueError(f"returned file {rel!r} must be bytes at a path inside {root}")
+        if path.exists() and path.stat().st_size == len(data) and path.read_bytes() == data:
+            continue  # the worker shares this filesystem: already in place
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(path.name + ".part")
+        tmp.write_bytes(data)
+        os.replace(tmp, path)
+
+
 def _validate_warmup(warmup: Sequence[Sequence[int]], optimizer: CurriculumBO) -> list[list[int]]:
     box = optimizer.bounds
     points = []
@@ -168,6 +190,7 @@ def run_search(
     top_k: int = 3,
     poll_s: float = 1.0,
     status: Callable[[list[int]], str] | None = None,
+    files_root: str | Path | None = None,
 ) -> SearchResult:
     """Runs (or resumes) a search: the warm-up points, then ``n_trials`` BO trials.
 
@@ -198,6 +221,8 @@ def run_search(
         poll_s: seconds between progress refreshes while waiting (> 0).
         status: optional ``status(trial_ids_in_flight) -> str`` shown in the progress bar
             (e.g. how far each running trial's training is); it must be cheap.
+        files_root: where the ``"files"`` a trial returns are written (see the module
+            docstring); without it they are dropped.
 
     Returns:
         A :class:`SearchResult`.
@@ -278,6 +303,9 @@ def run_search(
                 parsed = _split_result(outcome.value) if outcome.ok else str(outcome.value)
                 if not isinstance(parsed, str):
                     value, metrics, artefacts = parsed
+                    files = metrics.pop("files", None)
+                    if files:
+                        _write_files(files_root, files)
                     journal.mark_done(trial_id, value, metrics, artefacts)
                     optimizer.tell(point, value)
                     best = value if best is None else max(best, value)

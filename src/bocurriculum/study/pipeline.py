@@ -196,7 +196,8 @@ class Study:
         warm = warmup_design(setting, cfg.train.episodes, s.n_warmup)
         t0 = time.perf_counter()
         objective = CurriculumTrial(cfg.to_dict(), str(sdir))
-        reeval = Reevaluation(cfg.to_dict(), s.reeval_episodes) if s.reeval_top_k else None
+        reeval = (Reevaluation(cfg.to_dict(), s.reeval_episodes, str(sdir))
+                  if s.reeval_top_k else None)
         with Journal(sdir / "journal.sqlite") as journal, self._executor() as ex:
             result = run_search(
                 objective, optimizer, journal, ex, warm, s.n_trials, parallel=s.parallel,
@@ -205,7 +206,7 @@ class Study:
                         "env": cfg.to_dict()["env"], "objective": s.objective,
                         "objective_k": s.objective_k, "seeds": s.seeds},
                 reevaluate=reeval, top_k=max(s.reeval_top_k, 1),
-                status=self._trial_status(objective),
+                status=self._trial_status(objective), files_root=sdir,
             )
             done = journal.completed()
         if result.best is None:
@@ -213,7 +214,7 @@ class Study:
         self._save_posterior(bounds, setting, done, sdir)
         best = {"trial": result.best.id, "point": list(result.best.point),
                 "objective": result.best.objective,
-                "run_dir": result.best.artefacts["run_dir"],
+                "run_dir": str(sdir / result.best.artefacts["run_dir"]),
                 "reevaluated": {str(k): v for k, v in result.reevaluated.items()}}
         write_json_atomic(best_path, best)
         self._timing("search", time.perf_counter() - t0)
@@ -263,7 +264,8 @@ class Study:
     def _model(self, scheme: str) -> str:
         run_dir = (self.dir / scheme) if scheme != "bo" else Path(
             json.loads((self.dir / "search" / "best.json").read_text())["run_dir"])
-        return str(TrainResult.load(run_dir).best_model)
+        TrainResult.load(run_dir)  # the run finished (raises if its summary is missing)
+        return str(run_dir / "model_best.zip")
 
     def evaluation_jobs(self) -> list[tuple[str, str, str, int]]:
         """``(scheme, set name, file label, episodes)`` of the final evaluation."""

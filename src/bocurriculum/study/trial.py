@@ -21,6 +21,9 @@ from bocurriculum.training import ModelPolicy, TrainResult, train
 # Validation episodes of the final-evaluation objective and of re-evaluations: offsets that
 # never meet the periodic validation episodes (offset 0) nor each other.
 FINAL_EVAL_OFFSET = 100_000
+# What a trial sends back to the driver: enough to evaluate it and to report on it.
+SHIPPED_FILES = ("model_best.zip", "model_final.zip", "summary.json", "config.json",
+                 "curriculum.json", "episodes.csv", "evaluations.csv", "switches.json")
 REEVAL_OFFSET = 200_000
 
 
@@ -65,12 +68,22 @@ class CurriculumTrial:
             value = summarize(evaluate(specs, policy, cfg.env.kwargs()))["return_mean"]
         else:
             value = float(np.mean([objective_from(r, s.objective, s.objective_k) for r in results]))
+        root = Path(self.search_dir)
+        run = Path(results[0].run_dir).relative_to(root)
+        files = {}  # the results themselves travel back, for drivers on another machine
+        for r in results:
+            for name in SHIPPED_FILES:
+                path = Path(r.run_dir) / name
+                if path.exists():
+                    files[str(path.relative_to(root))] = path.read_bytes()
         return {
             "objective": value,
             "validation": [r.validation_means() for r in results],
             "wall_seconds": sum(r.wall_seconds for r in results),
-            "artefacts": {"run_dir": results[0].run_dir, "best_model": results[0].best_model,
-                          "final_model": results[0].final_model},
+            # Paths relative to the search directory: valid on the driver and on workers.
+            "artefacts": {"run_dir": str(run), "best_model": str(run / "model_best.zip"),
+                          "final_model": str(run / "model_final.zip")},
+            "files": files,
         }
 
 
@@ -80,12 +93,14 @@ class Reevaluation:
 
     config: dict
     episodes: int
+    search_dir: str
 
     def __call__(self, trial) -> float:
         cfg = from_dict(self.config)
         specs = episode_specs(SETTING_SETS[cfg.setting].hard, self.episodes, "validation",
                               REEVAL_OFFSET)
-        policy = ModelPolicy(path=trial.artefacts["best_model"], mode=cfg.eval.policy_mode)
+        policy = ModelPolicy(path=Path(self.search_dir) / trial.artefacts["best_model"],
+                             mode=cfg.eval.policy_mode)
         return summarize(evaluate(specs, policy, cfg.env.kwargs(), workers=cfg.eval.workers))[
             "return_mean"
         ]
