@@ -23,9 +23,9 @@ else:  # pragma: no cover
 
 import itertools
 
+from bocurriculum.envs.params import PARAM_RANGES
 from bocurriculum.errors import ConfigError
 
-PARAM_RANGES = {"turn_rate": (0.05, 1.0), "obstacle_prob": (0.0, 1.0)}
 UNITS = ("episodes", "timesteps")
 
 

@@ -42,7 +42,7 @@ Version History:
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from typing import ClassVar
 
 import Box2D
 import gymnasium as gym
@@ -52,13 +52,12 @@ from gymnasium import spaces
 from gymnasium.envs.box2d.car_dynamics import Car
 
 from bocurriculum.envs.obstacles import place_obstacles, split_tile
+from bocurriculum.envs.params import validate_params
 from bocurriculum.envs.sensors import STATE_SIZE, TrackSensors
 from bocurriculum.envs.track import PLAYFIELD, Track, generate_track
 from bocurriculum.errors import ConfigError, check_range
 
 FPS = 50
-TURN_RATE_RANGE = (0.05, 1.0)
-OBSTACLE_PROB_RANGE = (0.0, 1.0)
 ROAD_COLOR = np.array([102, 102, 102], dtype=np.uint8)
 OBSTACLE_COLOR = np.array([235, 80, 80], dtype=np.uint8)
 KERB_COLORS = (np.array([255, 255, 255], np.uint8), np.array([255, 0, 0], np.uint8))
@@ -67,18 +66,6 @@ OUT_OF_PLAYFIELD_REWARD = -100.0
 STEP_PENALTY = 0.1
 # Separates the obstacle stream from the track stream of the same episode seed.
 _OBSTACLE_STREAM = 0x0B57AC1E
-
-
-def validate_params(turn_rate: Any, obstacle_prob: Any) -> tuple[float, float]:
-    """Check the two environment parameters; return them as floats.
-
-    Raises:
-        ConfigError (a ``ValueError``): naming the parameter, its allowed range and the value.
-    """
-    return (
-        check_range("turn_rate", turn_rate, *TURN_RATE_RANGE),
-        check_range("obstacle_prob", obstacle_prob, *OBSTACLE_PROB_RANGE),
-    )
 
 
 class _Contacts(contactListener):

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-import tempfile
 import time
 from pathlib import Path
 
@@ -95,8 +94,7 @@ def describe_plan(cfg: StudyConfig, out: Path, measure: bool = True) -> str:
         "  5. report.md / report.html with tables and figures",
     ]
     if measure:
-        with tempfile.TemporaryDirectory():
-            rates = measure_throughput(cfg)
+        rates = measure_throughput(cfg)
         est = estimate_seconds(cfg, rates)
         total = est["baselines"] + est["search"] + est["evaluation"]
         lines.append(
