@@ -33,6 +33,7 @@ def write(tmp_path, text):
         ("[trian]\nepisodes = 5\n", r"unknown config key 'trian'"),
         ("[train]\nepisodes = 'many'\n", "train.episodes must be an integer; got 'many'"),
         ("[train]\nepisodes = 1\n", "train.episodes must be >= 2; got 1"),
+        ("[train]\nseed = 100\n", r"train.seed must be in \[0, 100\); got 100"),
         ("[ppo]\nlearning_rate = 2.0\n", r"ppo.learning_rate must be in \(0, 1\); got 2.0"),
         ("[search]\nexecutor = 'slurm'\n", r"search.executor must be one of \['local', 'ray'\]"),
         ("[env]\nobs_type = 'lidar'\n", "env.obs_type"),

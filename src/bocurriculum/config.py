@@ -121,7 +121,8 @@ class TrainConfig:
     def __post_init__(self):
         _positive("train.episodes", self.episodes, 2)
         _positive("train.n_envs", self.n_envs)
-        _positive("train.seed", self.seed, 0)
+        if not 0 <= self.seed < 100:  # keeps training track seeds below the evaluation seeds
+            raise ConfigError(f"train.seed must be in [0, 100); got {self.seed!r}")
         _positive("train.eval_every", self.eval_every)
         _positive("train.eval_episodes", self.eval_episodes)
         _positive("train.checkpoint_every", self.checkpoint_every)
@@ -208,6 +209,11 @@ class StudyConfig:
         from bocurriculum.curriculum.settings import SETTINGS
 
         _choice("setting", self.setting, sorted(SETTINGS))
+        if self.search.objective == "mean_seeds" and self.train.seed + self.search.seeds > 100:
+            raise ConfigError(
+                f"train.seed + search.seeds must be <= 100 (training seeds stay below the "
+                f"evaluation seeds); got {self.train.seed} + {self.search.seeds}"
+            )
 
     @property
     def total_timesteps(self) -> int:

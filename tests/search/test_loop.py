@@ -289,7 +289,9 @@ class EscapingFiles:
 
 
 def test_returned_files_must_stay_inside_the_root(tmp_path):
-    with Journal(tmp_path / "j.sqlite") as journal, pytest.raises(ValueError, match="inside"):
-        run_search(EscapingFiles(), fresh(), journal, InlineExecutor(1), WARMUP[:1], 0,
-                   progress=False, files_root=tmp_path / "search")
+    with Journal(tmp_path / "j.sqlite") as journal:
+        result = run_search(EscapingFiles(), fresh(), journal, InlineExecutor(1), WARMUP[:1], 0,
+                            progress=False, files_root=tmp_path / "search", max_retries=1)
+    # A trial whose files cannot be written is a failed attempt; the search itself goes on.
+    assert result.n_failed == 1 and "inside" in result.trials[0].error
     assert not (tmp_path / "outside.zip").exists()

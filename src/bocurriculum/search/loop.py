@@ -144,6 +144,8 @@ def _split_result(result: Any) -> tuple[float, dict[str, Any], dict[str, Any]] |
 
 def _write_files(root: str | Path | None, files: Mapping[str, bytes]) -> None:
     """Write a trial's returned files under ``root`` (atomically, skipping identical ones)."""
+    if not files:
+        return
     if root is None:
         logger.warning("a trial returned %d files but run_search has no files_root", len(files))
         return
@@ -303,9 +305,11 @@ def run_search(
                 parsed = _split_result(outcome.value) if outcome.ok else str(outcome.value)
                 if not isinstance(parsed, str):
                     value, metrics, artefacts = parsed
-                    files = metrics.pop("files", None)
-                    if files:
-                        _write_files(files_root, files)
+                    try:
+                        _write_files(files_root, metrics.pop("files", None) or {})
+                    except (OSError, ValueError) as exc:  # a failed attempt, not a dead search
+                        parsed = f"could not write the trial's returned files: {exc}"
+                if not isinstance(parsed, str):
                     journal.mark_done(trial_id, value, metrics, artefacts)
                     optimizer.tell(point, value)
                     best = value if best is None else max(best, value)

@@ -23,12 +23,12 @@ from pathlib import Path
 import numpy as np
 
 from bocurriculum.config import StudyConfig, from_dict
-from bocurriculum.curriculum import DEFAULT_PARAMS, Curriculum, get_setting
+from bocurriculum.curriculum import DEFAULT_PARAMS, PAPER_EPISODES, Curriculum, get_setting
 from bocurriculum.errors import ConfigError, ResumeError
 from bocurriculum.evaluation import SETTING_SETS, episode_specs, evaluate, summarize, write_csv
 from bocurriculum.study.trial import CurriculumTrial, Reevaluation, curriculum_lr
 from bocurriculum.training import ModelPolicy, TrainResult, train
-from bocurriculum.training.run import result_identity
+from bocurriculum.training.run import result_identity, strip_not_results
 from bocurriculum.utils import write_json_atomic
 
 SCHEMES = ("default", "manual", "bo")
@@ -43,7 +43,7 @@ def warmup_design(setting, budget: int, n: int) -> list[list[int]]:
 
     bounds = setting.scaled_bounds(budget)
     if setting.warmup and n == len(setting.warmup):
-        f = budget / 1000
+        f = budget / PAPER_EPISODES
         points = [[round(v * f) for v in p] for p in setting.warmup]
         box = validate_bounds(bounds)
         if len({tuple(p) for p in points}) == n and all(is_feasible(p, box) for p in points):
@@ -117,7 +117,7 @@ class Study:
         self.dir.mkdir(parents=True, exist_ok=True)
         meta = self._meta()
         config = result_identity(self.cfg)
-        if meta and meta["config"] != config:
+        if meta and strip_not_results(meta["config"]) != config:
             diff = sorted(k for k in config if meta["config"].get(k) != config[k])
             raise ResumeError(
                 f"{self.dir} holds a study with another configuration (differs in {diff}); "
@@ -222,7 +222,8 @@ class Study:
 
     def _trial_status(self, objective: CurriculumTrial):
         """Episodes done by each running trial, for the search's progress bar."""
-        budget = self.cfg.train.episodes
+        s = self.cfg.search
+        budget = self.cfg.train.episodes * (s.seeds if s.objective == "mean_seeds" else 1)
 
         def status(ids: list[int]) -> str:
             parts = []

@@ -54,26 +54,29 @@ class CurriculumTrial:
         s = cfg.search
         curriculum = get_setting(cfg.setting).curriculum(point, budget=cfg.train.episodes)
         seeds = [cfg.train.seed + i for i in range(s.seeds if s.objective == "mean_seeds" else 1)]
-        results = []
+        results, run_dirs = [], []
         for seed in seeds:
             run_dir = self.trial_dir(trial_id)
             if len(seeds) > 1:
                 run_dir = run_dir / f"seed{seed}"
+            run_dirs.append(run_dir)
             results.append(train(cfg, curriculum, run_dir, learning_rate=curriculum_lr(cfg),
                                  scheme=f"bo-trial-{trial_id}", seed=seed, progress=False))
         if s.objective == "final_eval":
             specs = episode_specs(SETTING_SETS[cfg.setting].hard, s.final_eval_episodes,
                                   "validation", FINAL_EVAL_OFFSET)
-            policy = ModelPolicy(path=results[0].final_model, mode=cfg.eval.policy_mode)
+            policy = ModelPolicy(path=run_dirs[0] / "model_final.zip", mode=cfg.eval.policy_mode)
             value = summarize(evaluate(specs, policy, cfg.env.kwargs()))["return_mean"]
         else:
             value = float(np.mean([objective_from(r, s.objective, s.objective_k) for r in results]))
+        # The directories computed here, not the ones stored in a summary: a study resumed
+        # from another working directory stores other (equivalent) strings.
         root = Path(self.search_dir)
-        run = Path(results[0].run_dir).relative_to(root)
+        run = run_dirs[0].relative_to(root)
         files = {}  # the results themselves travel back, for drivers on another machine
-        for r in results:
+        for d in run_dirs:
             for name in SHIPPED_FILES:
-                path = Path(r.run_dir) / name
+                path = d / name
                 if path.exists():
                     files[str(path.relative_to(root))] = path.read_bytes()
         return {

@@ -93,9 +93,14 @@ def result_identity(config: StudyConfig) -> dict:
     """The configuration minus the fields that change where and how fast work runs but not
     its results (executor, parallelism, workers, device, threads): a run or study may be
     resumed with other values of these."""
-    data = json.loads(json.dumps(config.to_dict()))
+    return strip_not_results(json.loads(json.dumps(config.to_dict())))
+
+
+def strip_not_results(data: dict) -> dict:
+    """``data`` (a config as plain dicts) without the fields of ``NOT_RESULTS``."""
+    data = {k: dict(v) if isinstance(v, dict) else v for k, v in data.items()}
     for section, key in NOT_RESULTS:
-        data[section].pop(key, None)
+        data.get(section, {}).pop(key, None)
     return data
 
 
@@ -310,6 +315,7 @@ def train(
     cfg_path = run_dir / "config.json"
     if cfg_path.exists():
         stored = json.loads(cfg_path.read_text())
+        stored["study"] = strip_not_results(stored["study"])
         if stored != resolved:
             diff = sorted(k for k in resolved if stored.get(k) != resolved[k])
             raise ResumeError(
@@ -352,7 +358,8 @@ def train(
         )
     # After SB3's set_random_seed (which seeds the envs with seed + rank): track seeds of
     # their own per training seed, fresh after each resume so it does not replay its tracks.
-    venv.seed(seed * 10_000 + 1_000 * run.resumed)
+    # seed < 100 (validated), so these stay below the test and validation seeds (>= 1e6).
+    venv.seed(seed * 10_000 + 1_000 * (run.resumed % 10))
     run.open_logs()
     run._t0 = time.perf_counter()
     try:
