@@ -177,7 +177,6 @@ class Study:
         """The BO curriculum search; writes ``search/best.json`` and ``posterior.npz``."""
         from bocurriculum.search.journal import Journal
         from bocurriculum.search.loop import run_search
-        from bocurriculum.search.optimizer import CurriculumBO
 
         cfg, s = self.cfg, self.cfg.search
         setting = get_setting(cfg.setting)
@@ -188,11 +187,7 @@ class Study:
             self.say("search: done before, reused")
             return json.loads(best_path.read_text())
         bounds = setting.scaled_bounds(cfg.train.episodes)
-        optimizer = CurriculumBO(
-            bounds, setting.scaled_length_scales(cfg.train.episodes),
-            ucb_lambda=s.ucb_lambda or setting.ucb_lambda, seed=cfg.train.seed,
-            fit_length_scales=s.fit_length_scales,
-        )
+        optimizer = self._optimizer(setting, bounds)
         warm = warmup_design(setting, cfg.train.episodes, s.n_warmup)
         t0 = time.perf_counter()
         objective = CurriculumTrial(cfg.to_dict(), str(sdir))
@@ -234,32 +229,34 @@ class Study:
 
         return status
 
-    def _save_posterior(self, bounds, setting, done, sdir: Path, n: int = 40) -> None:
-        """GP posterior over each pair of changepoints (the others at the best point)."""
+    def _optimizer(self, setting, bounds):
+        """The BO optimiser of this study's configuration (fresh, no observations)."""
         from bocurriculum.search.optimizer import CurriculumBO
 
         s = self.cfg.search
-        opt = CurriculumBO(bounds, setting.scaled_length_scales(self.cfg.train.episodes),
-                           ucb_lambda=s.ucb_lambda or setting.ucb_lambda, seed=self.cfg.train.seed,
-                           fit_length_scales=s.fit_length_scales)
+        return CurriculumBO(
+            bounds, setting.scaled_length_scales(self.cfg.train.episodes),
+            ucb_lambda=s.ucb_lambda or setting.ucb_lambda, seed=self.cfg.train.seed,
+            fit_length_scales=s.fit_length_scales,
+        )
+
+    def _save_posterior(self, bounds, setting, done, sdir: Path, n: int = 40) -> None:
+        """GP posterior over each pair of changepoints (the others at the best point)."""
+        from bocurriculum.search.optimizer import posterior_grid
+
+        opt = self._optimizer(setting, bounds)
         X = np.array([t.point for t in done], dtype=float)
         y = np.array([t.objective for t in done], dtype=float)
         opt.tell(X.tolist(), y.tolist())
-        best = X[int(np.argmax(y))]
         arrays = {"X": X, "y": y, "bounds": np.array(bounds, dtype=float)}
         d = len(bounds)
         for i in range(d):
             for j in range(i + 1, d):
-                gi = np.linspace(*bounds[i], n)
-                gj = np.linspace(*bounds[j], n)
-                grid = np.tile(best, (n * n, 1))
-                grid[:, i] = np.repeat(gi, n)
-                grid[:, j] = np.tile(gj, n)
-                mean, std = opt.posterior(grid)
-                arrays[f"mean_{i}{j}"] = mean.reshape(n, n)
-                arrays[f"std_{i}{j}"] = std.reshape(n, n)
-                arrays[f"grid_{i}{j}_i"] = gi
-                arrays[f"grid_{i}{j}_j"] = gj
+                g = posterior_grid(opt, (i, j), n=n)  # others fixed at the best observed point
+                arrays[f"mean_{i}{j}"] = g.mean
+                arrays[f"std_{i}{j}"] = g.std
+                arrays[f"grid_{i}{j}_i"] = g.axis_i
+                arrays[f"grid_{i}{j}_j"] = g.axis_j
         np.savez(sdir / "posterior.npz", **arrays)
 
     def _model(self, scheme: str) -> str:
