@@ -131,43 +131,73 @@ class TrainConfig:
 
 @dataclass(frozen=True)
 class SearchConfig:
-    """The BO curriculum search."""
+    """The BO curriculum search, its noise model and the confirmation of its pick."""
 
     n_warmup: int = 5
     n_trials: int = 14
     objective: str = "max_last"
-    """``max_last`` (max of the last k validations, the authors'), ``mean_last``,
-    ``final_eval`` (a final evaluation on ``final_eval_episodes`` validation episodes),
-    ``mean_seeds`` (``max_last`` averaged over ``seeds`` training seeds)."""
+    """What one training run scores: ``max_last`` (max of the last ``objective_k`` periodic
+    validations, the authors'), ``mean_last`` (their mean) or ``final_eval`` (model
+    ``eval.model`` on ``final_eval_episodes`` fresh validation episodes: the model that is
+    scored is the model that is tested). A trial's value is the mean over its seeds."""
     objective_k: int = 3
     final_eval_episodes: int = 50
     seeds: int = 1
-    ucb_lambda: float = 0.0
-    """0 takes the setting's (1.9 for 'both')."""
+    """Training seeds per trial (k); the trial's value is their mean, its noise variance the
+    pooled within-trial variance divided by k."""
+    noise_seeds: int = 3
+    """With ``seeds = 1``: seeds of the first warm-up trial, the replicated point that
+    measures the noise (>= 2)."""
+    batch: int = 1
+    """BO trials planned without each other's results: trial n is asked from the trials
+    <= n - batch, the rest pending. Part of the result (unlike ``parallel``); <= n_warmup."""
+    ucb_lambda: float | None = None
+    """UCB weight on the posterior std; 0 is pure exploitation; unset takes the setting's
+    (1.9 for 'both')."""
+    prior_mean: str = "mean"
+    """GP prior mean: ``mean`` (of the observations) or ``zero`` (the paper's)."""
     fit_length_scales: bool = False
+    confirm_top: int = 3
+    """Candidates (top by GP posterior mean) retrained with fresh seeds; 0 skips the
+    confirmation and takes the GP's recommendation."""
+    confirm_seeds: int = 2
+    """Fresh training seeds of each confirmation candidate."""
     parallel: int = 1
+    """Training runs in flight at once (cores or Ray workers); never changes the result."""
     executor: str = "local"
     ray_address: str = ""
     max_retries: int = 2
-    reeval_top_k: int = 0
-    """Re-evaluate the best k trials on fresh validation episodes before picking."""
-    reeval_episodes: int = 20
 
     def __post_init__(self):
         _positive("search.n_warmup", self.n_warmup, 1)
         _positive("search.n_trials", self.n_trials, 0)
-        _choice("search.objective", self.objective,
-                ("max_last", "mean_last", "final_eval", "mean_seeds"))
+        if self.objective == "mean_seeds":
+            raise ConfigError(
+                "search.objective 'mean_seeds' was removed: every objective is now averaged "
+                "over search.seeds training seeds; use objective = 'max_last' with seeds = k"
+            )
+        _choice("search.objective", self.objective, ("max_last", "mean_last", "final_eval"))
         _positive("search.objective_k", self.objective_k)
         _positive("search.final_eval_episodes", self.final_eval_episodes)
         _positive("search.seeds", self.seeds)
-        if self.ucb_lambda < 0:
-            raise ConfigError(f"search.ucb_lambda must be >= 0; got {self.ucb_lambda!r}")
+        _positive("search.noise_seeds", self.noise_seeds, 2)
+        _positive("search.batch", self.batch)
+        if self.batch > self.n_warmup:
+            raise ConfigError(
+                f"search.batch must be <= search.n_warmup ({self.n_warmup}): the first BO trial "
+                f"needs a told warm-up trial; got {self.batch}"
+            )
+        if self.ucb_lambda is not None and not (0 <= self.ucb_lambda < float("inf")):
+            raise ConfigError(
+                f"search.ucb_lambda must be a finite number >= 0 (0: pure exploitation); got "
+                f"{self.ucb_lambda!r}"
+            )
+        _choice("search.prior_mean", self.prior_mean, ("mean", "zero"))
+        _positive("search.confirm_top", self.confirm_top, 0)
+        _positive("search.confirm_seeds", self.confirm_seeds)
         _positive("search.parallel", self.parallel)
         _choice("search.executor", self.executor, ("local", "ray"))
         _positive("search.max_retries", self.max_retries, 0)
-        _positive("search.reeval_top_k", self.reeval_top_k, 0)
-        _positive("search.reeval_episodes", self.reeval_episodes)
 
 
 @dataclass(frozen=True)
@@ -184,13 +214,35 @@ class EvalConfig:
     compare_stochastic: bool = True
     """Also evaluate the stochastic policy on the hard set and report both."""
     video: bool = True
+    seeds: int = 5
+    """Fresh training seeds of every scheme in the final comparison (none used in the
+    search); each is tested on the same paired test episodes."""
+    model: str = "final"
+    """The model that is scored (``final_eval`` objective) and tested: ``final``
+    (``model_final.zip``) or ``best`` (best on periodic validation)."""
 
     def __post_init__(self):
+        _positive("eval.seeds", self.seeds)
+        _choice("eval.model", self.model, ("final", "best"))
         _positive("eval.test_episodes", self.test_episodes)
         _positive("eval.bucket_episodes", self.bucket_episodes)
         _positive("eval.workers", self.workers)
         _positive("eval.batch_size", self.batch_size)
         _choice("eval.policy_mode", self.policy_mode, ("mean", "mode", "stochastic"))
+
+
+@dataclass(frozen=True)
+class SeedPlan:
+    """Training seeds by role; disjoint, and all below 100 (so below the evaluation seeds)."""
+
+    search: tuple[int, ...]
+    """Seeds of every search trial."""
+    first: tuple[int, ...]
+    """Seeds of the first warm-up trial (more than ``search`` when that has one seed)."""
+    confirm: tuple[int, ...]
+    """Fresh seeds of the confirmation candidates."""
+    final: tuple[int, ...]
+    """Fresh seeds of every scheme of the final comparison."""
 
 
 @dataclass(frozen=True)
@@ -209,11 +261,26 @@ class StudyConfig:
         from bocurriculum.curriculum.settings import SETTINGS
 
         _choice("setting", self.setting, sorted(SETTINGS))
-        if self.search.objective == "mean_seeds" and self.train.seed + self.search.seeds > 100:
+        plan = self.seed_plan()
+        if plan.final[-1] >= 100:
             raise ConfigError(
-                f"train.seed + search.seeds must be <= 100 (training seeds stay below the "
-                f"evaluation seeds); got {self.train.seed} + {self.search.seeds}"
+                f"the training seeds of this study run from train.seed = {self.train.seed} to "
+                f"{plan.final[-1]} (search {len(plan.first)}, confirmation "
+                f"{self.search.confirm_seeds}, final comparison {self.eval.seeds}); they must "
+                "stay below 100 (training tracks stay below the evaluation seeds): use fewer "
+                "seeds or a smaller train.seed"
             )
+
+    def seed_plan(self) -> SeedPlan:
+        """The disjoint training seeds of the search, the confirmation and the final
+        comparison."""
+        s, base = self.search, self.train.seed
+        search = tuple(range(base, base + s.seeds))
+        first = search if s.seeds > 1 else tuple(range(base, base + s.noise_seeds))
+        nxt = base + len(first)
+        confirm = tuple(range(nxt, nxt + s.confirm_seeds))
+        final = tuple(range(nxt + s.confirm_seeds, nxt + s.confirm_seeds + self.eval.seeds))
+        return SeedPlan(search=search, first=first, confirm=confirm, final=final)
 
     @property
     def total_timesteps(self) -> int:
@@ -237,6 +304,10 @@ class StudyConfig:
 # ------------------------------------------------------------------------- building
 def _coerce(path: str, value: Any, tp: Any) -> Any:
     origin = typing.get_origin(tp)
+    args = typing.get_args(tp)
+    if type(None) in args:  # X | None: None is the default, TOML cannot write it
+        inner = next(a for a in args if a is not type(None))
+        return None if value is None else _coerce(path, value, inner)
     if tp is bool:
         if not isinstance(value, bool):
             raise ConfigError(f"{path} must be true or false; got {value!r}")

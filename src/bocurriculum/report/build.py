@@ -15,10 +15,12 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from bocurriculum.errors import BocurriculumError
 from bocurriculum.evaluation.sets import EVAL_SETS
-from bocurriculum.report import figures, stats, tables
-from bocurriculum.report.labels import set_roles
+from bocurriculum.report import figures, runstats, stats, tables
+from bocurriculum.report.labels import SCHEME_LABELS, SCHEME_ORDER, set_roles
 from bocurriculum.report.study import Study, load_study, posterior_pairs
 
 TRACK_SEEDS = (1, 2, 3)
@@ -164,6 +166,107 @@ def _summary_blocks(study: Study) -> list[Block]:
     return blocks
 
 
+RUN_BOOT_MAX = 2000
+"""Resamples of the run-level statistics (rliable's probability of improvement is slow)."""
+
+
+def run_matrices(study: Study, label: str) -> dict[str, np.ndarray]:
+    """``{scheme: (n_seeds, n_episodes)}`` test returns of ``label`` (e.g. ``"hard"``) over the
+    episodes every (scheme, seed) agent met, in track-seed order (paired columns)."""
+    per = {sc: study.eval_runs[(sc, label)] for sc in SCHEME_ORDER
+           if (sc, label) in study.eval_runs}
+    common = None
+    for seeds in per.values():
+        for results in seeds.values():
+            keys = {r.seed for r in results}
+            common = keys if common is None else common & keys
+    if not common:
+        return {}
+    cols = sorted(common)
+    out = {}
+    for sc, seeds in per.items():
+        rows = []
+        for sd in sorted(seeds):
+            by = {r.seed: r.episode_return for r in seeds[sd]}
+            rows.append([by[c] for c in cols])
+        out[sc] = np.asarray(rows, dtype=float)
+    return out
+
+
+def validation_curves(study: Study) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """``{scheme: (episode, (n_seeds, n_points) validation return)}`` of the final runs."""
+    out = {}
+    for sc in SCHEME_ORDER:
+        runs = [r for _, r in sorted(study.seed_runs.get(sc, {}).items())
+                if len(r.evaluations.get("return_mean", ())) > 0]
+        if not runs:
+            continue
+        n = min(len(r.evaluations["return_mean"]) for r in runs)
+        x = np.asarray(runs[0].evaluations["episode"][:n], dtype=float)
+        out[sc] = (x, np.stack([r.evaluations["return_mean"][:n] for r in runs]))
+    return out
+
+
+def _run_level_blocks(study: Study, n_boot: int, seed: int,
+                      add: Callable[[str, str, str, Callable[[Path], Path]], None]
+                      ) -> list[Block]:
+    """The comparison of curricula over training seeds (rliable)."""
+    hard = next((n for n, r in set_roles(study.setting).items() if r == "hard"
+                 and any((sc, "hard") in study.eval_runs for sc in SCHEME_ORDER)), "hard")
+    data = run_matrices(study, "hard")
+    blocks: list[Block] = [_Heading(2, "Schemes compared over training seeds")]
+    if len(data) < 2 or "bo" not in data:
+        blocks.append(_Para("Not enough per-seed test results yet (eval/{scheme}/seed_*/hard.csv "
+                            "for the BO curriculum and at least one other scheme)."))
+        return blocks
+    boot = min(n_boot, RUN_BOOT_MAX)
+    rows = runstats.comparison_rows(data, reference="bo", n_boot=boot, seed=seed)
+    n_eps = next(iter(data.values())).shape[1]
+    cells = []
+    for r in rows:
+        cells.append((
+            SCHEME_LABELS.get(r["scheme"], r["scheme"]), str(r["n_seeds"]), str(r["mean"]),
+            str(r["iqm"]),
+            "" if r["p_improvement"] is None else r["p_improvement"].formatted(2),
+            "" if r["difference"] is None else str(r["difference"]),
+            "" if r["verdict"] is None else r["verdict"],
+        ))
+    blocks.append(tables.Table(
+        ("Scheme", "Seeds", "Mean return [95% CI]", "IQM [95% CI]", "P(BO > scheme) [95% CI]",
+         "BO − scheme [95% CI]", "Verdict"),
+        tuple(cells),
+        f"Run score = mean test return of one training seed's agent over the same {n_eps} "
+        f"{hard} test episodes. Mean and IQM over seeds with rliable's stratified-bootstrap "
+        f"95% CIs ({boot} resamples); P(BO > scheme) is rliable's probability of improvement; "
+        "the difference resamples seeds and paired episodes together. A verdict says higher "
+        "or lower only when its interval excludes 0.",
+    ))
+    lines = []
+    for r in rows:
+        if r["difference"] is None:
+            continue
+        lines.append(f"BO curriculum vs {SCHEME_LABELS.get(r['scheme'], r['scheme'])}: "
+                     f"{r['verdict']}; P(BO > it) = {r['p_improvement'].formatted(2)}, "
+                     f"{r['verdict_probability']}.")
+    blocks.append(_List(tuple(lines)))
+    labels = {k: SCHEME_LABELS.get(k, k) for k in data}
+    add("profile", "Performance profile",
+        "Performance profile: fraction of training seeds whose run score exceeds τ, with "
+        "95% bootstrap bands (rliable).",
+        lambda p: runstats.plot_performance_profile(data, p, n_boot=boot, seed=seed,
+                                                    labels=labels))
+    curves = validation_curves(study)
+    if curves:
+        add("sample_efficiency", "Sample efficiency",
+            "Sample efficiency: validation return against training episode, IQM over "
+            "training seeds with 95% stratified-bootstrap bands (rliable).",
+            lambda p: runstats.plot_sample_efficiency(curves, p, n_boot=boot, seed=seed,
+                                                      labels=labels,
+                                                      xlabel="training episode",
+                                                      ylabel="validation return"))
+    return blocks
+
+
 def build_report(study_dir: str | Path, *, n_boot: int = 10_000, seed: int = 0,
                  track_seeds: Sequence[int] = TRACK_SEEDS) -> dict[str, Path]:
     """Writes ``report.md``, ``report.html`` and the figures of a study.
@@ -212,8 +315,19 @@ def build_report(study_dir: str | Path, *, n_boot: int = 10_000, seed: int = 0,
     ))
     blocks += _summary_blocks(study)
 
+    run_figs: list[Block] = []
+
+    def add_run(name: str, what: str, caption: str, draw: Callable[[Path], Path]) -> None:
+        path = figure(name, what, draw)
+        if path is not None:
+            run_figs.append(_Image(path, f"figures/{path.name}", caption, what))
+
+    blocks += _run_level_blocks(study, n_boot, seed, add_run)
+    blocks += run_figs
+
     # ----------------------------------------------------------------- Table I
     blocks.append(_Heading(2, "Table I: test results"))
+    blocks.append(_Para("Over the test episodes of every training seed's agent, pooled."))
     if study.eval_summary:
         blocks.append(tables.table1(study.eval_summary, setting))
     else:
@@ -225,7 +339,11 @@ def build_report(study_dir: str | Path, *, n_boot: int = 10_000, seed: int = 0,
     blocks.append(tables.table2(curricula, setting))
 
     # ------------------------------------------------------ paired differences
-    blocks.append(_Heading(2, "Paired differences between schemes"))
+    blocks.append(_Heading(2, "Paired differences between one network per scheme"))
+    blocks.append(_Para(
+        "The first final seed's agent of each scheme on the same test episodes. Intervals "
+        "over episodes describe these three networks, not the curricula; the comparison over "
+        "training seeds above is the one about curricula."))
     diffs = stats.paired_differences(study.eval_episodes, setting, n_boot=n_boot, seed=seed)
     hard = set_roles(setting)
     hard_name = next((n for n, r in hard.items() if r == "hard"
@@ -238,7 +356,15 @@ def build_report(study_dir: str | Path, *, n_boot: int = 10_000, seed: int = 0,
     blocks.append(_Para(stats.ordering_statement(diffs, hard_name)))
 
     # ---------------------------------------------------------------- trials
-    blocks.append(_Heading(2, "BO trials"))
+    blocks.append(_Heading(2, "Search and confirmation trials"))
+    if study.best and study.best.get("confirmed"):
+        conf = "; ".join(
+            f"trial {c['trial']} {list(c['point'])}: "
+            + ("failed" if c.get("mean") is None else f"{c['mean']:.1f} ± {c['stderr']:.1f}")
+            for c in study.best["confirmed"])
+        blocks.append(_Para(
+            f"Selection: {study.best.get('rule', '')}. Confirmed (mean ± s.e. over fresh "
+            f"seeds, validation episodes): {conf}. Chosen: {list(study.best['point'])}."))
     best_id = study.best.get("trial") if study.best else None
     if study.trials:
         blocks.append(tables.trials_table(study.trials, best_id))

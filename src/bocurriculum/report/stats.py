@@ -201,9 +201,10 @@ def paired_differences(
 def ordering_statement(diffs: Sequence[PairedDifference], set_name: str = "hard") -> str:
     """Whether the paper's ordering BO ≥ manual > default holds on ``set_name``, from the CIs.
 
-    ``BO ≥ manual`` holds unless the BO − manual interval lies entirely below 0 (it is
-    *shown* better when the interval lies above 0); ``manual > default`` holds when the
-    manual − default interval lies above 0.
+    The ordering "holds" only when both the BO − manual and the manual − default intervals
+    lie above 0, "does not hold" when either lies below 0, and is "not resolved" otherwise.
+    The intervals are over test episodes of one network per scheme, so this is a claim about
+    those networks; the run-level comparison (:mod:`.runstats`) is the one about curricula.
     """
     by = {(d.first, d.second): d for d in diffs if d.set_name == set_name}
     bm, md, bd = by.get(("bo", "manual")), by.get(("manual", "default")), by.get(("bo", "default"))
@@ -231,10 +232,15 @@ def ordering_statement(diffs: Sequence[PairedDifference], set_name: str = "hard"
     else:
         second = (f"manual > default is not established: the interval contains 0 "
                   f"(manual − default {ci(md)})")
-    holds = bm.hi >= 0 and md.lo > 0
-    verdict = "holds" if holds else "does not hold"
-    text = (f"On the {set_name} set the paper's ordering BO ≥ manual > default {verdict} in "
-            f"this run: {first}; {second}.")
+    if bm.lo > 0 and md.lo > 0:
+        verdict = "holds"
+    elif bm.hi < 0 or md.hi < 0:
+        verdict = "does not hold"
+    else:
+        verdict = "is not resolved (an interval contains 0)"
+    text = (f"On the {set_name} set the paper's ordering BO ≥ manual > default {verdict} for "
+            f"these networks (one trained network per scheme, intervals over test episodes: a "
+            f"claim about these networks, not about curricula): {first}; {second}.")
     if bd is not None:
         text += f" For reference, BO − default is {ci(bd)}."
     return text

@@ -5,13 +5,14 @@ Layout read (written by the pipeline)::
 
     STUDY/
       study.json                 {"config": {...}, "setting": "both", "timings": {step: seconds}}
-      default/ manual/           training run dirs (bocurriculum.training.run)
-      search/journal.sqlite      the BO trials (bocurriculum.search.journal)
-      search/trials/trial_NNN/   training run dir of each trial
-      search/best.json           {"trial": id, "point": [...], "objective": y, "run_dir": "..."}
+      runs/{scheme}/seed_SS/     final-comparison training runs (bocurriculum.training.run)
+      search/journal.sqlite      the trials and their runs (bocurriculum.search.journal)
+      search/trials/trial_NNN/seed_SS/   training run dir of each run of a trial
+      search/best.json           {"trial": id, "point": [...], "objective": y, "confirmed": ...}
       search/posterior.npz       optional, see :func:`posterior_arrays`
-      eval/summary.json          {scheme: {set_name: summary}}
-      eval/{scheme}_{set}.csv    per-episode results, the same seeds in the same order per scheme
+      eval/summary.json          {scheme: {seed: {label: summary}}}
+      eval/{scheme}/seed_SS/{label}.csv   per-episode results, the same track seeds in the same
+                                 order for every scheme and seed
       eval/bo_hard.gif           optional video of the BO agent
 
 Every piece is optional: what is missing or unreadable is left empty and described in
@@ -39,7 +40,7 @@ from bocurriculum.evaluation.metrics import EpisodeResult, read_csv, summarize
 SCHEMES = ("default", "manual", "bo")
 """Training schemes of a study, in the paper's order."""
 
-_CSV_NAME = re.compile(r"^(default|manual|bo)_(.+)\.csv$")
+_SEED_DIR = re.compile(r"^seed_(\d+)$")
 _PAIR_KEY = re.compile(r"^mean_(\d+)_?(\d+)$")
 
 
@@ -78,13 +79,17 @@ class Study:
         config: ``StudyConfig.to_dict()`` as stored in ``study.json`` (empty if missing).
         setting: the curriculum setting (``both``, ``turn_rate`` or ``obstacles``).
         timings: wall-clock seconds per pipeline step.
-        runs: training runs by scheme (``default``, ``manual``, ``bo``: the best trial's run).
+        runs: one training run by scheme (``default``, ``manual``, ``bo``): its first seed.
+        seed_runs: every final-comparison training run, ``{scheme: {seed: RunData}}``.
         trials: every BO trial in the journal, in id order (``TrialRecord`` objects).
         best: ``search/best.json`` or, without it, the best done trial; None if no trial is done.
         posterior: arrays of ``search/posterior.npz`` (see :func:`posterior_arrays`), or None.
-        eval_summary: ``{scheme: {set_name: summary}}``, summaries as
-            :func:`bocurriculum.evaluation.metrics.summarize` returns.
-        eval_episodes: per-episode results by ``(scheme, set_name)``.
+        eval_summary: ``{scheme: {label: summary}}`` over the episodes of all seeds pooled,
+            summaries as :func:`bocurriculum.evaluation.metrics.summarize` returns.
+        eval_episodes: per-episode results of one network per scheme (the first seed) by
+            ``(scheme, label)``, for claims about those networks.
+        eval_runs: per-episode results by ``(scheme, label)`` and training seed, for claims
+            about curricula (over seeds).
         video: path of the BO agent's video, or None.
         notes: what was missing or could not be read.
     """
@@ -94,11 +99,13 @@ class Study:
     setting: str
     timings: Mapping[str, float]
     runs: Mapping[str, RunData]
+    seed_runs: Mapping[str, Mapping[int, RunData]]
     trials: tuple[Any, ...]
     best: Mapping[str, Any] | None
     posterior: Mapping[str, np.ndarray] | None
     eval_summary: Mapping[str, Mapping[str, Mapping[str, float]]]
     eval_episodes: Mapping[tuple[str, str], list[EpisodeResult]]
+    eval_runs: Mapping[tuple[str, str], Mapping[int, list[EpisodeResult]]]
     video: Path | None
     notes: tuple[str, ...] = field(default_factory=tuple)
 
@@ -187,29 +194,14 @@ def _best_from_trials(trials: Sequence[Any]) -> dict[str, Any] | None:
     return {"trial": best.id, "point": list(best.point), "objective": best.objective}
 
 
-def _trial_dir(search: Path, trial_id: int) -> Path | None:
-    for candidate in sorted((search / "trials").glob("trial_*")):
-        suffix = candidate.name[len("trial_"):]
-        if suffix.isdigit() and int(suffix) == int(trial_id) and candidate.is_dir():
-            if not (candidate / "curriculum.json").exists():
-                # objective "mean_seeds" trains one run per seed in seed* subdirectories
-                seeds = sorted(p for p in candidate.glob("seed*") if p.is_dir())
-                return seeds[0] if seeds else candidate
-            return candidate
-    return None
-
-
-def _bo_run_dir(root: Path, best: Mapping[str, Any] | None) -> Path | None:
-    if best is None:
-        return None
-    if best.get("run_dir"):
-        stored = Path(best["run_dir"])
-        for candidate in (stored, root / stored, root / "search" / stored):
-            if candidate.is_dir():
-                return candidate
-    if best.get("trial") is not None:
-        return _trial_dir(root / "search", int(best["trial"]))
-    return None
+def _seed_dirs(path: Path) -> dict[int, Path]:
+    out = {}
+    if path.is_dir():
+        for d in sorted(path.iterdir()):
+            m = _SEED_DIR.match(d.name)
+            if m and d.is_dir():
+                out[int(m.group(1))] = d
+    return out
 
 
 def _load_posterior(path: Path, notes: list[str]) -> dict[str, np.ndarray] | None:
@@ -227,29 +219,26 @@ def _load_eval(root: Path, notes: list[str]):
     eval_dir = root / "eval"
     summary: dict[str, dict[str, dict[str, float]]] = {}
     episodes: dict[tuple[str, str], list[EpisodeResult]] = {}
+    by_seed: dict[tuple[str, str], dict[int, list[EpisodeResult]]] = {}
     if not eval_dir.is_dir():
         notes.append("no evaluation results (eval/): the final evaluation has not run")
-        return summary, episodes
-    stored = _read_json(eval_dir / "summary.json", notes) or {}
-    for scheme, sets in stored.items():
-        if isinstance(sets, Mapping):
-            summary[scheme] = {name: dict(s) for name, s in sets.items() if isinstance(s, Mapping)}
-    for path in sorted(eval_dir.glob("*.csv")):
-        match = _CSV_NAME.match(path.name)
-        if not match:
-            continue
-        try:
-            results = read_csv(path)
-        except (KeyError, ValueError, OSError) as err:
-            notes.append(f"{path} could not be read ({err}); ignored")
-            continue
-        if not results:
-            continue
-        scheme, set_name = match.groups()
-        episodes[(scheme, set_name)] = results
-        # the summary is recomputed where summary.json lacks it (e.g. a partial evaluation)
-        summary.setdefault(scheme, {}).setdefault(set_name, summarize(results))
-    return summary, episodes
+        return summary, episodes, by_seed
+    for scheme in SCHEMES:
+        for seed, d in _seed_dirs(eval_dir / scheme).items():
+            for path in sorted(d.glob("*.csv")):
+                try:
+                    results = read_csv(path)
+                except (KeyError, ValueError, OSError) as err:
+                    notes.append(f"{path} could not be read ({err}); ignored")
+                    continue
+                if results:
+                    by_seed.setdefault((scheme, path.stem), {})[seed] = results
+    for (scheme, label), seeds in by_seed.items():
+        first = min(seeds)
+        episodes[(scheme, label)] = seeds[first]
+        pooled = [r for sd in sorted(seeds) for r in seeds[sd]]
+        summary.setdefault(scheme, {})[label] = summarize(pooled)
+    return summary, episodes, by_seed
 
 
 def load_study(study_dir: str | Path) -> Study:
@@ -279,11 +268,14 @@ def load_study(study_dir: str | Path) -> Study:
                if isinstance(v, (int, float)) and not isinstance(v, bool)}
 
     runs: dict[str, RunData] = {}
-    for scheme in ("default", "manual"):
-        if (root / scheme).is_dir():
-            runs[scheme] = load_run(root / scheme)
+    seed_runs: dict[str, dict[int, RunData]] = {}
+    for scheme in SCHEMES:
+        dirs = _seed_dirs(root / "runs" / scheme)
+        if dirs:
+            seed_runs[scheme] = {sd: load_run(d) for sd, d in dirs.items()}
+            runs[scheme] = seed_runs[scheme][min(dirs)]
         else:
-            notes.append(f"no {scheme} training run ({scheme}/)")
+            notes.append(f"no {scheme} training runs (runs/{scheme}/seed_*)")
 
     search = root / "search"
     trials = _load_trials(search, notes)
@@ -292,14 +284,9 @@ def load_study(study_dir: str | Path) -> Study:
         best = _best_from_trials(trials)
         if best is not None:
             notes.append("no search/best.json: the best done trial of the journal is shown")
-    bo_dir = _bo_run_dir(root, best)
-    if bo_dir is not None:
-        runs["bo"] = load_run(bo_dir)
-    elif best is not None:
-        notes.append(f"the run directory of the best BO trial {best.get('trial')} was not found")
 
     posterior = _load_posterior(search / "posterior.npz", notes)
-    eval_summary, eval_episodes = _load_eval(root, notes)
+    eval_summary, eval_episodes, eval_runs = _load_eval(root, notes)
     video = root / "eval" / "bo_hard.gif"
 
     if not (meta or runs or trials or eval_summary):
@@ -313,11 +300,13 @@ def load_study(study_dir: str | Path) -> Study:
         setting=setting,
         timings=timings,
         runs=runs,
+        seed_runs=seed_runs,
         trials=trials,
         best=best,
         posterior=posterior,
         eval_summary=eval_summary,
         eval_episodes=eval_episodes,
+        eval_runs=eval_runs,
         video=video if video.exists() else None,
         notes=tuple(notes),
     )

@@ -285,14 +285,15 @@ def trial_rows(trials: Sequence[Any]) -> list[dict[str, Any]]:
     """Trials as dicts: ``id, phase, point, objective, status, duration, attempts, error``."""
     return [
         {"id": t.id, "phase": t.phase, "point": list(t.point), "objective": t.objective,
-         "status": t.status, "duration": t.duration, "attempts": t.attempts,
-         "reevaluation": (t.metrics or {}).get("reevaluation"), "error": t.error}
+         "stderr": getattr(t, "stderr", None), "seeds": list(getattr(t, "seeds", ()) or ()),
+         "status": t.status, "duration": t.duration, "attempts": t.attempts, "error": t.error}
         for t in trials
     ]
 
 
 def trials_table(trials: Sequence[Any], best_id: int | None = None) -> Table:
-    """All BO trials (warm-up and BO) with their objectives.
+    """All trials (warm-up, BO and confirmation) with the mean and standard error of their
+    seeds' objectives.
 
     Args:
         trials: ``TrialRecord``-like objects (``id, phase, point, objective, status,
@@ -304,18 +305,20 @@ def trials_table(trials: Sequence[Any], best_id: int | None = None) -> Table:
         note = []
         if best_id is not None and r["id"] == best_id:
             note.append("chosen")
-        if isinstance(r["reevaluation"], (int, float)):
-            note.append(f"re-evaluated {r['reevaluation']:.1f}")
         if r["status"] != "done" and r["error"]:
             note.append(re.sub(r"\s+", " ", str(r["error"]))[:80])
-        rows.append((str(r["id"]), r["phase"], _point(r["point"]), _fmt(r["objective"], 1),
+        se = "" if r["stderr"] is None else f" ± {r['stderr']:.1f}"
+        rows.append((str(r["id"]), r["phase"], _point(r["point"]),
+                     ",".join(str(v) for v in r["seeds"]),
+                     _fmt(r["objective"], 1) + (se if r["objective"] is not None else ""),
                      r["status"], _fmt(r["duration"], 0), str(r["attempts"]), "; ".join(note)))
     return Table(
-        ("Trial", "Phase", "Changepoints", "Objective", "Status", "Duration (s)", "Attempts",
-         "Note"),
+        ("Trial", "Phase", "Changepoints", "Seeds", "Objective (mean ± s.e.)", "Status",
+         "Run time (s)", "Attempts", "Note"),
         tuple(rows),
-        "Objective: the search's score of the trial's training run on validation episodes "
-        "(never test episodes); higher is better.",
+        "Objective: the mean over the trial's training seeds of each run's score on "
+        "validation episodes (never test episodes), ± its standard error; higher is better. "
+        "Confirmation trials retrain the GP's top candidates with fresh seeds.",
     )
 
 

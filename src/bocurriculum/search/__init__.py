@@ -3,8 +3,16 @@
 Knows nothing of RL: points in, scores out.
 """
 
-from bocurriculum.search.journal import Journal, JournalConfigError, TrialRecord
-from bocurriculum.search.loop import SearchResult, run_search, select_best
+from bocurriculum.search.journal import Journal, JournalConfigError, RunRecord, TrialRecord
+from bocurriculum.search.loop import (
+    SearchResult,
+    fit_optimizer,
+    rank_trials,
+    run_confirmation,
+    run_search,
+    select_confirmed,
+    trial_noise,
+)
 from bocurriculum.search.optimizer import BOConfig, CurriculumBO, PosteriorGrid, posterior_grid
 from bocurriculum.search.space import is_feasible, to_feasible, validate_bounds, warmup_points
 
@@ -14,13 +22,18 @@ __all__ = [
     "Journal",
     "JournalConfigError",
     "PosteriorGrid",
+    "RunRecord",
     "SearchResult",
     "TrialRecord",
+    "fit_optimizer",
     "is_feasible",
     "posterior_grid",
+    "rank_trials",
+    "run_confirmation",
     "run_search",
-    "select_best",
+    "select_confirmed",
     "to_feasible",
+    "trial_noise",
     "validate_bounds",
     "warmup_points",
 ]

@@ -1,17 +1,29 @@
-"""The search loop: warm-up, then Bayesian optimisation, with parallel trials and resume.
+"""The search loop: warm-up, then Bayesian optimisation, with replicated trials, parallel runs
+and resume, and a result that never depends on timing.
 
-It knows nothing of what a trial does. ``objective(point, trial_id, attempt)`` runs on an
-executor's worker and returns a dict with at least ``"objective"`` (a finite number, higher is
-better); an optional ``"artefacts"`` mapping (file paths by name) goes to the journal's
-artefacts column, an optional ``"files"`` mapping (relative path -> bytes) is written by the
-driver under ``files_root`` (so a trial's results come back even from another machine of a
-cluster), and every other key goes to the journal's metrics. The driver (this loop) is the
-only writer of the journal.
+It knows nothing of what a trial does. A trial is a point trained with several seeds; each
+seed is a *run*, the executors' unit of work, so the seeds of a trial run in parallel.
+``objective(point, trial_id, seed, attempt)`` runs on an executor's worker and returns a dict
+with at least ``"objective"`` (a finite number, higher is better); an optional
+``"artefacts"`` mapping (file paths by name) goes to the run's artefacts, an optional
+``"files"`` mapping (relative path -> bytes) is written by the driver under ``files_root`` (so
+a run's results come back even from another machine of a cluster), and every other key goes to
+the run's metrics. The driver (this loop) is the only writer of the journal. A trial's value is
+the mean over its seeds, with its standard error.
 
-Resume: rerunning with the same journal and configuration rebuilds the optimiser from the done
-trials, redoes the trials that were running when the search stopped (the objective should pick
-up its own checkpoints, e.g. in a directory named after ``trial_id``), and never runs a done
-trial again.
+Determinism. The point of BO trial ``n`` (ids count every trial, warm-up included) is asked of a
+GP told exactly the done trials with id ``<= n - batch``, in id order, with the points of trials
+``n - batch + 1 .. n - 1`` pending (fantasised); it is created only once all of those earlier
+trials have finished. So the points, and everything after, depend on ``batch`` (part of the
+search's configuration) and the results, never on ``parallel``, the executor, or which run
+finished first. ``batch = 1`` is a fully sequential search; a larger batch lets more trials run
+at once. Each trial's noise variance, given to the GP as fixed per-observation noise, is the
+pooled within-trial variance of the told trials divided by its number of seeds (see
+:func:`trial_noise`).
+
+Resume: rerunning with the same journal and configuration redoes the runs that were running
+when the search stopped (the objective should pick up its own checkpoints, e.g. in a directory
+named after ``trial_id`` and ``seed``), and never runs a done run again.
 """
 
 from __future__ import annotations
@@ -20,9 +32,8 @@ import logging
 import math
 import numbers
 import os
-from collections import deque
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -35,10 +46,8 @@ from bocurriculum.search.space import is_feasible
 
 logger = logging.getLogger(__name__)
 
-Objective = Callable[[list[int], int, int], Mapping[str, Any]]
-Reevaluate = Callable[[TrialRecord], float]
-
-_REEVALUATION_KEY = "reevaluation"
+Objective = Callable[[list[int], int, int, int], Mapping[str, Any]]
+RunKey = tuple[int, int]  # (trial id, seed)
 
 
 @dataclass(frozen=True)
@@ -46,15 +55,15 @@ class SearchResult:
     """The end state of a search.
 
     Attributes:
-        best: the chosen trial (highest objective, or highest re-evaluated score among the
-            top ``top_k`` when a re-evaluation hook was given); None if no trial is done.
+        best: the recommended trial: the done warm-up or BO trial whose point has the
+            highest posterior mean (None if no trial is done).
+        ranked: ``(trial, posterior mean)`` of every done warm-up and BO trial, highest first.
         trials: every trial in the journal, in id order.
-        reevaluated: re-evaluation score by trial id (empty without a hook).
     """
 
     best: TrialRecord | None
+    ranked: tuple[tuple[TrialRecord, float], ...]
     trials: tuple[TrialRecord, ...]
-    reevaluated: dict[int, float] = field(default_factory=dict)
 
     @property
     def n_done(self) -> int:
@@ -70,56 +79,54 @@ class SearchResult:
         """The result as JSON-compatible builtins."""
         return {
             "best": None if self.best is None else self.best.to_dict(),
+            "ranked": [[t.id, m] for t, m in self.ranked],
             "trials": [t.to_dict() for t in self.trials],
-            "reevaluated": {str(k): v for k, v in self.reevaluated.items()},
         }
 
 
-def select_best(
-    trials: Sequence[TrialRecord],
-    reevaluate: Reevaluate | None = None,
-    top_k: int = 3,
-    known: Mapping[int, float] | None = None,
-) -> tuple[TrialRecord | None, dict[int, float]]:
-    """Chooses the best done trial.
+def trial_noise(trials: Sequence[TrialRecord]) -> tuple[float | None, list[float | None]]:
+    """The measured noise of done trials: the pooled within-trial variance of their seeds'
+    values (``None`` when no trial has two seeds), and each trial's noise variance of its
+    mean, ``pooled / n_seeds`` (``None`` entries when the pooled variance is unknown).
 
-    Without ``reevaluate``: the highest objective (ties: the earlier trial). With it: the
-    ``top_k`` trials by objective are scored by ``reevaluate(record)`` (e.g. on fresh
-    validation episodes; never on test data) and the highest score wins.
-
-    Args:
-        trials: trials of any status; only done ones are considered.
-        reevaluate: optional scoring hook, higher is better.
-        top_k: how many of the best trials to re-evaluate (>= 1).
-        known: scores already computed, by trial id; these trials are not re-evaluated.
-
-    Returns:
-        ``(best, scores)``: the chosen trial (None if none is done) and the re-evaluation
-        scores by trial id.
-
-    Raises:
-        ValueError: if ``top_k < 1`` or the hook returns a non-finite score.
+    Pooling over all trials is deliberate: a variance from 2-3 seeds of one trial alone is too
+    noisy to use as that trial's own.
     """
-    if isinstance(top_k, bool) or not isinstance(top_k, numbers.Integral) or top_k < 1:
-        raise ValueError(f"top_k must be an integer >= 1; got {top_k!r}")
-    done = sorted((t for t in trials if t.status == "done"),
-                  key=lambda t: (-(t.objective or 0.0), t.id))
-    if not done:
-        return None, {}
-    if reevaluate is None:
-        return done[0], {}
-    scores = dict(known or {})
-    for trial in done[:top_k]:
-        if trial.id not in scores:
-            score = reevaluate(trial)
-            if not _is_finite_number(score):
-                raise ValueError(
-                    f"reevaluate must return a finite number; got {score!r} for trial {trial.id}"
-                )
-            scores[trial.id] = float(score)
-    top = done[:top_k]
-    best = max(top, key=lambda t: (scores[t.id], -t.id))
-    return best, {t.id: scores[t.id] for t in top}
+    ss, dof = 0.0, 0
+    for t in trials:
+        v = t.values
+        if len(v) > 1:
+            m = math.fsum(v) / len(v)
+            ss += math.fsum((x - m) ** 2 for x in v)
+            dof += len(v) - 1
+    if dof == 0:
+        return None, [None] * len(trials)
+    pooled = ss / dof
+    return pooled, [pooled / max(len(t.values), 1) for t in trials]
+
+
+def fit_optimizer(template: CurriculumBO, trials: Sequence[TrialRecord]) -> CurriculumBO:
+    """A fresh optimiser of ``template``'s configuration told the done ``trials`` (in the
+    order given) with their measured noise."""
+    opt = CurriculumBO.from_config(template.config)
+    done = [t for t in trials if t.status == "done"]
+    if done:
+        _, noise = trial_noise(done)
+        opt.tell([list(t.point) for t in done], [float(t.objective) for t in done],  # type: ignore[arg-type]
+                 noise_var=noise)
+    return opt
+
+
+def rank_trials(template: CurriculumBO, trials: Sequence[TrialRecord]
+                ) -> list[tuple[TrialRecord, float]]:
+    """Done warm-up and BO trials by posterior mean (of a GP told all of them), highest
+    first; ties keep id order."""
+    search = [t for t in trials if t.status == "done" and t.phase in ("warmup", "bo")]
+    if not search:
+        return []
+    opt = fit_optimizer(template, search)
+    by_point = {tuple(t.point): t for t in search}
+    return [(by_point[tuple(p)], m) for p, m in opt.ranked()]
 
 
 def _is_finite_number(value: Any) -> bool:
@@ -177,6 +184,100 @@ def _validate_warmup(warmup: Sequence[Sequence[int]], optimizer: CurriculumBO) -
     return points
 
 
+def _validate_seeds(name: str, seeds: Sequence[int]) -> list[int]:
+    out = list(seeds)
+    if (not out or len(set(out)) != len(out)
+            or not all(isinstance(v, numbers.Integral) and not isinstance(v, bool) and v >= 0
+                       for v in out)):
+        raise ValueError(f"{name} must be distinct integers >= 0, at least one; got {out!r}")
+    return [int(v) for v in out]
+
+
+class _Driver:
+    """Runs the pending runs of a journal on an executor, in (trial, seed) order, at most
+    ``parallel`` at once; records every outcome and retries failed runs."""
+
+    def __init__(self, objective: Objective, journal: Journal, executor: Executor, parallel: int,
+                 max_retries: int, files_root: str | Path | None) -> None:
+        self.objective = objective
+        self.journal = journal
+        self.executor = executor
+        self.parallel = parallel
+        self.max_retries = max_retries
+        self.files_root = files_root
+        self.in_flight: dict[RunKey, list[int]] = {}
+
+    def start_pending(self) -> None:
+        if len(self.in_flight) >= self.parallel:
+            return
+        trials = {t.id: t for t in self.journal.trials()}
+        for run in self.journal.runs(status="pending"):
+            if len(self.in_flight) >= self.parallel:
+                return
+            trial = trials[run.trial]
+            key = (run.trial, run.seed)
+            if trial.status == "failed" or key in self.in_flight:
+                continue
+            attempt = self.journal.mark_running(run.trial, run.seed)
+            point = list(trial.point)
+            self.executor.submit(key, self.objective, point, run.trial, run.seed, attempt)
+            self.in_flight[key] = point
+
+    def collect(self, timeout: float) -> int:
+        """Records the outcomes that arrive within ``timeout`` s; returns how many runs ended
+        for good (done or failed)."""
+        ended = 0
+        for outcome in self.executor.wait(timeout=timeout):
+            trial_id, seed = outcome.key
+            point = self.in_flight.pop((trial_id, seed))
+            if self.journal.get(trial_id).status == "failed":
+                continue  # a sibling seed failed for good: this run no longer matters
+            parsed = _split_result(outcome.value) if outcome.ok else str(outcome.value)
+            if not isinstance(parsed, str):
+                value, metrics, artefacts = parsed
+                try:
+                    _write_files(self.files_root, metrics.pop("files", None) or {})
+                except (OSError, ValueError) as exc:  # a failed attempt, not a dead search
+                    parsed = f"could not write the run's returned files: {exc}"
+            if not isinstance(parsed, str):
+                self.journal.mark_done(trial_id, seed, value, metrics, artefacts)
+                ended += 1
+            elif self.journal.record_failure(trial_id, seed, parsed, self.max_retries):
+                logger.warning("trial %d %s seed %d failed, retrying: %s", trial_id, point, seed,
+                               parsed.strip().splitlines()[-1] if parsed.strip() else "")
+            else:
+                logger.warning("trial %d %s seed %d failed %d times, giving up: %s", trial_id,
+                               point, seed, self.max_retries + 1, parsed)
+                ended += 1
+        return ended
+
+
+def _drive(driver: _Driver, plan: Callable[[], None], bar: Any, poll_s: float,
+           show: Callable[[], None]) -> None:
+    try:
+        show()
+        while True:
+            plan()
+            driver.start_pending()
+            if not driver.in_flight:
+                break
+            show()
+            bar.update(driver.collect(poll_s))
+            show()
+    finally:
+        bar.close()
+
+
+def _check_common(parallel: int, max_retries: int, poll_s: float) -> int:
+    parallel = validate_parallel(parallel)
+    if isinstance(max_retries, bool) or not isinstance(max_retries, numbers.Integral) \
+            or max_retries < 0:
+        raise ValueError(f"max_retries must be an integer >= 0; got {max_retries!r}")
+    if not _is_finite_number(poll_s) or poll_s <= 0:
+        raise ValueError(f"poll_s must be a finite number > 0 (seconds); got {poll_s!r}")
+    return parallel
+
+
 def run_search(
     objective: Objective,
     optimizer: CurriculumBO,
@@ -184,46 +285,50 @@ def run_search(
     executor: Executor,
     warmup: Sequence[Sequence[int]],
     n_trials: int,
+    seeds: Sequence[int] = (0,),
+    first_seeds: Sequence[int] | None = None,
+    batch: int = 1,
     parallel: int | None = None,
     max_retries: int = 2,
     progress: bool = True,
     config: Mapping[str, Any] | None = None,
-    reevaluate: Reevaluate | None = None,
-    top_k: int = 3,
     poll_s: float = 1.0,
-    status: Callable[[list[int]], str] | None = None,
+    status: Callable[[list[RunKey]], str] | None = None,
     files_root: str | Path | None = None,
 ) -> SearchResult:
     """Runs (or resumes) a search: the warm-up points, then ``n_trials`` BO trials.
 
-    Up to ``parallel`` trials run at once: the warm-up points first, then BO points from
-    ``optimizer.ask(k, pending=<points in flight>)`` as slots free up. A trial whose call
-    raises, whose worker dies or whose result is invalid is retried up to ``max_retries``
-    times, then marked failed (its point is never asked again) and the search goes on.
+    Every trial trains its point with each of ``seeds`` (the first warm-up trial with
+    ``first_seeds``, e.g. three seeds when ``seeds`` has one, so the noise is measured from the
+    start). Up to ``parallel`` runs are in flight at once; BO trials are created by the rule in
+    the module docstring. A run whose call raises, whose worker dies or whose result is invalid
+    is retried up to ``max_retries`` times; after that its trial is failed (its point is never
+    asked again) and, for a BO trial, replaced by a new one, so the search still ends with
+    ``n_trials`` done BO trials when it can (at most ``n_trials`` replacements).
 
     Args:
-        objective: picklable ``objective(point, trial_id, attempt) -> dict`` (see the module
-            docstring); ``attempt`` counts from 1 and includes interrupted attempts.
-        optimizer: a fresh optimiser (no observations); it is fed from the journal.
-        journal: where trials are recorded; may hold an earlier run of the same search.
+        objective: picklable ``objective(point, trial_id, seed, attempt) -> dict`` (see the
+            module docstring); ``attempt`` counts from 1 and includes interrupted attempts.
+        optimizer: a fresh optimiser (no observations): the configuration of every GP fitted
+            here.
+        journal: where trials and runs are recorded; may hold an earlier run of this search.
         executor: where the objective runs; the caller shuts it down.
-        warmup: distinct valid points evaluated before any BO point (e.g.
-            :func:`~bocurriculum.search.space.warmup_points`).
+        warmup: distinct valid points evaluated before any BO point.
         n_trials: number of BO trials after the warm-up (the paper's N; >= 0).
-        parallel: trials in flight at once (>= 1); default ``executor.parallel``.
-        max_retries: retries of a failed trial (>= 0).
-        progress: show a progress bar (done, running, failed, best so far, ETA).
+        seeds: training seeds of every trial.
+        first_seeds: training seeds of the first warm-up trial (default ``seeds``).
+        batch: BO trials planned without each other's results (>= 1, <= len(warmup)).
+        parallel: runs in flight at once (>= 1); default ``executor.parallel``. It changes
+            where and when runs happen, never the result.
+        max_retries: retries of a failed run (>= 0).
+        progress: show a progress bar (runs done, running, failed, best so far).
         config: extra JSON-serialisable settings that identify the search (e.g. of the
-            objective); stored with the optimiser settings and the warm-up points, and a
-            resume with different values is refused.
-        reevaluate: optional hook scoring the ``top_k`` trials before the best is chosen
-            (see :func:`select_best`); it runs here in the driver, one trial after another,
-            and each score is kept in the journal at once.
-        top_k: trials to re-evaluate (>= 1).
+            objective); stored with the optimiser settings, the seeds, the batch and the
+            warm-up points, and a resume with different values is refused.
         poll_s: seconds between progress refreshes while waiting (> 0).
-        status: optional ``status(trial_ids_in_flight) -> str`` shown in the progress bar
-            (e.g. how far each running trial's training is); it must be cheap.
-        files_root: where the ``"files"`` a trial returns are written (see the module
+        status: optional ``status(runs_in_flight) -> str`` shown in the progress bar (e.g. how
+            far each running run's training is); it must be cheap.
+        files_root: where the ``"files"`` a run returns are written (see the module
             docstring); without it they are dropped.
 
     Returns:
@@ -233,109 +338,144 @@ def run_search(
         ValueError: on invalid arguments or an optimiser that already has observations.
         JournalConfigError: if the journal belongs to a search with another configuration.
     """
-    parallel = validate_parallel(executor.parallel if parallel is None else parallel)
-    for name, value, minimum in (("n_trials", n_trials, 0), ("max_retries", max_retries, 0)):
-        if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < minimum:
-            raise ValueError(f"{name} must be an integer >= {minimum}; got {value!r}")
-    if not _is_finite_number(poll_s) or poll_s <= 0:
-        raise ValueError(f"poll_s must be a finite number > 0 (seconds); got {poll_s!r}")
+    parallel = _check_common(executor.parallel if parallel is None else parallel, max_retries,
+                             poll_s)
+    if isinstance(n_trials, bool) or not isinstance(n_trials, numbers.Integral) or n_trials < 0:
+        raise ValueError(f"n_trials must be an integer >= 0; got {n_trials!r}")
     if optimizer.n_observations:
         raise ValueError(
             f"optimizer must be fresh (it is rebuilt from the journal); it already has "
             f"{optimizer.n_observations} observations"
         )
     warm = _validate_warmup(warmup, optimizer)
+    if not warm:
+        raise ValueError("warmup must hold at least one point")
+    seeds = _validate_seeds("seeds", seeds)
+    first = _validate_seeds("first_seeds", seeds if first_seeds is None else first_seeds)
+    if isinstance(batch, bool) or not isinstance(batch, numbers.Integral) \
+            or not 1 <= batch <= len(warm):
+        raise ValueError(
+            f"batch must be an integer in [1, {len(warm)}] (at most the number of warm-up "
+            f"points); got {batch!r}"
+        )
     journal.ensure_config({"optimizer": optimizer.config.to_dict(), "warmup": warm,
+                           "seeds": seeds, "first_seeds": first, "batch": int(batch),
                            "objective": dict(config or {})})
 
     interrupted = journal.requeue_running()
     if interrupted:
-        logger.info("resuming: trials %s were interrupted and will be redone", interrupted)
-    for point in warm[len(journal.trials(phase="warmup")):]:
-        journal.add_trial("warmup", point)
-    done = journal.completed()
-    if done:
-        optimizer.tell([list(t.point) for t in done], [t.objective for t in done])
-    failed_points = [list(t.point) for t in journal.trials(status="failed")]
-    queue = deque(t.id for t in journal.trials(status="pending"))  # warm-up first (id order)
-    n_bo = len(journal.trials(phase="bo"))
-    in_flight: dict[int, list[int]] = {}
+        logger.info("resuming: runs %s were interrupted and will be redone", interrupted)
+    for i, point in enumerate(warm[len(journal.trials(phase="warmup")):],
+                              start=len(journal.trials(phase="warmup"))):
+        journal.add_trial("warmup", point, first if i == 0 else seeds)
 
-    def start(trial_id: int) -> None:
-        point = list(journal.get(trial_id).point)
-        attempt = journal.mark_running(trial_id)
-        executor.submit(trial_id, objective, point, trial_id, attempt)
-        in_flight[trial_id] = point
+    exhausted = False
 
-    bar = tqdm(total=len(warm) + max(n_trials, n_bo), initial=len(done) + len(failed_points),
-               desc="search", unit="trial", disable=not progress, dynamic_ncols=True)
-    best = max((t.objective for t in done), default=None)
+    def plan() -> None:
+        nonlocal exhausted
+        while not exhausted:
+            if journal.trials(phase="confirm"):
+                return  # the search ended before the confirmation began
+            trials = [t for t in journal.trials() if t.phase in ("warmup", "bo")]
+            bo = [t for t in trials if t.phase == "bo"]
+            if (sum(t.status != "failed" for t in bo) >= n_trials
+                    or len(bo) >= 2 * n_trials):
+                return
+            n = trials[-1].id + 1
+            earlier = [t for t in trials if t.id <= n - batch]
+            if any(t.status not in ("done", "failed") for t in earlier):
+                return  # the GP of trial n is not complete yet
+            window = [t for t in trials if t.id > n - batch]
+            opt = fit_optimizer(optimizer, earlier)
+            try:
+                point = opt.ask(1, pending=[list(t.point) for t in window],
+                                exclude=[list(t.point) for t in trials
+                                         if t.status == "failed" and t.id <= n - batch])[0]
+            except RuntimeError as exc:  # every valid point is used: a tiny box
+                logger.warning("no new BO trials: %s", exc)
+                exhausted = True
+                return
+            journal.add_trial("bo", point, seeds)
+
+    n_runs = len(first) + (len(warm) - 1 + n_trials) * len(seeds)
+    ended = sum(r.status in ("done", "failed") for r in journal.runs())
+    bar = tqdm(total=max(n_runs, ended), initial=ended, desc="search", unit="run",
+               disable=not progress, dynamic_ncols=True)
+    driver = _Driver(objective, journal, executor, parallel, max_retries, files_root)
 
     def show() -> None:
-        post = {"running": len(in_flight), "failed": len(failed_points),
-                "best": "-" if best is None else f"{best:.4g}"}
-        if status is not None and in_flight:
-            post["now"] = status(sorted(in_flight))
+        done = journal.completed()
+        best = max((t.objective for t in done), default=None)
+        post = {"trials": f"{len(done)}/{len(warm) + n_trials}", "running": len(driver.in_flight),
+                "failed": len(journal.trials(status="failed")),
+                "best mean": "-" if best is None else f"{best:.4g}"}
+        if status is not None and driver.in_flight:
+            post["now"] = status(sorted(driver.in_flight))
         bar.set_postfix(post, refresh=True)
 
-    try:
-        show()
-        while True:
-            while queue and len(in_flight) < parallel:
-                start(queue.popleft())
-            free = min(parallel - len(in_flight), n_trials - n_bo)
-            # BO points wait for a first observation, unless nothing else could produce one.
-            if free > 0 and not queue and (optimizer.n_observations or not in_flight):
-                try:
-                    points = optimizer.ask(free, pending=list(in_flight.values()),
-                                           exclude=failed_points)
-                except RuntimeError as exc:  # every valid point is used: a tiny box
-                    logger.warning("no new BO trials: %s", exc)
-                    points, n_trials = [], n_bo
-                for point in points:
-                    trial_id = journal.add_trial("bo", point)
-                    n_bo += 1
-                    start(trial_id)
-            if not in_flight:
-                break
-            show()
-            for outcome in executor.wait(timeout=poll_s):
-                trial_id = int(outcome.key)
-                point = in_flight.pop(trial_id)
-                parsed = _split_result(outcome.value) if outcome.ok else str(outcome.value)
-                if not isinstance(parsed, str):
-                    value, metrics, artefacts = parsed
-                    try:
-                        _write_files(files_root, metrics.pop("files", None) or {})
-                    except (OSError, ValueError) as exc:  # a failed attempt, not a dead search
-                        parsed = f"could not write the trial's returned files: {exc}"
-                if not isinstance(parsed, str):
-                    journal.mark_done(trial_id, value, metrics, artefacts)
-                    optimizer.tell(point, value)
-                    best = value if best is None else max(best, value)
-                    bar.update(1)
-                elif journal.record_failure(trial_id, parsed, max_retries):
-                    logger.warning("trial %d %s failed, retrying: %s", trial_id, point,
-                                   parsed.strip().splitlines()[-1] if parsed.strip() else "")
-                    queue.appendleft(trial_id)
-                else:
-                    logger.warning("trial %d %s failed %d times, giving up: %s", trial_id,
-                                   point, max_retries + 1, parsed)
-                    failed_points.append(point)
-                    bar.update(1)
-            show()
-    finally:
-        bar.close()
+    _drive(driver, plan, bar, poll_s, show)
+    trials = journal.trials()
+    ranked = rank_trials(optimizer, trials)
+    return SearchResult(best=ranked[0][0] if ranked else None, ranked=tuple(ranked),
+                        trials=tuple(trials))
 
-    known = {int(k): float(v) for k, v in (journal.get_meta(_REEVALUATION_KEY) or {}).items()}
 
-    def reevaluate_and_keep(trial: TrialRecord) -> float:
-        score = reevaluate(trial)  # type: ignore[misc]  # only passed on when given
-        if _is_finite_number(score):  # kept at once: a resumed search does not redo it
-            known[trial.id] = float(score)
-            journal.set_meta(_REEVALUATION_KEY, {str(k): v for k, v in known.items()})
-        return score
+def run_confirmation(
+    objective: Objective,
+    journal: Journal,
+    executor: Executor,
+    points: Sequence[Sequence[int]],
+    seeds: Sequence[int],
+    parallel: int | None = None,
+    max_retries: int = 2,
+    progress: bool = True,
+    poll_s: float = 1.0,
+    status: Callable[[list[RunKey]], str] | None = None,
+    files_root: str | Path | None = None,
+) -> list[TrialRecord]:
+    """Retrains candidate points with fresh ``seeds`` as ``"confirm"`` trials of the journal
+    (added once; a resume reuses them and checks they are the same) and returns them in the
+    order of ``points``.
 
-    hook = reevaluate_and_keep if reevaluate is not None else None
-    chosen, scores = select_best(journal.trials(), hook, top_k, known)
-    return SearchResult(best=chosen, trials=tuple(journal.trials()), reevaluated=scores)
+    Raises:
+        ValueError: on invalid arguments, or if the journal holds confirmation trials of other
+            points or seeds.
+    """
+    parallel = _check_common(executor.parallel if parallel is None else parallel, max_retries,
+                             poll_s)
+    seeds = _validate_seeds("seeds", seeds)
+    wanted = [[int(v) for v in p] for p in points]
+    have = journal.trials(phase="confirm")
+    if have:
+        if [list(t.point) for t in have] != wanted or any(list(t.seeds) != seeds for t in have):
+            raise ValueError(
+                f"journal {journal.path} holds confirmation trials of other points or seeds "
+                f"({[list(t.point) for t in have]}); use a new output directory"
+            )
+    else:
+        for p in wanted:
+            journal.add_trial("confirm", p, seeds)
+    journal.requeue_running()
+    ids = [t.id for t in journal.trials(phase="confirm")]
+    ended = sum(r.status in ("done", "failed") for r in journal.runs() if r.trial in ids)
+    bar = tqdm(total=len(ids) * len(seeds), initial=ended, desc="confirm", unit="run",
+               disable=not progress, dynamic_ncols=True)
+    driver = _Driver(objective, journal, executor, parallel, max_retries, files_root)
+
+    def show() -> None:
+        post: dict[str, Any] = {"running": len(driver.in_flight)}
+        if status is not None and driver.in_flight:
+            post["now"] = status(sorted(driver.in_flight))
+        bar.set_postfix(post, refresh=True)
+
+    _drive(driver, lambda: None, bar, poll_s, show)
+    return [journal.get(i) for i in ids]
+
+
+def select_confirmed(confirmed: Sequence[TrialRecord]) -> TrialRecord | None:
+    """The confirmation trial with the highest mean (ties: the earlier, i.e. the higher
+    ranked by the GP); ``None`` when none is done."""
+    done = [t for t in confirmed if t.status == "done"]
+    if not done:
+        return None
+    return max(done, key=lambda t: (t.objective, -t.id))

@@ -2,18 +2,39 @@
 
 The model is scikit-learn's :class:`~sklearn.gaussian_process.GaussianProcessRegressor` with
 
-``k(x, x') = C * Matern(x, x'; length_scales, nu=5/2) + White(noise)``
+``k(x, x') = C * Matern(x, x'; length_scales, nu=5/2)``
 
-and a constant prior mean of 0 (``normalize_y=False``; the paper's ``mu_0 = 0``). The output
-scale ``C`` and the noise level are fitted by maximum marginal likelihood at every ``tell``;
-the length scales (in the units of the inputs, e.g. episodes) are held fixed unless
-``fit_length_scales=True``.
+plus a *measured* observation noise. The output scale ``C`` is fitted by maximum marginal
+likelihood at every ``tell``; the length scales (in the units of the inputs, e.g. episodes) are
+held fixed unless ``fit_length_scales=True``.
 
-Targets are divided by a positive constant ``y_scale`` before fitting (by default the largest
-``|y|`` told so far). This is a pure change of units: with a zero prior mean and a fitted
-output scale and noise the fitted model, and so every posterior and UCB value reported here
-(always in the units of ``y``), is the same for any positive scale. It keeps the output scale
-near 1, inside the hyperparameter bounds, whatever the range of the objective.
+Noise. A noisy RL objective (one training seed of a curriculum scores 395-690 at the quick
+budget) must not be modelled as exact. Each observation carries a noise variance, used as a
+fixed per-sample term on the kernel diagonal (scikit-learn's per-sample ``alpha``), never
+fitted:
+
+- ``tell(x, y, noise_var=v)`` gives it (e.g. a trial mean over ``k`` seeds: the pooled
+  within-trial variance divided by ``k``);
+- without ``noise_var``, repeated points (replicates) give it: the pooled within-point
+  variance over all replicated points is the noise variance of every single observation;
+- only with neither is a White-noise term fitted by marginal likelihood within
+  ``noise_bounds``. That fit can collapse to its lower bound on few points (it did on the
+  first quick study), so the study never relies on it. :attr:`CurriculumBO.noise_source`
+  says which of the three is in use.
+
+Prior mean. ``prior_mean="mean"`` (the default) is a constant equal to the mean of the told
+values; ``"zero"`` is the paper's ``mu_0 = 0`` (the ``paper`` preset keeps it). The choice
+matters away from the data: the posterior mean reverts to the prior one or two length scales
+from the nearest observation. With a zero prior and returns of several hundred, unexplored
+regions look *worse* than any observed point, so UCB there is driven by ``lambda * sigma``
+alone and the search stays close to the data unless ``lambda`` is large; with the mean prior
+unexplored regions look average, and UCB explores wherever ``sigma`` is high.
+
+Targets are centred on the prior mean and divided by a positive constant ``y_scale`` (by
+default the largest ``|y - prior|`` told so far) before fitting. This is a pure change of
+units: the fitted model, and so every posterior and UCB value reported here (always in the
+units of ``y``), is the same for any positive scale. It keeps the output scale near 1,
+inside the hyperparameter bounds, whatever the range of the objective.
 
 The acquisition is UCB, ``mu(x) + lambda * sigma(x)`` with ``sigma`` the posterior standard
 deviation of the latent function (observation noise excluded). Note ``lambda`` multiplies the
@@ -50,6 +71,8 @@ _LENGTH_SCALE_RANGE = 100.0  # fitted length scales may move this factor either 
 _JITTER = 1e-10  # added to the kernel diagonal for a stable Cholesky factor
 _FD_STEP = 1e-4  # central-difference step for the UCB gradient, in unit-box coordinates
 _NEIGHBOURHOOD_MAX = 20_000  # integer points scored around the continuous optimum at once
+PRIOR_MEANS = ("mean", "zero")
+NOISE_SOURCES = ("given", "replicates", "fitted")
 
 
 
@@ -72,6 +95,8 @@ class BOConfig:
         y_scale: fixed positive divisor of the targets, or ``None`` for the largest ``|y|``
             told so far (see the module docstring: a change of units only).
         gp_restarts: extra random restarts of the GP hyperparameter fit (>= 0).
+        prior_mean: ``"mean"`` (constant = mean of the told values) or ``"zero"`` (the
+            paper's).
     """
 
     bounds: tuple[tuple[int, int], ...]
@@ -85,8 +110,13 @@ class BOConfig:
     noise_bounds: tuple[float, float] = (1e-6, 1e-1)
     y_scale: float | None = None
     gp_restarts: int = 2
+    prior_mean: str = "mean"
 
     def __post_init__(self) -> None:
+        if self.prior_mean not in PRIOR_MEANS:
+            raise ValueError(
+                f"prior_mean must be one of {PRIOR_MEANS}; got {self.prior_mean!r}"
+            )
         box = validate_bounds(self.bounds)
         object.__setattr__(self, "bounds", tuple((int(lo), int(hi)) for lo, hi in box))
         try:
@@ -154,19 +184,24 @@ class BOConfig:
 
 @dataclass(eq=False)
 class _Model:
-    """A fitted GP and the constant its targets were divided by."""
+    """A fitted GP, the prior mean its targets were centred on and the constant they were
+    divided by; ``alpha`` is its per-sample diagonal (noise variance + jitter, scaled)."""
 
     gp: GaussianProcessRegressor
     scale: float
+    offset: float
+    alpha: np.ndarray
     noise: float = field(init=False)
 
     def __post_init__(self) -> None:
-        self.noise = float(self.gp.kernel_.k2.noise_level)
+        k = self.gp.kernel_
+        self.noise = float(k.k2.noise_level) if isinstance(k.k2, WhiteKernel) else 0.0
 
     def predict(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Latent posterior mean and std, in units of ``y / scale``."""
+        """Latent posterior mean and std, in units of ``(y - offset) / scale``."""
         mean, std = self.gp.predict(X, return_std=True)
-        # sklearn's std includes the White kernel's observation noise; UCB wants the latent f.
+        # sklearn's std includes a White kernel's observation noise (not the per-sample
+        # alpha); UCB wants the latent f.
         return mean, np.sqrt(np.maximum(std**2 - self.noise, 0.0))
 
 
@@ -201,6 +236,7 @@ class CurriculumBO:
         noise_bounds: bounds of the fitted noise variance.
         y_scale: positive divisor of the targets, or ``None`` for the largest ``|y|``.
         gp_restarts: extra random restarts of the GP hyperparameter fit.
+        prior_mean: ``"mean"`` or ``"zero"`` (see the module docstring).
 
     Raises:
         ValueError: on invalid settings (see :class:`BOConfig`).
@@ -219,6 +255,7 @@ class CurriculumBO:
         noise_bounds: tuple[float, float] = (1e-6, 1e-1),
         y_scale: float | None = None,
         gp_restarts: int = 2,
+        prior_mean: str = "mean",
     ) -> None:
         self.config = BOConfig(
             bounds=bounds,  # type: ignore[arg-type]  # normalised by BOConfig
@@ -232,10 +269,12 @@ class CurriculumBO:
             noise_bounds=noise_bounds,
             y_scale=y_scale,
             gp_restarts=gp_restarts,
+            prior_mean=prior_mean,
         )
         self._box = np.asarray(self.config.bounds, dtype=np.int64)
         self._X: list[np.ndarray] = []
         self._y: list[float] = []
+        self._noise: list[float | None] = []
         self._model: _Model | None = None
 
     @classmethod
@@ -270,24 +309,51 @@ class CurriculumBO:
         """Length scales in use: the fitted ones after a fit, else the configured ones."""
         if self._model is None:
             return np.array(self.config.length_scales)
-        return np.atleast_1d(self._model.gp.kernel_.k1.k2.length_scale).astype(float)
+        k = self._model.gp.kernel_
+        matern = k.k1.k2 if isinstance(k.k2, WhiteKernel) else k.k2
+        return np.atleast_1d(matern.length_scale).astype(float)
 
     @property
     def kernel(self) -> Any:
-        """The fitted scikit-learn kernel (``C * Matern + White``), or ``None`` before a fit."""
+        """The fitted scikit-learn kernel (``C * Matern``, plus ``White`` when the noise is
+        fitted), or ``None`` before a fit."""
         return None if self._model is None else self._model.gp.kernel_
 
-    def tell(self, x: Sequence[float] | Sequence[Sequence[float]], y: float | Sequence[float]
-             ) -> None:
+    @property
+    def noise_var(self) -> np.ndarray:
+        """Noise variance of each observation in use, in units of ``y**2``, shape ``(n,)``
+        (the fitted White noise for all when :attr:`noise_source` is ``"fitted"``)."""
+        if self._model is None:
+            return np.zeros(0)
+        return (self._model.alpha - _JITTER + self._model.noise) * self._model.scale**2
+
+    @property
+    def noise_source(self) -> str | None:
+        """``"given"``, ``"replicates"`` or ``"fitted"`` (see the module docstring); ``None``
+        before any observation."""
+        return None if self._model is None else self._source
+
+    def tell(
+        self,
+        x: Sequence[float] | Sequence[Sequence[float]],
+        y: float | Sequence[float],
+        noise_var: float | Sequence[float | None] | None = None,
+    ) -> None:
         """Adds observations and refits the GP hyperparameters (once per call).
+
+        A point may be told more than once (replicates, e.g. one curriculum trained with
+        several seeds); replicates measure the noise when ``noise_var`` is not given.
 
         Args:
             x: one point (``d`` numbers) or a batch (``m`` points; an empty batch is a no-op).
             y: its value (a number) or the batch's ``m`` values; finite.
+            noise_var: the observation noise variance of the value(s), in units of ``y**2``
+                (>= 0): one number for one point, a number or ``m`` numbers for a batch, or
+                ``None`` to estimate it from replicates.
 
         Raises:
             ValueError: if a point has the wrong length, lies outside the bounds, or a value
-                is not finite, or the batch sizes differ.
+                or noise variance is not finite (or negative), or the batch sizes differ.
         """
         d = self.config.dim
         try:
@@ -299,6 +365,7 @@ class CurriculumBO:
         if xs.ndim == 1 and xs.size:
             points = [validate_point(xs, self._box)]
             values: list[Any] = [y]
+            noises: list[Any] = [noise_var]
         elif xs.ndim == 2:
             points = [validate_point(p, self._box, f"x[{i}]") for i, p in enumerate(xs)]
             values = list(y) if isinstance(y, (Sequence, np.ndarray)) else [y]
@@ -307,36 +374,74 @@ class CurriculumBO:
                     f"y must have one value per point of x; got {len(values)} values for "
                     f"{len(points)} points"
                 )
+            noises = (list(noise_var) if isinstance(noise_var, (Sequence, np.ndarray))
+                      else [noise_var] * len(points))
+            if len(noises) != len(points):
+                raise ValueError(
+                    f"noise_var must have one value per point of x; got {len(noises)} for "
+                    f"{len(points)} points"
+                )
         else:
             raise ValueError(
                 f"x must be one point of {d} numbers or a list of such points; got {x!r}"
             )
         for i, v in enumerate(values):
-            if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)) \
-                    or not math.isfinite(float(v)):
+            if not _is_finite(v):
                 name = "y" if xs.ndim == 1 else f"y[{i}]"
                 raise ValueError(f"{name} must be a finite number; got {v!r}")
+        for i, v in enumerate(noises):
+            if v is not None and (not _is_finite(v) or float(v) < 0):
+                name = "noise_var" if xs.ndim == 1 else f"noise_var[{i}]"
+                raise ValueError(f"{name} must be None or a finite number >= 0; got {v!r}")
         self._X.extend(points)
         self._y.extend(float(v) for v in values)
+        self._noise.extend(None if v is None else float(v) for v in noises)
         with threadpool_limits(1):  # GP matrices are tiny: BLAS threads only add contention
             self._model = self._fit()
+
+    def _replicate_variance(self) -> float | None:
+        """Pooled within-point variance of the told values (``None`` without replicates)."""
+        groups: dict[tuple[int, ...], list[float]] = {}
+        for p, v in zip(self._X, self._y):
+            groups.setdefault(tuple(np.rint(p).astype(int).tolist()), []).append(v)
+        dof = sum(len(g) - 1 for g in groups.values())
+        if dof == 0:
+            return None
+        ss = sum(float(np.sum((np.asarray(g) - np.mean(g)) ** 2)) for g in groups.values())
+        return ss / dof
 
     def _fit(self) -> _Model:
         cfg = self.config
         y = np.asarray(self._y)
-        scale = cfg.y_scale if cfg.y_scale is not None else float(np.max(np.abs(y))) or 1.0
+        offset = float(np.mean(y)) if cfg.prior_mean == "mean" else 0.0
+        yc = y - offset
+        scale = cfg.y_scale if cfg.y_scale is not None else float(np.max(np.abs(yc))) or 1.0
         ls = np.asarray(cfg.length_scales)
         ls_bounds: Any = (
             np.column_stack([ls / _LENGTH_SCALE_RANGE, ls * _LENGTH_SCALE_RANGE])
             if cfg.fit_length_scales
             else "fixed"
         )
+        given = np.array([np.nan if v is None else v for v in self._noise], dtype=float)
+        missing = np.isnan(given)
+        self._source = "given"
+        if missing.any():
+            pooled = self._replicate_variance()
+            if pooled is not None:
+                given[missing] = pooled
+                missing[:] = False
+                self._source = "replicates"
+            else:
+                self._source = "fitted"
+        alpha = np.where(missing, 0.0, given) / scale**2 + _JITTER
         kernel = ConstantKernel(1.0, _OUTPUT_SCALE_BOUNDS) * Matern(
             length_scale=ls, length_scale_bounds=ls_bounds, nu=2.5
-        ) + WhiteKernel(cfg.noise, cfg.noise_bounds)
+        )
+        if self._source == "fitted":
+            kernel = kernel + WhiteKernel(cfg.noise, cfg.noise_bounds)
         gp = GaussianProcessRegressor(
             kernel=kernel,
-            alpha=_JITTER,
+            alpha=alpha,
             normalize_y=False,
             n_restarts_optimizer=cfg.gp_restarts,
             random_state=cfg.seed,
@@ -344,8 +449,40 @@ class CurriculumBO:
         with warnings.catch_warnings():
             # Hitting a bound (e.g. the noise floor on a noise-free objective) is expected.
             warnings.simplefilter("ignore", ConvergenceWarning)
-            gp.fit(self.X, y / scale)
-        return _Model(gp, scale)
+            gp.fit(self.X, yc / scale)
+        return _Model(gp, scale, offset, alpha)
+
+    # --------------------------------------------------------------- recommend
+
+    def ranked(self, k: int | None = None) -> list[tuple[Point, float]]:
+        """The distinct told points by posterior mean, highest first, with their means.
+
+        Ties keep the order in which the points were first told.
+
+        Args:
+            k: how many to return (>= 1); default all.
+
+        Raises:
+            ValueError: on an invalid ``k``.
+            RuntimeError: before any observation.
+        """
+        if k is not None and (not is_integer(k) or k < 1):
+            raise ValueError(f"k must be None or an integer >= 1; got {k!r}")
+        if self._model is None:
+            raise RuntimeError("nothing to rank: tell at least one observation first")
+        seen: dict[tuple[int, ...], None] = {}
+        for p in self._X:
+            seen.setdefault(tuple(np.rint(p).astype(int).tolist()), None)
+        points = [list(p) for p in seen]
+        mean, _ = self.posterior(np.array(points, dtype=float))
+        order = sorted(range(len(points)), key=lambda i: (-mean[i], i))
+        return [(points[i], float(mean[i])) for i in order[:k]]
+
+    def recommend(self) -> Point:
+        """The told point with the highest posterior mean (the in-sample best by model
+        prediction, as Ax recommends): on a noisy objective a better pick than the point of
+        the highest observed value, which is the luckiest draw."""
+        return self.ranked(1)[0][0]
 
     # ------------------------------------------------------------- posterior
 
@@ -365,7 +502,8 @@ class CurriculumBO:
         """Posterior mean and standard deviation of the latent function.
 
         Before any ``tell`` this is the prior: mean 0, std ``sqrt(C) * y_scale`` with the
-        initial ``C = 1`` (``y_scale`` 1 when not set).
+        initial ``C = 1`` (``y_scale`` 1 when not set). After, the mean reverts to the prior
+        mean (0, or the mean of the told values) away from the data.
 
         Args:
             X: points, shape ``(m, d)`` or ``(d,)``; need not be integers or inside the box.
@@ -378,7 +516,7 @@ class CurriculumBO:
             s = self.config.y_scale or 1.0
             return np.zeros(len(arr)), np.full(len(arr), s)
         mean, std = self._model.predict(arr)
-        return mean * self._model.scale, std * self._model.scale
+        return mean * self._model.scale + self._model.offset, std * self._model.scale
 
     def ucb(self, X: Any) -> np.ndarray:
         """UCB ``mean + ucb_lambda * std`` at ``X`` (shape ``(m, d)`` or ``(d,)``), units of y."""
@@ -451,11 +589,12 @@ class CurriculumBO:
     def _conditioned(self, base: _Model, fantasies: list[np.ndarray]) -> _Model:
         """``base`` conditioned on fantasies at its posterior mean, hyperparameters kept."""
         F = np.asarray(fantasies, dtype=float)
+        alpha = np.concatenate([base.alpha, np.full(len(F), _JITTER)])
         gp = GaussianProcessRegressor(
-            kernel=base.gp.kernel_, alpha=_JITTER, normalize_y=False, optimizer=None
+            kernel=base.gp.kernel_, alpha=alpha, normalize_y=False, optimizer=None
         )
         gp.fit(np.vstack([self.X, F]), np.concatenate([base.gp.y_train_, base.gp.predict(F)]))
-        return _Model(gp, base.scale)
+        return _Model(gp, base.scale, base.offset, alpha)
 
     def _maximise(self, model: _Model, used: set[tuple[int, ...]], rng: np.random.Generator
                   ) -> Point:
@@ -513,6 +652,12 @@ class CurriculumBO:
         return to_feasible(centre[None, :] + offsets, self._box)
 
 
+def _is_finite(value: Any) -> bool:
+    return (not isinstance(value, bool)
+            and isinstance(value, (int, float, np.floating, np.integer))
+            and math.isfinite(float(value)))
+
+
 @dataclass(frozen=True, eq=False)
 class PosteriorGrid:
     """GP posterior over a 2-D slice of the box, for plotting.
@@ -554,8 +699,8 @@ def posterior_grid(
         optimizer: the optimiser whose GP to read.
         dims: the two distinct coordinates to vary.
         fixed: a full point giving the values of the other coordinates (its values at
-            ``dims`` are ignored); default the best observed point, or the box centre before
-            any observation.
+            ``dims`` are ignored); default the recommended point (highest posterior mean),
+            or the box centre before any observation.
         n: grid points per axis (>= 2).
 
     Returns:
@@ -572,7 +717,7 @@ def posterior_grid(
     if not is_integer(n) or n < 2:
         raise ValueError(f"n (grid points per axis) must be an integer >= 2; got {n!r}")
     if fixed is None:
-        base = (optimizer.X[int(np.argmax(optimizer.y))] if optimizer.n_observations
+        base = (np.asarray(optimizer.recommend(), dtype=float) if optimizer.n_observations
                 else box.mean(axis=1))
     else:
         base = np.asarray(fixed, dtype=float)

@@ -47,6 +47,20 @@ def measure_throughput(cfg: StudyConfig) -> dict[str, float]:
     return {"train_s_per_step": train_s, "env_s_per_step": env_s}
 
 
+def plan_counts(cfg: StudyConfig) -> dict[str, int]:
+    """Training runs and test episodes of each step of a study."""
+    plan, s, e = cfg.seed_plan(), cfg.search, cfg.eval
+    n_final = len(plan.final)
+    per_model = (2 + e.compare_stochastic) * e.test_episodes + 5 * e.bucket_episodes
+    return {
+        "baseline_runs": 2 * n_final,
+        "search_runs": len(plan.first) + (s.n_warmup - 1 + s.n_trials) * len(plan.search),
+        "confirm_runs": s.confirm_top * len(plan.confirm),
+        "bo_runs": n_final,
+        "test_episodes": 3 * n_final * per_model,
+    }
+
+
 def estimate_seconds(cfg: StudyConfig, rates: dict[str, float]) -> dict[str, float]:
     """Wall-clock estimate of each step, from :func:`measure_throughput`'s rates."""
     cores = max(os.cpu_count() or 1, 1)
@@ -55,17 +69,19 @@ def estimate_seconds(cfg: StudyConfig, rates: dict[str, float]) -> dict[str, flo
     # Episodes of the validation runs inside training, stepped with the policy in the loop.
     eval_step = rates["env_s_per_step"] * 1.3
     n_val = cfg.train.episodes / cfg.train.eval_every + 1
+    score = cfg.search.final_eval_episodes if cfg.search.objective == "final_eval" else 0
     run = (cfg.total_timesteps * rates["train_s_per_step"]
-           + n_val * cfg.train.eval_episodes * ep_steps * eval_step)
-    n_seeds = cfg.search.seeds if cfg.search.objective == "mean_seeds" else 1
-    trials = (cfg.search.n_warmup + cfg.search.n_trials) * n_seeds
-    e = cfg.eval
-    per_scheme = (2 + e.compare_stochastic) * e.test_episodes + 5 * e.bucket_episodes
-    evaluation = 3 * per_scheme * ep_steps * eval_step / max(1, min(e.workers, cores))
+           + (n_val * cfg.train.eval_episodes + score) * ep_steps * eval_step)
+    n = plan_counts(cfg)
+    # The search waits for earlier trials (batch): about batch * seeds runs can be in flight.
+    search_par = max(1, min(par, cfg.search.batch * cfg.search.seeds))
+    evaluation = n["test_episodes"] * ep_steps * eval_step / max(1, min(cfg.eval.workers, cores))
     return {
         "training_run": run,
-        "baselines": run * 2 / min(2, par),
-        "search": run * np.ceil(trials / par),
+        "baselines": run * np.ceil(n["baseline_runs"] / par),
+        "search": run * np.ceil(n["search_runs"] / search_par),
+        "confirmation": run * np.ceil(n["confirm_runs"] / par),
+        "bo_runs": run * np.ceil(n["bo_runs"] / par),
         "evaluation": evaluation,
     }
 
@@ -78,28 +94,39 @@ def describe_plan(cfg: StudyConfig, out: Path, measure: bool = True) -> str:
     """A few lines saying what will run, and how long it should take on this machine."""
     setting = get_setting(cfg.setting)
     s, e = cfg.search, cfg.eval
+    p = cfg.seed_plan()
+    n = plan_counts(cfg)
     lines = [
         f"study: setting '{cfg.setting}', preset '{cfg.preset}' -> {out}",
         (f"  each training run: {cfg.total_timesteps:,} timesteps (~{cfg.train.episodes} "
-        f"episodes), {cfg.env.obs_type} observations, {cfg.train.n_envs} envs, "
-        f"validation every {cfg.train.eval_every} episodes"),
-        "  1. PPO-Default on ({turn_rate}, {obstacle_prob})".format(
+         f"episodes), {cfg.env.obs_type} observations, {cfg.train.n_envs} envs, "
+         f"validation every {cfg.train.eval_every} episodes"),
+        (f"  1. baselines: PPO-Default on ({{turn_rate}}, {{obstacle_prob}}) and the manual "
+         f"curriculum {setting.manual_curriculum(cfg.train.episodes).changepoints}, "
+         f"{len(p.final)} seeds each {list(p.final)}").format(
             **default_curriculum(cfg).stages[0].params),
-        (f"  2. manual curriculum, changepoints "
-        f"{setting.manual_curriculum(cfg.train.episodes).changepoints}"),
-        (f"  3. BO search: {s.n_warmup} warm-up + {s.n_trials} trials, {s.parallel} at once "
-        f"({s.executor}), bounds {setting.scaled_bounds(cfg.train.episodes)}"),
-        (f"  4. evaluation: 3 schemes x (easy, hard{', hard stochastic' if e.compare_stochastic else ''}"
-        f": {e.test_episodes} episodes; 5 buckets x {e.bucket_episodes})"),
-        "  5. report.md / report.html with tables and figures",
+        (f"  2. BO search: {s.n_warmup} warm-up + {s.n_trials} trials x {len(p.search)} seeds "
+         f"{list(p.search)} (first warm-up trial: {len(p.first)} seeds), batch {s.batch}, "
+         f"objective {s.objective}; bounds {setting.scaled_bounds(cfg.train.episodes)}"),
+        (f"  3. confirmation: top {s.confirm_top} by GP posterior mean x {len(p.confirm)} fresh "
+         f"seeds {list(p.confirm)}, validation episodes only"),
+        f"  4. BO curriculum: {len(p.final)} fresh seeds {list(p.final)}",
+        (f"  5. test: 3 schemes x {len(p.final)} seeds x (easy, hard"
+         f"{', hard stochastic' if e.compare_stochastic else ''}: {e.test_episodes} episodes; "
+         f"5 levels x {e.bucket_episodes}), model_{e.model}"),
+        (f"  6. report: run-level statistics (rliable) over the {len(p.final)} seeds; "
+         f"{n['baseline_runs'] + n['search_runs'] + n['confirm_runs'] + n['bo_runs']} "
+         f"training runs in all, {s.parallel} at once ({s.executor})"),
     ]
     if measure:
         rates = measure_throughput(cfg)
         est = estimate_seconds(cfg, rates)
-        total = est["baselines"] + est["search"] + est["evaluation"]
+        total = sum(v for k, v in est.items() if k != "training_run")
         lines.append(
             f"  measured {1 / rates['train_s_per_step']:,.0f} training timesteps/s; estimate: "
-            f"baselines {_fmt(est['baselines'])}, search {_fmt(est['search'])}, evaluation "
-            f"{_fmt(est['evaluation'])}: about {_fmt(total)} in all (finished steps are reused)"
+            f"one run {_fmt(est['training_run'])}; baselines {_fmt(est['baselines'])}, search "
+            f"{_fmt(est['search'])}, confirmation {_fmt(est['confirmation'])}, BO runs "
+            f"{_fmt(est['bo_runs'])}, evaluation {_fmt(est['evaluation'])}: about "
+            f"{_fmt(total)} in all (finished steps are reused)"
         )
     return "\n".join(lines)

@@ -1,16 +1,22 @@
 """The paper's whole study, resumable step by step.
 
-``run_study`` trains PPO-Default and the manual curriculum (at once, on the executor), runs
-the BO curriculum search, evaluates the three agents on the same test episodes, and writes the
-report. Each step leaves its results in the study directory and is skipped when they are
-there, so rerunning the same command continues where it stopped::
+``run_study`` trains PPO-Default and the manual curriculum with ``eval.seeds`` fresh training
+seeds each, runs the BO curriculum search (replicated trials), retrains its top candidates
+with fresh seeds to confirm the pick, trains the confirmed BO curriculum with the same fresh
+seeds as the baselines, tests every (scheme, seed) agent on the same test episodes, and writes
+the report with run-level statistics. Each step leaves its results in the study directory and
+is skipped when they are there, so rerunning the same command continues where it stopped::
 
-    STUDY/study.json       the configuration (a different one is refused) and step timings
-    STUDY/default/         PPO-Default training run
-    STUDY/manual/          manual-curriculum training run
-    STUDY/search/          journal.sqlite, trials/, best.json, posterior.npz
-    STUDY/eval/            {scheme}_{set}.csv per-episode results, summary.json, bo_hard.gif
+    STUDY/study.json                 the configuration (a different one is refused), timings
+    STUDY/runs/{scheme}/seed_SS/     final-comparison training runs (default, manual, bo)
+    STUDY/search/                    journal.sqlite, trials/, best.json, posterior.npz
+    STUDY/eval/{scheme}/seed_SS/     {set}.csv per-episode test results
+    STUDY/eval/summary.json          {scheme: {seed: {set: summary}}}; bo_hard.gif
     STUDY/report.md, report.html, figures/
+
+Seeds (:meth:`StudyConfig.seed_plan`): the search, the confirmation and the final comparison
+use disjoint training seeds, all below the evaluation seeds; scores for selection only ever
+see validation episodes, and the test episodes are used once, at the end.
 """
 
 from __future__ import annotations
@@ -26,7 +32,7 @@ from bocurriculum.config import StudyConfig, from_dict
 from bocurriculum.curriculum import DEFAULT_PARAMS, PAPER_EPISODES, Curriculum, get_setting
 from bocurriculum.errors import ConfigError, ResumeError
 from bocurriculum.evaluation import SETTING_SETS, episode_specs, evaluate, summarize, write_csv
-from bocurriculum.study.trial import CurriculumTrial, Reevaluation, curriculum_lr
+from bocurriculum.study.trial import CurriculumTrial, curriculum_lr, model_file
 from bocurriculum.training import ModelPolicy, TrainResult, train
 from bocurriculum.training.run import result_identity, strip_not_results
 from bocurriculum.utils import write_json_atomic
@@ -60,15 +66,29 @@ def default_curriculum(cfg: StudyConfig) -> Curriculum:
     return Curriculum.constant(params, cfg.train.episodes)
 
 
-def _train_baseline(config: dict, scheme: str, run_dir: str) -> dict:
-    """Worker entry point: train one baseline (module level, so it pickles)."""
-    cfg = from_dict(config)
+def scheme_curriculum(cfg: StudyConfig, scheme: str, point: list[int] | None = None
+                      ) -> tuple[Curriculum, float]:
+    """The curriculum and learning rate of a scheme of the final comparison."""
+    setting = get_setting(cfg.setting)
     if scheme == "default":
-        res = train(cfg, default_curriculum(cfg), run_dir, scheme="default", progress=False)
-    else:
-        cur = get_setting(cfg.setting).manual_curriculum(cfg.train.episodes)
-        res = train(cfg, cur, run_dir, learning_rate=curriculum_lr(cfg), scheme="manual",
-                    progress=False)
+        return default_curriculum(cfg), cfg.ppo.learning_rate
+    if scheme == "manual":
+        return setting.manual_curriculum(cfg.train.episodes), curriculum_lr(cfg)
+    if scheme == "bo":
+        if point is None:
+            raise ValueError("the bo scheme needs the changepoints of the chosen curriculum")
+        return setting.curriculum(point, budget=cfg.train.episodes), curriculum_lr(cfg)
+    raise ValueError(f"scheme must be one of {SCHEMES}; got {scheme!r}")
+
+
+def _train_scheme(config: dict, scheme: str, seed: int, run_dir: str,
+                  point: list[int] | None = None) -> dict:
+    """Worker entry point: one (scheme, seed) run of the final comparison (module level, so
+    it pickles)."""
+    cfg = from_dict(config)
+    curriculum, lr = scheme_curriculum(cfg, scheme, point)
+    res = train(cfg, curriculum, run_dir, learning_rate=lr, scheme=scheme, seed=seed,
+                progress=False)
     return {"run_dir": res.run_dir, "wall_seconds": res.wall_seconds}
 
 
@@ -143,22 +163,30 @@ class Study:
         return make_executor(s.executor, s.parallel, s.ray_address or None)
 
     # ------------------------------------------------------------------ steps
-    def baselines(self) -> None:
-        """Train PPO-Default and the manual curriculum (concurrently when parallel > 1)."""
-        todo = [s for s in ("default", "manual") if not (self.dir / s / "summary.json").exists()]
+    def run_dir(self, scheme: str, seed: int) -> Path:
+        """The final-comparison training run of one scheme and seed."""
+        return self.dir / "runs" / scheme / f"seed_{seed:02d}"
+
+    def _train_final(self, schemes: tuple[str, ...], point: list[int] | None = None,
+                     step: str = "baselines") -> None:
+        """Train ``schemes`` x the final seeds, as parallel units on the executor."""
+        seeds = self.cfg.seed_plan().final
+        todo = [(sc, sd) for sc in schemes for sd in seeds
+                if not (self.run_dir(sc, sd) / "summary.json").exists()]
         if not todo:
-            self.say("baselines: done before, reused")
+            self.say(f"{step}: done before, reused")
             return
         from tqdm.auto import tqdm
 
         t0 = time.perf_counter()
-        total = self.cfg.train.episodes * len(todo)
-        bar = tqdm(total=total, desc=f"baselines ({', '.join(todo)})", unit="ep",
+        eps = self.cfg.train.episodes
+        bar = tqdm(total=eps * len(todo),
+                   desc=f"{step} ({', '.join(schemes)} x {len(seeds)} seeds)", unit="ep",
                    disable=not self.progress, dynamic_ncols=True)
         with self._executor() as ex:
-            for scheme in todo:
-                ex.submit(scheme, _train_baseline, self.cfg.to_dict(), scheme,
-                          str(self.dir / scheme))
+            for scheme, seed in todo:
+                ex.submit((scheme, seed), _train_scheme, self.cfg.to_dict(), scheme, seed,
+                          str(self.run_dir(scheme, seed)), point)
             left = set(todo)
             while left:
                 for outcome in ex.wait(timeout=2.0):
@@ -166,17 +194,26 @@ class Study:
                     if not outcome.ok:
                         bar.close()
                         raise RuntimeError(f"training {outcome.key} failed:\n{outcome.value}")
-                done = sum(min(_count_rows(self.dir / s / "episodes.csv"), self.cfg.train.episodes)
-                           for s in todo)
-                bar.n = done
+                bar.n = sum(min(_count_rows(self.run_dir(sc, sd) / "episodes.csv"), eps)
+                            for sc, sd in todo)
                 bar.refresh()
         bar.close()
-        self._timing("baselines", time.perf_counter() - t0)
+        self._timing(step, time.perf_counter() - t0)
+
+    def baselines(self) -> None:
+        """Train PPO-Default and the manual curriculum with every final seed."""
+        self._train_final(("default", "manual"))
+
+    def final_bo(self) -> None:
+        """Train the chosen BO curriculum with every final seed (after the search)."""
+        best = json.loads((self.dir / "search" / "best.json").read_text())
+        self._train_final(("bo",), list(best["point"]), step="bo runs")
 
     def search(self):
-        """The BO curriculum search; writes ``search/best.json`` and ``posterior.npz``."""
+        """The BO curriculum search and the confirmation of its pick; writes
+        ``search/best.json`` and ``posterior.npz``."""
         from bocurriculum.search.journal import Journal
-        from bocurriculum.search.loop import run_search
+        from bocurriculum.search.loop import run_confirmation, run_search, select_confirmed
 
         cfg, s = self.cfg, self.cfg.search
         setting = get_setting(cfg.setting)
@@ -189,43 +226,62 @@ class Study:
         bounds = setting.scaled_bounds(cfg.train.episodes)
         optimizer = self._optimizer(setting, bounds)
         warm = warmup_design(setting, cfg.train.episodes, s.n_warmup)
+        plan = cfg.seed_plan()
         t0 = time.perf_counter()
         objective = CurriculumTrial(cfg.to_dict(), str(sdir))
-        reeval = (Reevaluation(cfg.to_dict(), s.reeval_episodes, str(sdir))
-                  if s.reeval_top_k else None)
+        d = cfg.to_dict()
         with Journal(sdir / "journal.sqlite") as journal, self._executor() as ex:
             result = run_search(
-                objective, optimizer, journal, ex, warm, s.n_trials, parallel=s.parallel,
+                objective, optimizer, journal, ex, warm, s.n_trials, seeds=plan.search,
+                first_seeds=plan.first, batch=s.batch, parallel=s.parallel,
                 max_retries=s.max_retries, progress=self.progress,
-                config={"train": cfg.to_dict()["train"], "ppo": cfg.to_dict()["ppo"],
-                        "env": cfg.to_dict()["env"], "objective": s.objective,
-                        "objective_k": s.objective_k, "seeds": s.seeds},
-                reevaluate=reeval, top_k=max(s.reeval_top_k, 1),
+                config={"train": d["train"], "ppo": d["ppo"], "env": d["env"],
+                        "objective": s.objective, "objective_k": s.objective_k,
+                        "final_eval_episodes": s.final_eval_episodes, "model": cfg.eval.model,
+                        "policy_mode": cfg.eval.policy_mode},
                 status=self._trial_status(objective), files_root=sdir,
             )
-            done = journal.completed()
-        if result.best is None:
-            raise RuntimeError("the search finished without a single successful trial")
+            if result.best is None:
+                raise RuntimeError("the search finished without a single successful trial")
+            ranked = [{"trial": t.id, "point": list(t.point), "posterior_mean": m,
+                       "mean": t.objective, "stderr": t.stderr} for t, m in result.ranked]
+            self._timing("search", time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            chosen = result.best
+            confirmed: list[dict] = []
+            if s.confirm_top:
+                top = [list(t.point) for t, _ in result.ranked[: s.confirm_top]]
+                trials = run_confirmation(
+                    objective, journal, ex, top, plan.confirm, parallel=s.parallel,
+                    max_retries=s.max_retries, progress=self.progress,
+                    status=self._trial_status(objective), files_root=sdir)
+                confirmed = [{"trial": t.id, "point": list(t.point), "mean": t.objective,
+                              "stderr": t.stderr, "values": list(t.values),
+                              "status": t.status} for t in trials]
+                pick = select_confirmed(trials)
+                if pick is None:
+                    raise RuntimeError("every confirmation trial failed; see the journal")
+                chosen = pick
+                self._timing("confirmation", time.perf_counter() - t0)
+            done = [t for t in journal.completed() if t.phase in ("warmup", "bo")]
         self._save_posterior(bounds, setting, done, sdir)
-        best = {"trial": result.best.id, "point": list(result.best.point),
-                "objective": result.best.objective,
-                "run_dir": str(sdir / result.best.artefacts["run_dir"]),
-                "reevaluated": {str(k): v for k, v in result.reevaluated.items()}}
+        best = {"trial": chosen.id, "point": list(chosen.point), "objective": chosen.objective,
+                "stderr": chosen.stderr, "phase": chosen.phase,
+                "recommended": ranked[0], "ranked": ranked, "confirmed": confirmed,
+                "rule": ("best confirmed mean among the top "
+                         f"{s.confirm_top} by GP posterior mean" if s.confirm_top else
+                         "highest GP posterior mean among the told points")}
         write_json_atomic(best_path, best)
-        self._timing("search", time.perf_counter() - t0)
         return best
 
     def _trial_status(self, objective: CurriculumTrial):
-        """Episodes done by each running trial, for the search's progress bar."""
-        s = self.cfg.search
-        budget = self.cfg.train.episodes * (s.seeds if s.objective == "mean_seeds" else 1)
+        """Episodes done by each running run, for the search's progress bar."""
+        budget = self.cfg.train.episodes
 
-        def status(ids: list[int]) -> str:
-            parts = []
-            for i in ids:
-                done = sum(_count_rows(p) for p in objective.trial_dir(i).glob("**/episodes.csv"))
-                parts.append(f"#{i} {done}/{budget} ep")
-            return ", ".join(parts)
+        def status(keys: list[tuple[int, int]]) -> str:
+            return ", ".join(
+                f"#{i}/s{sd} {_count_rows(objective.run_dir(i, sd) / 'episodes.csv')}/{budget}"
+                for i, sd in keys)
 
         return status
 
@@ -234,76 +290,82 @@ class Study:
         from bocurriculum.search.optimizer import CurriculumBO
 
         s = self.cfg.search
+        lam = setting.ucb_lambda if s.ucb_lambda is None else s.ucb_lambda
         return CurriculumBO(
             bounds, setting.scaled_length_scales(self.cfg.train.episodes),
-            ucb_lambda=s.ucb_lambda or setting.ucb_lambda, seed=self.cfg.train.seed,
-            fit_length_scales=s.fit_length_scales,
+            ucb_lambda=lam, seed=self.cfg.train.seed,
+            fit_length_scales=s.fit_length_scales, prior_mean=s.prior_mean,
         )
 
     def _save_posterior(self, bounds, setting, done, sdir: Path, n: int = 40) -> None:
         """GP posterior over each pair of changepoints (the others at the best point)."""
+        from bocurriculum.search.loop import fit_optimizer
         from bocurriculum.search.optimizer import posterior_grid
 
-        opt = self._optimizer(setting, bounds)
+        opt = fit_optimizer(self._optimizer(setting, bounds), done)
         X = np.array([t.point for t in done], dtype=float)
         y = np.array([t.objective for t in done], dtype=float)
-        opt.tell(X.tolist(), y.tolist())
-        arrays = {"X": X, "y": y, "bounds": np.array(bounds, dtype=float)}
+        arrays = {"X": X, "y": y, "bounds": np.array(bounds, dtype=float),
+                  "noise_var": opt.noise_var}
         d = len(bounds)
         for i in range(d):
             for j in range(i + 1, d):
-                g = posterior_grid(opt, (i, j), n=n)  # others fixed at the best observed point
+                g = posterior_grid(opt, (i, j), n=n)  # others fixed at the recommended point
                 arrays[f"mean_{i}{j}"] = g.mean
                 arrays[f"std_{i}{j}"] = g.std
                 arrays[f"grid_{i}{j}_i"] = g.axis_i
                 arrays[f"grid_{i}{j}_j"] = g.axis_j
         np.savez(sdir / "posterior.npz", **arrays)
 
-    def _model(self, scheme: str) -> str:
-        run_dir = (self.dir / scheme) if scheme != "bo" else Path(
-            json.loads((self.dir / "search" / "best.json").read_text())["run_dir"])
+    def _model(self, scheme: str, seed: int) -> str:
+        run_dir = self.run_dir(scheme, seed)
         TrainResult.load(run_dir)  # the run finished (raises if its summary is missing)
-        return str(run_dir / "model_best.zip")
+        return str(run_dir / model_file(self.cfg))
 
-    def evaluation_jobs(self) -> list[tuple[str, str, str, int]]:
-        """``(scheme, set name, file label, episodes)`` of the final evaluation."""
+    def evaluation_jobs(self) -> list[tuple[str, int, str, str, int]]:
+        """``(scheme, seed, set name, file label, episodes)`` of the final evaluation."""
         e, sets = self.cfg.eval, self.sets
         jobs = []
         for scheme in SCHEMES:
-            jobs.append((scheme, sets.easy, "easy", e.test_episodes))
-            jobs.append((scheme, sets.hard, "hard", e.test_episodes))
-            if e.compare_stochastic:
-                jobs.append((scheme, sets.hard, "hard_stochastic", e.test_episodes))
-            for i, b in enumerate(sets.buckets):
-                jobs.append((scheme, b, f"bucket{i + 1}", e.bucket_episodes))
+            for seed in self.cfg.seed_plan().final:
+                jobs.append((scheme, seed, sets.hard, "hard", e.test_episodes))
+                jobs.append((scheme, seed, sets.easy, "easy", e.test_episodes))
+                if e.compare_stochastic:
+                    jobs.append((scheme, seed, sets.hard, "hard_stochastic", e.test_episodes))
+                for i, b in enumerate(sets.buckets):
+                    jobs.append((scheme, seed, b, f"bucket{i + 1}", e.bucket_episodes))
         return jobs
 
     def evaluate(self) -> dict:
-        """Every scheme on the same test episodes; per-episode CSVs and ``summary.json``."""
+        """Every (scheme, seed) agent on the same test episodes; per-episode CSVs and
+        ``summary.json`` (``{scheme: {seed: {label: summary}}}``)."""
         from tqdm.auto import tqdm
 
         edir = self.dir / "eval"
         edir.mkdir(exist_ok=True)
         summary_path = edir / "summary.json"
         summary = json.loads(summary_path.read_text()) if summary_path.exists() else {}
-        jobs = [j for j in self.evaluation_jobs() if j[2] not in summary.get(j[0], {})]
+        jobs = [j for j in self.evaluation_jobs()
+                if j[3] not in summary.get(j[0], {}).get(str(j[1]), {})]
         if not jobs:
             self.say("evaluation: done before, reused")
             return summary
         t0 = time.perf_counter()
-        bar = tqdm(total=sum(j[3] for j in jobs), desc="evaluate", unit="ep",
+        bar = tqdm(total=sum(j[4] for j in jobs), desc="evaluate", unit="ep",
                    disable=not self.progress, dynamic_ncols=True)
         e = self.cfg.eval
-        for scheme, set_name, label, n in jobs:
-            bar.set_postfix_str(f"{scheme} {label}")
+        for scheme, seed, set_name, label, n in jobs:
+            bar.set_postfix_str(f"{scheme} seed {seed} {label}")
             mode = "stochastic" if label == "hard_stochastic" else e.policy_mode
             specs = episode_specs(set_name, n, "test")
-            results = evaluate(specs, ModelPolicy(path=self._model(scheme), mode=mode),
+            results = evaluate(specs, ModelPolicy(path=self._model(scheme, seed), mode=mode),
                                self.cfg.env.kwargs(), workers=e.workers, batch_size=e.batch_size,
                                progress=bar.update)
-            write_csv(results, edir / f"{scheme}_{label}.csv")
-            summary.setdefault(scheme, {})[label] = {"set": set_name, "mode": mode,
-                                                     **summarize(results)}
+            out = edir / scheme / f"seed_{seed:02d}"
+            out.mkdir(parents=True, exist_ok=True)
+            write_csv(results, out / f"{label}.csv")
+            summary.setdefault(scheme, {}).setdefault(str(seed), {})[label] = {
+                "set": set_name, "mode": mode, **summarize(results)}
             write_json_atomic(summary_path, summary)  # after each job: a kill loses one job at most
         bar.close()
         self._timing("evaluation", time.perf_counter() - t0)
@@ -323,7 +385,8 @@ class Study:
         env = gym.make(ENV_ID, **self.cfg.env.kwargs(), render_mode="rgb_array")
         obs, _ = env.reset(seed=spec.seed, options={"turn_rate": spec.turn_rate,
                                                     "obstacle_prob": spec.obstacle_prob})
-        act = ModelPolicy(path=self._model("bo"), mode=self.cfg.eval.policy_mode)([env],
+        seed0 = self.cfg.seed_plan().final[0]
+        act = ModelPolicy(path=self._model("bo", seed0), mode=self.cfg.eval.policy_mode)([env],
                                                                                    [spec.seed])
         frames = []
         for t in range(max_frames * 2):
@@ -350,6 +413,7 @@ def run_study(cfg: StudyConfig, out: str | Path, progress: bool = True) -> Path:
     study.open()
     study.baselines()
     study.search()
+    study.final_bo()
     study.evaluate()
     try:
         study.video()

@@ -1,9 +1,13 @@
-"""One BO trial: train PPO with the curriculum of a changepoint vector, return its objective.
+"""One run of a search trial: train PPO with the curriculum of a changepoint vector and one
+training seed, and score it.
 
 This is the only place where the search meets RL: :class:`CurriculumTrial` is the picklable
-``objective(point, trial_id, attempt)`` handed to :func:`bocurriculum.search.loop.run_search`.
-Each trial trains in ``SEARCH/trials/trial_NNN`` (one subdirectory per seed for
-``mean_seeds``); an interrupted attempt resumes from the checkpoints there.
+``objective(point, trial_id, seed, attempt)`` handed to
+:func:`bocurriculum.search.loop.run_search` (and to the confirmation). Each run trains in
+``SEARCH/trials/trial_NNN/seed_SS``; an interrupted attempt resumes from the checkpoints there.
+
+Scores only ever see validation episodes (:func:`validation_specs` refuses anything else):
+test seeds never reach the search, the selection or the confirmation.
 """
 
 from __future__ import annotations
@@ -15,20 +19,25 @@ import numpy as np
 
 from bocurriculum.config import StudyConfig, from_dict
 from bocurriculum.curriculum import get_setting
-from bocurriculum.evaluation import SETTING_SETS, episode_specs, evaluate, summarize
+from bocurriculum.evaluation import SETTING_SETS, EpisodeSpec, episode_specs, evaluate, summarize
+from bocurriculum.evaluation.sets import SPLIT_SIZE, VALIDATION_SEED_BASE
 from bocurriculum.training import ModelPolicy, TrainResult, train
 
-# Validation episodes of the final-evaluation objective and of re-evaluations: offsets that
-# never meet the periodic validation episodes (offset 0) nor each other.
+# Validation episodes of the final-evaluation objective: an offset that never meets the
+# periodic validation episodes (offset 0).
 FINAL_EVAL_OFFSET = 100_000
-# What a trial sends back to the driver: enough to evaluate it and to report on it.
+# What a run sends back to the driver: enough to evaluate it and to report on it.
 SHIPPED_FILES = ("model_best.zip", "model_final.zip", "summary.json", "config.json",
                  "curriculum.json", "episodes.csv", "evaluations.csv", "switches.json")
-REEVAL_OFFSET = 200_000
 
 
 def curriculum_lr(cfg: StudyConfig) -> float:
     return cfg.ppo.curriculum_learning_rate or get_setting(cfg.setting).learning_rate
+
+
+def model_file(cfg: StudyConfig) -> str:
+    """The model file that is scored and tested (one rule for both: ``eval.model``)."""
+    return f"model_{cfg.eval.model}.zip"
 
 
 def objective_from(result: TrainResult, kind: str, k: int) -> float:
@@ -36,7 +45,37 @@ def objective_from(result: TrainResult, kind: str, k: int) -> float:
     last = result.validation_means()[-k:]
     if not last:
         raise RuntimeError(f"{result.run_dir}: no validation evaluations to score")
-    return float(np.max(last) if kind in ("max_last", "mean_seeds") else np.mean(last))
+    return float(np.max(last) if kind == "max_last" else np.mean(last))
+
+
+def validation_specs(set_name: str, n: int, offset: int) -> list[EpisodeSpec]:
+    """Validation episodes for scoring, with a guard: a spec outside the validation seeds
+    (a test seed, say) raises instead of reaching model selection."""
+    specs = episode_specs(set_name, n, "validation", offset)
+    check_validation_only(specs)
+    return specs
+
+
+def check_validation_only(specs: list[EpisodeSpec]) -> None:
+    """Raises ``ValueError`` if any episode is not on a validation seed."""
+    bad = [s.seed for s in specs
+           if not VALIDATION_SEED_BASE <= s.seed < VALIDATION_SEED_BASE + SPLIT_SIZE]
+    if bad:
+        raise ValueError(
+            f"selection and confirmation may only score validation episodes (seeds in "
+            f"[{VALIDATION_SEED_BASE}, {VALIDATION_SEED_BASE + SPLIT_SIZE})); got seeds {bad[:5]}"
+        )
+
+
+def score_run(cfg: StudyConfig, result: TrainResult, run_dir: Path) -> float:
+    """The search objective of one finished training run (validation episodes only)."""
+    s = cfg.search
+    if s.objective == "final_eval":
+        specs = validation_specs(SETTING_SETS[cfg.setting].hard, s.final_eval_episodes,
+                                 FINAL_EVAL_OFFSET)
+        policy = ModelPolicy(path=run_dir / model_file(cfg), mode=cfg.eval.policy_mode)
+        return float(summarize(evaluate(specs, policy, cfg.env.kwargs()))["return_mean"])
+    return objective_from(result, s.objective, s.objective_k)
 
 
 @dataclass(frozen=True)
@@ -49,61 +88,30 @@ class CurriculumTrial:
     def trial_dir(self, trial_id: int) -> Path:
         return Path(self.search_dir) / "trials" / f"trial_{trial_id:03d}"
 
-    def __call__(self, point: list[int], trial_id: int, attempt: int) -> dict:
+    def run_dir(self, trial_id: int, seed: int) -> Path:
+        return self.trial_dir(trial_id) / f"seed_{seed:02d}"
+
+    def __call__(self, point: list[int], trial_id: int, seed: int, attempt: int) -> dict:
         cfg = from_dict(self.config)
-        s = cfg.search
         curriculum = get_setting(cfg.setting).curriculum(point, budget=cfg.train.episodes)
-        seeds = [cfg.train.seed + i for i in range(s.seeds if s.objective == "mean_seeds" else 1)]
-        results, run_dirs = [], []
-        for seed in seeds:
-            run_dir = self.trial_dir(trial_id)
-            if len(seeds) > 1:
-                run_dir = run_dir / f"seed{seed}"
-            run_dirs.append(run_dir)
-            results.append(train(cfg, curriculum, run_dir, learning_rate=curriculum_lr(cfg),
-                                 scheme=f"bo-trial-{trial_id}", seed=seed, progress=False))
-        if s.objective == "final_eval":
-            specs = episode_specs(SETTING_SETS[cfg.setting].hard, s.final_eval_episodes,
-                                  "validation", FINAL_EVAL_OFFSET)
-            policy = ModelPolicy(path=run_dirs[0] / "model_final.zip", mode=cfg.eval.policy_mode)
-            value = summarize(evaluate(specs, policy, cfg.env.kwargs()))["return_mean"]
-        else:
-            value = float(np.mean([objective_from(r, s.objective, s.objective_k) for r in results]))
+        run_dir = self.run_dir(trial_id, seed)
+        result = train(cfg, curriculum, run_dir, learning_rate=curriculum_lr(cfg),
+                       scheme=f"bo-trial-{trial_id}", seed=seed, progress=False)
+        value = score_run(cfg, result, run_dir)
         # The directories computed here, not the ones stored in a summary: a study resumed
         # from another working directory stores other (equivalent) strings.
         root = Path(self.search_dir)
-        run = run_dirs[0].relative_to(root)
+        run = run_dir.relative_to(root)
         files = {}  # the results themselves travel back, for drivers on another machine
-        for d in run_dirs:
-            for name in SHIPPED_FILES:
-                path = d / name
-                if path.exists():
-                    files[str(path.relative_to(root))] = path.read_bytes()
+        for name in SHIPPED_FILES:
+            path = run_dir / name
+            if path.exists():
+                files[str(path.relative_to(root))] = path.read_bytes()
         return {
             "objective": value,
-            "validation": [r.validation_means() for r in results],
-            "wall_seconds": sum(r.wall_seconds for r in results),
+            "validation": result.validation_means(),
+            "wall_seconds": result.wall_seconds,
             # Paths relative to the search directory: valid on the driver and on workers.
-            "artefacts": {"run_dir": str(run), "best_model": str(run / "model_best.zip"),
-                          "final_model": str(run / "model_final.zip")},
+            "artefacts": {"run_dir": str(run), "model": str(run / model_file(cfg))},
             "files": files,
         }
-
-
-@dataclass(frozen=True)
-class Reevaluation:
-    """Scores a finished trial's best model on fresh validation episodes (top-k re-check)."""
-
-    config: dict
-    episodes: int
-    search_dir: str
-
-    def __call__(self, trial) -> float:
-        cfg = from_dict(self.config)
-        specs = episode_specs(SETTING_SETS[cfg.setting].hard, self.episodes, "validation",
-                              REEVAL_OFFSET)
-        policy = ModelPolicy(path=Path(self.search_dir) / trial.artefacts["best_model"],
-                             mode=cfg.eval.policy_mode)
-        return summarize(evaluate(specs, policy, cfg.env.kwargs(), workers=cfg.eval.workers))[
-            "return_mean"
-        ]

@@ -109,6 +109,21 @@ NOT_RESULTS = (("search", "parallel"), ("search", "executor"), ("search", "ray_a
                ("train", "torch_threads"))
 
 
+def track_seed_base(seed: int, resumed: int, n_envs: int) -> int:
+    """First track seed of the training envs of ``seed`` after ``resumed`` resumes (env
+    ``i`` gets this + ``i``).
+
+    A first run uses ``seed * 10_000``, as always. Each resume draws a new base from
+    ``SeedSequence([seed, resumed])``, so the tracks never repeat a previous segment's (the
+    old ``resumed % 10`` scheme repeated after 10 resumes). Every base stays below
+    1,000,000 - ``n_envs``, so training tracks never reach the test and validation seeds.
+    """
+    if resumed == 0:
+        return seed * 10_000
+    state = np.random.SeedSequence([seed, resumed]).generate_state(1, np.uint64)[0]
+    return int(state % np.uint64(1_000_000 - n_envs))
+
+
 def make_env(config: StudyConfig, schedule: CurriculumSchedule):
     """The training env stack: the racing env, driven by the curriculum schedule."""
     params = schedule.curriculum.params_at(0)
@@ -358,8 +373,7 @@ def train(
         )
     # After SB3's set_random_seed (which seeds the envs with seed + rank): track seeds of
     # their own per training seed, fresh after each resume so it does not replay its tracks.
-    # seed < 100 (validated), so these stay below the test and validation seeds (>= 1e6).
-    venv.seed(seed * 10_000 + 1_000 * (run.resumed % 10))
+    venv.seed(track_seed_base(seed, run.resumed, config.train.n_envs))
     run.open_logs()
     run._t0 = time.perf_counter()
     try:
