@@ -1,10 +1,13 @@
 # Two entry points: `make demo` (the main job) and `make test` (the test suite).
-# Each creates .venv if needed. The CPU build of PyTorch is installed first where no torch is
-# present, so pip never pulls a multi-GB CUDA build; a user's own torch (e.g. CUDA) is kept.
+# Each creates .venv if needed. Where no torch is present, torch itself is asked of the PyTorch
+# CPU wheel index first (so pip never pulls a multi-GB CUDA build), then of the default index;
+# its dependencies come from the default index. A torch already in .venv (e.g. a CUDA build
+# the user installed) satisfies the second line and is kept.
 PYTHON ?= python3
 VENV ?= .venv
 PY := $(VENV)/bin/python
 TORCH_CPU_VERSION ?= 2.13.0
+TORCH_INDEX ?= https://download.pytorch.org/whl/cpu
 PRESET ?= quick
 SETTING ?= both
 OUT ?= runs/$(SETTING)-$(PRESET)
@@ -14,8 +17,11 @@ OUT ?= runs/$(SETTING)-$(PRESET)
 $(VENV)/.installed: pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -c "import torch" 2>/dev/null || $(PY) -m pip install -q torch==$(TORCH_CPU_VERSION) \
-	  || $(PY) -m pip install -q torch==$(TORCH_CPU_VERSION) --index-url https://download.pytorch.org/whl/cpu
+	$(PY) -c "import torch" 2>/dev/null \
+	  || $(PY) -m pip install -q --no-deps --retries 0 --timeout 15 torch==$(TORCH_CPU_VERSION) \
+	       --index-url $(TORCH_INDEX) \
+	  || echo "the PyTorch CPU index did not answer: torch comes from the default index"
+	$(PY) -m pip install -q torch==$(TORCH_CPU_VERSION)
 	$(PY) -m pip install -q -e ".[dev]"
 	touch $@
 

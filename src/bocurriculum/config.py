@@ -264,11 +264,12 @@ class StudyConfig:
         plan = self.seed_plan()
         if plan.final[-1] >= 100:
             raise ConfigError(
-                f"the training seeds of this study run from train.seed = {self.train.seed} to "
-                f"{plan.final[-1]} (search {len(plan.first)}, confirmation "
-                f"{self.search.confirm_seeds}, final comparison {self.eval.seeds}); they must "
-                "stay below 100 (training tracks stay below the evaluation seeds): use fewer "
-                "seeds or a smaller train.seed"
+                f"training seeds must stay below 100 (training tracks stay below the "
+                f"evaluation seeds); train.seed = {self.train.seed} plus the search's "
+                f"{len(plan.first)} (search.seeds = {self.search.seeds}, search.noise_seeds = "
+                f"{self.search.noise_seeds}), search.confirm_seeds = "
+                f"{self.search.confirm_seeds} and eval.seeds = {self.eval.seeds} reach "
+                f"{plan.final[-1]}: use fewer seeds or a smaller train.seed"
             )
 
     def seed_plan(self) -> SeedPlan:

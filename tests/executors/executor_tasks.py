@@ -54,10 +54,22 @@ class KillFirstAttempt:
     def __init__(self, root: str, trial: int) -> None:
         self.root, self.trial = root, trial
 
-    def __call__(self, point: list[int], trial_id: int, attempt: int) -> dict:
+    def __call__(self, point: list[int], trial_id: int, seed: int, attempt: int) -> dict:
         if trial_id == self.trial:
             kill_self_once(str(Path(self.root) / f"killed-{trial_id}"), 0)
         return {"objective": -float(sum((p - 200) ** 2 for p in point)), "pid": os.getpid()}
+
+
+def noisy_value(point: list[int], trial_id: int, seed: int, attempt: int) -> dict:
+    """A noisy quadratic whose value is fixed by (point, seed); early runs sleep a little
+    so that finish orders differ between executors."""
+    import numpy as np
+
+    rng = np.random.default_rng([seed, *point])
+    if trial_id <= 2 and seed == 0:
+        time.sleep(0.5)
+    return {"objective": -float(sum((p - 200) ** 2 for p in point)) / 10.0
+            + float(rng.normal(0.0, 20.0))}
 
 
 def write_pid_and_sleep(path: str, seconds: float) -> None:

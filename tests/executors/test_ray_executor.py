@@ -52,6 +52,34 @@ def test_search_survives_a_worker_killed_by_sigkill(ray_executor, tmp_path):
     assert result.n_done == 3
 
 
+def _snapshot(journal):
+    return [(t.id, t.phase, t.point, t.seeds, t.status, t.objective, t.values)
+            for t in journal.trials()]
+
+
+def test_ray_and_local_searches_write_the_same_journal(ray_executor, tmp_path):
+    """Same config, Ray with 2 workers and local with 1: the same trials and values."""
+    from bocurriculum.search import CurriculumBO, Journal, run_search
+
+    bounds = [[150, 250], [330, 450], [730, 830]]
+    warm = [[160, 342, 740], [200, 390, 780], [240, 438, 820]]
+    snaps = []
+    for name, make in (("ray", lambda: ray_executor), ("local", lambda: make_executor("local", 1))):
+        executor = make()
+        try:
+            with Journal(tmp_path / f"{name}.sqlite") as journal:
+                run_search(tasks.noisy_value, CurriculumBO(bounds, [19.9, 26.5, 21.15],
+                                                           n_restarts=5, n_candidates=200),
+                           journal, executor, warm, 2, seeds=(0, 1), batch=2,
+                           progress=False, poll_s=0.1)
+                snaps.append(_snapshot(journal))
+        finally:
+            if name == "local":
+                executor.shutdown()
+    assert len(snaps[0]) == 5 and all(row[4] == "done" for row in snaps[0])
+    assert snaps[0] == snaps[1]
+
+
 def test_missing_ray_names_the_extra(monkeypatch):
     monkeypatch.setitem(sys.modules, "ray", None)
     from bocurriculum.executors.ray import RayExecutor

@@ -1,4 +1,5 @@
-"""build_report on a synthetic study: every file written, tables present, PNGs valid."""
+"""build_report on a synthetic study: every file written, tables present, PNGs valid, the
+run-level verdicts follow the per-seed results."""
 
 from __future__ import annotations
 
@@ -9,12 +10,15 @@ import shutil
 import matplotlib.image as mpimg
 import numpy as np
 import pytest
-from fake_study import make_study
+from fake_study import BEST_POINT, BEST_TRIAL, FINAL, N_TEST, make_study
 
 from bocurriculum.errors import BocurriculumError
 from bocurriculum.report import build_report, load_study
+from bocurriculum.report.build import run_matrices, validation_curves
 
-FIGURES = ("tracks", "training", "validation", "buckets", "bo_progress", "posterior")
+FIGURES = ("tracks", "training", "validation", "buckets", "bo_progress", "posterior",
+           "profile", "sample_efficiency")
+RUN_SECTION = "## Schemes compared over training seeds"
 
 
 def _valid_png(path):
@@ -24,6 +28,19 @@ def _valid_png(path):
     assert np.ptp(image[..., :3]) > 0  # not a blank canvas
 
 
+def _section(md: str, heading: str) -> str:
+    start = md.index(heading)
+    end = md.find("\n## ", start + len(heading))
+    return md[start:] if end < 0 else md[start:end]
+
+
+def _row(section: str, label: str) -> list[str]:
+    """The cells of the table row that starts with ``label``."""
+    lines = [ln for ln in section.splitlines() if ln.startswith(f"| {label} |")]
+    assert len(lines) == 1, (label, lines)
+    return [c.strip() for c in lines[0].strip("|").split("|")]
+
+
 def test_build_report_writes_everything(study_dir, built):
     assert {f"figures/{n}.png" for n in FIGURES} | {"report.md", "report.html"} <= set(built)
     for key, path in built.items():
@@ -31,18 +48,70 @@ def test_build_report_writes_everything(study_dir, built):
     for name in FIGURES:
         _valid_png(built[f"figures/{name}.png"])
     md = built["report.md"].read_text()
-    for heading in ("## What ran", "## Table I: test results", "## Table II: curricula",
-                    "## Paired differences between schemes", "## BO trials", "## Figures"):
-        assert heading in md
+    headings = ["## What ran", RUN_SECTION, "## Table I: test results", "## Table II: curricula",
+                "## Paired differences between one network per scheme",
+                "### Does the paper's ordering hold?", "## Search and confirmation trials",
+                "## Figures"]
+    positions = [md.index(h) for h in headings]
+    assert positions == sorted(positions)  # in this order
     assert "| BO curriculum | Hard | paper | 500 | 696 ± 113 |" in md  # Table I with the paper
+    # Table I pools the episodes of every seed's agent
+    assert f"| BO curriculum | Hard | this run | {N_TEST * len(FINAL)} |" in md
     assert "| [0.31, 0.05] | 0-23 | 0-20 | 0-197 | 0-160 |" in md  # Table II
     assert re.search(r"\| Hard \| BO curriculum − Manual curriculum \| 40 \| \+\d", md)
     assert "Level 5 [0.71, 0.13]" in md  # per-bucket differences
-    assert "| 4 | bo | [20, 45, 90] | – | failed |" in md  # every trial, failed ones too
-    assert "BO ≥ manual > default holds in this run" in md  # fake data: BO > manual > default
+    # every trial, failed and confirmation ones too, with their seeds
+    assert "| 4 | bo | [20, 45, 90] | 0 | – | failed |" in md
+    assert "| 1 | warmup | [19, 40, 88] | 0,1 | 310.0 ± 10.0 | done |" in md
+    assert re.search(rf"\| {BEST_TRIAL} \| confirm \| \[21, 50, 92\] \| 2 \| 395.0 .*chosen \|", md)
+    assert "Chosen: [21, 50, 92]" in md and "best confirmed mean" in md
     for name in FIGURES:
         assert f"](figures/{name}.png)" in md
-    assert "| default | 11 | 0:00:11 |" in md  # timings
+    assert "| baselines | 23 | 0:00:23 |" in md  # timings
+    assert "| BO curriculum | bo/seed_03 |" in md  # runs: the first final seed
+
+
+def test_one_network_table_is_labelled_as_a_claim_about_networks(built):
+    md = built["report.md"].read_text()
+    paired = _section(md, "## Paired differences between one network per scheme")
+    assert "not the curricula" in paired
+    assert "BO ≥ manual > default holds for these networks" in paired
+    assert "a claim about these networks, not about curricula" in paired
+
+
+def test_run_level_table_says_higher_when_bo_seeds_beat_the_others(built):
+    section = _section(built["report.md"].read_text(), RUN_SECTION)
+    for label in ("PPO-Default", "Manual curriculum"):
+        cells = _row(section, label)
+        assert cells[1] == str(len(FINAL))  # seeds
+        assert cells[4] == "1.00 [1.00, 1.00]"  # every BO seed beats every seed of it
+        diff = re.fullmatch(r"(-?[\d.]+) \[(-?[\d.]+), (-?[\d.]+)\]", cells[5])
+        assert diff and 0 < float(diff[2]) < float(diff[1]) < float(diff[3])
+        assert cells[6] == "higher (over training seeds: a claim about curricula)"
+        assert (f"BO curriculum vs {label}: higher (over training seeds: a claim about "
+                "curricula); P(BO > it) = 1.00 [1.00, 1.00], higher.") in section
+    bo = _row(section, "BO curriculum")
+    assert bo[1] == str(len(FINAL)) and bo[4:] == ["", "", ""]  # the reference row
+    assert "![Performance profile](figures/profile.png)" in section
+    assert "![Sample efficiency](figures/sample_efficiency.png)" in section
+
+
+def test_run_level_table_is_not_resolved_when_the_seeds_overlap(tmp_path):
+    root = make_study(tmp_path / "overlap", layout="overlapping")
+    out = build_report(root, n_boot=300, track_seeds=())
+    md = out["report.md"].read_text()
+    section = _section(md, RUN_SECTION)
+    for label in ("PPO-Default", "Manual curriculum"):
+        cells = _row(section, label)
+        assert cells[6].startswith("not resolved (the 95% interval holds 0; over training seeds")
+        lo, hi = (float(v) for v in re.search(r"\[(-?[\d.]+), (-?[\d.]+)\]", cells[5]).groups())
+        assert lo < 0 < hi
+        assert f"BO curriculum vs {label}: not resolved" in section
+    assert "higher (over training seeds" not in md
+    # The first seed's networks are still ordered: the two claims differ, and both are said.
+    assert "BO ≥ manual > default holds for these networks" in md
+    for name in ("profile", "sample_efficiency"):
+        _valid_png(out[f"figures/{name}.png"])
 
 
 def test_html_is_self_contained_with_the_same_content(built):
@@ -52,7 +121,8 @@ def test_html_is_self_contained_with_the_same_content(built):
     assert len(images) == len(FIGURES)
     assert all(base64.b64decode(i)[:8] == b"\x89PNG\r\n\x1a\n" for i in images)
     assert "figures/" not in html  # no links to files outside the page
-    for text in ("Table I: test results", "696 ± 113", "BO ≥ manual &gt; default holds"):
+    for text in ("Table I: test results", "696 ± 113", "Schemes compared over training seeds",
+                 "BO ≥ manual &gt; default holds for these networks"):
         assert text in html
 
 
@@ -67,11 +137,14 @@ def test_missing_bo_is_tolerated(tmp_path):
     root = make_study(tmp_path / "nobo", bo=False)
     out = build_report(root, n_boot=200, track_seeds=())
     assert {"figures/training.png", "figures/validation.png", "figures/buckets.png"} <= set(out)
-    assert not {"figures/bo_progress.png", "figures/posterior.png", "figures/tracks.png"} & set(out)
+    assert not {"figures/bo_progress.png", "figures/posterior.png", "figures/tracks.png",
+                "figures/profile.png", "figures/sample_efficiency.png"} & set(out)
     md = out["report.md"].read_text()
     assert "No BO trials yet." in md
     assert "cannot be checked" in md  # no BO results: the ordering is not claimed
+    assert "Not enough per-seed test results yet" in _section(md, RUN_SECTION)
     assert "## Missing pieces" in md and "BO search has not run" in md
+    assert "no bo training runs (runs/bo/seed_*)" in md
     assert "| [0.31, 0.05] | 0-23 | – | 0-197 | 0-160 |" in md
     _valid_png(out["figures/training.png"])
 
@@ -81,6 +154,7 @@ def test_only_training_runs_is_tolerated(tmp_path):
     out = build_report(root, n_boot=200, track_seeds=())
     md = out["report.md"].read_text()
     assert "No evaluation results yet" in md and "figures/buckets.png" not in out
+    assert "Not enough per-seed test results yet" in md
     assert out["report.html"].exists()
 
 
@@ -107,8 +181,33 @@ def test_load_study_reads_the_pieces(study_dir):
     study = load_study(study_dir)
     assert study.setting == "both"
     assert set(study.runs) == {"default", "manual", "bo"}
-    assert study.runs["bo"].curriculum.changepoints == [21, 50, 92]
-    assert [t.id for t in study.trials] == [1, 2, 3, 4, 5]
-    assert study.best["trial"] == 3
+    assert {sc: sorted(v) for sc, v in study.seed_runs.items()} == {
+        sc: list(FINAL) for sc in ("default", "manual", "bo")}
+    for scheme, run in study.runs.items():  # runs: the first seed of each scheme
+        assert run.path == study_dir / "runs" / scheme / f"seed_{FINAL[0]:02d}"
+    assert study.runs["bo"].curriculum.changepoints == list(BEST_POINT)
+    assert [t.id for t in study.trials] == [1, 2, 3, 4, 5, 6, 7]
+    assert [t.phase for t in study.trials].count("confirm") == 2
+    assert study.trials[0].seeds == (0, 1)
+    assert study.best["trial"] == BEST_TRIAL and study.best["point"] == list(BEST_POINT)
     assert {"mean_01", "std_12", "grid_01_i", "X", "y"} <= set(study.posterior)
-    assert len(study.eval_episodes[("bo", "hard")]) == 40
+    # per seed, one network, pooled
+    assert sorted(study.eval_runs[("bo", "hard")]) == list(FINAL)
+    assert study.eval_episodes[("bo", "hard")] == study.eval_runs[("bo", "hard")][FINAL[0]]
+    assert len(study.eval_episodes[("bo", "hard")]) == N_TEST
+    assert study.eval_summary["bo"]["hard"]["episodes"] == N_TEST * len(FINAL)
+    assert study.notes == ()  # nothing missing
+
+
+def test_run_matrices_and_curves_are_paired_per_seed(study_dir):
+    study = load_study(study_dir)
+    data = run_matrices(study, "hard")
+    assert set(data) == {"default", "manual", "bo"}
+    assert all(m.shape == (len(FINAL), N_TEST) for m in data.values())
+    # column j is the same test episode for every (scheme, seed): seed order and track order
+    seeds = sorted(r.seed for r in study.eval_runs[("bo", "hard")][FINAL[0]])
+    by = {r.seed: r.episode_return for r in study.eval_runs[("manual", "hard")][FINAL[1]]}
+    np.testing.assert_allclose(data["manual"][1], [by[s] for s in seeds])
+    curves = validation_curves(study)
+    x, values = curves["bo"]
+    assert values.shape == (len(FINAL), len(x)) and x[0] == 10 and x[-1] == 120

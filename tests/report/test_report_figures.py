@@ -7,8 +7,11 @@ from types import SimpleNamespace
 import matplotlib.image as mpimg
 import numpy as np
 import pytest
+from fake_study import BEST_TRIAL
 
-from bocurriculum.report import figures
+from bocurriculum.report import figures, runstats
+from bocurriculum.report.build import run_matrices, validation_curves
+from bocurriculum.report.labels import SCHEME_LABELS
 from bocurriculum.report.study import load_study, posterior_arrays, posterior_pairs
 
 
@@ -49,14 +52,13 @@ def test_empty_inputs_are_refused(tmp_path):
 
 
 def test_posterior_from_the_real_optimizer(tmp_path):
-    optimizer = pytest.importorskip("bocurriculum.search.optimizer")
-    try:
-        bo = optimizer.CurriculumBO.from_config(optimizer.BOConfig(
-            bounds=[(150, 250), (330, 450), (730, 830)], length_scales=[19.9, 26.5, 21.15]))
-    except TypeError as err:  # the optimiser's config is still changing
-        pytest.skip(f"BOConfig signature differs: {err}")
+    # Imported here, not skipped: a change of the optimiser's API must fail this test.
+    from bocurriculum.search.optimizer import BOConfig, CurriculumBO, posterior_grid
+
+    bo = CurriculumBO.from_config(BOConfig(
+        bounds=[(150, 250), (330, 450), (730, 830)], length_scales=[19.9, 26.5, 21.15]))
     bo.tell([[160, 340, 740], [200, 400, 780], [240, 440, 820]], [300.0, 420.0, 350.0])
-    grids = [optimizer.posterior_grid(bo, dims, n=12) for dims in ((0, 1), (0, 2), (1, 2))]
+    grids = [posterior_grid(bo, dims, n=12) for dims in ((0, 1), (0, 2), (1, 2))]
     arrays = posterior_arrays(grids, bo.X, bo.y)
     np.savez(tmp_path / "posterior.npz", **arrays)
     with np.load(tmp_path / "posterior.npz") as data:
@@ -70,4 +72,14 @@ def test_figures_from_the_study(study_dir, tmp_path):
     study = load_study(study_dir)
     _check(figures.plot_training_rewards(study.runs, tmp_path / "train.png", window=5))
     _check(figures.plot_validation({"manual": study.runs["manual"]}, tmp_path / "val.png"))
-    _check(figures.plot_bo_progress(study.trials, tmp_path / "bo.png", best_id=3))
+    _check(figures.plot_bo_progress(study.trials, tmp_path / "bo.png", best_id=BEST_TRIAL))
+
+
+def test_run_level_figures_from_the_study(study_dir, tmp_path):
+    """The report's adapters (per-seed matrices, validation curves) feed rliable's plots."""
+    study = load_study(study_dir)
+    data = run_matrices(study, "hard")
+    _check(runstats.plot_performance_profile(data, tmp_path / "profile.png", n_boot=50,
+                                             labels=SCHEME_LABELS))
+    _check(runstats.plot_sample_efficiency(validation_curves(study), tmp_path / "eff.png",
+                                           n_boot=50, labels=SCHEME_LABELS))

@@ -16,12 +16,13 @@ from bocurriculum.report.tables import (
     paired_bootstrap,
     paired_differences,
     set_label,
+    set_role,
     table1,
     table1_rows,
     table2,
     trials_table,
 )
-from bocurriculum.search.journal import TrialRecord
+from bocurriculum.search.journal import RunRecord, TrialRecord
 
 
 def test_paired_bootstrap_covers_known_difference_and_is_deterministic():
@@ -83,18 +84,48 @@ def _diff(first, second, mean, lo, hi):
     return PairedDifference("hard", first, second, "episode_return", 100, mean, lo, hi)
 
 
-def test_ordering_statement_follows_the_intervals():
-    holds = ordering_statement([_diff("bo", "manual", 5, -3, 12),
+def test_ordering_statement_holds_only_when_both_intervals_lie_above_zero():
+    holds = ordering_statement([_diff("bo", "manual", 30, 10, 50),
                                 _diff("manual", "default", 80, 60, 100)])
-    assert "BO ≥ manual > default holds" in holds
-    assert "contains 0" in holds
-    fails = ordering_statement([_diff("bo", "manual", -30, -50, -10),
-                                _diff("manual", "default", 80, 60, 100)])
-    assert "does not hold" in fails and "manual is higher" in fails
-    weak = ordering_statement([_diff("bo", "manual", 30, 10, 50),
-                               _diff("manual", "default", 5, -5, 15)])
-    assert "does not hold" in weak and "not established" in weak
-    assert "cannot be checked" in ordering_statement([_diff("manual", "default", 5, 1, 9)])
+    assert "BO ≥ manual > default holds for these networks" in holds
+    assert "BO is higher beyond the interval" in holds and "manual > default holds" in holds
+    assert "not resolved" not in holds and "does not hold" not in holds
+    assert "a claim about these networks, not about curricula" in holds
+
+
+@pytest.mark.parametrize("bm, md, why", [
+    ((-30, -50, -10), (80, 60, 100), "manual is higher"),  # BO − manual below 0
+    ((30, 10, 50), (-20, -40, -5), "default is higher"),  # manual − default below 0
+    ((-30, -50, -10), (5, -5, 15), "manual is higher"),  # one below 0 beats one unresolved
+])
+def test_ordering_statement_does_not_hold_when_an_interval_lies_below_zero(bm, md, why):
+    text = ordering_statement([_diff("bo", "manual", *bm), _diff("manual", "default", *md)])
+    assert "BO ≥ manual > default does not hold for these networks" in text
+    assert why in text and "holds for" not in text and "not resolved" not in text
+
+
+@pytest.mark.parametrize("bm, md, why", [
+    ((5, -3, 12), (80, 60, 100), "do not resolve the order"),  # BO − manual holds 0
+    ((30, 10, 50), (5, -5, 15), "manual > default is not established"),  # manual − default
+    ((0, -3, 3), (5, -5, 15), "the point estimates are equal"),  # both hold 0
+])
+def test_ordering_statement_is_not_resolved_when_an_interval_holds_zero(bm, md, why):
+    text = ordering_statement([_diff("bo", "manual", *bm), _diff("manual", "default", *md)])
+    assert ("BO ≥ manual > default is not resolved (an interval contains 0) for these "
+            "networks") in text
+    assert why in text and "does not hold" not in text
+
+
+def test_ordering_statement_needs_both_comparisons():
+    text = ordering_statement([_diff("manual", "default", 5, 1, 9)])
+    assert "cannot be checked" in text and "BO − manual" in text
+    other_set = ordering_statement([_diff("bo", "manual", 30, 10, 50),
+                                    _diff("manual", "default", 80, 60, 100)], "easy")
+    assert "cannot be checked" in other_set  # the intervals are of another set
+    with_ref = ordering_statement([_diff("bo", "manual", 30, 10, 50),
+                                   _diff("manual", "default", 80, 60, 100),
+                                   _diff("bo", "default", 110, 90, 130)])
+    assert "BO − default is +110.0 [+90.0, +130.0] over 100 episodes" in with_ref
 
 
 def _summary(ret):
@@ -116,7 +147,20 @@ def test_table1_puts_paper_numbers_beside_ours():
         ("manual", "hard", "this run"), ("manual", "hard", "paper"),
         ("bo", "hard", "this run"), ("bo", "hard", "paper"),
     ]  # buckets are not in Table I
-    assert rows[-1]["return_mean"] == PAPER_TABLE1["both"][("bo", "hard")]["return_mean"] == 696
+    # this run's rows carry the summaries given; each paper row is the paper's entry of its
+    # (scheme, role), right below this run's row of the same scheme and set
+    for r in rows:
+        if r["source"] == "this run":
+            s = summary[r["scheme"]][r["set"]]
+            assert r["return_mean"] == s["return_mean"] and r["episodes"] == s["episodes"]
+        else:
+            ref = PAPER_TABLE1["both"][(r["scheme"], set_role(r["set"], "both"))]
+            assert {k: r[k] for k in ref} == ref and r["episodes"] == 500
+            before = rows[rows.index(r) - 1]
+            assert (before["scheme"], before["set"], before["source"]) == (
+                r["scheme"], r["set"], "this run")
+    assert [r["return_mean"] for r in rows if r["scheme"] == "bo"] == [500.0, 696]
+    assert rows[4]["return_mean"] == 240.0  # default hard_stochastic: ours, no paper row
     md = table1(summary, "both").to_markdown()
     paper_bo = "| BO curriculum | Hard | paper | 500 | 696 ± 113 | 0.133 | 248.0 | 0.032 | 1.088 |"
     assert paper_bo in md
@@ -140,17 +184,29 @@ def test_table2_matches_the_paper_layout():
 
 
 def test_trials_table_lists_every_trial():
-    def rec(i, phase, status, obj):
-        return TrialRecord(id=i, phase=phase, point=(20 + i, 50, 90), status=status, attempts=1,
-                           failures=int(status == "failed"), objective=obj, metrics={},
-                           artefacts={}, created=0.0, started=0.0, finished=3.0, duration=3.0,
-                           error="boom" if status == "failed" else None)
+    def run(i, seed, status, value):
+        return RunRecord(trial=i, seed=seed, status=status, attempts=1,
+                         failures=int(status == "failed"), value=value, metrics={},
+                         artefacts={}, started=0.0, finished=3.0, duration=3.0,
+                         error="boom" if status == "failed" else None)
 
-    t = trials_table([rec(1, "warmup", "done", 10.0), rec(2, "bo", "failed", None),
-                      rec(3, "bo", "done", 12.5)], best_id=3)
-    assert [r[0] for r in t.rows] == ["1", "2", "3"]
-    assert t.rows[2][2:4] == ("[23, 50, 90]", "12.5") and t.rows[2][-1] == "chosen"
-    assert t.rows[1][3] == "–" and "boom" in t.rows[1][-1]
+    def rec(i, phase, status, values, stderr=None):
+        runs = tuple(run(i, sd, status, v) for sd, v in values.items())
+        obj = None if status == "failed" else float(np.mean(list(values.values())))
+        return TrialRecord(id=i, phase=phase, point=(20 + i, 50, 90), seeds=tuple(values),
+                           status=status, objective=obj, stderr=stderr, runs=runs,
+                           created=0.0, finished=3.0,
+                           error="seed 0: boom" if status == "failed" else None)
+
+    t = trials_table([rec(1, "warmup", "done", {0: 8.0, 1: 12.0}, stderr=2.0),
+                      rec(2, "bo", "failed", {0: None}),
+                      rec(3, "bo", "done", {0: 12.5}, stderr=0.0),
+                      rec(4, "confirm", "done", {2: 11.0, 3: 13.0}, stderr=1.0)], best_id=4)
+    assert [r[0] for r in t.rows] == ["1", "2", "3", "4"]
+    assert t.rows[0][1:8] == ("warmup", "[21, 50, 90]", "0,1", "10.0 ± 2.0", "done", "6", "2")
+    assert t.rows[3][1:5] == ("confirm", "[24, 50, 90]", "2,3", "12.0 ± 1.0")
+    assert t.rows[3][-1] == "chosen" and t.rows[2][-1] == ""
+    assert t.rows[1][4] == "–" and "boom" in t.rows[1][-1]
 
 
 def test_table_rejects_ragged_rows_and_escapes():

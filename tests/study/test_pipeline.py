@@ -1,4 +1,11 @@
-"""The smoke preset end to end, resume after a kill, and reuse of finished work."""
+"""The smoke preset end to end: the layout it writes, the seeds it uses (test seeds never
+reach selection or confirmation), resume after a kill, and reuse of finished work.
+
+One smoke study serves every test that needs one (module fixture, one to two minutes on two
+cores): started by a subprocess that is killed during its search, then resumed here. Its
+search objective is :class:`study_seed_recorder.RecordingTrial`, which records every episode
+each search and confirmation run evaluates.
+"""
 
 import json
 import os
@@ -9,92 +16,283 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
+import study_seed_recorder
+from study_seed_recorder import RecordingTrial, log_path
 
-from bocurriculum.config import load_config
-from bocurriculum.errors import ResumeError
-from bocurriculum.evaluation import read_csv
+from bocurriculum.config import PRESETS, load_config
+from bocurriculum.errors import ConfigError, ResumeError
+from bocurriculum.evaluation import SETTING_SETS, episode_specs, evaluate, read_csv, summarize
+from bocurriculum.evaluation.sets import SPLIT_SIZE, TEST_SEED_BASE, VALIDATION_SEED_BASE
+from bocurriculum.search.journal import Journal
 from bocurriculum.study import Study, run_study
+from bocurriculum.study.pipeline import SCHEMES, scheme_curriculum
+from bocurriculum.study.trial import FINAL_EVAL_OFFSET, check_validation_only, validation_specs
+from bocurriculum.training import ModelPolicy
 
 CFG = load_config("smoke")
+PLAN = CFG.seed_plan()
+VALIDATION = range(VALIDATION_SEED_BASE, VALIDATION_SEED_BASE + SPLIT_SIZE)
 
 
-def _done_trials(journal: Path) -> int:
+def _done_runs(journal: Path) -> int:
     if not journal.exists():
         return 0
     try:
         with sqlite3.connect(journal) as conn:
-            return conn.execute("SELECT COUNT(*) FROM trials WHERE status='done'").fetchone()[0]
+            return conn.execute("SELECT COUNT(*) FROM runs WHERE status='done'").fetchone()[0]
     except sqlite3.Error:
         return 0
 
 
+def _runs(out: Path) -> dict:
+    with Journal(out / "search" / "journal.sqlite") as journal:
+        return {(r.trial, r.seed): r for r in journal.runs()}
+
+
+def _stamps(out: Path) -> dict[str, float]:
+    """mtime of every file that says a piece of work was done."""
+    names = ("summary.json", "model_final.zip", "model_best.zip", "episodes.csv", "*.csv")
+    paths = set()
+    for sub in ("runs", "search/trials", "eval"):
+        for name in names:
+            paths |= set((out / sub).rglob(name))
+    paths |= {out / "search" / "best.json", out / "eval" / "summary.json", log_path(out)}
+    return {str(p.relative_to(out)): os.path.getmtime(p) for p in paths}
+
+
 @pytest.fixture(scope="module")
 def study_dir(tmp_path_factory):
-    """A smoke study killed during its search, then resumed to the end."""
+    """A smoke study killed during its search (after its first finished run), then resumed
+    to the end; returns the directory and what was finished at the kill."""
     out = tmp_path_factory.mktemp("smoke") / "study"
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "bocurriculum.cli", "run", "--preset", "smoke", "--out", str(out),
-         "--quiet"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    code = (f"import sys; sys.path.insert(0, {str(Path(__file__).parent)!r}); "
+            f"import study_seed_recorder as r; r.main({str(out)!r})")
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
     deadline = time.time() + 300
-    while time.time() < deadline and _done_trials(out / "search" / "journal.sqlite") < 1:
-        time.sleep(0.5)
+    while time.time() < deadline and _done_runs(out / "search" / "journal.sqlite") < 1:
+        assert proc.poll() is None, "the study subprocess stopped before its first trial run"
+        time.sleep(0.3)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
-    assert (out / "default" / "summary.json").exists()
+    time.sleep(1.5)  # its orphaned worker notices the dead driver within 0.5 s and exits
     assert not (out / "search" / "best.json").exists()
-    before = {p: os.path.getmtime(out / p / "summary.json") for p in ("default", "manual")}
-    run_study(CFG, out, progress=False)
+    before = {"baselines": {(sc, sd): os.path.getmtime(out / "runs" / sc / f"seed_{sd:02d}" /
+                                                       "summary.json")
+                            for sc in ("default", "manual") for sd in PLAN.final},
+              "runs": {k: r for k, r in _runs(out).items() if r.status == "done"}}
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr("bocurriculum.study.pipeline.CurriculumTrial", RecordingTrial)
+        run_study(CFG, out, progress=False)
     return out, before
 
 
-def test_every_artefact_present_and_well_formed(study_dir):
+# ------------------------------------------------------------------------- layout
+def test_every_scheme_and_final_seed_has_a_finished_run(study_dir):
     out, _ = study_dir
-    for name in ["study.json", "report.md", "report.html", "search/journal.sqlite",
-                 "search/best.json", "search/posterior.npz", "eval/summary.json",
-                 "eval/bo_hard.gif", "default/model_best.zip", "manual/episodes.csv"]:
+    best = json.loads((out / "search" / "best.json").read_text())
+    for scheme in SCHEMES:
+        seeds = sorted(int(d.name.removeprefix("seed_")) for d in (out / "runs" / scheme).iterdir())
+        assert seeds == list(PLAN.final), scheme
+        curriculum, lr = scheme_curriculum(CFG, scheme, best["point"])
+        for seed in PLAN.final:
+            run = out / "runs" / scheme / f"seed_{seed:02d}"
+            summary = json.loads((run / "summary.json").read_text())
+            assert summary["seed"] == seed and summary["timesteps"] >= CFG.total_timesteps
+            assert summary["curriculum"] == curriculum.to_dict(), (scheme, seed)
+            assert summary["learning_rate"] == lr
+            assert (run / "model_final.zip").exists() and (run / "model_best.zip").exists()
+    for name in ("study.json", "report.md", "report.html", "search/posterior.npz",
+                 "eval/bo_hard.gif", "figures/profile.png", "figures/sample_efficiency.png"):
         assert (out / name).exists(), name
-    summary = json.loads((out / "eval" / "summary.json").read_text())
-    assert set(summary) == {"default", "manual", "bo"}
-    for scheme in summary:
-        assert {"easy", "hard", "hard_stochastic", *(f"bucket{i}" for i in range(1, 6))} == set(
-            summary[scheme])
-    # Paired: every scheme met the very same test episodes.
-    seeds = {s: [r.seed for r in read_csv(out / "eval" / f"{s}_hard.csv")] for s in summary}
-    assert seeds["default"] == seeds["manual"] == seeds["bo"]
-    assert len(seeds["bo"]) == CFG.eval.test_episodes
-    report = (out / "report.md").read_text()
-    for needle in ("Table I", "Table II", "PPO-Default", "BO"):
-        assert needle in report
-    for png in (out / "figures").glob("*.png"):
-        assert png.read_bytes()[:4] == b"\x89PNG"
-    assert len(list((out / "figures").glob("*.png"))) >= 5
 
 
-def test_resume_reused_finished_work_and_ran_no_trial_twice(study_dir):
-    out, before = study_dir
-    for p, mtime in before.items():
-        assert os.path.getmtime(out / p / "summary.json") == mtime
-    with sqlite3.connect(out / "search" / "journal.sqlite") as conn:
-        rows = conn.execute("SELECT status FROM trials").fetchall()
-    n = CFG.search.n_warmup + CFG.search.n_trials
-    assert [r[0] for r in rows] == ["done"] * n
-    # Each trial trained once: one run directory each, each finished exactly once.
-    for trial in sorted((out / "search" / "trials").iterdir()):
-        assert json.loads((trial / "summary.json").read_text())["resumed"] in (0, 1)
-
-
-def test_rerun_of_a_finished_study_reuses_everything(study_dir, capsys):
+def test_journal_trials_use_the_seed_plan_and_confirm_the_top_candidates(study_dir):
     out, _ = study_dir
-    stamp = os.path.getmtime(out / "eval" / "summary.json")
-    study = Study(CFG, out, progress=True)
-    study.open()
-    study.baselines()
-    study.search()
-    study.evaluate()
+    s = CFG.search
+    with Journal(out / "search" / "journal.sqlite") as journal:
+        trials = journal.trials()
+    assert [t.status for t in trials] == ["done"] * len(trials)
+    phases = [t.phase for t in trials]
+    assert phases == ["warmup"] * s.n_warmup + ["bo"] * s.n_trials + ["confirm"] * s.confirm_top
+    assert trials[0].seeds == PLAN.first  # the replicated point that measures the noise
+    assert all(t.seeds == PLAN.search for t in trials[1:] if t.phase != "confirm")
+    confirm = [t for t in trials if t.phase == "confirm"]
+    assert all(t.seeds == PLAN.confirm for t in confirm)
+    for t in trials:  # a trial's objective is the mean of its runs' values
+        assert t.objective == pytest.approx(np.mean([r.value for r in t.runs]))
+    best = json.loads((out / "search" / "best.json").read_text())
+    # the candidates are the GP's top confirm_top, in posterior order
+    ranked = best["ranked"]
+    assert [r["posterior_mean"] for r in ranked] == sorted(
+        (r["posterior_mean"] for r in ranked), reverse=True)
+    assert [list(t.point) for t in confirm] == [r["point"] for r in ranked[: s.confirm_top]]
+    assert best["recommended"] == ranked[0]
+    assert [(c["trial"], c["point"], c["mean"]) for c in best["confirmed"]] == [
+        (t.id, list(t.point), t.objective) for t in confirm]
+
+
+def test_best_is_the_confirmed_point_with_the_highest_confirmed_mean(study_dir):
+    out, _ = study_dir
+    best = json.loads((out / "search" / "best.json").read_text())
+    confirmed = best["confirmed"]
+    assert len(confirmed) == CFG.search.confirm_top
+    assert best["point"] in [c["point"] for c in confirmed]
+    assert best["phase"] == "confirm"
+    top = max(c["mean"] for c in confirmed)
+    assert best["objective"] == top
+    assert next(c for c in confirmed if c["mean"] == top)["trial"] == best["trial"]  # ties: first
+    assert "best confirmed mean" in best["rule"]
+
+
+def test_every_evaluation_csv_exists_on_the_same_test_episodes(study_dir):
+    out, _ = study_dir
+    jobs = Study(CFG, out).evaluation_jobs()
+    assert len(jobs) == len(SCHEMES) * len(PLAN.final) * (3 + 5)  # hard, easy, stochastic, 5
+    summary = json.loads((out / "eval" / "summary.json").read_text())
+    assert set(summary) == set(SCHEMES)
+    for scheme, seed, set_name, label, n in jobs:
+        path = out / "eval" / scheme / f"seed_{seed:02d}" / f"{label}.csv"
+        assert path.exists(), path
+        results = read_csv(path)
+        # Paired: every (scheme, seed) agent met the very same test episodes.
+        assert [r.seed for r in results] == [s.seed for s in episode_specs(set_name, n, "test")]
+        assert all(TEST_SEED_BASE <= r.seed < TEST_SEED_BASE + SPLIT_SIZE for r in results)
+        assert summary[scheme][str(seed)][label]["episodes"] == n
+        assert summary[scheme][str(seed)][label]["return_mean"] == pytest.approx(
+            summarize(results)["return_mean"])
+
+
+def test_report_compares_the_schemes_over_the_final_seeds(study_dir):
+    out, _ = study_dir
+    md = (out / "report.md").read_text()
+    section = md[md.index("## Schemes compared over training seeds"):md.index("## Table I")]
+    for label in ("PPO-Default", "Manual curriculum", "BO curriculum"):
+        assert f"| {label} | {len(PLAN.final)} |" in section
+    for needle in ("Table I", "Table II", "Search and confirmation trials", "confirm"):
+        assert needle in md
+
+
+# ---------------------------------------------------------------- test seeds stay out
+def test_check_validation_only_refuses_test_episodes():
+    hard = SETTING_SETS[CFG.setting].hard
+    check_validation_only(episode_specs(hard, 5, "validation"))
+    check_validation_only(episode_specs(hard, 5, "validation", FINAL_EVAL_OFFSET))
+    check_validation_only(episode_specs(hard, 1, "validation", SPLIT_SIZE - 1))  # the last one
+    for specs in (episode_specs(hard, 5, "test"),
+                  episode_specs(hard, 3, "validation") + episode_specs(hard, 1, "test")):
+        with pytest.raises(ValueError, match="only score validation episodes"):
+            check_validation_only(specs)
+    specs = validation_specs(hard, 4, FINAL_EVAL_OFFSET)
+    assert [s.seed for s in specs] == list(range(VALIDATION_SEED_BASE + FINAL_EVAL_OFFSET,
+                                                 VALIDATION_SEED_BASE + FINAL_EVAL_OFFSET + 4))
+
+
+def test_search_and_confirmation_evaluated_only_validation_episodes(study_dir):
+    out, _ = study_dir
+    hard = SETTING_SETS[CFG.setting].hard
+    periodic = [s.seed for s in episode_specs(hard, CFG.train.eval_episodes, "validation")]
+    scored = [s.seed for s in validation_specs(hard, CFG.search.final_eval_episodes,
+                                               FINAL_EVAL_OFFSET)]
+    # every attempt of every run, the one killed with the driver too
+    log = [json.loads(line) for line in log_path(out).read_text().splitlines()]
+    assert log and {e["where"] for e in log} == {"train", "score"}
+    assert all(s in VALIDATION for e in log for s in e["episodes"])
+    runs = _runs(out)
+    assert {(e["trial"], e["seed"]) for e in log} == set(runs)
+    for key, run in runs.items():  # the attempt that produced each journal value
+        seen = run.metrics["episodes_evaluated"]
+        assert [e["episodes"] for e in seen if e["where"] == "score"] == [scored], key
+        assert all(e["episodes"] == periodic for e in seen if e["where"] == "train"), key
+        assert sum(e["where"] == "train" for e in seen) >= 1
+
+
+def test_each_journal_value_is_its_models_score_on_validation_episodes(study_dir):
+    """Without the recorder: rescoring each run's model on the validation episodes gives the
+    value in the journal (and the test episodes give another)."""
+    out, _ = study_dir
+    hard = SETTING_SETS[CFG.setting].hard
+    specs = validation_specs(hard, CFG.search.final_eval_episodes, FINAL_EVAL_OFFSET)
+    test_specs = episode_specs(hard, CFG.search.final_eval_episodes, "test")
+    differs = 0
+    for (trial, seed), run in _runs(out).items():
+        policy = ModelPolicy(path=out / "search" / run.artefacts["model"],
+                             mode=CFG.eval.policy_mode)
+        value = summarize(evaluate(specs, policy, CFG.env.kwargs()))["return_mean"]
+        assert value == pytest.approx(run.value, rel=1e-6, abs=1e-6), (trial, seed)
+        test = summarize(evaluate(test_specs, policy, CFG.env.kwargs()))["return_mean"]
+        differs += test != pytest.approx(run.value, rel=1e-6, abs=1e-6)
+    assert differs > 0
+
+
+# ------------------------------------------------------------------------- seed plan
+@pytest.mark.parametrize("preset", PRESETS)
+@pytest.mark.parametrize("search", [{}, {"seeds": 1, "noise_seeds": 4}, {"seeds": 3},
+                                    {"confirm_top": 0}])
+def test_seed_plan_roles_are_disjoint_and_below_100(preset, search):
+    cfg = load_config(preset, overrides={"search": search})
+    plan = cfg.seed_plan()
+    s = cfg.search
+    assert len(plan.search) == s.seeds and len(plan.confirm) == s.confirm_seeds
+    assert len(plan.final) == cfg.eval.seeds
+    assert len(plan.first) == (s.noise_seeds if s.seeds == 1 else s.seeds)
+    assert set(plan.search) <= set(plan.first)
+    roles = [set(plan.first), set(plan.confirm), set(plan.final)]
+    assert sum(map(len, roles)) == len(set().union(*roles))  # pairwise disjoint
+    assert all(0 <= sd < 100 for role in roles for sd in role)
+    assert min(plan.first) == cfg.train.seed
+
+
+def test_seeds_that_would_reach_100_are_refused():
+    # smoke: 2 seeds for the first trial, 1 confirmation seed, eval.seeds final seeds
+    load_config("smoke", overrides={"train": {"seed": 95}})  # 95..99: just fits
+    load_config("smoke", overrides={"eval": {"seeds": 97}})  # 0..99: just fits
+    for overrides, names in (({"train": {"seed": 96}}, ("train.seed = 96", "reach 100")),
+                             ({"eval": {"seeds": 98}}, ("eval.seeds = 98",)),
+                             ({"train": {"seed": 50}, "search": {"seeds": 40,
+                                                                 "confirm_seeds": 20}},
+                              ("search.seeds = 40", "search.confirm_seeds = 20"))):
+        with pytest.raises(ConfigError, match=r"must stay below 100") as err:
+            load_config("smoke", overrides=overrides)
+        for name in names:  # the message names the keys and their values
+            assert name in str(err.value)
+
+
+# ------------------------------------------------------------------------- resume
+def test_resume_after_a_kill_reused_finished_work_and_ran_no_run_twice(study_dir):
+    out, before = study_dir
+    for (scheme, seed), mtime in before["baselines"].items():
+        path = out / "runs" / scheme / f"seed_{seed:02d}" / "summary.json"
+        assert os.path.getmtime(path) == mtime, (scheme, seed)
+    assert before["runs"], "the kill came before any search run finished"
+    runs = _runs(out)
+    for key, done in before["runs"].items():  # finished before the kill: untouched
+        assert (runs[key].attempts, runs[key].finished, runs[key].value) == (
+            done.attempts, done.finished, done.value)
+    assert all(r.status == "done" and r.failures == 0 for r in runs.values())
+    for key, run in runs.items():
+        interrupted = (run.error or "").startswith("interrupted")
+        assert run.attempts == 1 + interrupted, (key, run.attempts, run.error)
+        summary = json.loads((out / "search" / run.artefacts["run_dir"] / "summary.json")
+                             .read_text())
+        if not interrupted:  # trained in one go, never resumed from a checkpoint
+            assert summary["resumed"] == 0, key
+
+
+def test_rerun_of_a_finished_study_retrains_and_reevaluates_nothing(study_dir, capsys):
+    out, _ = study_dir
+    stamps = _stamps(out)
+    runs = _runs(out)
+    assert len(stamps) > 50
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr("bocurriculum.study.pipeline.CurriculumTrial", RecordingTrial)
+        run_study(CFG, out, progress=True)
     said = capsys.readouterr().out
-    assert said.count("done before, reused") == 3
-    assert os.path.getmtime(out / "eval" / "summary.json") == stamp
+    assert said.count("done before, reused") == 4  # baselines, search, bo runs, evaluation
+    assert _stamps(out) == stamps  # no run, trial, model, CSV or search result rewritten
+    assert _runs(out) == runs  # no attempt started
 
 
 def test_another_config_is_refused(study_dir):
@@ -102,3 +300,8 @@ def test_another_config_is_refused(study_dir):
     other = CFG.replace(train={"seed": 5})
     with pytest.raises(ResumeError, match="another configuration"):
         Study(other, out).open()
+
+
+def test_recorder_module_is_the_one_the_workers_import():
+    # the workers unpickle RecordingTrial by module name: it must not be __main__ here
+    assert RecordingTrial.__module__ == study_seed_recorder.__name__ == "study_seed_recorder"

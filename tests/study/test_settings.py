@@ -1,9 +1,13 @@
-"""The appendix settings wire the right environments and evaluation sets."""
+"""The appendix settings wire the right environments and evaluation sets; their bounds,
+warm-up designs and manual curricula are feasible at every preset's budget."""
+
+import itertools
 
 import pytest
 
 from bocurriculum.config import load_config
-from bocurriculum.curriculum import get_setting
+from bocurriculum.curriculum import PAPER_EPISODES, get_setting
+from bocurriculum.curriculum.settings import SETTINGS
 from bocurriculum.evaluation import get_set
 from bocurriculum.study.pipeline import Study, default_curriculum, warmup_design
 
@@ -20,10 +24,15 @@ def test_setting_wiring(tmp_path, setting, default, hard, p_values):
     cfg = load_config("smoke", overrides={"setting": setting})
     assert default_curriculum(cfg).stages[0].params == default
     jobs = Study(cfg, tmp_path).evaluation_jobs()
-    hard_sets = {s for _, s, label, _ in jobs if label == "hard"}
+    hard_sets = {s for _, _, s, label, _ in jobs if label == "hard"}
     assert hard_sets == {hard}
+    # every (scheme, final seed) agent meets every set
+    final = cfg.seed_plan().final
+    for label in ("hard", "easy", "bucket1", "bucket5"):
+        assert sorted((sc, sd) for sc, sd, _, lb, _ in jobs if lb == label) == sorted(
+            (sc, sd) for sc in ("default", "manual", "bo") for sd in final)
     if p_values is not None:
-        ps = {p for _, s, *_ in jobs for _, p in get_set(s).params}
+        ps = {p for _, _, s, *_ in jobs for _, p in get_set(s).params}
         assert ps == p_values
     stages = get_setting(setting).manual_curriculum(1000).stages
     if setting == "turn_rate":
@@ -44,10 +53,59 @@ def test_warmup_is_the_authors_design_and_contains_the_manual_curriculum():
                                  zip(p, both.bounds))
 
 
-def test_tiny_budgets_keep_valid_bounds_for_every_setting():
-    for name in ("both", "turn_rate", "obstacles"):
-        for lo, hi in get_setting(name).scaled_bounds(12):
-            assert hi > lo
+BUDGETS = {p: load_config(p).train.episodes for p in ("smoke", "quick", "paper")}
+CASES = [(name, preset) for name in SETTINGS for preset in BUDGETS]
+
+
+def _lowest_increasing_point(bounds):
+    """The smallest strictly increasing integer point in the box, or None (greedy from the
+    left: each coordinate as low as its bound and its left neighbour allow)."""
+    point, prev = [], None
+    for lo, hi in bounds:
+        v = lo if prev is None else max(lo, prev + 1)
+        if v > hi:
+            return None
+        point.append(v)
+        prev = v
+    return point
+
+
+@pytest.mark.parametrize("name, preset", CASES)
+def test_scaled_bounds_admit_a_strictly_increasing_point(name, preset):
+    budget = BUDGETS[preset]
+    bounds = get_setting(name).scaled_bounds(budget)
+    assert len(bounds) == len(get_setting(name).stages) - 1
+    assert all(isinstance(v, int) for b in bounds for v in b)
+    point = _lowest_increasing_point(bounds)
+    assert point is not None, f"{name} at {budget} episodes: no increasing point in {bounds}"
+    assert 0 < point[0] and point[-1] < budget  # a valid curriculum of this budget
+    get_setting(name).curriculum(point, budget)
+
+
+@pytest.mark.parametrize("name, preset", CASES)
+def test_warmup_points_are_increasing_distinct_and_inside_the_bounds(name, preset):
+    setting, budget = get_setting(name), BUDGETS[preset]
+    bounds = setting.scaled_bounds(budget)
+    # the preset's own count, and for the real budgets the authors' five and a fallback count
+    counts = {load_config(preset).search.n_warmup} | ({3, 5} if preset != "smoke" else set())
+    for n in sorted(counts):
+        points = warmup_design(setting, budget, n)
+        assert len(points) == n and len({tuple(p) for p in points}) == n, (n, points)
+        for p in points:
+            assert all(isinstance(v, int) for v in p), p
+            assert all(b > a for a, b in itertools.pairwise(p)), f"not increasing: {p}"
+            assert all(lo <= v <= hi for v, (lo, hi) in zip(p, bounds)), (p, bounds)
+
+
+@pytest.mark.parametrize("name, preset", CASES)
+def test_manual_changepoints_are_the_papers_scaled_inside_the_budget(name, preset):
+    setting, budget = get_setting(name), BUDGETS[preset]
+    manual = setting.manual_curriculum(budget)
+    cps = manual.changepoints
+    assert cps == [round(v * budget / PAPER_EPISODES) for v in setting.manual]
+    assert 0 < cps[0] and cps[-1] < budget and all(b > a for a, b in itertools.pairwise(cps))
+    assert manual.budget == budget
+    assert [dict(st.params) for st in manual.stages] == [dict(p) for p in setting.stages]
 
 
 def test_a_budget_too_small_for_the_setting_fails_before_any_work(tmp_path):

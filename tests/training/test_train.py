@@ -119,3 +119,45 @@ def test_pixel_observations_train_the_cnn_policy(tmp_path):
     model = PPO.load(res.final_model, device="cpu")
     assert isinstance(model.policy, ActorCriticCnnPolicy)
     assert model.observation_space.shape == (3, 96, 96)  # SB3 transposes the 96x96x3 frames
+
+
+def _params(path):
+    from stable_baselines3 import PPO
+
+    model = PPO.load(path, device="cpu")
+    return {k: v.detach().numpy().copy() for k, v in model.policy.state_dict().items()}
+
+
+def test_training_is_deterministic_for_a_fixed_seed(tmp_path):
+    """The same config and seed give the same episodes, validations and weights; another seed
+    gives other ones (so the check can fail)."""
+    a = train(CFG, CUR, tmp_path / "a", seed=5, progress=False)
+    b = train(CFG, CUR, tmp_path / "b", seed=5, progress=False)
+    train(CFG, CUR, tmp_path / "c", seed=6, progress=False)
+    strip = ("run_dir", "wall_seconds", "final_model", "best_model")
+    cols = ("episode", "timestep", "stage", "return", "length", "tiles_visited", "collisions")
+
+    def table(run):
+        return [tuple(r[k] for k in cols) for r in read(tmp_path / run / "episodes.csv")]
+
+    assert table("a") == table("b")
+    assert {k: v for k, v in vars(a).items() if k not in strip} == \
+        {k: v for k, v in vars(b).items() if k not in strip}
+    pa, pb, pc = (_params(tmp_path / r / "model_final.zip") for r in "abc")
+    assert all(np.array_equal(pa[k], pb[k]) for k in pa)
+    assert table("a") != table("c")
+    assert not all(np.array_equal(pa[k], pc[k]) for k in pa)
+
+
+def test_track_seeds_never_repeat_across_resumes_and_stay_below_evaluation_seeds():
+    from bocurriculum.evaluation.sets import TEST_SEED_BASE
+    from bocurriculum.training.run import track_seed_base
+
+    n_envs = 4
+    assert track_seed_base(3, 0, n_envs) == 30_000  # a first run keeps its tracks
+    bases = [track_seed_base(3, r, n_envs) for r in range(200)]
+    assert len(set(bases)) == len(bases)  # the old `resumed % 10` repeated after 10
+    for seed in (0, 99):
+        for r in range(50):
+            b = track_seed_base(seed, r, n_envs)
+            assert 0 <= b and b + n_envs <= TEST_SEED_BASE

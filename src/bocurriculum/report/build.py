@@ -399,13 +399,14 @@ def build_report(study_dir: str | Path, *, n_boot: int = 10_000, seed: int = 0,
         lambda p: figures.plot_validation(study.runs, p))
     buckets = stats.bucket_rows(study.eval_episodes, setting, n_boot=n_boot, seed=seed)
     add("buckets", "Figure 3 (difficulty levels)",
-        "Figure 3: mean test return per difficulty level, 95% bootstrap CI error bars.",
+        "Figure 3: mean test return per difficulty level of one network per scheme (the first "
+        "final seed), 95% bootstrap CI error bars over its episodes.",
         lambda p: figures.plot_buckets(buckets, p, setting))
     if buckets:
         fig_blocks.append(tables.bucket_table(buckets, setting))
     add("bo_progress", "BO progress",
-        "BO progress: objective of every finished trial, warm-up and BO trials marked apart, "
-        "with the best objective so far.",
+        "Search progress: objective (mean ± s.e. over its seeds) of every finished trial, "
+        "warm-up, BO and confirmation trials marked apart, with the search's best mean so far.",
         lambda p: figures.plot_bo_progress(study.trials, p, best_id))
     if study.posterior is not None:
         pairs = posterior_pairs(study.posterior)

@@ -293,7 +293,8 @@ def plot_buckets(rows: Mapping[str, Sequence[tuple[str, float, float, float, int
 # --------------------------------------------------------------------------- BO figures
 def plot_bo_progress(trials: Sequence[Any], out_path: str | Path,
                      best_id: int | None = None) -> Path:
-    """Objective of each trial (warm-up and BO marked apart) with the best-so-far line.
+    """Objective (mean ± standard error over seeds) of each trial, warm-up, BO and
+    confirmation trials marked apart, with the search's best-so-far line.
 
     Args:
         trials: ``TrialRecord``-like objects (``id``, ``phase``, ``status``, ``objective``).
@@ -311,14 +312,18 @@ def plot_bo_progress(trials: Sequence[Any], out_path: str | Path,
     ax = fig.subplots()
     ids = np.array([t.id for t in done])
     obj = np.array([t.objective for t in done], dtype=float)
+    err = np.array([getattr(t, "stderr", None) or 0.0 for t in done], dtype=float)
     for phase, marker, color, label in (("warmup", "s", "#ff7f0e", "warm-up trial"),
-                                        ("bo", "o", "#d62728", "BO trial")):
+                                        ("bo", "o", "#d62728", "BO trial"),
+                                        ("confirm", "D", "#2ca02c", "confirmation (fresh seeds)")):
         sel = np.array([t.phase == phase for t in done])
         if sel.any():
-            ax.scatter(ids[sel], obj[sel], marker=marker, color=color, s=36, zorder=3,
-                       label=label)
-    ax.step(ids, np.maximum.accumulate(obj), where="post", color="black", linewidth=1.4,
-            label="best so far")
+            ax.errorbar(ids[sel], obj[sel], yerr=err[sel], fmt=marker, color=color,
+                        markersize=6, capsize=2, zorder=3, label=label)
+    search = np.array([t.phase != "confirm" for t in done])
+    if search.any():
+        ax.step(ids[search], np.maximum.accumulate(obj[search]), where="post", color="black",
+                linewidth=1.4, label="best mean so far (search)")
     warm = [t.id for t in trials if t.phase == "warmup"]
     bo = [t.id for t in trials if t.phase == "bo"]
     if warm and bo:

@@ -216,9 +216,9 @@ class Journal:
         # isolation_level=None: no implicit transactions; every write below is explicit.
         self._conn = sqlite3.connect(self.path, isolation_level=None, timeout=30.0)
         self._conn.row_factory = sqlite3.Row
-        self._conn.execute("PRAGMA journal_mode=WAL")
-        self._conn.execute("PRAGMA synchronous=FULL")
         try:
+            self._conn.execute("PRAGMA journal_mode=WAL")
+            self._conn.execute("PRAGMA synchronous=FULL")
             columns = {r["name"] for r in self._conn.execute("PRAGMA table_info(trials)")}
         except sqlite3.DatabaseError as err:
             self._conn.close()

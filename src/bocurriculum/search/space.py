@@ -145,9 +145,12 @@ def warmup_points(bounds: Sequence[Sequence[float]], n: int) -> list[Point]:
 
     Point ``k`` sits at fraction ``(k + 0.5) / n`` of the way from the lower corner to the upper
     corner (the centres of ``n`` equal segments, so no point lies on a corner), mapped to the
-    nearest valid point. This is the authors' design; for bounds
+    nearest valid point. It is *like* the authors' design, not the same: for bounds
     ``[[150, 250], [330, 450], [730, 830]]`` and ``n = 5`` it gives
-    ``[160, 342, 740], [180, 366, 760], [200, 390, 780], [220, 414, 800], [240, 438, 820]``.
+    ``[160, 342, 740], [180, 366, 760], [200, 390, 780], [220, 414, 800], [240, 438, 820]``,
+    while their five points (``Setting.warmup``, used by the study where a setting has them)
+    are ``[158, 334, 735], [178, 365, 748], [198, 396, 775], [218, 427, 795],
+    [238, 442, 820]``: up to 13 episodes away, and the middle one is their manual curriculum.
 
     Args:
         bounds: ``d`` pairs ``(lower, upper)``, see :func:`validate_bounds`.
