@@ -3,9 +3,10 @@
 1. Time of ``tell`` (one GP fit) and ``ask`` (UCB maximisation) of the optimiser with the
    paper's settings after 5, 10 and 19 observations, and of a batch ``ask(2)`` with one
    pending point.
-2. Wall time of a search of ``--trials`` CPU-bound trials (a fixed pure-Python loop, about
-   ``--work-s`` seconds on one idle core; not a sleep) with K = 1 and K = 2 trials in flight,
-   on the local executor and, if installed, on Ray; the speed-up is ``T(K=1) / T(K=2)``.
+2. Wall time of a search of ``--trials`` trials of 2 seeds each, every seed a CPU-bound run (a
+   fixed pure-Python loop, about ``--work-s`` seconds on one idle core; not a sleep), with
+   K = 1 and K = 2 runs in flight, on the local executor and, if installed, on Ray; the
+   speed-up is ``T(K=1) / T(K=2)``.
 
 Run: ``python benchmarks/bench_search.py [--work-s 5] [--trials 4] [--executors local,ray]``.
 Heavy imports live inside functions: the local executor's spawned workers re-import this
@@ -40,7 +41,7 @@ class CpuObjective:
     def __init__(self, iterations: int) -> None:
         self.iterations = iterations
 
-    def __call__(self, point: list[int], trial_id: int, attempt: int) -> dict:
+    def __call__(self, point: list[int], trial_id: int, seed: int, attempt: int) -> dict:
         start = time.time()
         spin(self.iterations)
         score = -sum((p - c) ** 2 for p, c in zip(point, (200, 390, 780), strict=True))
@@ -110,11 +111,12 @@ def bench_parallel(executor_name: str, parallel: int, iterations: int, trials: i
         start = time.perf_counter()
         result = run_search(CpuObjective(iterations), CurriculumBO(BOUNDS, LENGTH_SCALES),
                             journal, executor, warmup_points(BOUNDS, n_warmup),
-                            trials - n_warmup, parallel=parallel, progress=False, poll_s=0.2)
+                            trials - n_warmup, seeds=(0, 1), parallel=parallel,
+                            progress=False, poll_s=0.2)
         elapsed = time.perf_counter() - start
     if result.n_done != trials:
         raise RuntimeError(f"{executor_name} K={parallel}: {result.n_done}/{trials} trials done")
-    return elapsed, statistics.mean(t.metrics["work_s"] for t in result.trials)
+    return elapsed, statistics.mean(r.metrics["work_s"] for t in result.trials for r in t.runs)
 
 
 def main() -> None:
@@ -141,11 +143,11 @@ def main() -> None:
         except ImportError:
             print("\n(ray not installed: skipped)")
             names.remove("ray")
-    print(f"\n## Parallel trials: {args.trials} trials of {iterations:,} loop iterations "
-          f"(~{args.work_s:g} s of one core each)\n")
-    print("Trial time: one trial's work as timed inside it (longer than ~work-s when other")
-    print("processes compete for the cores). Overhead: wall - trials * trial time / K.\n")
-    print("| executor | K | wall (s) | trial time (s) | overhead (s) | speed-up vs K=1 |")
+    print(f"\n## Parallel runs: {args.trials} trials x 2 seeds, each run {iterations:,} loop "
+          f"iterations (~{args.work_s:g} s of one core)\n")
+    print("Run time: one run's work as timed inside it (longer than ~work-s when other")
+    print("processes compete for the cores). Overhead: wall - 2 * trials * run time / K.\n")
+    print("| executor | K | wall (s) | run time (s) | overhead (s) | speed-up vs K=1 |")
     print("|---|---:|---:|---:|---:|---:|")
     for name in names:
         base = None
@@ -153,7 +155,7 @@ def main() -> None:
             wall, work = bench_parallel(name, k, iterations, args.trials)
             base = base or wall
             print(f"| {name} | {k} | {wall:.1f} | {work:.1f} | "
-                  f"{wall - args.trials * work / k:.1f} | {base / wall:.2f}x |", flush=True)
+                  f"{wall - 2 * args.trials * work / k:.1f} | {base / wall:.2f}x |", flush=True)
     print(f"\nload average {os.getloadavg()[0]:.2f} at the end (other processes share the cores)")
 
 
