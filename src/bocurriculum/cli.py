@@ -7,9 +7,11 @@ import argparse
 import datetime as dt
 import json
 import sys
+import traceback
 from pathlib import Path
 
-from bocurriculum.errors import BocurriculumError
+from bocurriculum.errors import BocurriculumError, ConfigError, MissingExtraError
+from bocurriculum.utils import check_writable_dir, read_json
 
 SETTINGS_HELP = "curriculum setting: both (kappa and p rise together), turn_rate, obstacles"
 
@@ -27,6 +29,61 @@ def _common(p: argparse.ArgumentParser, out_required: bool = False) -> None:
                    help="output directory; rerunning with the same one resumes")
     p.add_argument("--seed", type=int, help="training seed (default: the preset's, 0)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
+
+
+def _debug_arg(p: argparse.ArgumentParser, top: bool = False) -> None:
+    # On the main parser and on every command, so it may come before or after the command.
+    p.add_argument("--debug", action="store_true", default=False if top else argparse.SUPPRESS,
+                   help="on an error, show the Python traceback")
+
+
+def _check_executor(cfg) -> None:
+    """Ray installed and its address answering, before any work starts."""
+    s = cfg.search
+    if s.executor != "ray":
+        return
+    import importlib.util
+
+    if importlib.util.find_spec("ray") is None:
+        raise MissingExtraError(
+            "executor 'ray' needs Ray, an optional extra that is not installed: run "
+            "pip install -e \".[ray]\" in the repository (or pip install \"bocurriculum[ray]\"), "
+            "or use --executor local"
+        )
+    if s.ray_address and s.ray_address != "auto":
+        from bocurriculum.executors.ray import check_address
+
+        check_address(s.ray_address)
+
+
+def _check_study_dir(out: Path) -> None:
+    """The files a rerun reads from a study directory, before any work starts: a damaged one
+    fails now, with its name and what to do, and nothing is rewritten."""
+    check_writable_dir(out, "--out directory")
+    if not out.is_dir():
+        return
+    from bocurriculum.training.run import check_run_dir
+
+    files = [
+        ("study.json", "the study's configuration and timings", (dict,),
+         "restore it, or use a new --out directory"),
+        ("search/best.json", "the curriculum the search picked", (dict,),
+         ("move it away and rerun: the pick is recomputed from search/journal.sqlite, whose "
+          "finished trials are reused")),
+        ("eval/summary.json", "the summary of the final evaluation", (dict,),
+         "move it away and rerun: the evaluation is redone with the trained models"),
+    ]
+    for name, what, types, fix in files:
+        path = out / name
+        if path.exists() and not isinstance(read_json(path, what, fix), types):
+            raise ConfigError(f"{path} ({what}) does not hold what it should; {fix}")
+    for run_dir in sorted(out.glob("runs/*/seed_*")) + sorted(out.glob("search/trials/*/seed_*")):
+        check_run_dir(run_dir)
+    journal = out / "search" / "journal.sqlite"
+    if journal.exists() and not (out / "search" / "best.json").exists():
+        from bocurriculum.search.journal import Journal
+
+        Journal(journal).close()
 
 
 def _executor_args(p: argparse.ArgumentParser) -> None:
@@ -62,6 +119,8 @@ def cmd_run(args) -> int:
 
     cfg = _load(args)
     out = Path(args.out or f"runs/{dt.date.today():%Y-%m-%d}-{cfg.setting}-{cfg.preset}")
+    _check_study_dir(out)
+    _check_executor(cfg)
     if not args.quiet:
         print(describe_plan(cfg, out))
     report = run_study(cfg, out, progress=not args.quiet)
@@ -86,6 +145,11 @@ def cmd_train(args) -> int:
             raise BocurriculumError("--scheme curriculum needs --changepoints T1 T2 T3")
         cur, lr = setting.curriculum(args.changepoints, cfg.train.episodes), curriculum_lr(cfg)
     out = args.out or f"runs/train-{args.scheme}-{cfg.setting}-{cfg.preset}"
+    check_writable_dir(out, "--out directory")
+    if Path(out).is_dir():
+        from bocurriculum.training.run import check_run_dir
+
+        check_run_dir(out)
     if not args.quiet:
         print(f"training {args.scheme} ({cfg.preset}, {cfg.total_timesteps} timesteps) into {out}")
         print(cur)
@@ -97,20 +161,45 @@ def cmd_train(args) -> int:
 
 
 def cmd_evaluate(args) -> int:
+    import gymnasium as gym
+
     from bocurriculum.config import EnvConfig, load_config
+    from bocurriculum.envs import ENV_ID
     from bocurriculum.evaluation import episode_specs, evaluate, summarize, write_csv
     from bocurriculum.training import ModelPolicy
+    from bocurriculum.training.policy import check_observation_space, load_model
+    from bocurriculum.utils import ensure_dir, write_json_atomic
 
     model = Path(args.model)
+    if not model.exists():
+        raise BocurriculumError(f"MODEL {str(model)!r} does not exist; pass a saved SB3 model "
+                                "(.zip), e.g. RUN/model_best.zip")
     if not model.is_file() or model.suffix != ".zip":
         raise BocurriculumError(f"MODEL {str(model)!r} is not a saved SB3 model (.zip file)")
     stored = model.parent / "config.json"
     if stored.exists():  # evaluate with the env the model was trained on
-        env = EnvConfig(**{k: (tuple(v) if isinstance(v, list) else v)
-                           for k, v in json.loads(stored.read_text())["study"]["env"].items()})
+        fix = "restore it, or copy the model out of its run directory and pass --preset"
+        data = read_json(stored, "the configuration of the run MODEL comes from", fix)
+        try:
+            env = EnvConfig(**{k: (tuple(v) if isinstance(v, list) else v)
+                               for k, v in data["study"]["env"].items()})
+        except (KeyError, TypeError, AttributeError) as err:
+            raise ConfigError(f"{stored} holds no valid env settings (study.env: {err}); "
+                              f"{fix}") from err
+        source = f"settings of {stored}"
     else:
         env = load_config(args.preset).env
+        source = f"settings of --preset {args.preset}"
     specs = episode_specs(args.set, args.episodes, args.split)
+    if args.out:
+        check_writable_dir(args.out, "--out directory")
+    loaded = load_model(model)  # the model must be readable and fit the env before any episode
+    probe = gym.make(ENV_ID, **env.kwargs())
+    try:
+        check_observation_space(loaded, probe.observation_space, str(model), source)
+    finally:
+        probe.close()
+    del loaded
     from tqdm.auto import tqdm
 
     with tqdm(total=len(specs), desc=f"evaluate {args.set}", unit="ep",
@@ -119,10 +208,9 @@ def cmd_evaluate(args) -> int:
                            workers=args.workers, progress=bar.update)
     summary = summarize(results)
     if args.out:
-        out = Path(args.out)
-        out.mkdir(parents=True, exist_ok=True)
+        out = ensure_dir(args.out, "--out directory")
         write_csv(results, out / f"{args.set}_{args.split}.csv")
-        (out / f"{args.set}_{args.split}.json").write_text(json.dumps(summary, indent=2))
+        write_json_atomic(out / f"{args.set}_{args.split}.json", summary)
     print(json.dumps(summary, indent=2))
     return 0
 
@@ -132,6 +220,8 @@ def cmd_search(args) -> int:
 
     cfg = _load(args)
     out = Path(args.out or f"runs/search-{cfg.setting}-{cfg.preset}")
+    _check_study_dir(out)
+    _check_executor(cfg)
     study = Study(cfg, out, progress=not args.quiet)
     study.open()
     best = study.search()
@@ -148,6 +238,7 @@ def cmd_report(args) -> int:
     d = Path(args.dir)
     if not (d / "study.json").exists():
         raise BocurriculumError(f"{str(d)!r} is not a study directory (no study.json)")
+    check_writable_dir(d, "study directory")
     paths = build_report(d)
     for name, path in paths.items():
         print(f"{name}: {path}")
@@ -177,6 +268,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="bocurriculum",
         description="Curriculum learning for robust RL racing, with curricula found by "
                     "Bayesian optimization.")
+    _debug_arg(parser, top=True)
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("run", help="the whole study: baselines, BO search, evaluation, report",
@@ -249,19 +341,38 @@ def build_parser() -> argparse.ArgumentParser:
                    help="track seeds, one column each (default: 0 1 2)")
     p.add_argument("--out", default="tracks.png", help="PNG path (default: tracks.png)")
     p.set_defaults(func=cmd_tracks)
+    for command in sub.choices.values():
+        _debug_arg(command)
     return parser
 
 
+def _one_line(err: BaseException) -> str:
+    return " ".join(line.strip() for line in str(err).splitlines() if line.strip())
+
+
 def main(argv: list[str] | None = None) -> int:
+    """Run one command. Known errors (bad input, damaged files, missing extras) print one
+    ``error:`` line and exit 2; ``--debug`` adds their traceback. Anything else is a bug: its
+    traceback is shown, with where to report it, and the exit status is 1."""
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
     except BocurriculumError as err:
-        print(f"error: {err}", file=sys.stderr)
+        if args.debug:
+            traceback.print_exc()
+        print(f"error: {_one_line(err)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("\ninterrupted: rerun the same command to resume", file=sys.stderr)
         return 130
+    except Exception:
+        if args.debug:
+            raise
+        traceback.print_exc()
+        print("error: unexpected error, most likely a bug in bocurriculum: please report it on "
+              "the project's issue tracker with the traceback above and the command you ran",
+              file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

@@ -18,7 +18,25 @@ class ConfigError(BocurriculumError, ValueError):
 
 
 class ResumeError(BocurriculumError, RuntimeError):
-    """A run directory holds work that does not match the command that tries to resume it."""
+    """A run directory holds work that does not match the command that tries to resume it,
+    or a file in it is damaged (cut off, not the format it should be)."""
+
+
+class ModelError(BocurriculumError, ValueError):
+    """A saved model cannot be read, or does not fit the environment it is asked to drive."""
+
+
+class OutputError(BocurriculumError, OSError):
+    """An output path cannot be created or written (a file where a directory must be, no
+    write permission, a full disk)."""
+
+
+class MissingExtraError(BocurriculumError, ImportError):
+    """An optional dependency (an extra such as ``ray``) is needed but not installed."""
+
+
+class ClusterError(BocurriculumError, ConnectionError):
+    """A Ray cluster does not answer at the given address."""
 
 
 def check_range(name: str, value: object, low: float, high: float) -> float:

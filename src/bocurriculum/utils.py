@@ -7,11 +7,110 @@ import os
 from pathlib import Path
 from typing import Any
 
+from bocurriculum.errors import OutputError, ResumeError
+
+
+def _reason(err: BaseException) -> str:
+    """The short reason of an OS error (``Permission denied``), else its text."""
+    return getattr(err, "strerror", None) or str(err)
+
 
 def write_json_atomic(path: str | Path, data: Any) -> None:
     """Write JSON to a temporary file, then rename it over ``path``: a kill at any moment
-    leaves either the old file or the new one, never half of one."""
+    leaves either the old file or the new one, never half of one.
+
+    Raises:
+        OutputError: if the file cannot be written (naming it and the reason).
+    """
+    write_text_atomic(path, json.dumps(data, indent=2))
+
+
+def write_text_atomic(path: str | Path, text: str) -> None:
+    """Write ``text`` to a temporary file, then rename it over ``path``.
+
+    Raises:
+        OutputError: if the file cannot be written (naming it and the reason).
+    """
     path = Path(path)
     tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(data, indent=2))
-    os.replace(tmp, path)
+    try:
+        tmp.write_text(text)
+        os.replace(tmp, path)
+    except OSError as err:
+        raise OutputError(
+            f"cannot write {path} ({_reason(err)}); make its directory writable and check "
+            "that the disk is not full, then rerun"
+        ) from err
+
+
+def ensure_dir(path: str | Path, what: str = "output directory") -> Path:
+    """Create the directory ``path`` (and its parents) if needed and check it is writable.
+
+    Raises:
+        OutputError: if a file stands where the directory (or one of its parents) should be,
+            or the directory cannot be created or written; names the path and what to do.
+    """
+    path = Path(path)
+    check_writable_dir(path, what)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise OutputError(
+            f"cannot create the {what} {path} ({_reason(err)}); choose another location"
+        ) from err
+    return path
+
+
+def check_writable_dir(path: str | Path, what: str = "output directory") -> None:
+    """Check, without creating anything, that ``path`` is (or can be created as) a writable
+    directory.
+
+    Raises:
+        OutputError: naming the path, the problem and what to do.
+    """
+    path = Path(path)
+    existing = path
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    if not existing.is_dir():
+        where = "" if existing == path else f" ({existing} is a file)"
+        raise OutputError(
+            f"the {what} {path} is not a directory{where}; choose another path or move the "
+            "file away"
+        )
+    if not os.access(existing, os.W_OK | os.X_OK):
+        inside = "" if existing == path else f" (its parent {existing} is read-only)"
+        raise OutputError(
+            f"the {what} {path} is not writable{inside}; make it writable or choose another "
+            "path"
+        )
+
+
+def read_json(path: str | Path, what: str, fix: str) -> Any:
+    """Parse the JSON file ``path``.
+
+    Args:
+        path: the file.
+        what: what the file holds, for the message (``"the run's summary"``).
+        fix: what the user should do when it is damaged.
+
+    Raises:
+        FileNotFoundError: if it does not exist.
+        ResumeError: if it cannot be read or is not valid JSON (cut off, overwritten); the
+            message names the file, the problem and ``fix``.
+    """
+    path = Path(path)
+    try:
+        return json.loads(path.read_text())
+    except FileNotFoundError:
+        raise
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        if isinstance(err, json.JSONDecodeError):
+            reason = f"not valid JSON: {err.msg} (line {err.lineno}, column {err.colno})"
+        elif isinstance(err, UnicodeDecodeError):
+            reason = "not a text file"
+        else:
+            reason = _reason(err)
+        raise ResumeError(
+            f"{path} ({what}) is damaged or cut off ({reason}); {fix}"
+        ) from err

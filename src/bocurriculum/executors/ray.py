@@ -12,10 +12,15 @@ from __future__ import annotations
 import contextlib
 import math
 import numbers
+import socket
 from collections.abc import Callable, Hashable
 from typing import Any
 
+from bocurriculum.errors import ClusterError
 from bocurriculum.executors.base import Executor, Outcome, validate_parallel
+
+ADDRESS_TIMEOUT = 10.0
+"""Seconds a ``host:port`` Ray address gets to accept a connection before it is refused."""
 
 
 def _import_ray() -> Any:
@@ -26,6 +31,32 @@ def _import_ray() -> Any:
             "the ray executor needs Ray, an optional dependency: pip install bocurriculum[ray]"
         ) from exc
     return ray
+
+
+def check_address(address: str, timeout: float = ADDRESS_TIMEOUT) -> None:
+    """Fail fast when nothing listens at a ``host:port`` (or ``ray://host:port``) address:
+    ``ray.init`` itself retries for minutes. Other forms (``auto``) are left to Ray.
+
+    Raises:
+        ClusterError: if no connection opens within ``timeout`` seconds; names the address.
+    """
+    target = address.removeprefix("ray://")
+    host, sep, port = target.rpartition(":")
+    if not sep or not host or not port.isdigit():
+        return
+    try:
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=timeout):
+            pass
+    except (OSError, OverflowError) as exc:
+        if isinstance(exc, TimeoutError):
+            reason = f"no answer within {timeout:g} s"
+        else:
+            reason = getattr(exc, "strerror", None) or str(exc)
+        raise ClusterError(
+            f"no Ray cluster answers at --ray-address {address} ({reason}); start one there "
+            f"with `ray start --head --port={port}`, fix the address, or leave it out to start "
+            "a local Ray"
+        ) from exc
 
 
 def _call(fn: Callable[..., Any], *args: Any) -> Any:
@@ -77,7 +108,12 @@ class RayExecutor(Executor):
         self._owns_ray = not ray.is_initialized()
         if self._owns_ray:
             if address is not None:
-                ray.init(address=address)
+                check_address(address)
+                try:
+                    ray.init(address=address)
+                except ConnectionError as exc:  # e.g. "auto" with no cluster on this node
+                    raise ClusterError(f"cannot join the Ray cluster at --ray-address "
+                                       f"{address}: {exc}") from exc
             else:
                 ray.init(num_cpus=math.ceil(self.parallel * cpus), include_dashboard=False)
         self._task = ray.remote(num_cpus=cpus, num_gpus=gpus, max_retries=0, max_calls=1)(_call)

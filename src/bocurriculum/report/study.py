@@ -115,12 +115,19 @@ class Study:
         return value if isinstance(value, Mapping) else {}
 
 
-def _read_columns(path: Path) -> dict[str, np.ndarray]:
-    """Columns of a CSV file as float arrays; ``True``/``False`` become 1/0, blanks NaN."""
+def _read_columns(path: Path, notes: list[str] | None = None) -> dict[str, np.ndarray]:
+    """Columns of a CSV file as float arrays; ``True``/``False`` become 1/0, blanks NaN (a row
+    cut off by a kill gives NaN in its missing fields). An unreadable file gives ``{}`` and a
+    note."""
     if not path.exists():
         return {}
-    with path.open(newline="") as f:
-        rows = list(csv.DictReader(f))
+    try:
+        with path.open(newline="") as f:
+            rows = list(csv.DictReader(f))
+    except (OSError, UnicodeDecodeError, csv.Error) as err:
+        if notes is not None:
+            notes.append(f"{path} could not be read ({err}); ignored")
+        return {}
     if not rows:
         return {}
 
@@ -142,13 +149,14 @@ def _read_json(path: Path, notes: list[str]) -> Any:
         return None
     try:
         return json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as err:
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
         notes.append(f"{path} could not be read ({err}); ignored")
         return None
 
 
-def load_run(run_dir: str | Path) -> RunData:
-    """Reads one training run directory (missing files give empty fields).
+def load_run(run_dir: str | Path, notes: list[str] | None = None) -> RunData:
+    """Reads one training run directory (missing files give empty fields; so do damaged or
+    cut-off ones, each with a note in ``notes`` when given).
 
     Raises:
         FileNotFoundError: if ``run_dir`` is not a directory.
@@ -156,17 +164,21 @@ def load_run(run_dir: str | Path) -> RunData:
     path = Path(run_dir)
     if not path.is_dir():
         raise FileNotFoundError(f"training run directory {path} does not exist")
+    notes = [] if notes is None else notes
     curriculum = None
     if (path / "curriculum.json").exists():
-        curriculum = Curriculum.load(path / "curriculum.json")
-    summary: dict[str, Any] = {}
-    if (path / "summary.json").exists():
-        summary = json.loads((path / "summary.json").read_text())
+        try:
+            curriculum = Curriculum.load(path / "curriculum.json")
+        except (OSError, ValueError, KeyError, TypeError) as err:
+            notes.append(f"{path / 'curriculum.json'} could not be read ({err}); ignored")
+    summary = _read_json(path / "summary.json", notes)
+    if not isinstance(summary, dict):
+        summary = {}
     return RunData(
         path=path,
         curriculum=curriculum,
-        episodes=_read_columns(path / "episodes.csv"),
-        evaluations=_read_columns(path / "evaluations.csv"),
+        episodes=_read_columns(path / "episodes.csv", notes),
+        evaluations=_read_columns(path / "evaluations.csv", notes),
         summary=summary,
     )
 
@@ -181,7 +193,7 @@ def _load_trials(search: Path, notes: list[str]) -> tuple[Any, ...]:
 
         with Journal(path) as journal:
             return tuple(journal.trials())
-    except (sqlite3.Error, ImportError, OSError, ValueError) as err:
+    except (sqlite3.Error, ImportError, OSError, ValueError, BocurriculumError) as err:
         notes.append(f"the BO journal {path} could not be read ({err}); trials omitted")
         return ()
 
@@ -228,7 +240,7 @@ def _load_eval(root: Path, notes: list[str]):
             for path in sorted(d.glob("*.csv")):
                 try:
                     results = read_csv(path)
-                except (KeyError, ValueError, OSError) as err:
+                except (KeyError, ValueError, TypeError, OSError, csv.Error) as err:
                     notes.append(f"{path} could not be read ({err}); ignored")
                     continue
                 if results:
@@ -272,7 +284,7 @@ def load_study(study_dir: str | Path) -> Study:
     for scheme in SCHEMES:
         dirs = _seed_dirs(root / "runs" / scheme)
         if dirs:
-            seed_runs[scheme] = {sd: load_run(d) for sd, d in dirs.items()}
+            seed_runs[scheme] = {sd: load_run(d, notes) for sd, d in dirs.items()}
             runs[scheme] = seed_runs[scheme][min(dirs)]
         else:
             notes.append(f"no {scheme} training runs (runs/{scheme}/seed_*)")

@@ -212,19 +212,36 @@ class Journal:
 
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        # isolation_level=None: no implicit transactions; every write below is explicit.
-        self._conn = sqlite3.connect(self.path, isolation_level=None, timeout=30.0)
+        fix = "move it away or use a new output directory"
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            # isolation_level=None: no implicit transactions; every write below is explicit.
+            self._conn = sqlite3.connect(self.path, isolation_level=None, timeout=30.0)
+        except (OSError, sqlite3.Error) as err:
+            raise ResumeError(f"cannot open the search journal {self.path} ({err}); make its "
+                              "directory writable or use a new output directory") from err
         self._conn.row_factory = sqlite3.Row
         try:
+            # Read before any write: a file of another program is refused untouched, and a
+            # damaged one is found here rather than at some later query.
+            tables = {r["name"] for r in self._conn.execute(
+                "SELECT name FROM sqlite_master WHERE type = 'table'")}
+            check = [r[0] for r in self._conn.execute("PRAGMA quick_check")]
+            if check != ["ok"]:
+                raise sqlite3.DatabaseError(f"integrity check: {'; '.join(check[:3])}")
+            if tables and not tables & {"meta", "trials", "runs"}:
+                self._conn.close()
+                raise ResumeError(
+                    f"{self.path} is an SQLite file of another program (tables "
+                    f"{', '.join(sorted(tables)[:5])}), not a search journal; {fix}"
+                )
             self._conn.execute("PRAGMA journal_mode=WAL")
             self._conn.execute("PRAGMA synchronous=FULL")
             columns = {r["name"] for r in self._conn.execute("PRAGMA table_info(trials)")}
         except sqlite3.DatabaseError as err:
             self._conn.close()
             raise ResumeError(
-                f"{self.path} is not a readable search journal ({err}); move it away or use "
-                "a new output directory"
+                f"{self.path} is not a readable search journal ({err}); {fix}"
             ) from err
         if columns and "seeds" not in columns:
             self._conn.close()

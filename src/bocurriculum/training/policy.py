@@ -11,10 +11,83 @@ generator.
 
 from __future__ import annotations
 
+import zipfile
+from pathlib import Path
+
 import numpy as np
 from scipy.special import ndtr
 
+from bocurriculum.errors import ModelError
+
 MODES = ("mean", "mode", "stochastic")
+_FIX = "retrain it or point to another model file (e.g. RUN/model_final.zip)"
+
+
+def load_model(path, device: str = "cpu"):
+    """Load a saved SB3 PPO model, with a one-line error for a file that is not one.
+
+    Raises:
+        ModelError: if ``path`` is missing, not a zip file, cut off, damaged, or a zip that is
+            not an SB3 model; names the file and what to do.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ModelError(f"model file {path} does not exist; {_FIX}")
+    try:
+        with zipfile.ZipFile(path) as archive:
+            names = set(archive.namelist())
+            bad = archive.testzip()  # CRC of every member: catches damaged bytes early
+    except (zipfile.BadZipFile, OSError, EOFError) as err:
+        raise ModelError(f"{path} is not a readable SB3 model (not a complete zip file: "
+                         f"{err}); it may be cut off or damaged: {_FIX}") from err
+    if bad is not None:
+        raise ModelError(f"{path} is damaged (member {bad!r} fails its checksum); {_FIX}")
+    missing = sorted({"data", "policy.pth"} - names)
+    if missing:
+        raise ModelError(f"{path} is not a complete SB3 model (no {' or '.join(missing)} in "
+                         f"it); it may be cut off, damaged or another kind of zip: {_FIX}")
+    import pickle
+
+    from stable_baselines3 import PPO
+
+    try:
+        return PPO.load(path, device=device)
+    except (ValueError, KeyError, AssertionError, EOFError, RuntimeError, TypeError,
+            pickle.UnpicklingError, zipfile.BadZipFile) as err:
+        raise ModelError(f"{path} is not a readable SB3 PPO model ({type(err).__name__}: "
+                         f"{err}); {_FIX}") from err
+
+
+def _describe(shape) -> str:
+    shape = tuple(int(v) for v in shape)
+    if len(shape) == 1:
+        return f"state-vector observations ({shape[0]} values, obs_type 'state')"
+    if len(shape) == 3:
+        return f"pixel observations ({'x'.join(map(str, shape))}, obs_type 'pixels')"
+    return f"observations of shape {shape}"
+
+
+def check_observation_space(model, env_space, model_name: str = "the model",
+                            env_name: str = "evaluation") -> None:
+    """Raise if ``model`` cannot act on observations of ``env_space`` (a state-vector model
+    on a pixel env or the reverse, or another vector length).
+
+    SB3 stores image spaces channel-first (``3x96x96``) for an env that gives ``96x96x3``;
+    that pair matches.
+
+    Raises:
+        ModelError: naming both observation kinds and what to do.
+    """
+    m = tuple(model.observation_space.shape or ())
+    e = tuple(env_space.shape or ())
+    if m == e or (len(e) == 3 and m == (e[2], e[0], e[1])):
+        return
+    raise ModelError(
+        f"{model_name} was trained on {_describe(m)}, but the env ({env_name}) gives "
+        f"{_describe(e)}; "
+        "evaluate it with the env settings it was trained with (keep the config.json of its "
+        "run beside it, or pass the --preset it was trained with)"
+    )
 
 
 def expected_clipped(mu: np.ndarray, sigma: np.ndarray, low, high) -> np.ndarray:
@@ -56,9 +129,11 @@ class ModelPolicy:
 
     def __call__(self, envs, seeds=None):
         import torch
-        from stable_baselines3 import PPO
 
-        model = self.model if self.model is not None else PPO.load(self.path, device="cpu")
+        model = self.model if self.model is not None else load_model(self.path)
+        if envs:
+            check_observation_space(model, envs[0].observation_space,
+                                    self.path or "the model", "evaluation")
         policy = model.policy
         space = model.action_space
         low, high = space.low.astype(np.float64), space.high.astype(np.float64)

@@ -20,10 +20,13 @@ the episodes since it); on a finished run it does nothing and returns the stored
 from __future__ import annotations
 
 import csv
+import io
 import json
 import os
 import shutil
+import sys
 import time
+import zipfile
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -36,7 +39,7 @@ from bocurriculum.envs import ENV_ID
 from bocurriculum.errors import ResumeError
 from bocurriculum.evaluation import SETTING_SETS, episode_specs, run_batch, summarize
 from bocurriculum.training.policy import ModelPolicy
-from bocurriculum.utils import write_json_atomic
+from bocurriculum.utils import ensure_dir, read_json, write_json_atomic, write_text_atomic
 
 EPISODE_FIELDS = [
     "episode", "timestep", "stage", "turn_rate", "obstacle_prob", "return", "length",
@@ -71,16 +74,59 @@ class TrainResult:
 
     @classmethod
     def load(cls, run_dir: str | Path) -> TrainResult:
-        return cls(**json.loads((Path(run_dir) / "summary.json").read_text()))
+        """The stored result of a finished run.
 
+        Raises:
+            FileNotFoundError: if the run has no ``summary.json`` (it is not finished).
+            ResumeError: if ``summary.json`` is damaged or cut off.
+        """
+        path = Path(run_dir) / "summary.json"
+        fix = (f"restore it, or delete {Path(run_dir)} to train this run again (a finished "
+               "run is never retrained over)")
+        data = read_json(path, "the summary of a finished training run", fix)
+        try:
+            return cls(**data)
+        except TypeError as err:
+            raise ResumeError(f"{path} is not the summary of a training run ({err}); {fix}"
+                              ) from err
+
+
+
+def _read_log(path: Path, fields: list[str], keep: int) -> list[dict]:
+    """The first ``keep`` complete rows of a run's CSV log (a row cut off by a kill has
+    missing fields and is dropped).
+
+    Raises:
+        ResumeError: if rows are needed (``keep > 0``) and the file is not a readable CSV with
+            the expected header.
+    """
+    if not path.exists():
+        return []
+    try:
+        with path.open(newline="") as f:
+            text = f.read()
+        if ",".join(fields).startswith(text.rstrip("\r\n")):
+            return []  # cut off before its first row
+        reader = csv.DictReader(io.StringIO(text, newline=""))
+        rows = list(reader)
+    except (OSError, UnicodeDecodeError, csv.Error) as err:
+        problem = f"cannot be read: {getattr(err, 'strerror', None) or err}"
+    else:
+        if reader.fieldnames == fields:
+            return [r for r in rows if None not in r and None not in r.values()][:keep]
+        problem = "its header is not the expected one"
+    if keep == 0:  # nothing of it is needed: it is rewritten
+        return []
+    raise ResumeError(
+        f"{path} (the run's log of the rows before its checkpoint) is damaged or cut off "
+        f"({problem}); restore it, or delete {path.parent / 'checkpoint'} to train this run "
+        "again from its first episode"
+    )
 
 
 def _truncate_csv(path: Path, fields: list[str], keep: int) -> None:
     """Keep the header and the first ``keep`` rows (drop rows written after the checkpoint)."""
-    rows = []
-    if path.exists():
-        with path.open() as f:
-            rows = list(csv.DictReader(f))[:keep]
+    rows = _read_log(path, fields, keep)
     tmp = path.with_suffix(".tmp")
     with tmp.open("w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=fields)
@@ -280,7 +326,9 @@ class _Run:
         state_path = self.dir / "checkpoint" / "state.json"
         if not state_path.exists():
             return False
-        state = json.loads(state_path.read_text())
+        state = self._read_state(state_path)
+        if state is None:
+            return False
         self.checkpoint_model = self.dir / "checkpoint" / state["model"]
         best = self.dir / "checkpoint" / state["best"]
         if best.exists():  # the best model of this timeline, not one saved after the checkpoint
@@ -292,6 +340,72 @@ class _Run:
         self.elapsed = state["elapsed"]
         self.resumed = state["resumed"] + 1
         return True
+
+    def _read_state(self, state_path: Path) -> dict | None:
+        """The checkpoint's state, or None (with a warning) when it or the model it names
+        is damaged: the run is unfinished, so it safely restarts from its first episode."""
+        keys = ("model", "best", "schedule", "episodes_logged", "evaluations",
+                "best_validation", "elapsed", "resumed")
+        problem = None
+        try:
+            state = json.loads(state_path.read_text())
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+            problem = f"{state_path} is damaged or cut off ({err})"
+        else:
+            if not isinstance(state, dict) or any(k not in state for k in keys):
+                problem = f"{state_path} is not a checkpoint state"
+            else:
+                model = state_path.parent / str(state["model"])
+                try:
+                    with zipfile.ZipFile(model) as archive:
+                        if archive.testzip() is not None:
+                            problem = f"the checkpoint model {model} is damaged"
+                except (OSError, zipfile.BadZipFile, EOFError) as err:
+                    problem = f"the checkpoint model {model} cannot be read ({err})"
+        if problem is None:
+            return state
+        print(f"warning: {problem}; restarting the unfinished run {self.dir} from its first "
+              "episode", file=sys.stderr)
+        return None
+
+
+def _stored_config(run_dir: Path) -> dict | None:
+    """``config.json`` of a run directory, None if there is none.
+
+    Raises:
+        ResumeError: if it is damaged, cut off or not a run's configuration.
+    """
+    cfg_path = run_dir / "config.json"
+    if not cfg_path.exists():
+        return None
+    fix = (f"restore it, or delete {run_dir} (or use another --out directory) to train "
+           "from scratch")
+    stored = read_json(cfg_path, "the configuration of the run in it", fix)
+    if not isinstance(stored, dict) or not isinstance(stored.get("study"), dict):
+        raise ResumeError(f"{cfg_path} is not the configuration of a training run; {fix}")
+    return stored
+
+
+def check_run_dir(run_dir: str | Path) -> None:
+    """Check, before any work starts, the files a rerun of :func:`train` will read from
+    ``run_dir``: its ``config.json``, ``summary.json`` and, for an unfinished run, the logs
+    its checkpoint needs. A damaged checkpoint is not an error (the run restarts).
+
+    Raises:
+        ResumeError: naming the damaged file and what to do.
+    """
+    run_dir = Path(run_dir)
+    _stored_config(run_dir)
+    if (run_dir / "summary.json").exists():
+        TrainResult.load(run_dir)
+        return
+    try:
+        state = json.loads((run_dir / "checkpoint" / "state.json").read_text())
+        keep = int(state["episodes_logged"]), len(state["evaluations"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return  # no (readable) checkpoint: the logs are rewritten from the first episode
+    _read_log(run_dir / "episodes.csv", EPISODE_FIELDS, keep[0])
+    _read_log(run_dir / "evaluations.csv", EVAL_FIELDS, keep[1])
 
 
 def train(
@@ -320,16 +434,15 @@ def train(
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor
 
-    run_dir = Path(run_dir)
-    run_dir.mkdir(parents=True, exist_ok=True)
+    run_dir = ensure_dir(run_dir, "run directory")
     lr = config.ppo.learning_rate if learning_rate is None else float(learning_rate)
     seed = config.train.seed if seed is None else int(seed)
     resolved = {"study": result_identity(config), "curriculum": curriculum.to_dict(),
                 "learning_rate": lr, "seed": seed, "scheme": scheme}
     resolved = json.loads(json.dumps(resolved))  # tuples -> lists, as stored
     cfg_path = run_dir / "config.json"
-    if cfg_path.exists():
-        stored = json.loads(cfg_path.read_text())
+    stored = _stored_config(run_dir)
+    if stored is not None:
         stored["study"] = strip_not_results(stored["study"])
         if stored != resolved:
             diff = sorted(k for k in resolved if stored.get(k) != resolved[k])
@@ -339,12 +452,16 @@ def train(
             )
     else:
         write_json_atomic(cfg_path, resolved)
-    curriculum.save(run_dir / "curriculum.json")
+    cur_path = run_dir / "curriculum.json"
+    cur_text = curriculum.to_json()
+    if not cur_path.exists() or cur_path.read_bytes() != cur_text.encode():
+        write_text_atomic(cur_path, cur_text)  # as curriculum.save, never rewriting the same
     if (run_dir / "summary.json").exists():
         if progress:
             print(f"{run_dir}: already finished, nothing to do")
         return TrainResult.load(run_dir)
 
+    check_run_dir(run_dir)  # damaged logs fail here, before anything is rewritten
     torch.set_num_threads(config.train.torch_threads)
     run = _Run(config, curriculum, run_dir, scheme, progress)
     resuming = run.restore()
