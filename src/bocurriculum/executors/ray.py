@@ -115,7 +115,9 @@ class RayExecutor(Executor):
                     raise ClusterError(f"cannot join the Ray cluster at --ray-address "
                                        f"{address}: {exc}") from exc
             else:
-                ray.init(num_cpus=math.ceil(self.parallel * cpus), include_dashboard=False)
+                # "local": always a new local Ray, even when a cluster runs on this machine
+                ray.init(address="local", num_cpus=math.ceil(self.parallel * cpus),
+                         include_dashboard=False)
         self._task = ray.remote(num_cpus=cpus, num_gpus=gpus, max_retries=0, max_calls=1)(_call)
         self._queue: list[tuple[Hashable, Callable[..., Any], tuple]] = []
         self._running: dict[Any, Hashable] = {}  # ObjectRef -> key
