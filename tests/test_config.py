@@ -3,11 +3,26 @@ import pytest
 from bocurriculum.config import PRESETS, load_config, preset_text
 from bocurriculum.errors import ConfigError
 
+# Agent timesteps of one training run: episodes x max_steps physics steps / frame_skip, read
+# off the preset files by hand.
+TIMESTEPS = {
+    "smoke": 12 * 200 // 4,  # 600
+    "quick": 400 * 1000 // 4,  # 100 000 (README: "400 episodes (100k steps)")
+    "paper": 1000 * 1000 // 1,  # 1 000 000 (the paper's 1M steps)
+}
+
 
 @pytest.mark.parametrize("name", PRESETS)
-def test_every_preset_loads(name):
+def test_every_preset_loads_with_its_training_length(name):
     cfg = load_config(name)
-    assert cfg.preset == name and cfg.total_timesteps > 0
+    assert cfg.preset == name and cfg.total_timesteps == TIMESTEPS[name]
+    assert set(TIMESTEPS) == set(PRESETS)
+
+
+def test_total_timesteps_rounds_partial_agent_steps_down(tmp_path):
+    text = "[train]\nepisodes = 123\n[env]\nmax_steps = 999\nframe_skip = 4\n"
+    cfg = load_config("quick", write(tmp_path, text))
+    assert cfg.total_timesteps == 30_719  # 123 * 999 / 4 = 30 719.25
 
 
 def test_paper_preset_is_the_paper():

@@ -5,6 +5,7 @@ import pytest
 
 from bocurriculum.envs.scripted import TrackFollower
 from bocurriculum.evaluation import episode_specs, evaluate, read_csv, summarize, write_csv
+from bocurriculum.evaluation.metrics import EpisodeResult
 
 ENV = {"obs_type": "state", "frame_skip": 2}
 
@@ -57,15 +58,40 @@ def test_grass_driver_is_mostly_on_grass():
     assert s["grass_fraction"] > 0.8
 
 
-def test_summary_matches_rows_and_csv_round_trip(tmp_path):
+def _result(ret, steps, tiles, obstacles, collisions, grass, lap):
+    return EpisodeResult(seed=1, turn_rate=0.31, obstacle_prob=0.05, episode_return=ret,
+                         length=steps // 2, steps=steps, tiles_visited=tiles, tiles_total=300,
+                         obstacles=obstacles, collisions=collisions, grass_steps=grass,
+                         lap_complete=lap)
+
+
+def test_summary_of_a_fixed_list_is_the_hand_computed_one():
+    results = [
+        _result(100.0, 1000, 200, 4, 1, 100, False),  # grass 0.1, collision ratio 1/4
+        _result(-50.0, 500, 100, 0, 0, 250, False),  # grass 0.5, no obstacles: no ratio
+        _result(250.0, 800, 300, 5, 5, 0, True),  # grass 0.0, collision ratio 1
+    ]
+    assert summarize(results) == {
+        "episodes": 3,
+        "return_mean": 100.0,  # (100 - 50 + 250) / 3
+        "return_std": pytest.approx(math.sqrt(15_000)),  # deviations 0, -150, 150 (population)
+        "collision_ratio": 0.625,  # (1/4 + 5/5) / 2, over the episodes with obstacles
+        "tiles_visited": 200.0,
+        "grass_fraction": pytest.approx(0.2),  # (0.1 + 0.5 + 0) / 3
+        "collisions": 2.0,
+        "lap_rate": pytest.approx(1 / 3),
+    }
+    one = summarize(results[1:2])
+    assert one["return_std"] == 0.0 and math.isnan(one["collision_ratio"])
+    with pytest.raises(ValueError, match="no episode results"):
+        summarize([])
+
+
+def test_results_round_trip_through_csv(tmp_path):
     res = evaluate(episode_specs("hard", 5), Followers(lateral=2.0), ENV)
-    s = summarize(res)
-    assert s["return_mean"] == pytest.approx(np.mean([r.episode_return for r in res]))
-    ratios = [r.collisions / r.obstacles for r in res if r.obstacles]
-    assert s["collision_ratio"] == pytest.approx(np.mean(ratios)) if ratios else math.isnan(
-        s["collision_ratio"])
     write_csv(res, tmp_path / "e.csv")
     assert read_csv(tmp_path / "e.csv") == res
+    assert any(r.obstacles for r in res)  # the list holds ratios, not only NaNs
 
 
 def test_workers_give_the_same_results_in_the_same_order():

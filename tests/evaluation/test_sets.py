@@ -1,17 +1,75 @@
 import pytest
 
+from bocurriculum.config import PRESETS, load_config
 from bocurriculum.errors import ConfigError
-from bocurriculum.evaluation import EVAL_SETS, episode_specs
-from bocurriculum.evaluation.sets import H_KAPPA, H_P
+from bocurriculum.evaluation import EVAL_SETS, SETTING_SETS, episode_specs
+from bocurriculum.evaluation.sets import H_KAPPA, H_P, SPLIT_SIZE, SPLITS
 
 
-def test_validation_and_test_seeds_never_overlap():
+def _seeds(specs):
+    return [s.seed for s in specs]
+
+
+def test_every_sets_test_and_validation_lists_are_disjoint_and_in_their_ranges():
+    n = 20_000
+    for name, eval_set in EVAL_SETS.items():
+        lists = {split: episode_specs(name, n, split) for split in SPLITS}
+        for split, specs in lists.items():
+            seeds = _seeds(specs)
+            assert len(set(seeds)) == n, (name, split)
+            assert all(SPLITS[split] <= x < SPLITS[split] + SPLIT_SIZE for x in seeds)
+            assert {(s.turn_rate, s.obstacle_prob) for s in specs} <= set(eval_set.params)
+        assert not set(_seeds(lists["test"])) & set(_seeds(lists["validation"])), name
+
+
+def test_the_full_splits_never_meet():
+    test = _seeds(episode_specs("hard", SPLIT_SIZE, "test"))
+    val = _seeds(episode_specs("hard", SPLIT_SIZE, "validation"))
+    assert len(set(test)) == len(set(val)) == SPLIT_SIZE
+    assert max(test) < min(val) or max(val) < min(test)
+    with pytest.raises(ConfigError, match="fit in"):
+        episode_specs("hard", 1, "test", offset=SPLIT_SIZE)
+
+
+def test_an_offset_list_is_the_same_seeds_further_on_and_a_prefix_does_not_depend_on_n():
+    assert _seeds(episode_specs("hard", 50, "validation", offset=200_000)) == list(
+        range(SPLITS["validation"] + 200_000, SPLITS["validation"] + 200_050))
     for name in EVAL_SETS:
-        test = {s.seed for s in episode_specs(name, 500, "test")}
-        val = {s.seed for s in episode_specs(name, 500, "validation")}
-        assert not test & val
-    far = {s.seed for s in episode_specs("hard", 50, "validation", offset=200_000)}
-    assert not far & {s.seed for s in episode_specs("hard", 500, "test")}
+        assert episode_specs(name, 5_000)[:123] == episode_specs(name, 123)
+
+
+def test_training_track_seeds_stay_below_the_evaluation_seeds():
+    from bocurriculum.training.run import track_seed_base
+
+    lowest = min(SPLITS.values())
+    for n_envs in (1, 2, 4, 16, 256, 10_000):
+        for seed in range(100):  # train.seed and every role's seeds are < 100 (config)
+            firsts = set()
+            for resumed in range(30):
+                base = track_seed_base(seed, resumed, n_envs)
+                assert 0 <= base and base + n_envs - 1 < lowest, (seed, resumed, n_envs, base)
+                firsts.add(base)
+            assert len(firsts) == 30  # a resume never replays an earlier segment's tracks
+    # The first runs of different seeds never share a track seed (n_envs <= 10 000).
+    assert [track_seed_base(s, 0, 1) for s in range(3)] == [0, 10_000, 20_000]
+
+
+@pytest.mark.parametrize("preset", PRESETS)
+def test_final_eval_episodes_never_meet_the_periodic_validation_episodes(preset):
+    from bocurriculum.study.trial import FINAL_EVAL_OFFSET, validation_specs
+
+    cfg = load_config(preset)
+    for sets in SETTING_SETS.values():
+        periodic = set(_seeds(episode_specs(sets.hard, cfg.train.eval_episodes, "validation")))
+        final = validation_specs(sets.hard, cfg.search.final_eval_episodes, FINAL_EVAL_OFFSET)
+        assert len(final) == cfg.search.final_eval_episodes
+        assert not periodic & set(_seeds(final))
+        # Both only ever on validation seeds: none is a test seed.
+        test = range(SPLITS["test"], SPLITS["test"] + SPLIT_SIZE)
+        assert not any(x in test for x in periodic | set(_seeds(final)))
+    # The offset leaves room for far more periodic episodes than any preset uses.
+    assert cfg.train.eval_episodes < FINAL_EVAL_OFFSET
+    assert FINAL_EVAL_OFFSET + cfg.search.final_eval_episodes <= SPLIT_SIZE
 
 
 def test_lists_are_fixed_and_cover_the_hard_grid():

@@ -10,6 +10,8 @@ once ``t_i`` episodes have finished uses ``psi_i``: with ``t_1 = 198`` episodes 
 from __future__ import annotations
 
 import json
+import math
+import numbers
 import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -29,6 +31,16 @@ from bocurriculum.errors import ConfigError
 UNITS = ("episodes", "timesteps")
 
 
+def _integer(value: Any, what: str) -> int:
+    """``value`` as an int if it is a whole number (an integer, or an integral float such as
+    ``198.0``); never a bool."""
+    if isinstance(value, numbers.Integral) and not isinstance(value, bool):
+        return int(value)
+    if isinstance(value, float) and math.isfinite(value) and value.is_integer():
+        return int(value)
+    raise ConfigError(f"{what} must be an integer; got {value!r}")
+
+
 def check_params(params: Mapping[str, Any], where: str = "psi") -> dict[str, float]:
     """Validate one set of environment parameters ``psi`` (names and ranges)."""
     if not isinstance(params, Mapping) or not params:
@@ -40,7 +52,7 @@ def check_params(params: Mapping[str, Any], where: str = "psi") -> dict[str, flo
                 f"{where}: unknown env parameter {name!r}; known: {sorted(PARAM_RANGES)}"
             )
         low, high = PARAM_RANGES[name]
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
+        if isinstance(value, bool) or not isinstance(value, numbers.Real):
             raise ConfigError(f"{where}.{name} must be a number in [{low}, {high}]; got {value!r}")
         if not low <= value <= high:
             raise ConfigError(f"{where}.{name} must be in [{low}, {high}]; got {value!r}")
@@ -61,10 +73,16 @@ class Curriculum:
     """An ordered list of stages, validated on construction.
 
     Attributes:
-        stages: the stages; the first starts at 0, starts strictly increase and stay below
-            ``budget``.
-        budget: the length of training in ``unit`` (for episodes: the nominal episode count).
+        stages: the stages; the first starts at 0, starts are whole numbers that strictly
+            increase and stay below ``budget``; every stage sets the same env parameters, each
+            a number within its range in ``bocurriculum.envs.params.PARAM_RANGES``.
+        budget: the length of training in ``unit`` (for episodes: the nominal episode count),
+            a positive whole number.
         unit: ``"episodes"`` (default) or ``"timesteps"``.
+
+    Raises:
+        ConfigError (a ``ValueError``): on construction (and in :meth:`from_dict`,
+            :meth:`load`), naming the field that breaks a rule, the rule and the value.
     """
 
     stages: tuple[Stage, ...]
@@ -74,12 +92,19 @@ class Curriculum:
     def __post_init__(self):
         if self.unit not in UNITS:
             raise ConfigError(f"unit must be one of {UNITS}; got {self.unit!r}")
-        if isinstance(self.budget, bool) or not isinstance(self.budget, int) or self.budget < 1:
+        if (isinstance(self.budget, bool) or not isinstance(self.budget, numbers.Integral)
+                or self.budget < 1):
             raise ConfigError(f"budget must be a positive integer; got {self.budget!r}")
-        if not self.stages:
-            raise ConfigError("a curriculum needs at least one stage")
+        object.__setattr__(self, "budget", int(self.budget))
+        if isinstance(self.stages, (str, bytes, Mapping)) or not isinstance(
+                self.stages, Sequence) or not self.stages:
+            raise ConfigError(f"a curriculum needs a non-empty sequence of stages; got "
+                              f"{self.stages!r}")
+        for i, s in enumerate(self.stages):
+            if not isinstance(s, Stage):
+                raise ConfigError(f"stage {i} must be a Stage(start, params); got {s!r}")
         stages = tuple(
-            Stage(int(s.start), check_params(s.params, f"stage {i} psi"))
+            Stage(_integer(s.start, f"stage {i} start"), check_params(s.params, f"stage {i} psi"))
             for i, s in enumerate(self.stages)
         )
         object.__setattr__(self, "stages", stages)
@@ -152,13 +177,30 @@ class Curriculum:
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> Curriculum:
-        try:
-            stages = tuple(Stage(int(s["start"]), dict(s["params"])) for s in data["stages"])
-            return cls(stages, int(data["budget"]), str(data.get("unit", "episodes")))
-        except (KeyError, TypeError) as err:
+        """The inverse of :meth:`to_dict`: ``{unit, budget, stages: [{start, params}]}``
+        (``unit`` optional). Raises ``ConfigError`` naming the key that is missing, unknown or
+        wrong."""
+        if not isinstance(data, Mapping) or "budget" not in data or "stages" not in data:
             raise ConfigError(
                 f"a curriculum needs 'budget' and 'stages' [{{start, params}}]; got {data!r}"
-            ) from err
+            )
+        unknown = set(data) - {"unit", "budget", "stages"}
+        if unknown:
+            raise ConfigError(f"unknown curriculum key(s) {sorted(map(str, unknown))}; known: "
+                              f"['budget', 'stages', 'unit']")
+        raw = data["stages"]
+        if isinstance(raw, (str, bytes, Mapping)) or not isinstance(raw, Sequence):
+            raise ConfigError(f"stages must be a list of {{start, params}}; got {raw!r}")
+        stages = []
+        for i, s in enumerate(raw):
+            if not isinstance(s, Mapping) or set(s) != {"start", "params"}:
+                raise ConfigError(f"stage {i} must have exactly the keys 'start' and 'params'; "
+                                  f"got {s!r}")
+            stages.append(Stage(_integer(s["start"], f"stage {i} start"), s["params"]))
+        budget = data["budget"]
+        if not isinstance(budget, bool) and isinstance(budget, float):
+            budget = _integer(budget, "budget")
+        return cls(tuple(stages), budget, data.get("unit", "episodes"))
 
     def to_json(self) -> str:
         return json.dumps(self.to_dict(), indent=2)
