@@ -8,8 +8,12 @@ Description:
     it reproduces ``CarRacing-v3`` exactly for the same seed and actions.
 
 Action Space:
-    ``Box([-1, 0, 0], [1, 1, 1])``: steering (-1 left, +1 right), gas, brake. Actions are
-    clipped to the box.
+    ``Box([-1, 0, 0], [1, 1, 1])``: steering (-1 left, +1 right), gas, brake. ``step`` takes
+    any array-like of 3 real numbers (float32 or float64 arrays, lists, tuples): finite values
+    outside the box, however large, are clipped to it (``[5, -2, 1e30]`` acts as
+    ``[1, 0, 1]``), so an in-range action acts exactly as in ``CarRacing-v3``. NaN, infinite,
+    non-numeric or wrongly shaped actions raise a ``ValueError`` that shows the action, its
+    shape and the expected shape and ranges.
 
 Observation Space:
     ``obs_type="pixels"``: ``(96, 96, 3)`` uint8, CarRacing-v3's car-centred view, obstacles in
@@ -42,6 +46,8 @@ Version History:
 
 from __future__ import annotations
 
+import numbers
+import reprlib
 from typing import ClassVar
 
 import Box2D
@@ -66,6 +72,41 @@ OUT_OF_PLAYFIELD_REWARD = -100.0
 STEP_PENALTY = 0.1
 # Separates the obstacle stream from the track stream of the same episode seed.
 _OBSTACLE_STREAM = 0x0B57AC1E
+# The action box as float64, so clipping a float64 action needs no dtype promotion.
+_ACTION_LOW = np.array([-1.0, 0.0, 0.0])
+_ACTION_HIGH = np.array([1.0, 1.0, 1.0])
+_REAL_KINDS = "biuf"  # NumPy dtype kinds an action may have: bool, (unsigned) integer, float
+
+
+def _is_real(arr: np.ndarray) -> bool:
+    """Whether ``arr`` holds real numbers: a bool, integer or float dtype, or Python numbers
+    (an object array, e.g. from a list with an int beyond int64)."""
+    kind = arr.dtype.kind
+    if kind in _REAL_KINDS:
+        return True
+    return kind == "O" and all(isinstance(v, numbers.Real) for v in arr.flat)
+
+
+def _bad_action_message(action) -> str:
+    """Why ``action`` is refused: its value (abridged), type, shape and dtype, and what is
+    expected."""
+    try:
+        arr = np.asarray(action)
+    except (TypeError, ValueError):  # ragged nested lists
+        shown, why = reprlib.repr(action), "not an array of numbers"
+    else:
+        shown = np.array2string(arr, threshold=12, edgeitems=3, separator=", ")
+        if arr.shape != (3,):
+            why = f"shape {arr.shape}"
+        elif not _is_real(arr):
+            why = f"dtype {arr.dtype}, not real numbers"
+        else:
+            why = "not finite as float64"
+    return (
+        f"action must be 3 finite real numbers, shape (3,): steer in [-1, 1], gas in [0, 1], "
+        f"brake in [0, 1] (finite values outside are clipped); got {shown} "
+        f"({type(action).__name__}: {why})"
+    )
 
 
 class _Contacts(contactListener):
@@ -304,10 +345,7 @@ class CarRacingObstacles(gym.Env):
     def step(self, action):
         if self.car is None:
             raise RuntimeError("call reset() before step()")
-        action = np.asarray(action, dtype=np.float64)
-        if action.shape != (3,) or not np.all(np.isfinite(action)):
-            raise ValueError(f"action must be 3 finite numbers (steer, gas, brake); got {action!r}")
-        action = np.clip(action, self.action_space.low, self.action_space.high)
+        action = self._check_action(action)
         total = 0.0
         terminated = False
         for _ in range(self.frame_skip):
@@ -338,6 +376,24 @@ class CarRacingObstacles(gym.Env):
         if self.render_mode == "human":
             self.render()
         return self._observe(), total, terminated, truncated, self._info()
+
+    def _check_action(self, action) -> np.ndarray:
+        """``action`` as a float64 array clipped to the action space; ``ValueError`` where it is
+        not 3 finite real numbers. A few NumPy operations: this runs on every step."""
+        try:
+            values = np.asarray(action)
+        except (TypeError, ValueError):  # ragged nested lists
+            raise ValueError(_bad_action_message(action)) from None
+        if values.shape != (3,) or not _is_real(values):
+            raise ValueError(_bad_action_message(action))
+        try:
+            values = values.astype(np.float64)
+        except OverflowError:  # a Python int beyond float64 (object dtype)
+            values = np.full(3, np.inf)
+        if not np.isfinite(values).all():
+            raise ValueError(_bad_action_message(action))
+        np.maximum(values, _ACTION_LOW, out=values)  # clip in place (np.clip costs more)
+        return np.minimum(values, _ACTION_HIGH, out=values)
 
     def _observe(self) -> np.ndarray:
         if self.obs_type == "state":
