@@ -41,7 +41,7 @@ from tqdm.auto import tqdm
 
 from bocurriculum.executors.base import Executor, validate_parallel
 from bocurriculum.search.journal import Journal, TrialRecord
-from bocurriculum.search.optimizer import CurriculumBO
+from bocurriculum.search.optimizer import CurriculumBO, pooled_variance
 from bocurriculum.search.space import is_feasible
 
 logger = logging.getLogger(__name__)
@@ -92,16 +92,9 @@ def trial_noise(trials: Sequence[TrialRecord]) -> tuple[float | None, list[float
     Pooling over all trials is deliberate: a variance from 2-3 seeds of one trial alone is too
     noisy to use as that trial's own.
     """
-    ss, dof = 0.0, 0
-    for t in trials:
-        v = t.values
-        if len(v) > 1:
-            m = math.fsum(v) / len(v)
-            ss += math.fsum((x - m) ** 2 for x in v)
-            dof += len(v) - 1
-    if dof == 0:
+    pooled = pooled_variance(t.values for t in trials)
+    if pooled is None:
         return None, [None] * len(trials)
-    pooled = ss / dof
     return pooled, [pooled / max(len(t.values), 1) for t in trials]
 
 

@@ -47,7 +47,7 @@ from __future__ import annotations
 import itertools
 import math
 import warnings
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -404,11 +404,7 @@ class CurriculumBO:
         groups: dict[tuple[int, ...], list[float]] = {}
         for p, v in zip(self._X, self._y):
             groups.setdefault(tuple(np.rint(p).astype(int).tolist()), []).append(v)
-        dof = sum(len(g) - 1 for g in groups.values())
-        if dof == 0:
-            return None
-        ss = sum(float(np.sum((np.asarray(g) - np.mean(g)) ** 2)) for g in groups.values())
-        return ss / dof
+        return pooled_variance(groups.values())
 
     def _fit(self) -> _Model:
         cfg = self.config
@@ -650,6 +646,18 @@ class CurriculumBO:
         else:
             offsets = rng.integers(-radius, radius + 1, size=(_NEIGHBOURHOOD_MAX, d))
         return to_feasible(centre[None, :] + offsets, self._box)
+
+
+def pooled_variance(groups: Iterable[Sequence[float]]) -> float | None:
+    """The pooled within-group variance ``sum_g sum_i (y_gi - mean_g)^2 / sum_g (n_g - 1)``
+    of groups of repeated measurements; ``None`` when no group has two values."""
+    ss, dof = 0.0, 0
+    for g in groups:
+        if len(g) > 1:
+            m = math.fsum(g) / len(g)
+            ss += math.fsum((v - m) ** 2 for v in g)
+            dof += len(g) - 1
+    return ss / dof if dof else None
 
 
 def _is_finite(value: Any) -> bool:

@@ -23,8 +23,9 @@ MODES = ("mean", "mode", "stochastic")
 _FIX = "retrain it or point to another model file (e.g. RUN/model_final.zip)"
 
 
-def load_model(path, device: str = "cpu"):
-    """Load a saved SB3 PPO model, with a one-line error for a file that is not one.
+def check_model_file(path) -> Path:
+    """Check, without loading it, that ``path`` is a complete SB3 model zip: every member
+    passes its checksum and ``data`` and ``policy.pth`` are there.
 
     Raises:
         ModelError: if ``path`` is missing, not a zip file, cut off, damaged, or a zip that is
@@ -46,6 +47,17 @@ def load_model(path, device: str = "cpu"):
     if missing:
         raise ModelError(f"{path} is not a complete SB3 model (no {' or '.join(missing)} in "
                          f"it); it may be cut off, damaged or another kind of zip: {_FIX}")
+    return path
+
+
+def load_model(path, device: str = "cpu"):
+    """Load a saved SB3 PPO model, with a one-line error for a file that is not one.
+
+    Raises:
+        ModelError: if ``path`` is missing, not a zip file, cut off, damaged, or a zip that is
+            not an SB3 model; names the file and what to do.
+    """
+    path = check_model_file(path)
     import pickle
 
     from stable_baselines3 import PPO

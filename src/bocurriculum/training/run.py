@@ -26,7 +26,6 @@ import os
 import shutil
 import sys
 import time
-import zipfile
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -36,9 +35,9 @@ import numpy as np
 from bocurriculum.config import StudyConfig
 from bocurriculum.curriculum import Curriculum, CurriculumSchedule, CurriculumWrapper
 from bocurriculum.envs import ENV_ID
-from bocurriculum.errors import ResumeError
+from bocurriculum.errors import ModelError, ResumeError
 from bocurriculum.evaluation import SETTING_SETS, episode_specs, run_batch, summarize
-from bocurriculum.training.policy import ModelPolicy
+from bocurriculum.training.policy import ModelPolicy, check_model_file
 from bocurriculum.utils import ensure_dir, read_json, write_json_atomic, write_text_atomic
 
 EPISODE_FIELDS = [
@@ -355,13 +354,10 @@ class _Run:
             if not isinstance(state, dict) or any(k not in state for k in keys):
                 problem = f"{state_path} is not a checkpoint state"
             else:
-                model = state_path.parent / str(state["model"])
                 try:
-                    with zipfile.ZipFile(model) as archive:
-                        if archive.testzip() is not None:
-                            problem = f"the checkpoint model {model} is damaged"
-                except (OSError, zipfile.BadZipFile, EOFError) as err:
-                    problem = f"the checkpoint model {model} cannot be read ({err})"
+                    check_model_file(state_path.parent / str(state["model"]))
+                except ModelError as err:
+                    problem = f"the checkpoint model is unusable: {err}"
         if problem is None:
             return state
         print(f"warning: {problem}; restarting the unfinished run {self.dir} from its first "
