@@ -8,6 +8,7 @@ from bocurriculum.errors import ConfigError
 TIMESTEPS = {
     "smoke": 12 * 200 // 4,  # 600
     "quick": 400 * 1000 // 4,  # 100 000 (README: "400 episodes (100k steps)")
+    "benchmark": 400 * 1000 // 4,  # the quick budget, every scheme
     "paper": 1000 * 1000 // 1,  # 1 000 000 (the paper's 1M steps)
 }
 
@@ -56,6 +57,10 @@ def write(tmp_path, text):
         ("[eval]\nvideo = 1\n", "eval.video must be true or false"),
         ("[ppo]\nnet_arch = [64, 0]\n", "net_arch"),
         ("[train\n", "not valid TOML"),
+        # seed ranges that would meet: tracks of the next training seed, reserved episodes
+        ("[train]\nn_envs = 10001\n", r"train.n_envs must be <= 10,000 \(each training seed"),
+        ("[train]\neval_episodes = 100001\n", r"train.eval_episodes must be <= 100,000"),
+        ("[search]\nfinal_eval_episodes = 900001\n", "search.final_eval_episodes must be <= 900,000"),
     ],
 )
 def test_bad_config_files_name_key_rule_and_value(tmp_path, text, match):

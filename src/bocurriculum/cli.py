@@ -10,6 +10,7 @@ import sys
 import traceback
 from pathlib import Path
 
+from bocurriculum.config import PRESETS, SCHEME_NAMES
 from bocurriculum.errors import BocurriculumError, ConfigError, MissingExtraError
 from bocurriculum.utils import check_writable_dir, read_json
 
@@ -19,10 +20,10 @@ SETTINGS_HELP = "curriculum setting: both (kappa and p rise together), turn_rate
 def _common(p: argparse.ArgumentParser, out_required: bool = False) -> None:
     p.add_argument("--setting", choices=["both", "turn_rate", "obstacles"],
                    help=SETTINGS_HELP + " (default: the preset's or --config's, both)")
-    p.add_argument("--preset", default="quick", choices=["smoke", "quick", "paper"],
+    p.add_argument("--preset", default="quick", choices=list(PRESETS),
                    help="configuration preset: smoke (seconds, for tests), quick (2-core laptop, "
-                        "about an hour for the whole study), paper (full size, GPUs or a cluster); "
-                        "default: quick")
+                        "about an hour for the whole study), benchmark (every scheme at the quick "
+                        "budget), paper (full size, GPUs or a cluster); default: quick")
     p.add_argument("--config", metavar="FILE", help="TOML file overriding any preset field, e.g. "
                    "'[train]\\nepisodes = 400' (see `bocurriculum presets show quick`)")
     p.add_argument("--out", metavar="DIR", required=out_required,
@@ -110,15 +111,23 @@ def _load(args) -> object:
             search[name] = value
     if search:
         overrides["search"] = search
+    schemes = getattr(args, "schemes", None)
+    if schemes is not None:
+        overrides["study"] = {"schemes": [x.strip() for x in schemes.split(",") if x.strip()]}
     return load_config(args.preset, args.config, overrides)
 
 
 def cmd_run(args) -> int:
-    from bocurriculum.study import run_study
+    from bocurriculum.study import Study, run_study
     from bocurriculum.study.estimate import describe_plan
 
     cfg = _load(args)
     out = Path(args.out or f"runs/{dt.date.today():%Y-%m-%d}-{cfg.setting}-{cfg.preset}")
+    Study(cfg, out).validate()  # budget, setting and extras: before anything is written
+    if args.dry_run:
+        print(describe_plan(cfg, out))
+        print("dry run: nothing was trained or written")
+        return 0
     _check_study_dir(out)
     _check_executor(cfg)
     if not args.quiet:
@@ -130,8 +139,7 @@ def cmd_run(args) -> int:
 
 def cmd_train(args) -> int:
     from bocurriculum.curriculum import get_setting
-    from bocurriculum.study.pipeline import default_curriculum
-    from bocurriculum.study.trial import curriculum_lr
+    from bocurriculum.study.schemes import curriculum_lr, default_curriculum
     from bocurriculum.training import train
 
     cfg = _load(args)
@@ -277,6 +285,12 @@ def build_parser() -> argparse.ArgumentParser:
                                    "write report.md/html. Rerun the same command to resume.")
     _common(p)
     _executor_args(p)
+    p.add_argument("--schemes", metavar="A,B,...",
+                   help="schemes to compare, comma-separated, from " + ",".join(SCHEME_NAMES)
+                        + " (default: the preset's; quick: default,manual,bo)")
+    p.add_argument("--dry-run", action="store_true",
+                   help="print the plan and the measured time estimate, then exit without "
+                        "training")
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("train", help="one PPO training run",
@@ -304,7 +318,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="mean: expected clipped action (default); mode: SB3's deterministic; "
                         "stochastic: seeded samples")
     p.add_argument("--workers", type=int, default=2, help="processes (default: 2)")
-    p.add_argument("--preset", default="quick", choices=["smoke", "quick", "paper"],
+    p.add_argument("--preset", default="quick", choices=list(PRESETS),
                    help="env settings when MODEL has no config.json beside it")
     p.add_argument("--out", metavar="DIR", help="write per-episode CSV and summary JSON here")
     p.add_argument("--quiet", action="store_true", help="no progress bar")

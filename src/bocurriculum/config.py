@@ -23,7 +23,20 @@ else:  # pragma: no cover
 
 from bocurriculum.errors import ConfigError
 
-PRESETS = ("smoke", "quick", "paper")
+PRESETS = ("smoke", "quick", "benchmark", "paper")
+
+
+# The seed layout that the bounds below protect. Training run ``seed`` draws its tracks from
+# ``seed * TRACK_SEED_STRIDE + env index``; the final-evaluation objective scores validation
+# episodes from offset ``FINAL_EVAL_OFFSET``, above the periodic validation's (from 0).
+TRACK_SEED_STRIDE = 10_000
+FINAL_EVAL_OFFSET = 100_000
+SPLIT_EPISODES = 1_000_000  # seeds per evaluation split (evaluation.sets.SPLIT_SIZE)
+
+
+def _at_most(name: str, value, maximum, why: str):
+    if value > maximum:
+        raise ConfigError(f"{name} must be <= {maximum:,} ({why}); got {value!r}")
 
 
 def _positive(name: str, value, minimum=1):
@@ -121,10 +134,15 @@ class TrainConfig:
     def __post_init__(self):
         _positive("train.episodes", self.episodes, 2)
         _positive("train.n_envs", self.n_envs)
+        _at_most("train.n_envs", self.n_envs, TRACK_SEED_STRIDE,
+                 "each training seed owns that many track seeds; more envs would share tracks "
+                 "with the next seed")
         if not 0 <= self.seed < 100:  # keeps training track seeds below the evaluation seeds
             raise ConfigError(f"train.seed must be in [0, 100); got {self.seed!r}")
         _positive("train.eval_every", self.eval_every)
         _positive("train.eval_episodes", self.eval_episodes)
+        _at_most("train.eval_episodes", self.eval_episodes, FINAL_EVAL_OFFSET,
+                 "more would reach the validation episodes kept for search.final_eval_episodes")
         _positive("train.checkpoint_every", self.checkpoint_every)
         _positive("train.torch_threads", self.torch_threads)
 
@@ -179,6 +197,8 @@ class SearchConfig:
         _choice("search.objective", self.objective, ("max_last", "mean_last", "final_eval"))
         _positive("search.objective_k", self.objective_k)
         _positive("search.final_eval_episodes", self.final_eval_episodes)
+        _at_most("search.final_eval_episodes", self.final_eval_episodes,
+                 SPLIT_EPISODES - FINAL_EVAL_OFFSET, "the validation split has no more seeds")
         _positive("search.seeds", self.seeds)
         _positive("search.noise_seeds", self.noise_seeds, 2)
         _positive("search.batch", self.batch)
@@ -231,6 +251,49 @@ class EvalConfig:
         _choice("eval.policy_mode", self.policy_mode, ("mean", "mode", "stochastic"))
 
 
+# The schemes of the final comparison, in the report's order (bocurriculum.study.schemes says
+# what each trains). The default set is what the quick preset affords within its hour.
+SCHEME_LABELS = {
+    "default": "PPO-Default",
+    "manual": "Manual curriculum",
+    "bo": "BO curriculum",
+    "random": "Random search",
+    "uniform": "Domain randomization (stages)",
+    "uniform-box": "Domain randomization (box)",
+    "hard": "Hard only",
+    "reverse": "Reversed curriculum",
+    "syllabus-lp": "Syllabus: learning progress",
+    "syllabus-plr": "Syllabus: PLR",
+}
+SCHEME_NAMES = tuple(SCHEME_LABELS)
+DEFAULT_SCHEMES = ("default", "manual", "bo")
+
+
+@dataclass(frozen=True)
+class StudySection:
+    """What the study compares (``[study]`` in a config file)."""
+
+    schemes: tuple[str, ...] = DEFAULT_SCHEMES
+    """The schemes trained and tested with the final seeds; stored in the report's order.
+    Not part of a study's identity: adding schemes to a finished study reuses its work."""
+
+    def __post_init__(self):
+        schemes = tuple(self.schemes)
+        if not schemes:
+            raise ConfigError(f"study.schemes must name at least one of {list(SCHEME_NAMES)}")
+        for name in schemes:
+            if name not in SCHEME_NAMES:
+                raise ConfigError(
+                    f"study.schemes: unknown scheme {name!r}; choose from {list(SCHEME_NAMES)}")
+        if len(set(schemes)) != len(schemes):
+            raise ConfigError(f"study.schemes names a scheme twice; got {list(schemes)}")
+        if "random" in schemes and "bo" not in schemes:
+            raise ConfigError("study.schemes: 'random' shares the warm-up and the journal of "
+                              "'bo'; add 'bo' to the schemes")
+        object.__setattr__(self, "schemes",
+                           tuple(n for n in SCHEME_NAMES if n in schemes))
+
+
 @dataclass(frozen=True)
 class SeedPlan:
     """Training seeds by role; disjoint, and all below 100 (so below the evaluation seeds)."""
@@ -256,6 +319,7 @@ class StudyConfig:
     train: TrainConfig = field(default_factory=TrainConfig)
     search: SearchConfig = field(default_factory=SearchConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
+    study: StudySection = field(default_factory=StudySection)
 
     def __post_init__(self):
         from bocurriculum.curriculum.settings import SETTINGS
@@ -326,9 +390,11 @@ def _coerce(path: str, value: Any, tp: Any) -> Any:
             raise ConfigError(f"{path} must be a string; got {value!r}")
         return value
     if origin is tuple:
+        item = args[0] if args else int
+        kind = "strings" if item is str else "integers"
         if not isinstance(value, (list, tuple)):
-            raise ConfigError(f"{path} must be a list of integers; got {value!r}")
-        return tuple(_coerce(f"{path}[{i}]", v, int) for i, v in enumerate(value))
+            raise ConfigError(f"{path} must be a list of {kind}; got {value!r}")
+        return tuple(_coerce(f"{path}[{i}]", v, item) for i, v in enumerate(value))
     raise TypeError(f"unsupported config type {tp} at {path}")  # pragma: no cover
 
 
@@ -371,13 +437,25 @@ def preset_text(name: str) -> str:
     return resources.files("bocurriculum.presets").joinpath(f"{name}.toml").read_text()
 
 
+def preset_data(name: str) -> dict[str, Any]:
+    """A shipped preset as nested dicts; a preset whose file starts with ``extends = "NAME"``
+    is that preset with its own tables merged over it."""
+    data = tomllib.loads(preset_text(name))
+    base = data.pop("extends", None)
+    if base is not None:
+        if base == name:
+            raise ConfigError(f"preset {name!r} extends itself")
+        data = _merge(preset_data(base), data)
+    return data
+
+
 def load_config(
     preset: str = "quick",
     config_file: str | Path | None = None,
     overrides: dict[str, Any] | None = None,
 ) -> StudyConfig:
     """Resolve a preset, then a user TOML file, then explicit overrides (CLI flags)."""
-    data = tomllib.loads(preset_text(preset))
+    data = preset_data(preset)
     data["preset"] = preset
     if config_file is not None:
         path = Path(config_file)

@@ -31,10 +31,19 @@ def write_text_atomic(path: str | Path, text: str) -> None:
     Raises:
         OutputError: if the file cannot be written (naming it and the reason).
     """
+    write_bytes_atomic(path, text.encode())
+
+
+def write_bytes_atomic(path: str | Path, data: bytes) -> None:
+    """Write ``data`` to a temporary file, then rename it over ``path``.
+
+    Raises:
+        OutputError: if the file cannot be written (naming it and the reason).
+    """
     path = Path(path)
     tmp = path.with_suffix(path.suffix + ".tmp")
     try:
-        tmp.write_text(text)
+        tmp.write_bytes(data)
         os.replace(tmp, path)
     except OSError as err:
         raise OutputError(

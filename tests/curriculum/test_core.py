@@ -1,6 +1,6 @@
 import pytest
 
-from bocurriculum.curriculum import Curriculum, get_setting
+from bocurriculum.curriculum import Curriculum, Stage, get_setting
 from bocurriculum.errors import ConfigError
 
 BOTH = get_setting("both")
@@ -64,3 +64,34 @@ def test_scaling_to_a_smaller_budget_keeps_fractions():
 def test_unknown_setting():
     with pytest.raises(ConfigError, match="setting must be one of"):
         get_setting("weather")
+
+
+STAGES = [{"turn_rate": 0.31, "obstacle_prob": 0.05}, {"turn_rate": 0.61, "obstacle_prob": 0.11}]
+
+
+@pytest.mark.parametrize("sampling", ["uniform", "box", "learning-progress", "plr"])
+def test_drawn_curricula_round_trip_and_keep_sequences_unchanged(tmp_path, sampling):
+    cur = Curriculum.drawn(STAGES, 400, sampling)
+    assert cur.to_dict()["sampling"] == sampling and cur.changepoints == []
+    cur.save(tmp_path / "c.json")
+    assert Curriculum.load(tmp_path / "c.json") == cur
+    assert cur.scaled(100) == Curriculum.drawn(STAGES, 100, sampling)
+    assert all(sampling in r[0] or "box" in r[0] for r in cur.table())
+    seq = Curriculum.from_changepoints([100], STAGES, 400)
+    assert "sampling" not in seq.to_dict()  # files of sequences are as before
+
+
+@pytest.mark.parametrize("build, match", [
+    (lambda: Curriculum((Stage(0, STAGES[0]), Stage(5, STAGES[1])), 10, sampling="uniform"),
+     r"with sampling 'uniform' every stage is drawn from episode 0 on.*got starts \[0, 5\]"),
+    (lambda: Curriculum.drawn([STAGES[0], STAGES[0]], 10, "box"), "needs distinct stages"),
+    (lambda: Curriculum.drawn(STAGES, 10, "shuffle"), "sampling must be one of"),
+    (lambda: Curriculum.drawn(STAGES, 10, "sequence"), "use from_changepoints"),
+    (lambda: Curriculum.from_dict({"budget": 5, "sampling": "uniform",
+                                   "stages": [{"start": 0, "params": STAGES[0]},
+                                              {"start": 2, "params": STAGES[1]}]}),
+     "every start must be 0"),
+])
+def test_bad_drawn_curricula_are_refused(build, match):
+    with pytest.raises(ConfigError, match=match):
+        build()

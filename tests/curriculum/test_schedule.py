@@ -1,5 +1,6 @@
 import gymnasium as gym
 import numpy as np
+import pytest
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 from bocurriculum.curriculum import Curriculum, CurriculumSchedule, CurriculumWrapper
@@ -64,3 +65,53 @@ def test_state_dict_round_trip():
     b = CurriculumSchedule(cur)
     b.load_state_dict(a.state_dict())
     assert b.state_dict() == a.state_dict()
+
+
+STAGES = [{"turn_rate": k, "obstacle_prob": p} for k, p in
+          ((0.31, 0.05), (0.41, 0.07), (0.51, 0.09), (0.61, 0.11))]
+
+
+def _draws(schedule, n):
+    out = []
+    for _ in range(n):
+        out.append((schedule.current_params(), schedule.stage))
+        schedule.episodes += 1
+    return out
+
+
+def test_uniform_sampling_draws_every_stage_equally_often_in_no_order():
+    cur = Curriculum.drawn(STAGES, 1000, "uniform")
+    draws = _draws(CurriculumSchedule(cur, seed=3), 4000)
+    stages = np.array([s for _, s in draws])
+    assert all(p == STAGES[s] for p, s in draws)
+    counts = np.bincount(stages, minlength=4)
+    assert np.all(np.abs(counts - 1000) < 4 * np.sqrt(1000 * 0.75))  # within 4 sd
+    assert np.mean(stages[1:] != stages[:-1]) > 0.6  # drawn per episode, not in runs
+    assert [s for _, s in _draws(CurriculumSchedule(cur, seed=3), 50)] == stages[:50].tolist()
+    assert [s for _, s in _draws(CurriculumSchedule(cur, seed=4), 50)] != stages[:50].tolist()
+
+
+def test_box_sampling_fills_the_box_the_stages_span():
+    cur = Curriculum.drawn(STAGES, 1000, "box")
+    draws = _draws(CurriculumSchedule(cur, seed=0), 2000)
+    kappa = np.array([p["turn_rate"] for p, _ in draws])
+    prob = np.array([p["obstacle_prob"] for p, _ in draws])
+    assert {s for _, s in draws} == {-1}  # no stage
+    assert kappa.min() >= 0.31 and kappa.max() <= 0.61 and prob.min() >= 0.05 and prob.max() <= 0.11
+    assert abs(kappa.mean() - 0.46) < 0.01 and abs(prob.mean() - 0.08) < 0.002
+    assert abs(np.corrcoef(kappa, prob)[0, 1]) < 0.1  # each parameter drawn on its own
+
+
+def test_a_restored_schedule_continues_the_same_draws():
+    cur = Curriculum.drawn(STAGES, 1000, "uniform")
+    a = CurriculumSchedule(cur, seed=7)
+    _draws(a, 10)
+    b = CurriculumSchedule(cur, seed=7)
+    b.load_state_dict(a.state_dict())
+    assert _draws(a, 30) == _draws(b, 30)
+
+
+def test_a_syllabus_sampling_has_no_schedule_of_its_own():
+    cur = Curriculum.drawn(STAGES, 100, "plr")
+    with pytest.raises(ValueError, match="picks its stages itself"):
+        CurriculumSchedule(cur).current_params()

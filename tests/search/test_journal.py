@@ -193,6 +193,55 @@ def test_a_schema_1_journal_is_refused(tmp_path):
             is None
 
 
+# The trials table of journal schema 2 (before the random-search phases), as it was written.
+_SCHEMA_2_TRIALS = """CREATE TABLE trials (
+    id        INTEGER PRIMARY KEY AUTOINCREMENT,
+    phase     TEXT NOT NULL CHECK (phase IN ('warmup', 'bo', 'confirm')),
+    point     TEXT NOT NULL,
+    seeds     TEXT NOT NULL,
+    status    TEXT NOT NULL CHECK (status IN ('pending', 'running', 'done', 'failed')),
+    objective REAL,
+    stderr    REAL,
+    created   REAL NOT NULL,
+    finished  REAL,
+    error     TEXT
+)"""
+
+
+def test_a_schema_2_journal_is_migrated_in_place_keeping_its_trials(tmp_path):
+    path = tmp_path / "j.sqlite"
+    with Journal(path) as j:  # a journal with a done trial, then its table made schema 2
+        tid = j.add_trial("warmup", [3, 5], seeds=[0, 1])
+        for seed, value in ((0, 1.0), (1, 3.0)):
+            j.mark_running(tid, seed)
+            j.mark_done(tid, seed, value)
+        j.add_trial("confirm", [3, 5], seeds=[2])
+    conn = sqlite3.connect(path, isolation_level=None)
+    conn.execute("CREATE TABLE old AS SELECT * FROM trials")
+    conn.execute("DROP TABLE trials")
+    conn.execute(_SCHEMA_2_TRIALS)
+    conn.execute("INSERT INTO trials SELECT * FROM old")
+    conn.execute("DROP TABLE old")
+    conn.execute("UPDATE meta SET value = '2' WHERE key = 'schema'")
+    with pytest.raises(sqlite3.IntegrityError):  # schema 2 refuses the new phase
+        conn.execute("INSERT INTO trials (phase, point, seeds, status, created) "
+                     "VALUES ('random', '[1, 2]', '[0]', 'pending', 0)")
+    conn.close()
+    with Journal(path) as j:
+        trials = j.trials()
+        assert [(t.phase, list(t.point), t.status) for t in trials] == [
+            ("warmup", [3, 5], "done"), ("confirm", [3, 5], "pending")]
+        assert trials[0].objective == 2.0 and trials[0].values == (1.0, 3.0)
+        assert str(j.get_meta("schema")) == "3"
+        rid = j.add_trial("random", [4, 6], seeds=[0, 1])
+        assert j.get(rid).phase == "random" and rid == 3
+        j.mark_running(rid, 0)
+        j.mark_done(rid, 0, 5.0)
+        assert j.run(rid, 0).value == 5.0
+    with Journal(path) as j:  # a migrated journal opens as it is
+        assert [t.phase for t in j.trials()] == ["warmup", "confirm", "random"]
+
+
 def test_a_file_that_is_not_sqlite_is_refused(tmp_path):
     path = tmp_path / "journal.sqlite"
     path.write_text("not a database, just some text " * 100)

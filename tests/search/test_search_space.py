@@ -3,6 +3,7 @@ import pytest
 
 from bocurriculum.search.space import (
     is_feasible,
+    random_points,
     to_feasible,
     validate_bounds,
     validate_point,
@@ -78,3 +79,37 @@ def test_warmup_rejects_bad_n():
         warmup_points(BOTH, 0)
     with pytest.raises(ValueError, match="not distinct"):
         warmup_points([[0, 2], [1, 3]], 5)
+
+
+BOX = [[60, 100], [132, 180], [292, 332]]  # the quick preset's bounds
+
+
+def test_random_points_are_feasible_distinct_new_and_deterministic_for_a_seed():
+    warm = warmup_points(BOX, 5)
+    pts = random_points(BOX, 40, seed=3, exclude=warm)
+    box = validate_bounds(BOX)
+    assert len(pts) == 40 and all(is_feasible(p, box) for p in pts)
+    assert all(all(isinstance(v, int) for v in p) for p in pts)
+    assert len({tuple(p) for p in pts}) == 40
+    assert not {tuple(p) for p in pts} & {tuple(p) for p in warm}
+    assert random_points(BOX, 40, seed=3, exclude=warm) == pts
+    assert random_points(BOX, 40, seed=4, exclude=warm) != pts
+
+
+def test_random_points_cover_the_box_uniformly():
+    """Rejection sampling keeps every feasible point equally likely: each coordinate's mean
+    sits near its range's middle (these ranges do not overlap, so none is rejected)."""
+    pts = np.array(random_points(BOX, 3000, seed=0))
+    mid = np.array(BOX, dtype=float).mean(axis=1)
+    half = np.diff(np.array(BOX, dtype=float), axis=1)[:, 0] / 2
+    assert np.all(np.abs(pts.mean(axis=0) - mid) < 0.05 * half)
+    assert np.all(pts.min(axis=0) == np.array(BOX)[:, 0])
+    assert np.all(pts.max(axis=0) == np.array(BOX)[:, 1])
+
+
+def test_random_points_in_overlapping_ranges_stay_increasing():
+    pts = random_points([[0, 5], [0, 5], [0, 5]], 20, seed=1)  # 20 = C(6, 3): all of them
+    assert sorted(map(tuple, pts)) == sorted(
+        (a, b, c) for a in range(6) for b in range(6) for c in range(6) if a < b < c)
+    with pytest.raises(ValueError, match="found only 20 of 21 distinct feasible points"):
+        random_points([[0, 5], [0, 5], [0, 5]], 21, seed=1, max_draws=20_000)

@@ -61,14 +61,16 @@ class RecordingTrial(CurriculumTrial):
         return out
 
 
-def main(out: str) -> None:
-    """The smoke study with :class:`RecordingTrial` as the search objective."""
+def main(out: str, schemes: list[str] | None = None) -> None:
+    """The smoke study (with ``schemes``, default: the preset's) with :class:`RecordingTrial`
+    as the search objective."""
     from bocurriculum.config import load_config
     from bocurriculum.study import pipeline
 
     pipeline.CurriculumTrial = RecordingTrial
-    pipeline.run_study(load_config("smoke"), out, progress=False)
+    overrides = {"study": {"schemes": schemes}} if schemes else None
+    pipeline.run_study(load_config("smoke", overrides=overrides), out, progress=False)
 
 
 if __name__ == "__main__":  # pragma: no cover
-    main(sys.argv[1])
+    main(sys.argv[1], sys.argv[2].split(",") if len(sys.argv) > 2 else None)

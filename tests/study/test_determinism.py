@@ -12,10 +12,9 @@ subprocesses, shared by every test of the module:
 - ``killed``: the local executor, SIGKILLed four times at moments read off the study
   directory, each time resumed with another ``--parallel`` (2, 1, 2, 1, then 2 to the end).
 
-The kill moments are chosen so that no killed training run had written a checkpoint: a run
-interrupted before its first checkpoint is redone from scratch. A run resumed from a
-checkpoint is the subject of the last test, which fails today (marked xfail, strict): resuming
-re-seeds the run, so its result differs from the uninterrupted run's.
+The baselines and search kills land while a training run holds a checkpoint and is
+unfinished, so the resume continues that run from its checkpoint (replaying its envs'
+episodes in progress). The last test checks one such run on its own, weights included.
 """
 
 from __future__ import annotations
@@ -54,14 +53,13 @@ pytestmark = pytest.mark.timeout(900)
 STUDY_TIMEOUT_S = 600
 
 
-def _baseline_started_without_checkpoint(out: Path) -> bool:
-    return (out / "runs" / "default").is_dir() and not checkpointed_unfinished(baseline_dirs(out))
+def _baseline_mid_run_after_checkpoint(out: Path) -> bool:
+    return bool(checkpointed_unfinished(baseline_dirs(out)))
 
 
-def _search_run_done_without_checkpoint(out: Path) -> bool:
+def _search_mid_run_after_checkpoint(out: Path) -> bool:
     done = journal_rows(out, "SELECT 1 FROM runs WHERE status = 'done'")
-    running = running_search_dirs(out)
-    return bool(done) and bool(running) and not checkpointed_unfinished(running)
+    return bool(done) and bool(checkpointed_unfinished(running_search_dirs(out)))
 
 
 def _evaluation_begun(out: Path) -> bool:
@@ -73,8 +71,8 @@ def _report_begun(out: Path) -> bool:
 
 
 KILLS = (
-    Kill("baselines", _baseline_started_without_checkpoint, parallel=2),
-    Kill("search", _search_run_done_without_checkpoint, parallel=1),
+    Kill("baselines", _baseline_mid_run_after_checkpoint, parallel=2),
+    Kill("search", _search_mid_run_after_checkpoint, parallel=1),
     Kill("evaluation", _evaluation_begun, parallel=2),
     Kill("report", _report_begun, parallel=1),
 )
@@ -147,14 +145,14 @@ def test_kill_9_at_four_moments_and_resume_give_the_uninterrupted_results(studie
     n_jobs = len(Study(cfg, studies["outs"]["killed"]).evaluation_jobs())
     assert [k["name"] for k in kills] == [k.name for k in KILLS]
     by = {k["name"]: k for k in kills}
-    # each kill came in the middle of its step, with no resumable checkpoint left behind
+    # each kill came in the middle of its step; the training kills mid-run, after a checkpoint
     assert by["baselines"]["baselines_done"] < n_baselines and by["baselines"]["runs_done"] == 0
     assert by["search"]["baselines_done"] == n_baselines and not by["search"]["best"]
     assert by["search"]["runs_done"] >= 1
     assert by["evaluation"]["best"] and 0 < by["evaluation"]["eval_jobs"] < n_jobs
     assert by["report"]["eval_jobs"] == n_jobs and not by["report"]["report"]
+    assert by["baselines"]["resumable_checkpoints"] and by["search"]["resumable_checkpoints"]
     for k in kills:
-        assert not k["resumable_checkpoints"], k
         assert not k["orphans"], f"processes outlived the killed study: {k}"
     killed = studies["outs"]["killed"]
     # the search kill interrupted a run, which the resume redid
@@ -184,16 +182,9 @@ def _train_code(config: Path, seed: int, run_dir: Path) -> str:
             f"_train_scheme(cfg.to_dict(), 'default', {seed}, {str(run_dir)!r})")
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
-    "a run resumed from a checkpoint does not continue the uninterrupted run: train() "
-    "re-seeds PPO with seed + 7919 * resumed and draws new training tracks "
-    "(track_seed_base(seed, resumed, ...)), and the episodes after the checkpoint are "
-    "redone on other tracks; so a study killed while a run had a checkpoint gives other "
-    "numbers than an uninterrupted one (bocurriculum.training.run)"))
 def test_a_run_killed_after_its_checkpoint_resumes_to_the_uninterrupted_result(studies):
     """PPO-Default's first final seed of the reference study, trained again, killed once its
-    first checkpoint is written, and resumed: the same episodes, validations and weights.
-    (Only the comparison asserts; a broken set-up fails the test, it is not an xfail.)"""
+    first checkpoint is written, and resumed: the same episodes, validations and weights."""
     config = studies["config"]
     seed = load_config(PRESET, str(config)).seed_plan().final[0]
     ref = studies["outs"]["local_p1"] / "runs" / "default" / f"seed_{seed:02d}"

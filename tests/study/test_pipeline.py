@@ -1,5 +1,6 @@
-"""The smoke preset end to end: the layout it writes, the seeds it uses (test seeds never
-reach selection or confirmation), resume after a kill, and reuse of finished work.
+"""The smoke preset end to end, with every scheme: the layout it writes, the seeds it uses
+(test seeds never reach selection or confirmation), what each scheme trains on, random search,
+resume after a kill, and reuse of finished work.
 
 One smoke study serves every test that needs one (module fixture, one to two minutes on two
 cores): started by a subprocess that is killed during its search, then resumed here. Its
@@ -21,17 +22,27 @@ import pytest
 import study_seed_recorder
 from study_seed_recorder import RecordingTrial, log_path
 
-from bocurriculum.config import PRESETS, load_config
+from bocurriculum.config import PRESETS, SCHEME_LABELS, SCHEME_NAMES, load_config
 from bocurriculum.errors import ConfigError, ResumeError
 from bocurriculum.evaluation import SETTING_SETS, episode_specs, evaluate, read_csv, summarize
 from bocurriculum.evaluation.sets import SPLIT_SIZE, TEST_SEED_BASE, VALIDATION_SEED_BASE
 from bocurriculum.search.journal import Journal
 from bocurriculum.study import Study, run_study
-from bocurriculum.study.pipeline import SCHEMES, scheme_curriculum
+from bocurriculum.study.pipeline import scheme_curriculum
 from bocurriculum.study.trial import FINAL_EVAL_OFFSET, check_validation_only, validation_specs
 from bocurriculum.training import ModelPolicy
 
-CFG = load_config("smoke")
+
+def _all_schemes() -> list[str]:
+    """Every scheme; the Syllabus ones only where the optional extra is installed."""
+    import importlib.util
+
+    have = importlib.util.find_spec("syllabus") is not None
+    return [n for n in SCHEME_NAMES if have or not n.startswith("syllabus")]
+
+
+ALL_SCHEMES = _all_schemes()
+CFG = load_config("smoke", overrides={"study": {"schemes": ALL_SCHEMES}})
 PLAN = CFG.seed_plan()
 VALIDATION = range(VALIDATION_SEED_BASE, VALIDATION_SEED_BASE + SPLIT_SIZE)
 
@@ -68,7 +79,7 @@ def study_dir(tmp_path_factory):
     to the end; returns the directory and what was finished at the kill."""
     out = tmp_path_factory.mktemp("smoke") / "study"
     code = (f"import sys; sys.path.insert(0, {str(Path(__file__).parent)!r}); "
-            f"import study_seed_recorder as r; r.main({str(out)!r})")
+            f"import study_seed_recorder as r; r.main({str(out)!r}, {ALL_SCHEMES!r})")
     proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)
     deadline = time.time() + 300
@@ -92,11 +103,13 @@ def study_dir(tmp_path_factory):
 # ------------------------------------------------------------------------- layout
 def test_every_scheme_and_final_seed_has_a_finished_run(study_dir):
     out, _ = study_dir
-    best = json.loads((out / "search" / "best.json").read_text())
-    for scheme in SCHEMES:
+    picks = {"bo": json.loads((out / "search" / "best.json").read_text())["point"],
+             "random": json.loads((out / "search" / "random_best.json").read_text())["point"]}
+    assert {d.name for d in (out / "runs").iterdir()} == set(CFG.study.schemes)
+    for scheme in CFG.study.schemes:
         seeds = sorted(int(d.name.removeprefix("seed_")) for d in (out / "runs" / scheme).iterdir())
         assert seeds == list(PLAN.final), scheme
-        curriculum, lr = scheme_curriculum(CFG, scheme, best["point"])
+        curriculum, lr = scheme_curriculum(CFG, scheme, picks.get(scheme))
         for seed in PLAN.final:
             run = out / "runs" / scheme / f"seed_{seed:02d}"
             summary = json.loads((run / "summary.json").read_text())
@@ -105,7 +118,8 @@ def test_every_scheme_and_final_seed_has_a_finished_run(study_dir):
             assert summary["learning_rate"] == lr
             assert (run / "model_final.zip").exists() and (run / "model_best.zip").exists()
     for name in ("study.json", "report.md", "report.html", "search/posterior.npz",
-                 "eval/bo_hard.gif", "figures/profile.png", "figures/sample_efficiency.png"):
+                 "eval/bo_hard.gif", "figures/profile.png", "figures/sample_efficiency.png",
+                 "figures/search_comparison.png"):
         assert (out / name).exists(), name
 
 
@@ -116,9 +130,11 @@ def test_journal_trials_use_the_seed_plan_and_confirm_the_top_candidates(study_d
         trials = journal.trials()
     assert [t.status for t in trials] == ["done"] * len(trials)
     phases = [t.phase for t in trials]
-    assert phases == ["warmup"] * s.n_warmup + ["bo"] * s.n_trials + ["confirm"] * s.confirm_top
+    bo_phases = ["warmup"] * s.n_warmup + ["bo"] * s.n_trials + ["confirm"] * s.confirm_top
+    assert phases[: len(bo_phases)] == bo_phases  # then random search's
+    assert set(phases[len(bo_phases):]) <= {"random", "random-confirm"}
     assert trials[0].seeds == PLAN.first  # the replicated point that measures the noise
-    assert all(t.seeds == PLAN.search for t in trials[1:] if t.phase != "confirm")
+    assert all(t.seeds == PLAN.search for t in trials[1:] if "confirm" not in t.phase)
     confirm = [t for t in trials if t.phase == "confirm"]
     assert all(t.seeds == PLAN.confirm for t in confirm)
     for t in trials:  # a trial's objective is the mean of its runs' values
@@ -150,9 +166,9 @@ def test_best_is_the_confirmed_point_with_the_highest_confirmed_mean(study_dir):
 def test_every_evaluation_csv_exists_on_the_same_test_episodes(study_dir):
     out, _ = study_dir
     jobs = Study(CFG, out).evaluation_jobs()
-    assert len(jobs) == len(SCHEMES) * len(PLAN.final) * (3 + 5)  # hard, easy, stochastic, 5
+    assert len(jobs) == len(CFG.study.schemes) * len(PLAN.final) * (3 + 5)  # hard, easy, stoch., 5
     summary = json.loads((out / "eval" / "summary.json").read_text())
-    assert set(summary) == set(SCHEMES)
+    assert set(summary) == set(CFG.study.schemes)
     for scheme, seed, set_name, label, n in jobs:
         path = out / "eval" / scheme / f"seed_{seed:02d}" / f"{label}.csv"
         assert path.exists(), path
@@ -169,8 +185,12 @@ def test_report_compares_the_schemes_over_the_final_seeds(study_dir):
     out, _ = study_dir
     md = (out / "report.md").read_text()
     section = md[md.index("## Schemes compared over training seeds"):md.index("## Table I")]
-    for label in ("PPO-Default", "Manual curriculum", "BO curriculum"):
-        assert f"| {label} | {len(PLAN.final)} |" in section
+    rows = [line for line in section.splitlines() if line.startswith("| ")][1:]  # no header
+    assert [r.split(" | ")[0][2:] for r in rows] == [SCHEME_LABELS[n] for n in CFG.study.schemes]
+    for row in rows:
+        assert f" | {len(PLAN.final)} | " in row
+        if not row.startswith("| BO curriculum |"):  # P(BO > it) and the difference
+            assert row.count("[") >= 4, row
     for needle in ("Table I", "Table II", "Search and confirmation trials", "confirm"):
         assert needle in md
 
@@ -290,7 +310,8 @@ def test_rerun_of_a_finished_study_retrains_and_reevaluates_nothing(study_dir, c
         mp.setattr("bocurriculum.study.pipeline.CurriculumTrial", RecordingTrial)
         run_study(CFG, out, progress=True)
     said = capsys.readouterr().out
-    assert said.count("done before, reused") == 4  # baselines, search, bo runs, evaluation
+    # baselines, search, random search, bo runs, random runs, evaluation
+    assert said.count("done before, reused") == 6
     assert _stamps(out) == stamps  # no run, trial, model, CSV or search result rewritten
     assert _runs(out) == runs  # no attempt started
 
@@ -305,3 +326,105 @@ def test_another_config_is_refused(study_dir):
 def test_recorder_module_is_the_one_the_workers_import():
     # the workers unpickle RecordingTrial by module name: it must not be __main__ here
     assert RecordingTrial.__module__ == study_seed_recorder.__name__ == "study_seed_recorder"
+
+
+def test_a_final_run_on_a_worker_without_the_driver_filesystem_comes_back_whole(tmp_path):
+    """A final-comparison run trained in a worker's own directory returns its result files
+    as bytes; written into the driver's study directory they make a finished, evaluable run
+    there (what ``Study._train_final`` does on a multi-node cluster)."""
+    from bocurriculum.search.loop import write_files
+    from bocurriculum.study.pipeline import _train_scheme
+    from bocurriculum.training import TrainResult
+
+    cfg = CFG.replace(train={"episodes": 4, "eval_every": 4, "eval_episodes": 1})
+    worker, driver = tmp_path / "worker", tmp_path / "driver"
+    seed = cfg.seed_plan().final[0]
+    rel = Path("runs") / "default" / f"seed_{seed:02d}"
+    out = _train_scheme(cfg.to_dict(), "default", seed, str(worker / rel), None, str(worker))
+    assert str(rel / "summary.json") in out["files"] and str(rel / "model_best.zip") in out["files"]
+    assert not driver.exists()
+    write_files(driver, out["files"])
+    study = Study(cfg, driver, progress=False)
+    res = TrainResult.load(study.run_dir("default", seed))
+    assert res.episodes == 4
+    for name in ("episodes.csv", "model_final.zip", "summary.json"):
+        assert (driver / rel / name).read_bytes() == (worker / rel / name).read_bytes()
+    spec = episode_specs(SETTING_SETS[cfg.setting].hard, 1, "test")
+    policy = ModelPolicy(path=study._model("default", seed), mode=cfg.eval.policy_mode)
+    assert len(evaluate(spec, policy, cfg.env.kwargs())) == 1
+
+
+# ------------------------------------------------------------------ what each scheme trains on
+def _episodes(out: Path, scheme: str, seed: int) -> list[dict]:
+    import csv
+
+    with (out / "runs" / scheme / f"seed_{seed:02d}" / "episodes.csv").open() as f:
+        return list(csv.DictReader(f))
+
+
+def _psi(row: dict) -> tuple[float, float]:
+    return round(float(row["turn_rate"]), 6), round(float(row["obstacle_prob"]), 6)
+
+
+def test_each_scheme_trains_on_the_stage_sequence_it_promises(study_dir):
+    """episodes.csv of every fixed scheme: the environments and their order are the ones the
+    scheme promises (the searched ones are checked against their picks above)."""
+    from bocurriculum.curriculum import get_setting
+
+    out, _ = study_dir
+    stages = [(s["turn_rate"], s["obstacle_prob"]) for s in get_setting(CFG.setting).stages]
+    manual = get_setting(CFG.setting).manual_curriculum(CFG.train.episodes).changepoints
+    for seed in PLAN.final:
+        rows = {sc: _episodes(out, sc, seed) for sc in CFG.study.schemes}
+        for sc, eps in rows.items():
+            assert len(eps) >= CFG.train.episodes, sc
+        assert {_psi(r) for r in rows["default"]} == {(0.31, 0.05)}
+        assert {_psi(r) for r in rows["hard"]} == {stages[-1]}
+        for sc, order in (("manual", stages), ("reverse", stages[::-1])):
+            # stage k took effect once k changepoints' episodes had finished; each episode
+            # ran on the stage it logs (rows are in finishing order: with parallel envs an
+            # episode begun before a switch may finish after one begun after it)
+            run = out / "runs" / sc / f"seed_{seed:02d}"
+            switches = json.loads((run / "switches.json").read_text())
+            assert [(w["stage"], w["episode"]) for w in switches] == list(
+                enumerate([0, *manual])), sc
+            assert all(_psi(r) == order[int(r["stage"])] for r in rows[sc]), sc
+            starts = [int(r["stage"]) for r in rows[sc]]
+            assert starts[0] == 0 and starts[-1] == len(order) - 1
+            assert all(b >= a - 1 for a, b in zip(starts, starts[1:])), sc
+        drawn = [_psi(r) for r in rows["uniform"]]
+        assert set(drawn) <= set(stages) and [int(r["stage"]) for r in rows["uniform"]] == [
+            stages.index(p) for p in drawn]
+        assert drawn != sorted(drawn)  # drawn per episode, not in curriculum order
+        box = [_psi(r) for r in rows["uniform-box"]]
+        assert len(set(box)) == len(box)  # continuous draws
+        for k in (0, 1):
+            lo, hi = min(s[k] for s in stages), max(s[k] for s in stages)
+            assert all(lo <= p[k] <= hi for p in box)
+        for sc in (n for n in CFG.study.schemes if n.startswith("syllabus")):
+            for r in rows[sc]:  # the task Syllabus gave is the env the episode ran on
+                assert _psi(r) == stages[int(r["stage"])], (sc, r)
+
+
+def test_random_search_draws_its_own_points_and_confirms_its_top_by_observed_mean(study_dir):
+    out, _ = study_dir
+    s = CFG.search
+    with Journal(out / "search" / "journal.sqlite") as journal:
+        warm = journal.trials(phase="warmup")
+        rand = journal.trials(phase="random")
+        bo_confirm = journal.trials(phase="confirm")
+        own_confirm = journal.trials(phase="random-confirm")
+    assert len(rand) == s.n_trials and all(t.seeds == PLAN.search for t in rand)
+    points = [tuple(t.point) for t in rand]
+    assert len(set(points)) == len(points) and not set(points) & {tuple(t.point) for t in warm}
+    best = json.loads((out / "search" / "random_best.json").read_text())
+    ranked = sorted(warm + rand, key=lambda t: (-t.objective, t.id))
+    assert [r["trial"] for r in best["ranked"]] == [t.id for t in ranked]
+    top = [list(t.point) for t in ranked[: s.confirm_top]]
+    assert [c["point"] for c in best["confirmed"]] == top
+    # a candidate the BO confirmation trained with the same seeds is reused, not retrained
+    reused = {tuple(t.point) for t in bo_confirm} & {tuple(p) for p in top}
+    assert {tuple(t.point) for t in own_confirm} == {tuple(p) for p in top} - reused
+    assert all(t.seeds == PLAN.confirm for t in own_confirm)
+    assert best["objective"] == max(c["mean"] for c in best["confirmed"])
+    assert best["point"] in top

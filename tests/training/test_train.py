@@ -77,28 +77,55 @@ train(cfg, get_setting("both").manual_curriculum(40), sys.argv[1], scheme="manua
 """
 
 
-def test_resume_after_a_kill(tmp_path):
-    run = tmp_path / "run"
+def _kill_after_checkpoint(run, min_episodes: int) -> dict:
+    """Train SCRIPT's run in a subprocess, SIGKILL it once its checkpoint holds
+    ``min_episodes`` episodes; returns that checkpoint's state."""
     proc = subprocess.Popen([sys.executable, "-c", SCRIPT, str(run)])
     deadline = time.time() + 120
     state = run / "checkpoint" / "state.json"
     while time.time() < deadline:
-        if state.exists() and json.loads(state.read_text())["episodes_logged"] >= 8:
+        if state.exists() and json.loads(state.read_text())["episodes_logged"] >= min_episodes:
             break
-        time.sleep(0.2)
+        time.sleep(0.05)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
-    assert not (run / "summary.json").exists()
-    saved = json.loads(state.read_text())
+    assert not (run / "summary.json").exists(), "the run finished before it was killed"
+    return json.loads(state.read_text())
+
+
+def test_a_run_killed_mid_training_resumes_to_the_uninterrupted_result(tmp_path):
+    """SIGKILL after a checkpoint (envs mid-episode, episodes logged after it), resume: the
+    episode log, validations and final weights equal an uninterrupted run's bit for bit."""
     cfg = load_config("smoke", overrides={"train": {"episodes": 40}})
-    res = train(cfg, get_setting("both").manual_curriculum(40), run, scheme="manual",
-                progress=False)
+    cur = get_setting("both").manual_curriculum(40)
+    saved = _kill_after_checkpoint(tmp_path / "run", 8)
+    res = train(cfg, cur, tmp_path / "run", scheme="manual", progress=False)
     assert res.resumed == 1
-    eps = read(run / "episodes.csv")
+    ref = train(cfg, cur, tmp_path / "ref", scheme="manual", progress=False)
+    eps = read(tmp_path / "run" / "episodes.csv")
     # Rows are contiguous: those logged after the checkpoint were dropped and redone.
     assert [int(r["episode"]) for r in eps] == list(range(len(eps)))
-    assert len(eps) >= 40 and res.episodes == len(eps)
     assert res.evaluations[: len(saved["evaluations"])] == saved["evaluations"]
+    assert eps == read(tmp_path / "ref" / "episodes.csv")
+    assert res.evaluations == ref.evaluations
+    pa, pb = _params(tmp_path / "run" / "model_final.zip"), _params(tmp_path / "ref" / "model_final.zip")
+    assert all(np.array_equal(pa[k], pb[k]) for k in pa)
+
+
+def test_a_checkpoint_without_its_replay_state_resumes_on_fresh_tracks(tmp_path, capsys):
+    """A lost replay file (or a checkpoint from before replay states) still resumes, with a
+    warning, on other tracks: contiguous logs, the full budget."""
+    cfg = load_config("smoke", overrides={"train": {"episodes": 40}})
+    run = tmp_path / "run"
+    _kill_after_checkpoint(run, 8)
+    for f in (run / "checkpoint").glob("replay-*.pkl"):
+        f.write_bytes(b"cut off")
+    res = train(cfg, get_setting("both").manual_curriculum(40), run, scheme="manual",
+                progress=False)
+    assert "resumes on fresh tracks" in capsys.readouterr().err
+    eps = read(run / "episodes.csv")
+    assert res.resumed == 1 and res.episodes == len(eps) >= 40
+    assert [int(r["episode"]) for r in eps] == list(range(len(eps)))
 
 
 def test_expected_clipped_action_matches_monte_carlo():

@@ -29,6 +29,14 @@ from bocurriculum.envs.params import PARAM_RANGES
 from bocurriculum.errors import ConfigError
 
 UNITS = ("episodes", "timesteps")
+# How each episode's stage is chosen. "sequence": by the changepoints (a curriculum proper);
+# "uniform": every episode draws one of the stages uniformly (domain randomization over the
+# stages); "box": every episode draws each parameter uniformly between its smallest and
+# largest value over the stages (domain randomization over the box they span);
+# "learning-progress" and "plr": Syllabus's automatic curricula pick a stage per episode
+# (bocurriculum.training.syllabus). Only "sequence" uses the stages' starts; the others
+# need every stage to start at 0.
+SAMPLINGS = ("sequence", "uniform", "box", "learning-progress", "plr")
 
 
 def _integer(value: Any, what: str) -> int:
@@ -79,6 +87,9 @@ class Curriculum:
         budget: the length of training in ``unit`` (for episodes: the nominal episode count),
             a positive whole number.
         unit: ``"episodes"`` (default) or ``"timesteps"``.
+        sampling: how each episode's stage is chosen, one of :data:`SAMPLINGS`; the default
+            ``"sequence"`` follows the changepoints, the others draw a stage (or a point of
+            the stages' box) for every episode and need every stage to start at 0.
 
     Raises:
         ConfigError (a ``ValueError``): on construction (and in :meth:`from_dict`,
@@ -88,10 +99,13 @@ class Curriculum:
     stages: tuple[Stage, ...]
     budget: int
     unit: str = "episodes"
+    sampling: str = "sequence"
 
     def __post_init__(self):
         if self.unit not in UNITS:
             raise ConfigError(f"unit must be one of {UNITS}; got {self.unit!r}")
+        if self.sampling not in SAMPLINGS:
+            raise ConfigError(f"sampling must be one of {SAMPLINGS}; got {self.sampling!r}")
         if (isinstance(self.budget, bool) or not isinstance(self.budget, numbers.Integral)
                 or self.budget < 1):
             raise ConfigError(f"budget must be a positive integer; got {self.budget!r}")
@@ -109,10 +123,19 @@ class Curriculum:
         )
         object.__setattr__(self, "stages", stages)
         starts = [s.start for s in stages]
-        if starts[0] != 0:
+        if self.sampling != "sequence":
+            if any(starts):
+                raise ConfigError(
+                    f"with sampling {self.sampling!r} every stage is drawn from episode 0 on, "
+                    f"so every start must be 0; got starts {starts}")
+            if len({tuple(sorted(s.params.items())) for s in stages}) != len(stages):
+                raise ConfigError(f"sampling {self.sampling!r} needs distinct stages")
+        elif starts[0] != 0:
             raise ConfigError(f"the first stage must start at 0; got {starts[0]}")
         cps = starts[1:]
-        if any(b <= a for a, b in itertools.pairwise(starts)) or (cps and cps[-1] >= self.budget):
+        if self.sampling == "sequence" and (
+                any(b <= a for a, b in itertools.pairwise(starts))
+                or (cps and cps[-1] >= self.budget)):
             raise ConfigError(
                 f"changepoints must be strictly increasing within (0, {self.budget}); got {cps}"
             )
@@ -145,12 +168,28 @@ class Curriculum:
         """A single-stage curriculum (training on a fixed ``psi``)."""
         return cls((Stage(0, dict(params)),), budget)
 
+    @classmethod
+    def drawn(cls, params: Sequence[Mapping[str, float]], budget: int, sampling: str
+              ) -> Curriculum:
+        """Stages drawn per episode by ``sampling`` (not ``"sequence"``), all from episode 0."""
+        if sampling == "sequence":
+            raise ConfigError("Curriculum.drawn is for per-episode sampling; use "
+                              "from_changepoints for a sequence")
+        return cls(tuple(Stage(0, dict(p)) for p in params), budget, sampling=sampling)
+
     @property
     def changepoints(self) -> list[int]:
-        return [s.start for s in self.stages[1:]]
+        return [] if self.sampling != "sequence" else [s.start for s in self.stages[1:]]
+
+    def box(self) -> dict[str, tuple[float, float]]:
+        """Each parameter's smallest and largest value over the stages."""
+        keys = list(self.stages[0].params)
+        return {k: (min(s.params[k] for s in self.stages), max(s.params[k] for s in self.stages))
+                for k in keys}
 
     def stage_index(self, count: int) -> int:
-        """Index of the stage in force once ``count`` episodes (or timesteps) are done."""
+        """Index of the stage in force once ``count`` episodes (or timesteps) are done (for
+        per-episode sampling: 0, the stage its envs are built with)."""
         index = 0
         for i, stage in enumerate(self.stages):
             if count >= stage.start:
@@ -162,6 +201,8 @@ class Curriculum:
 
     def scaled(self, budget: int) -> Curriculum:
         """The same curriculum with changepoints scaled to a new budget (rounded)."""
+        if self.sampling != "sequence":
+            return Curriculum(self.stages, budget, self.unit, self.sampling)
         starts = [0] + [round(s.start * budget / self.budget) for s in self.stages[1:]]
         return Curriculum(
             tuple(Stage(s, st.params) for s, st in zip(starts, self.stages)), budget, self.unit
@@ -169,25 +210,28 @@ class Curriculum:
 
     # ----------------------------------------------------------------- serialisation
     def to_dict(self) -> dict[str, Any]:
-        return {
+        out = {
             "unit": self.unit,
             "budget": self.budget,
             "stages": [{"start": s.start, "params": dict(s.params)} for s in self.stages],
         }
+        if self.sampling != "sequence":  # absent for sequences: their files are unchanged
+            out["sampling"] = self.sampling
+        return out
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> Curriculum:
-        """The inverse of :meth:`to_dict`: ``{unit, budget, stages: [{start, params}]}``
-        (``unit`` optional). Raises ``ConfigError`` naming the key that is missing, unknown or
-        wrong."""
+        """The inverse of :meth:`to_dict`: ``{unit, budget, stages: [{start, params}],
+        sampling}`` (``unit`` and ``sampling`` optional). Raises ``ConfigError`` naming the key
+        that is missing, unknown or wrong."""
         if not isinstance(data, Mapping) or "budget" not in data or "stages" not in data:
             raise ConfigError(
                 f"a curriculum needs 'budget' and 'stages' [{{start, params}}]; got {data!r}"
             )
-        unknown = set(data) - {"unit", "budget", "stages"}
+        unknown = set(data) - {"unit", "budget", "stages", "sampling"}
         if unknown:
             raise ConfigError(f"unknown curriculum key(s) {sorted(map(str, unknown))}; known: "
-                              f"['budget', 'stages', 'unit']")
+                              f"['budget', 'sampling', 'stages', 'unit']")
         raw = data["stages"]
         if isinstance(raw, (str, bytes, Mapping)) or not isinstance(raw, Sequence):
             raise ConfigError(f"stages must be a list of {{start, params}}; got {raw!r}")
@@ -200,7 +244,8 @@ class Curriculum:
         budget = data["budget"]
         if not isinstance(budget, bool) and isinstance(budget, float):
             budget = _integer(budget, "budget")
-        return cls(tuple(stages), budget, data.get("unit", "episodes"))
+        return cls(tuple(stages), budget, data.get("unit", "episodes"),
+                   data.get("sampling", "sequence"))
 
     def to_json(self) -> str:
         return json.dumps(self.to_dict(), indent=2)
@@ -222,7 +267,15 @@ class Curriculum:
         return cls.from_dict(json.loads(path.read_text()))
 
     def table(self, label: str = "Epoch range") -> list[tuple[str, str]]:
-        """Rows ``(range, psi)`` as in the paper's Table II (inclusive ranges)."""
+        """Rows ``(range, psi)`` as in the paper's Table II (inclusive ranges); for per-episode
+        sampling one row per stage (or the box) with the rule instead of a range."""
+        if self.sampling == "box":
+            lo_hi = ", ".join(f"{a:.2f}-{b:.2f}" for a, b in self.box().values())
+            return [(f"0-{self.budget} (each episode: uniform in the box)", f"[{lo_hi}]")]
+        if self.sampling != "sequence":
+            return [(f"0-{self.budget} (each episode: {self.sampling})",
+                     "[" + ", ".join(f"{v:.2f}" for v in s.params.values()) + "]")
+                    for s in self.stages]
         rows = []
         for i, s in enumerate(self.stages):
             end = self.stages[i + 1].start - 1 if i + 1 < len(self.stages) else self.budget

@@ -5,6 +5,10 @@ reports its finished episodes (and steps) to it and, at every reset, asks it for
 parameters in force, which it passes to the env through ``reset(options=...)``. Environments
 stepped in one process (``DummyVecEnv``) therefore switch exactly at the changepoint: once
 ``t_i`` episodes have finished in total, every environment's next episode uses ``psi_i``.
+
+A curriculum with per-episode sampling (``uniform`` or ``box``, domain randomization) has the
+schedule draw every episode's parameters from its own generator, seeded by the training seed
+and saved with the schedule's state, so a run draws the same sequence however it is resumed.
 """
 
 from __future__ import annotations
@@ -12,6 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import gymnasium as gym
+import numpy as np
 
 from bocurriculum.curriculum.core import Curriculum
 
@@ -26,26 +31,51 @@ class StageSwitch:
     timestep: int
 
 
+# Stream of the per-episode draws, apart from every other use of the training seed.
+_SAMPLING_STREAM = 0x5CED
+
+
 @dataclass
 class CurriculumSchedule:
-    """The global counters of a training run and the stage they select."""
+    """The global counters of a training run and the stage they select.
+
+    ``seed`` (the training seed) seeds the per-episode draws of a ``uniform`` or ``box``
+    curriculum; a ``sequence`` curriculum draws nothing. ``stage`` is the stage of the episode
+    started last (-1 for a ``box`` draw, which is no stage).
+    """
 
     curriculum: Curriculum
     episodes: int = 0
     timesteps: int = 0
     stage: int = 0
     switches: list[StageSwitch] = field(default_factory=list)
+    seed: int = 0
+
+    def __post_init__(self):
+        self._rng = np.random.default_rng([_SAMPLING_STREAM, int(self.seed)])
 
     def _count(self) -> int:
         return self.episodes if self.curriculum.unit == "episodes" else self.timesteps
 
     def current_params(self) -> dict[str, float]:
-        """Parameters for an episode starting now; logs a switch when the stage changes."""
-        stage = self.curriculum.stage_index(self._count())
-        if stage != self.stage or not self.switches:
+        """Parameters for an episode starting now; logs a switch when the stage changes (for
+        per-episode sampling only the first episode is logged as one)."""
+        sampling = self.curriculum.sampling
+        if sampling == "uniform":
+            stage = int(self._rng.integers(len(self.curriculum.stages)))
+        elif sampling == "box":
+            stage = -1
+            params = {k: float(self._rng.uniform(lo, hi))
+                      for k, (lo, hi) in self.curriculum.box().items()}
+        elif sampling == "sequence":
+            stage = self.curriculum.stage_index(self._count())
+        else:
+            raise ValueError(f"a {sampling!r} curriculum picks its stages itself (Syllabus); "
+                             "it has no schedule of its own")
+        if not self.switches or (sampling == "sequence" and stage != self.stage):
             self.switches.append(StageSwitch(stage, self.episodes, self.timesteps))
-            self.stage = stage
-        return dict(self.curriculum.stages[stage].params)
+        self.stage = stage
+        return params if sampling == "box" else dict(self.curriculum.stages[stage].params)
 
     def state_dict(self) -> dict:
         return {
@@ -53,6 +83,7 @@ class CurriculumSchedule:
             "timesteps": self.timesteps,
             "stage": self.stage,
             "switches": [vars(s) for s in self.switches],
+            "rng": self._rng.bit_generator.state,
         }
 
     def load_state_dict(self, state: dict) -> None:
@@ -60,30 +91,98 @@ class CurriculumSchedule:
         self.timesteps = int(state["timesteps"])
         self.stage = int(state["stage"])
         self.switches = [StageSwitch(**s) for s in state["switches"]]
+        if "rng" in state:  # absent in checkpoints written before per-episode sampling
+            self._rng.bit_generator.state = state["rng"]
+
+
+def _rng_state(rng) -> dict | None:
+    return None if rng is None else rng.bit_generator.state
+
+
+def _set_rng_state(rng, state: dict | None) -> None:
+    if state is not None:
+        rng.bit_generator.state = state
 
 
 class CurriculumWrapper(gym.Wrapper):
     """Resets its env with the schedule's current parameters and reports episodes to it.
 
     The parameters of the episode are added to ``info`` as ``stage``.
+
+    It also records what its episode in progress needs to be replayed exactly: the env's
+    random-generator states before the reset, the reset's seed and parameters, and every
+    action since (:meth:`episode_record`). :meth:`replay` rebuilds that episode in a fresh env,
+    which is how an interrupted training run resumes as if it had never stopped. Replayed steps
+    are not counted by the schedule.
     """
 
     def __init__(self, env: gym.Env, schedule: CurriculumSchedule):
         super().__init__(env)
         self.schedule = schedule
         self._stage = 0
+        self._record: dict | None = None
+        self._actions: list[np.ndarray] = []
+
+    def _rng_states(self) -> dict:
+        u = self.env.unwrapped
+        # The private attributes: reading ``np_random`` would seed a generator that is unset.
+        return {"np_random": _rng_state(getattr(u, "_np_random", None)),
+                "obstacle_rng": _rng_state(getattr(u, "_obstacle_rng", None))}
 
     def reset(self, *, seed=None, options=None):
         params = self.schedule.current_params()
         self._stage = self.schedule.stage
-        obs, info = self.env.reset(seed=seed, options={**params, **(options or {})})
+        opts = {**params, **(options or {})}
+        self._record = {"seed": seed, "options": opts, "stage": self._stage,
+                        "rng": self._rng_states()}
+        self._actions = []
+        obs, info = self.env.reset(seed=seed, options=opts)
         info["stage"] = self._stage
         return obs, info
 
     def step(self, action):
+        self._actions.append(np.array(action, copy=True))
         obs, reward, terminated, truncated, info = self.env.step(action)
         self.schedule.timesteps += 1
         if terminated or truncated:
             self.schedule.episodes += 1
         info["stage"] = self._stage
         return obs, reward, terminated, truncated, info
+
+    def episode_record(self) -> dict:
+        """The episode in progress as plain data (JSON-ready): see :meth:`replay`."""
+        if self._record is None:
+            raise RuntimeError("no episode to record: call reset() first")
+        return {**self._record,
+                "actions": [a.tolist() for a in self._actions],
+                "action_dtype": str(self._actions[0].dtype) if self._actions else "float32"}
+
+    def replay(self, record: dict) -> tuple[np.ndarray, list[float]]:
+        """Rebuild the episode of ``record`` (from :meth:`episode_record`): the same reset,
+        then the same actions. Returns the last observation and the rewards of the replayed
+        steps; the schedule's counters are left alone (they were restored with it)."""
+        u = self.env.unwrapped
+        rng = record["rng"]
+        if record["seed"] is None:
+            if rng["np_random"] is None:
+                raise ValueError("an episode record without seed needs the env's RNG state")
+            u.np_random  # noqa: B018 - creates the generator, then its state is replaced
+            _set_rng_state(u._np_random, rng["np_random"])
+            if hasattr(u, "_obstacle_rng"):  # None: the env derives it from np_random
+                u._obstacle_rng = None
+                if rng["obstacle_rng"] is not None:
+                    u._obstacle_rng = np.random.default_rng()
+                    _set_rng_state(u._obstacle_rng, rng["obstacle_rng"])
+        self._stage = int(record["stage"])
+        self._record = {k: record[k] for k in ("seed", "options", "stage", "rng")}
+        obs, _ = self.env.reset(seed=record["seed"], options=dict(record["options"]))
+        dtype = np.dtype(record.get("action_dtype", "float32"))
+        self._actions = [np.asarray(a, dtype=dtype) for a in record["actions"]]
+        rewards = []
+        for a in self._actions:
+            obs, reward, terminated, truncated, _ = self.env.step(a)
+            rewards.append(reward)
+            if terminated or truncated:
+                raise RuntimeError("a replayed episode ended before its recorded actions did: "
+                                   "the env is not deterministic for this record")
+        return obs, rewards

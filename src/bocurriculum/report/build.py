@@ -408,6 +408,16 @@ def build_report(study_dir: str | Path, *, n_boot: int = 10_000, seed: int = 0,
         "Search progress: objective (mean ± s.e. over its seeds) of every finished trial, "
         "warm-up, BO and confirmation trials marked apart, with the search's best mean so far.",
         lambda p: figures.plot_bo_progress(study.trials, p, best_id))
+    if any(t.phase == "random" for t in study.trials):
+        picks = {name: float(b["objective"]) for name, b in (("bo", study.best),
+                                                            ("random", study.random_best))
+                 if b and b.get("objective") is not None}
+        n_warm = sum(t.phase == "warmup" for t in study.trials)
+        add("search_comparison", "BO against random search",
+            "BO against random search with the same trials and seeds per trial: each search's "
+            "best observed mean so far against its trial number (the warm-up is shared), and "
+            "the confirmed mean of each search's pick on fresh seeds as a diamond.",
+            lambda p: figures.plot_search_comparison(study.trials, p, picks, n_warm))
     if study.posterior is not None:
         pairs = posterior_pairs(study.posterior)
         add("posterior", "GP posterior",

@@ -291,6 +291,66 @@ def plot_buckets(rows: Mapping[str, Sequence[tuple[str, float, float, float, int
 
 
 # --------------------------------------------------------------------------- BO figures
+def search_curves(trials: Sequence[Any]) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Best-so-far observed mean against trial number, ``{"bo": (n, best), "random": ...}``:
+    each search counts its trials from 1, the shared warm-up first, then its own trials in id
+    order; a failed trial counts and keeps the best so far."""
+    out = {}
+    warm = sorted((t for t in trials if t.phase == "warmup"), key=lambda t: t.id)
+    for name in ("bo", "random"):
+        own = sorted((t for t in trials if t.phase == name), key=lambda t: t.id)
+        if not own:
+            continue
+        values = np.array([t.objective if t.status == "done" and t.objective is not None
+                           else -np.inf for t in warm + own], dtype=float)
+        best = np.maximum.accumulate(values)
+        best[~np.isfinite(best)] = np.nan
+        out[name] = (np.arange(1, len(values) + 1), best)
+    return out
+
+
+def plot_search_comparison(trials: Sequence[Any], out_path: str | Path,
+                           picks: Mapping[str, float] | None = None,
+                           n_warmup: int | None = None) -> Path:
+    """BO against random search with the same budget: each search's best-so-far observed
+    mean against trial number (:func:`search_curves`), and the confirmed mean of each
+    search's pick (fresh seeds) as a marker after its last trial.
+
+    Args:
+        trials: ``TrialRecord``-like objects of the journal (``phase`` ``warmup``, ``bo``,
+            ``random`` ...).
+        picks: ``{"bo": confirmed mean, "random": confirmed mean}`` (either may be missing).
+        n_warmup: the shared warm-up's size, marked by a line.
+
+    Raises:
+        ValueError: if the journal has no BO or no random-search trial.
+    """
+    curves = search_curves(trials)
+    if set(curves) != {"bo", "random"}:
+        raise ValueError("the journal needs both BO and random-search trials")
+    fig = Figure(figsize=(7.0, 4.2), layout="constrained")
+    ax = fig.subplots()
+    colors = {"bo": "#d62728", "random": "#1f77b4"}
+    for name, (n, best) in curves.items():
+        ax.step(n, best, where="post", color=colors[name], linewidth=1.6,
+                label=f"{SCHEME_LABELS[name]}: best observed mean so far")
+        if picks and picks.get(name) is not None:
+            ax.scatter([n[-1] + 0.6], [picks[name]], marker="D", s=50, color=colors[name],
+                       edgecolor="black", zorder=4,
+                       label=f"{SCHEME_LABELS[name]}: its pick, confirmed (fresh seeds)")
+    if n_warmup:
+        ax.axvline(n_warmup + 0.5, color="gray", linestyle=":", linewidth=1.0)
+        ax.text(n_warmup + 0.5, 0.02, " shared warm-up | own trials ",
+                transform=ax.get_xaxis_transform(), ha="center", va="bottom", fontsize=8,
+                color="gray", bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.8})
+    ax.set_xlabel("trial of the search")
+    ax.set_ylabel("objective (validation return)")
+    ax.set_title("BO against random search, same budget")
+    ax.legend(fontsize=8, loc="lower right")
+    ax.grid(alpha=0.3)
+    return _save(fig, out_path)
+
+
 def plot_bo_progress(trials: Sequence[Any], out_path: str | Path,
                      best_id: int | None = None) -> Path:
     """Objective (mean ± standard error over seeds) of each trial, warm-up, BO and
@@ -304,6 +364,7 @@ def plot_bo_progress(trials: Sequence[Any], out_path: str | Path,
     Raises:
         ValueError: if no trial is done.
     """
+    trials = [t for t in trials if t.phase in ("warmup", "bo", "confirm")]  # not random's
     done = [t for t in trials if t.status == "done" and t.objective is not None]
     if not done:
         raise ValueError("no finished BO trials to plot")

@@ -4,10 +4,12 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+from bocurriculum import config
 from bocurriculum.evaluation.sets import EVAL_SETS
 
-SCHEME_LABELS = {"default": "PPO-Default", "manual": "Manual curriculum", "bo": "BO curriculum"}
-SCHEME_ORDER = ("default", "manual", "bo")
+SCHEME_LABELS = config.SCHEME_LABELS
+"""The report's name of every scheme (``bocurriculum.study.schemes`` says what each trains)."""
+SCHEME_ORDER = config.SCHEME_NAMES
 
 
 def set_roles(setting: str) -> dict[str, str]:
@@ -65,7 +67,8 @@ def set_rank(set_name: str, setting: str) -> tuple[int, int, str]:
 
 
 def scheme_rank(scheme: str) -> int:
-    """Sort key of schemes: the paper's order (default, manual, BO), unknown ones last."""
+    """Sort key of schemes: the paper's order (default, manual, BO), then the other baselines
+    (:data:`SCHEME_ORDER`), unknown ones last."""
     return SCHEME_ORDER.index(scheme) if scheme in SCHEME_ORDER else len(SCHEME_ORDER)
 
 

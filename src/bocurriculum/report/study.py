@@ -33,12 +33,21 @@ from typing import Any
 
 import numpy as np
 
+from bocurriculum.config import DEFAULT_SCHEMES, SCHEME_NAMES
 from bocurriculum.curriculum import Curriculum
 from bocurriculum.errors import BocurriculumError, ConfigError
 from bocurriculum.evaluation.metrics import EpisodeResult, read_csv, summarize
 
-SCHEMES = ("default", "manual", "bo")
-"""Training schemes of a study, in the paper's order."""
+SCHEMES = DEFAULT_SCHEMES
+"""The schemes every study has (a missing one is noted); others are read where present."""
+
+
+def study_schemes(root: Path) -> tuple[str, ...]:
+    """The schemes of a study directory in the report's order: the default ones, and every
+    other known scheme with training runs or evaluation results there."""
+    found = {d.name for sub in ("runs", "eval") if (root / sub).is_dir()
+             for d in (root / sub).iterdir() if d.is_dir()}
+    return tuple(n for n in SCHEME_NAMES if n in SCHEMES or n in found)
 
 _SEED_DIR = re.compile(r"^seed_(\d+)$")
 _PAIR_KEY = re.compile(r"^mean_(\d+)_?(\d+)$")
@@ -92,6 +101,7 @@ class Study:
             about curricula (over seeds).
         video: path of the BO agent's video, or None.
         notes: what was missing or could not be read.
+        random_best: the random-search baseline's pick, or None.
     """
 
     root: Path
@@ -108,6 +118,8 @@ class Study:
     eval_runs: Mapping[tuple[str, str], Mapping[int, list[EpisodeResult]]]
     video: Path | None
     notes: tuple[str, ...] = field(default_factory=tuple)
+    random_best: Mapping[str, Any] | None = None
+    """``search/random_best.json`` (the random-search baseline's pick), or None."""
 
     def section(self, name: str) -> Mapping[str, Any]:
         """One section of the stored configuration (``train``, ``search``, ...), or ``{}``."""
@@ -235,7 +247,7 @@ def _load_eval(root: Path, notes: list[str]):
     if not eval_dir.is_dir():
         notes.append("no evaluation results (eval/): the final evaluation has not run")
         return summary, episodes, by_seed
-    for scheme in SCHEMES:
+    for scheme in study_schemes(root):
         for seed, d in _seed_dirs(eval_dir / scheme).items():
             for path in sorted(d.glob("*.csv")):
                 try:
@@ -281,7 +293,7 @@ def load_study(study_dir: str | Path) -> Study:
 
     runs: dict[str, RunData] = {}
     seed_runs: dict[str, dict[int, RunData]] = {}
-    for scheme in SCHEMES:
+    for scheme in study_schemes(root):
         dirs = _seed_dirs(root / "runs" / scheme)
         if dirs:
             seed_runs[scheme] = {sd: load_run(d, notes) for sd, d in dirs.items()}
@@ -297,6 +309,8 @@ def load_study(study_dir: str | Path) -> Study:
         if best is not None:
             notes.append("no search/best.json: the best done trial of the journal is shown")
 
+    random_best = (_read_json(search / "random_best.json", notes)
+                   if (search / "random_best.json").exists() else None)
     posterior = _load_posterior(search / "posterior.npz", notes)
     eval_summary, eval_episodes, eval_runs = _load_eval(root, notes)
     video = root / "eval" / "bo_hard.gif"
@@ -321,6 +335,7 @@ def load_study(study_dir: str | Path) -> Study:
         eval_runs=eval_runs,
         video=video if video.exists() else None,
         notes=tuple(notes),
+        random_best=random_best,
     )
 
 

@@ -31,18 +31,16 @@ from bocurriculum.errors import ResumeError
 if TYPE_CHECKING:
     from typing_extensions import Self
 
-PHASES = ("warmup", "bo", "confirm")
-SCHEMA_VERSION = 2
+# "random" and "random-confirm": the random-search baseline's trials and the confirmation of
+# its candidates (schema 3; a schema-2 journal is migrated in place on opening).
+PHASES = ("warmup", "bo", "confirm", "random", "random-confirm")
+SCHEMA_VERSION = 3
 STATUSES = ("pending", "running", "done", "failed")
 
-_SCHEMA = """
-CREATE TABLE IF NOT EXISTS meta (
-    key   TEXT PRIMARY KEY,
-    value TEXT NOT NULL
-);
-CREATE TABLE IF NOT EXISTS trials (
+_TRIALS_TABLE = """
+CREATE TABLE IF NOT EXISTS {name} (
     id        INTEGER PRIMARY KEY AUTOINCREMENT,
-    phase     TEXT NOT NULL CHECK (phase IN ('warmup', 'bo', 'confirm')),
+    phase     TEXT NOT NULL CHECK (phase IN ({phases})),
     point     TEXT NOT NULL,
     seeds     TEXT NOT NULL,
     status    TEXT NOT NULL CHECK (status IN ('pending', 'running', 'done', 'failed')),
@@ -51,7 +49,14 @@ CREATE TABLE IF NOT EXISTS trials (
     created   REAL NOT NULL,
     finished  REAL,
     error     TEXT
+)"""
+
+_SCHEMA = """
+CREATE TABLE IF NOT EXISTS meta (
+    key   TEXT PRIMARY KEY,
+    value TEXT NOT NULL
 );
+""" + _TRIALS_TABLE.format(name="trials", phases=", ".join(f"'{p}'" for p in PHASES)) + """;
 CREATE TABLE IF NOT EXISTS runs (
     trial     INTEGER NOT NULL REFERENCES trials (id),
     seed      INTEGER NOT NULL,
@@ -136,7 +141,8 @@ class TrialRecord:
 
     Attributes:
         id: trial id, 1-based, in order of creation.
-        phase: ``"warmup"``, ``"bo"`` or ``"confirm"``.
+        phase: one of :data:`PHASES` (``"warmup"``, ``"bo"``, ``"confirm"``, ``"random"``,
+            ``"random-confirm"``).
         point: the evaluated vector.
         seeds: its training seeds.
         status: ``"pending"``, ``"running"``, ``"done"`` or ``"failed"``.
@@ -255,6 +261,24 @@ class Journal:
                 if statement.strip():
                     self._conn.execute(statement)
             self._conn.execute("INSERT OR IGNORE INTO meta (key, value) VALUES ('schema', ?)",
+                               (str(SCHEMA_VERSION),))
+        self._migrate()
+
+    def _migrate(self) -> None:
+        """Schema 2 -> 3: the trials table gains the random-search phases. SQLite cannot
+        alter a CHECK, so the table is rebuilt (new table, copy, drop, rename) in one
+        transaction: a kill leaves the old journal or the new one."""
+        sql = self._conn.execute(
+            "SELECT sql FROM sqlite_master WHERE type = 'table' AND name = 'trials'").fetchone()
+        if sql is None or all(f"'{p}'" in sql[0] for p in PHASES):
+            return
+        with self._write():
+            self._conn.execute(_TRIALS_TABLE.format(
+                name="trials_new", phases=", ".join(f"'{p}'" for p in PHASES)))
+            self._conn.execute("INSERT INTO trials_new SELECT * FROM trials")
+            self._conn.execute("DROP TABLE trials")
+            self._conn.execute("ALTER TABLE trials_new RENAME TO trials")
+            self._conn.execute("UPDATE meta SET value = ? WHERE key = 'schema'",
                                (str(SCHEMA_VERSION),))
 
     def __enter__(self) -> Self:

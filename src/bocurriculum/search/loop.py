@@ -142,15 +142,16 @@ def _split_result(result: Any) -> tuple[float, dict[str, Any], dict[str, Any]] |
     return float(value), metrics, dict(artefacts)
 
 
-def _write_files(root: str | Path | None, files: Mapping[str, bytes]) -> None:
-    """Write a trial's returned files under ``root`` (atomically, skipping identical ones)."""
+def write_files(root: str | Path | None, files: Mapping[str, bytes]) -> None:
+    """Write a run's returned files under ``root`` (each atomically, skipping identical ones;
+    ``summary.json`` files last, since they mark a run finished)."""
     if not files:
         return
     if root is None:
         logger.warning("a trial returned %d files but run_search has no files_root", len(files))
         return
     root = Path(root).resolve()
-    for rel, data in files.items():
+    for rel, data in sorted(files.items(), key=lambda kv: Path(kv[0]).name == "summary.json"):
         path = (root / rel).resolve()
         if root not in path.parents or not isinstance(data, (bytes, bytearray)):
             raise ValueError(f"returned file {rel!r} must be bytes at a path inside {root}")
@@ -229,7 +230,7 @@ class _Driver:
             if not isinstance(parsed, str):
                 value, metrics, artefacts = parsed
                 try:
-                    _write_files(self.files_root, metrics.pop("files", None) or {})
+                    write_files(self.files_root, metrics.pop("files", None) or {})
                 except (OSError, ValueError) as exc:  # a failed attempt, not a dead search
                     parsed = f"could not write the run's returned files: {exc}"
             if not isinstance(parsed, str):
@@ -425,33 +426,37 @@ def run_confirmation(
     poll_s: float = 1.0,
     status: Callable[[list[RunKey]], str] | None = None,
     files_root: str | Path | None = None,
+    phase: str = "confirm",
 ) -> list[TrialRecord]:
-    """Retrains candidate points with fresh ``seeds`` as ``"confirm"`` trials of the journal
-    (added once; a resume reuses them and checks they are the same) and returns them in the
-    order of ``points``.
+    """Trains a fixed list of points with ``seeds`` as trials of ``phase`` (``"confirm"``:
+    retraining candidates with fresh seeds; also ``"random"`` and ``"random-confirm"``). The
+    trials are added once; a resume reuses them and checks they are the same. Returns them in
+    the order of ``points``.
 
     Raises:
-        ValueError: on invalid arguments, or if the journal holds confirmation trials of other
+        ValueError: on invalid arguments, or if the journal holds trials of ``phase`` for other
             points or seeds.
     """
     parallel = _check_common(executor.parallel if parallel is None else parallel, max_retries,
                              poll_s)
     seeds = _validate_seeds("seeds", seeds)
     wanted = [[int(v) for v in p] for p in points]
-    have = journal.trials(phase="confirm")
+    have = journal.trials(phase=phase)
     if have:
         if [list(t.point) for t in have] != wanted or any(list(t.seeds) != seeds for t in have):
+            what = {"confirm": "confirmation", "random": "random-search",
+                    "random-confirm": "random-search confirmation"}.get(phase, phase)
             raise ValueError(
-                f"journal {journal.path} holds confirmation trials of other points or seeds "
+                f"journal {journal.path} holds {what} trials of other points or seeds "
                 f"({[list(t.point) for t in have]}); use a new output directory"
             )
     else:
         for p in wanted:
-            journal.add_trial("confirm", p, seeds)
+            journal.add_trial(phase, p, seeds)
     journal.requeue_running()
-    ids = [t.id for t in journal.trials(phase="confirm")]
+    ids = [t.id for t in journal.trials(phase=phase)]
     ended = sum(r.status in ("done", "failed") for r in journal.runs() if r.trial in ids)
-    bar = tqdm(total=len(ids) * len(seeds), initial=ended, desc="confirm", unit="run",
+    bar = tqdm(total=len(ids) * len(seeds), initial=ended, desc=phase, unit="run",
                disable=not progress, dynamic_ncols=True)
     driver = _Driver(objective, journal, executor, parallel, max_retries, files_root)
 
@@ -463,6 +468,12 @@ def run_confirmation(
 
     _drive(driver, lambda: None, bar, poll_s, show)
     return [journal.get(i) for i in ids]
+
+
+def rank_by_observed(trials: Sequence[TrialRecord]) -> list[TrialRecord]:
+    """Done trials by observed mean, highest first (ties: the earlier trial): random search's
+    ranking, which has no model."""
+    return sorted((t for t in trials if t.status == "done"), key=lambda t: (-t.objective, t.id))
 
 
 def select_confirmed(confirmed: Sequence[TrialRecord]) -> TrialRecord | None:

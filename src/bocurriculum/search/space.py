@@ -174,3 +174,38 @@ def warmup_points(bounds: Sequence[Sequence[float]], n: int) -> list[Point]:
             "rounding to integers; use fewer points or a wider box"
         )
     return pts.tolist()
+
+
+def random_points(bounds: Sequence[Sequence[float]], n: int, seed: int,
+                  exclude: Sequence[Sequence[int]] = (), max_draws: int = 100_000
+                  ) -> list[Point]:
+    """``n`` points drawn uniformly among the feasible ones (random search's design).
+
+    Each coordinate is drawn uniformly among the integers of its bounds; a draw that is not
+    strictly increasing, or repeats an earlier point or one of ``exclude`` (the warm-up), is
+    rejected and drawn again. So every feasible point is equally likely, and the points are
+    distinct. The same ``seed`` gives the same points.
+
+    Raises:
+        ValueError: on invalid bounds or ``n``, or if ``n`` distinct new points are not found
+            within ``max_draws`` draws (the box holds too few feasible points).
+    """
+    box = validate_bounds(bounds)
+    if not is_integer(n) or n < 0:
+        raise ValueError(f"n (number of random points) must be an integer >= 0; got {n!r}")
+    rng = np.random.default_rng(np.random.SeedSequence([0x7A4D, int(seed)]))
+    seen = {tuple(int(v) for v in p) for p in exclude}
+    lo, hi = box[:, 0].astype(np.int64), box[:, 1].astype(np.int64)
+    out: list[Point] = []
+    for _ in range(max_draws):
+        if len(out) == n:
+            return out
+        p = rng.integers(lo, hi + 1)
+        key = tuple(int(v) for v in p)
+        if np.all(np.diff(p) > 0) and key not in seen:
+            seen.add(key)
+            out.append(list(key))
+    if len(out) == n:
+        return out
+    raise ValueError(f"found only {len(out)} of {n} distinct feasible points in "
+                     f"{box.tolist()} within {max_draws} draws; use fewer trials or wider bounds")

@@ -10,18 +10,18 @@ import numpy as np
 
 from bocurriculum.config import StudyConfig
 from bocurriculum.curriculum import get_setting
-from bocurriculum.study.pipeline import default_curriculum
+from bocurriculum.study.schemes import SCHEMES, default_curriculum
 
 
-def measure_throughput(cfg: StudyConfig) -> dict[str, float]:
-    """Seconds per agent timestep of training (rollout + update) and of evaluation stepping,
-    measured with one real PPO rollout and update of this configuration."""
+def _measure(cfg: StudyConfig, barrier=None) -> dict[str, float]:
+    """One process's rates: a real PPO rollout and update of this configuration, then the
+    trained policy stepping its envs (as validation and testing do). With ``barrier``, the
+    timing starts once every process of the measurement is ready."""
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor
 
     from bocurriculum.curriculum import CurriculumSchedule
-    from bocurriculum.study.pipeline import default_curriculum
     from bocurriculum.training.run import make_env
 
     torch.set_num_threads(cfg.train.torch_threads)
@@ -34,30 +34,71 @@ def measure_throughput(cfg: StudyConfig) -> dict[str, float]:
                 n_epochs=cfg.ppo.n_epochs, policy_kwargs=kwargs, seed=cfg.train.seed,
                 device=cfg.train.device, verbose=0)
     n = cfg.ppo.n_steps * cfg.train.n_envs
+    if barrier is not None:
+        barrier.wait()
     t0 = time.perf_counter()
     model.learn(n)
     train_s = (time.perf_counter() - t0) / n
-    venv.reset()
+    obs = venv.reset()
     t0 = time.perf_counter()
     steps = 100
     for _ in range(steps):
-        venv.step(np.stack([venv.action_space.sample() for _ in range(cfg.train.n_envs)]))
-    env_s = (time.perf_counter() - t0) / (steps * cfg.train.n_envs)
+        obs = venv.step(model.predict(obs, deterministic=True)[0])[0]
+    eval_s = (time.perf_counter() - t0) / (steps * cfg.train.n_envs)
     venv.close()
-    return {"train_s_per_step": train_s, "env_s_per_step": env_s}
+    return {"train_s_per_step": train_s, "env_s_per_step": eval_s}
+
+
+def _measure_in_process(config: dict, barrier, queue) -> None:
+    from bocurriculum.config import from_dict
+
+    queue.put(_measure(from_dict(config), barrier))
+
+
+def measure_throughput(cfg: StudyConfig, processes: int = 1) -> dict[str, float]:
+    """Seconds per agent timestep of training (rollout + update) and of the policy stepping
+    its envs (validation and testing), measured with real PPO on this configuration.
+
+    ``processes > 1`` measures that many at once, each in its own process (as the study runs
+    its trainings), and returns their mean: on a machine whose cores share caches and memory
+    bandwidth one process alone runs faster than each of several.
+    """
+    if processes <= 1:
+        return _measure(cfg)
+    import multiprocessing as mp
+
+    ctx = mp.get_context("spawn")
+    barrier, queue = ctx.Barrier(processes), ctx.Queue()
+    procs = [ctx.Process(target=_measure_in_process, args=(cfg.to_dict(), barrier, queue),
+                         daemon=True) for _ in range(processes)]
+    for proc in procs:
+        proc.start()
+    try:
+        rates = [queue.get(timeout=600) for _ in procs]
+    finally:
+        for proc in procs:
+            proc.join(timeout=10)
+    return {k: float(np.mean([r[k] for r in rates])) for k in rates[0]}
 
 
 def plan_counts(cfg: StudyConfig) -> dict[str, int]:
-    """Training runs and test episodes of each step of a study."""
+    """Training runs and test episodes of each step of a study (random search's confirmation
+    counted in full, though points the BO confirmation trained are reused)."""
     plan, s, e = cfg.seed_plan(), cfg.search, cfg.eval
+    schemes = cfg.study.schemes
     n_final = len(plan.final)
     per_model = (2 + e.compare_stochastic) * e.test_episodes + 5 * e.bucket_episodes
+    fixed = [n for n in schemes if not SCHEMES[n].searched]
+    searched = [n for n in schemes if SCHEMES[n].searched]
+    bo = "bo" in schemes
     return {
-        "baseline_runs": 2 * n_final,
-        "search_runs": len(plan.first) + (s.n_warmup - 1 + s.n_trials) * len(plan.search),
-        "confirm_runs": s.confirm_top * len(plan.confirm),
-        "bo_runs": n_final,
-        "test_episodes": 3 * n_final * per_model,
+        "baseline_runs": len(fixed) * n_final,
+        "search_runs": (len(plan.first) + (s.n_warmup - 1 + s.n_trials) * len(plan.search)
+                        if bo else 0),
+        "random_runs": s.n_trials * len(plan.search) if "random" in schemes else 0,
+        "confirm_runs": len(searched) * s.confirm_top * len(plan.confirm),
+        "bo_runs": len(searched) * n_final,
+        "test_episodes": len(schemes) * n_final * per_model,
     }
 
 
@@ -67,7 +108,7 @@ def estimate_seconds(cfg: StudyConfig, rates: dict[str, float]) -> dict[str, flo
     par = max(1, min(cfg.search.parallel, cores))
     ep_steps = cfg.env.max_steps / cfg.env.frame_skip
     # Episodes of the validation runs inside training, stepped with the policy in the loop.
-    eval_step = rates["env_s_per_step"] * 1.3
+    eval_step = rates["env_s_per_step"]
     n_val = cfg.train.episodes / cfg.train.eval_every + 1
     score = cfg.search.final_eval_episodes if cfg.search.objective == "final_eval" else 0
     run = (cfg.total_timesteps * rates["train_s_per_step"]
@@ -80,6 +121,7 @@ def estimate_seconds(cfg: StudyConfig, rates: dict[str, float]) -> dict[str, flo
         "training_run": run,
         "baselines": run * np.ceil(n["baseline_runs"] / par),
         "search": run * np.ceil(n["search_runs"] / search_par),
+        "random_search": run * np.ceil(n["random_runs"] / par),
         "confirmation": run * np.ceil(n["confirm_runs"] / par),
         "bo_runs": run * np.ceil(n["bo_runs"] / par),
         "evaluation": evaluation,
@@ -96,36 +138,59 @@ def describe_plan(cfg: StudyConfig, out: Path, measure: bool = True) -> str:
     s, e = cfg.search, cfg.eval
     p = cfg.seed_plan()
     n = plan_counts(cfg)
+    fixed = [n for n in cfg.study.schemes if not SCHEMES[n].searched]
+    rules = {"default": "({turn_rate}, {obstacle_prob})".format(
+                 **default_curriculum(cfg).stages[0].params),
+             "manual": f"changepoints {setting.manual_curriculum(cfg.train.episodes).changepoints}"}
+    total_runs = sum(v for k, v in n.items() if k.endswith("_runs"))
     lines = [
         f"study: setting '{cfg.setting}', preset '{cfg.preset}' -> {out}",
         (f"  each training run: {cfg.total_timesteps:,} timesteps (~{cfg.train.episodes} "
          f"episodes), {cfg.env.obs_type} observations, {cfg.train.n_envs} envs, "
          f"validation every {cfg.train.eval_every} episodes"),
-        (f"  1. baselines: PPO-Default on ({{turn_rate}}, {{obstacle_prob}}) and the manual "
-         f"curriculum {setting.manual_curriculum(cfg.train.episodes).changepoints}, "
-         f"{len(p.final)} seeds each {list(p.final)}").format(
-            **default_curriculum(cfg).stages[0].params),
-        (f"  2. BO search: {s.n_warmup} warm-up + {s.n_trials} trials x {len(p.search)} seeds "
-         f"{list(p.search)} (first warm-up trial: {len(p.first)} seeds), batch {s.batch}, "
-         f"objective {s.objective}; bounds {setting.scaled_bounds(cfg.train.episodes)}"),
-        (f"  3. confirmation: top {s.confirm_top} by GP posterior mean x {len(p.confirm)} fresh "
-         f"seeds {list(p.confirm)}, validation episodes only"),
-        f"  4. BO curriculum: {len(p.final)} fresh seeds {list(p.final)}",
-        (f"  5. test: 3 schemes x {len(p.final)} seeds x (easy, hard"
+        (f"  schemes: {', '.join(cfg.study.schemes)}"),
+        ("  1. baselines: " + ", ".join(
+            f"{SCHEMES[f].label}" + (f" {rules[f]}" if f in rules else "") for f in fixed)
+         + f"; {len(p.final)} seeds each {list(p.final)}") if fixed else "  1. baselines: none",
+    ]
+    if "bo" in cfg.study.schemes:
+        lines += [
+            (f"  2. BO search: {s.n_warmup} warm-up + {s.n_trials} trials x {len(p.search)} "
+             f"seeds {list(p.search)} (first warm-up trial: {len(p.first)} seeds), batch "
+             f"{s.batch}, objective {s.objective}; bounds "
+             f"{setting.scaled_bounds(cfg.train.episodes)}"),
+            (f"     confirmation: top {s.confirm_top} by GP posterior mean x {len(p.confirm)} "
+             f"fresh seeds {list(p.confirm)}, validation episodes only"),
+        ]
+    if "random" in cfg.study.schemes:
+        lines.append(f"  3. random search: the shared warm-up + {s.n_trials} random points x "
+                     f"{len(p.search)} seeds; top {s.confirm_top} by observed mean confirmed "
+                     "the same way")
+    searched = [SCHEMES[x].label for x in cfg.study.schemes if SCHEMES[x].searched]
+    if searched:
+        lines.append(f"  4. {' and '.join(searched)}: {len(p.final)} fresh seeds {list(p.final)}")
+    lines += [
+        (f"  5. test: {len(cfg.study.schemes)} schemes x {len(p.final)} seeds x (easy, hard"
          f"{', hard stochastic' if e.compare_stochastic else ''}: {e.test_episodes} episodes; "
          f"5 levels x {e.bucket_episodes}), model_{e.model}"),
         (f"  6. report: run-level statistics (rliable) over the {len(p.final)} seeds; "
-         f"{n['baseline_runs'] + n['search_runs'] + n['confirm_runs'] + n['bo_runs']} "
-         f"training runs in all, {s.parallel} at once ({s.executor})"),
+         f"{total_runs} training runs in all, {s.parallel} at once ({s.executor})"),
     ]
+    k = 0
+    for i, line in enumerate(lines):  # number the steps this study has
+        if line[:2] == "  " and line[2:3].isdigit() and line[3:5] == ". ":
+            k += 1
+            lines[i] = f"  {k}. {line[5:]}"
     if measure:
-        rates = measure_throughput(cfg)
+        cores = max(os.cpu_count() or 1, 1)
+        rates = measure_throughput(cfg, processes=max(1, min(cfg.search.parallel, cores)))
         est = estimate_seconds(cfg, rates)
         total = sum(v for k, v in est.items() if k != "training_run")
         lines.append(
             f"  measured {1 / rates['train_s_per_step']:,.0f} training timesteps/s; estimate: "
             f"one run {_fmt(est['training_run'])}; baselines {_fmt(est['baselines'])}, search "
-            f"{_fmt(est['search'])}, confirmation {_fmt(est['confirmation'])}, BO runs "
+            f"{_fmt(est['search'])}, random search {_fmt(est['random_search'])}, "
+            f"confirmation {_fmt(est['confirmation'])}, searched schemes' runs "
             f"{_fmt(est['bo_runs'])}, evaluation {_fmt(est['evaluation'])}: about "
             f"{_fmt(total)} in all (finished steps are reused)"
         )

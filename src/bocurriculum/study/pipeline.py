@@ -29,16 +29,18 @@ from pathlib import Path
 import numpy as np
 
 from bocurriculum.config import StudyConfig, from_dict
-from bocurriculum.curriculum import DEFAULT_PARAMS, PAPER_EPISODES, Curriculum, get_setting
+from bocurriculum.curriculum import PAPER_EPISODES, get_setting
 from bocurriculum.errors import ConfigError, ResumeError
 from bocurriculum.evaluation import SETTING_SETS, episode_specs, evaluate, summarize, write_csv
-from bocurriculum.study.trial import CurriculumTrial, curriculum_lr, model_file
+from bocurriculum.study.schemes import (  # noqa: F401 - default_curriculum: re-exported
+    SCHEMES,
+    default_curriculum,
+    scheme_curriculum,
+)
+from bocurriculum.study.trial import CurriculumTrial, model_file, shipped_files
 from bocurriculum.training import ModelPolicy, TrainResult, train
 from bocurriculum.training.run import result_identity, strip_not_results
 from bocurriculum.utils import write_json_atomic
-
-SCHEMES = ("default", "manual", "bo")
-
 
 
 def warmup_design(setting, budget: int, n: int) -> list[list[int]]:
@@ -57,39 +59,18 @@ def warmup_design(setting, budget: int, n: int) -> list[list[int]]:
     return warmup_points(bounds, n)
 
 
-def default_curriculum(cfg: StudyConfig) -> Curriculum:
-    """PPO-Default trains on the default environment: kappa 0.31, p 0.05 (kappa 0.31 and p 0
-    in the turn-rate setting, whose environments have no obstacles)."""
-    params = dict(DEFAULT_PARAMS)
-    if cfg.setting == "turn_rate":
-        params["obstacle_prob"] = 0.0
-    return Curriculum.constant(params, cfg.train.episodes)
-
-
-def scheme_curriculum(cfg: StudyConfig, scheme: str, point: list[int] | None = None
-                      ) -> tuple[Curriculum, float]:
-    """The curriculum and learning rate of a scheme of the final comparison."""
-    setting = get_setting(cfg.setting)
-    if scheme == "default":
-        return default_curriculum(cfg), cfg.ppo.learning_rate
-    if scheme == "manual":
-        return setting.manual_curriculum(cfg.train.episodes), curriculum_lr(cfg)
-    if scheme == "bo":
-        if point is None:
-            raise ValueError("the bo scheme needs the changepoints of the chosen curriculum")
-        return setting.curriculum(point, budget=cfg.train.episodes), curriculum_lr(cfg)
-    raise ValueError(f"scheme must be one of {SCHEMES}; got {scheme!r}")
-
-
 def _train_scheme(config: dict, scheme: str, seed: int, run_dir: str,
-                  point: list[int] | None = None) -> dict:
+                  point: list[int] | None = None, root: str | None = None) -> dict:
     """Worker entry point: one (scheme, seed) run of the final comparison (module level, so
-    it pickles)."""
+    it pickles). With ``root`` (the study directory) the run's result files come back as
+    bytes keyed by their path under it, for a driver that shares no filesystem with the
+    worker (a multi-node Ray cluster)."""
     cfg = from_dict(config)
     curriculum, lr = scheme_curriculum(cfg, scheme, point)
     res = train(cfg, curriculum, run_dir, learning_rate=lr, scheme=scheme, seed=seed,
                 progress=False)
-    return {"run_dir": res.run_dir, "wall_seconds": res.wall_seconds}
+    files = shipped_files(Path(run_dir), Path(root)) if root is not None else {}
+    return {"run_dir": res.run_dir, "wall_seconds": res.wall_seconds, "files": files}
 
 
 def _count_rows(path: Path) -> int:
@@ -118,6 +99,10 @@ class Study:
         """Checks that need the setting and the budget together, before any work starts."""
         from bocurriculum.search.space import validate_bounds
 
+        if any(n.startswith("syllabus") for n in self.cfg.study.schemes):
+            from bocurriculum.training.syllabus import require_syllabus
+
+            require_syllabus()  # the optional extra: fail now, with the install command
         setting = get_setting(self.cfg.setting)
         budget = self.cfg.train.episodes
         bounds = setting.scaled_bounds(budget)
@@ -169,7 +154,9 @@ class Study:
 
     def _train_final(self, schemes: tuple[str, ...], point: list[int] | None = None,
                      step: str = "baselines") -> None:
-        """Train ``schemes`` x the final seeds, as parallel units on the executor."""
+        """Train ``schemes`` x the final seeds, as parallel units on the executor. Each run's
+        result files come back as bytes and are written here (identical ones are skipped),
+        so the runs need no filesystem shared with the workers."""
         seeds = self.cfg.seed_plan().final
         todo = [(sc, sd) for sc in schemes for sd in seeds
                 if not (self.run_dir(sc, sd) / "summary.json").exists()]
@@ -177,6 +164,8 @@ class Study:
             self.say(f"{step}: done before, reused")
             return
         from tqdm.auto import tqdm
+
+        from bocurriculum.search.loop import write_files
 
         t0 = time.perf_counter()
         eps = self.cfg.train.episodes
@@ -186,7 +175,7 @@ class Study:
         with self._executor() as ex:
             for scheme, seed in todo:
                 ex.submit((scheme, seed), _train_scheme, self.cfg.to_dict(), scheme, seed,
-                          str(self.run_dir(scheme, seed)), point)
+                          str(self.run_dir(scheme, seed)), point, str(self.dir))
             left = set(todo)
             while left:
                 for outcome in ex.wait(timeout=2.0):
@@ -194,6 +183,7 @@ class Study:
                     if not outcome.ok:
                         bar.close()
                         raise RuntimeError(f"training {outcome.key} failed:\n{outcome.value}")
+                    write_files(self.dir, outcome.value.get("files") or {})
                 bar.n = sum(min(_count_rows(self.run_dir(sc, sd) / "episodes.csv"), eps)
                             for sc, sd in todo)
                 bar.refresh()
@@ -201,13 +191,83 @@ class Study:
         self._timing(step, time.perf_counter() - t0)
 
     def baselines(self) -> None:
-        """Train PPO-Default and the manual curriculum with every final seed."""
-        self._train_final(("default", "manual"))
+        """Train every scheme that needs no search (PPO-Default, the manual curriculum, ...)
+        with every final seed."""
+        fixed = tuple(n for n in self.cfg.study.schemes if not SCHEMES[n].searched)
+        if fixed:
+            self._train_final(fixed)
 
     def final_bo(self) -> None:
-        """Train the chosen BO curriculum with every final seed (after the search)."""
-        best = json.loads((self.dir / "search" / "best.json").read_text())
-        self._train_final(("bo",), list(best["point"]), step="bo runs")
+        """Train the curricula the searches chose (BO, random search) with every final seed."""
+        for scheme, name in (("bo", "best.json"), ("random", "random_best.json")):
+            if scheme in self.cfg.study.schemes:
+                best = json.loads((self.dir / "search" / name).read_text())
+                self._train_final((scheme,), list(best["point"]), step=f"{scheme} runs")
+
+    def random_search(self) -> dict | None:
+        """The random-search baseline, on the search's journal: the BO search's warm-up
+        trials, then ``n_trials`` feasible points drawn uniformly (as many as BO's; seeded by
+        ``train.seed``), each with the search's seeds. Its top ``confirm_top`` by observed
+        mean are confirmed with the confirmation seeds (a point the BO confirmation already
+        trained with them is reused, not retrained), and the best confirmed mean wins.
+        Writes ``search/random_best.json``."""
+        if "random" not in self.cfg.study.schemes:
+            return None
+        from bocurriculum.search.journal import Journal
+        from bocurriculum.search.loop import rank_by_observed, run_confirmation
+        from bocurriculum.search.space import random_points
+
+        cfg, s = self.cfg, self.cfg.search
+        sdir = self.dir / "search"
+        path = sdir / "random_best.json"
+        if path.exists():
+            self.say("random search: done before, reused")
+            return json.loads(path.read_text())
+        setting = get_setting(cfg.setting)
+        bounds = setting.scaled_bounds(cfg.train.episodes)
+        warm = warmup_design(setting, cfg.train.episodes, s.n_warmup)
+        plan = cfg.seed_plan()
+        objective = CurriculumTrial(cfg.to_dict(), str(sdir))
+        points = random_points(bounds, s.n_trials, cfg.train.seed, exclude=warm)
+        t0 = time.perf_counter()
+        common = {"parallel": s.parallel, "max_retries": s.max_retries,
+                  "progress": self.progress, "status": self._trial_status(objective),
+                  "files_root": sdir}
+        with Journal(sdir / "journal.sqlite") as journal, self._executor() as ex:
+            trials = run_confirmation(objective, journal, ex, points, plan.search,
+                                      phase="random", **common)
+            pool = journal.completed("warmup") + [t for t in trials if t.status == "done"]
+            ranked = rank_by_observed(pool)
+            if not ranked:
+                raise RuntimeError("random search finished without a successful trial")
+            chosen, confirmed = ranked[0], []
+            if s.confirm_top:
+                top = [list(t.point) for t in ranked[: s.confirm_top]]
+                bo_confirmed = {tuple(t.point): t for t in journal.trials(phase="confirm")
+                                if list(t.seeds) == list(plan.confirm)}
+                new = [p for p in top if tuple(p) not in bo_confirmed]
+                mine = run_confirmation(objective, journal, ex, new, plan.confirm,
+                                        phase="random-confirm", **common)
+                by_point = {**bo_confirmed, **{tuple(t.point): t for t in mine}}
+                confirmed = [by_point[tuple(p)] for p in top]
+                done = [t for t in confirmed if t.status == "done"]
+                if not done:
+                    raise RuntimeError("every random-search confirmation trial failed; see "
+                                       "the journal")
+                # the best confirmed mean; ties: the higher ranked by observed mean
+                chosen = max(done, key=lambda t: (t.objective, -top.index(list(t.point))))
+        self._timing("random search", time.perf_counter() - t0)
+        best = {"trial": chosen.id, "point": list(chosen.point), "objective": chosen.objective,
+                "stderr": chosen.stderr, "phase": chosen.phase,
+                "ranked": [{"trial": t.id, "point": list(t.point), "mean": t.objective,
+                            "stderr": t.stderr} for t in ranked],
+                "confirmed": [{"trial": t.id, "point": list(t.point), "mean": t.objective,
+                               "stderr": t.stderr, "values": list(t.values),
+                               "status": t.status, "phase": t.phase} for t in confirmed],
+                "rule": (f"best confirmed mean among the top {s.confirm_top} by observed mean"
+                         if s.confirm_top else "highest observed mean")}
+        write_json_atomic(path, best)
+        return best
 
     def search(self):
         """The BO curriculum search and the confirmation of its pick; writes
@@ -326,7 +386,7 @@ class Study:
         """``(scheme, seed, set name, file label, episodes)`` of the final evaluation."""
         e, sets = self.cfg.eval, self.sets
         jobs = []
-        for scheme in SCHEMES:
+        for scheme in self.cfg.study.schemes:
             for seed in self.cfg.seed_plan().final:
                 jobs.append((scheme, seed, sets.hard, "hard", e.test_episodes))
                 jobs.append((scheme, seed, sets.easy, "easy", e.test_episodes))
@@ -374,7 +434,7 @@ class Study:
     def video(self, max_frames: int = 250) -> Path | None:
         """A GIF of the BO agent on a hard test track (every other frame)."""
         path = self.dir / "eval" / "bo_hard.gif"
-        if path.exists() or not self.cfg.eval.video:
+        if path.exists() or not self.cfg.eval.video or "bo" not in self.cfg.study.schemes:
             return path if path.exists() else None
         import gymnasium as gym
         import imageio.v3 as iio
@@ -412,7 +472,9 @@ def run_study(cfg: StudyConfig, out: str | Path, progress: bool = True) -> Path:
     study = Study(cfg, out, progress)
     study.open()
     study.baselines()
-    study.search()
+    if "bo" in cfg.study.schemes:  # random search requires bo (its warm-up and journal)
+        study.search()
+        study.random_search()
     study.final_bo()
     study.evaluate()
     try:

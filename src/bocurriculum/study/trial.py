@@ -17,22 +17,26 @@ from pathlib import Path
 
 import numpy as np
 
-from bocurriculum.config import StudyConfig, from_dict
+# FINAL_EVAL_OFFSET: validation episodes of the final-evaluation objective, an offset that
+# never meets the periodic validation episodes (offset 0; config bounds eval_episodes).
+from bocurriculum.config import FINAL_EVAL_OFFSET, StudyConfig, from_dict
 from bocurriculum.curriculum import get_setting
 from bocurriculum.evaluation import SETTING_SETS, EpisodeSpec, episode_specs, evaluate, summarize
 from bocurriculum.evaluation.sets import SPLIT_SIZE, VALIDATION_SEED_BASE
+from bocurriculum.study.schemes import curriculum_lr
 from bocurriculum.training import ModelPolicy, TrainResult, train
 
-# Validation episodes of the final-evaluation objective: an offset that never meets the
-# periodic validation episodes (offset 0).
-FINAL_EVAL_OFFSET = 100_000
 # What a run sends back to the driver: enough to evaluate it and to report on it.
 SHIPPED_FILES = ("model_best.zip", "model_final.zip", "summary.json", "config.json",
                  "curriculum.json", "episodes.csv", "evaluations.csv", "switches.json")
 
 
-def curriculum_lr(cfg: StudyConfig) -> float:
-    return cfg.ppo.curriculum_learning_rate or get_setting(cfg.setting).learning_rate
+def shipped_files(run_dir: Path, root: Path) -> dict[str, bytes]:
+    """The :data:`SHIPPED_FILES` of a finished run, keyed by their path relative to ``root``:
+    what a worker returns so that a driver without a shared filesystem gets the results
+    (written there by :func:`bocurriculum.search.loop.write_files`)."""
+    return {str((run_dir / name).relative_to(root)): (run_dir / name).read_bytes()
+            for name in SHIPPED_FILES if (run_dir / name).exists()}
 
 
 def model_file(cfg: StudyConfig) -> str:
@@ -102,16 +106,12 @@ class CurriculumTrial:
         # from another working directory stores other (equivalent) strings.
         root = Path(self.search_dir)
         run = run_dir.relative_to(root)
-        files = {}  # the results themselves travel back, for drivers on another machine
-        for name in SHIPPED_FILES:
-            path = run_dir / name
-            if path.exists():
-                files[str(path.relative_to(root))] = path.read_bytes()
         return {
             "objective": value,
             "validation": result.validation_means(),
             "wall_seconds": result.wall_seconds,
             # Paths relative to the search directory: valid on the driver and on workers.
             "artefacts": {"run_dir": str(run), "model": str(run / model_file(cfg))},
-            "files": files,
+            # The results themselves travel back, for drivers on another machine.
+            "files": shipped_files(run_dir, root),
         }

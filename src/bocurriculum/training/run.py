@@ -15,14 +15,23 @@ Run directory::
 
 Rerunning the same call on an interrupted run resumes from the last checkpoint (losing at most
 the episodes since it); on a finished run it does nothing and returns the stored result.
+
+A resumed run continues exactly as the uninterrupted run would have: the checkpoint holds,
+besides model and optimiser, the random-generator states (Python, NumPy, torch) and a record
+of each env's episode in progress (its reset and actions so far,
+:meth:`CurriculumWrapper.episode_record`), which the resume replays to rebuild the envs bit
+for bit. Its final model and logs equal an uninterrupted run's.
 """
 
 from __future__ import annotations
 
 import csv
+import hashlib
 import io
 import json
 import os
+import pickle
+import random
 import shutil
 import sys
 import time
@@ -32,13 +41,26 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 
-from bocurriculum.config import StudyConfig
+from bocurriculum.config import TRACK_SEED_STRIDE, StudyConfig
 from bocurriculum.curriculum import Curriculum, CurriculumSchedule, CurriculumWrapper
 from bocurriculum.envs import ENV_ID
 from bocurriculum.errors import ModelError, ResumeError
 from bocurriculum.evaluation import SETTING_SETS, episode_specs, run_batch, summarize
 from bocurriculum.training.policy import ModelPolicy, check_model_file
-from bocurriculum.utils import ensure_dir, read_json, write_json_atomic, write_text_atomic
+from bocurriculum.training.syllabus import (
+    SyllabusCurriculum,
+    is_syllabus,
+    plr_callback,
+    require_syllabus,
+    warn_resume,
+)
+from bocurriculum.utils import (
+    ensure_dir,
+    read_json,
+    write_bytes_atomic,
+    write_json_atomic,
+    write_text_atomic,
+)
 
 EPISODE_FIELDS = [
     "episode", "timestep", "stage", "turn_rate", "obstacle_prob", "return", "length",
@@ -146,33 +168,43 @@ def strip_not_results(data: dict) -> dict:
     data = {k: dict(v) if isinstance(v, dict) else v for k, v in data.items()}
     for section, key in NOT_RESULTS:
         data.get(section, {}).pop(key, None)
+    if data.get("study") == {}:  # only what to compare: as configs written before [study]
+        del data["study"]
     return data
 
 
 NOT_RESULTS = (("search", "parallel"), ("search", "executor"), ("search", "ray_address"),
                ("eval", "workers"), ("eval", "batch_size"), ("train", "device"),
-               ("train", "torch_threads"))
+               ("train", "torch_threads"), ("study", "schemes"))
 
 
 def track_seed_base(seed: int, resumed: int, n_envs: int) -> int:
     """First track seed of the training envs of ``seed`` after ``resumed`` resumes (env
     ``i`` gets this + ``i``).
 
-    A first run uses ``seed * 10_000``, as always. Each resume draws a new base from
+    A first run uses ``seed * TRACK_SEED_STRIDE`` (10,000), as always. Each resume draws a new base from
     ``SeedSequence([seed, resumed])``, so the tracks never repeat a previous segment's (the
     old ``resumed % 10`` scheme repeated after 10 resumes). Every base stays below
     1,000,000 - ``n_envs``, so training tracks never reach the test and validation seeds.
     """
     if resumed == 0:
-        return seed * 10_000
+        return seed * TRACK_SEED_STRIDE
     state = np.random.SeedSequence([seed, resumed]).generate_state(1, np.uint64)[0]
     return int(state % np.uint64(1_000_000 - n_envs))
 
 
-def make_env(config: StudyConfig, schedule: CurriculumSchedule):
-    """The training env stack: the racing env, driven by the curriculum schedule."""
+def make_env(config: StudyConfig, schedule: CurriculumSchedule,
+             syllabus: SyllabusCurriculum | None = None):
+    """The training env stack: the racing env, driven by the curriculum schedule (for the
+    Syllabus samplings by ``syllabus``, the run's Syllabus curriculum, which then picks every
+    episode's stage: bocurriculum.training.syllabus)."""
     params = schedule.curriculum.params_at(0)
     env = gym.make(ENV_ID, **config.env.kwargs(), **params)
+    if syllabus is not None:
+        return syllabus.wrap(env)
+    if is_syllabus(schedule.curriculum.sampling):
+        raise ValueError(f"a {schedule.curriculum.sampling!r} curriculum needs its "
+                         "SyllabusCurriculum (make_env's syllabus argument)")
     return CurriculumWrapper(env, schedule)
 
 
@@ -190,7 +222,7 @@ def _callback_class():
         def _on_rollout_start(self) -> None:
             # Between rollouts the model and optimiser are consistent: checkpoint here.
             if self._checkpoint_due:
-                self.run.checkpoint(self.model)
+                self.run.checkpoint(self.model, self.model.get_env())
                 self._checkpoint_due = False
 
         def _on_step(self) -> bool:
@@ -214,17 +246,18 @@ class _Run:
     """State of one run directory during training."""
 
     def __init__(self, cfg: StudyConfig, curriculum: Curriculum, run_dir: Path, scheme: str,
-                 progress: bool):
+                 progress: bool, seed: int = 0):
         self.cfg = cfg
         self.curriculum = curriculum
         self.dir = run_dir
         self.scheme = scheme
-        self.schedule = CurriculumSchedule(curriculum)
+        self.schedule = CurriculumSchedule(curriculum, seed=seed)
         self.episodes_logged = 0
         self.evaluations: list[dict] = []
         self.best_validation = -np.inf
         self.elapsed = 0.0
         self.resumed = 0
+        self.replay: dict | None = None
         self._recent: list[float] = []
         self._episodes_file = None
         self._bar = None
@@ -294,14 +327,20 @@ class _Run:
         model.save(tmp)
         os.replace(tmp, path)
 
-    def checkpoint(self, model) -> None:
-        """Model, optimiser, best model and counters. The model file is named by its timestep
-        and ``state.json`` (written last, atomically) names it, so a kill at any moment leaves
-        a consistent pair; older model files are removed afterwards."""
+    def checkpoint(self, model, venv) -> None:
+        """Model, optimiser, best model, counters and the replay state (random generators and
+        episodes in progress, :func:`rollout_state`). Files are named by their timestep and
+        ``state.json`` (written last, atomically) names them, so a kill at any moment leaves a
+        consistent set; older files are removed afterwards."""
         ck = self.dir / "checkpoint"
         ck.mkdir(exist_ok=True)
         name = f"model-{model.num_timesteps}.zip"
         self._save_model(model, ck / name)
+        replay = f"replay-{model.num_timesteps}.pkl"
+        if is_syllabus(self.curriculum.sampling):
+            replay = ""  # Syllabus's curriculum state is not saved: no exact replay
+        else:
+            write_bytes_atomic(ck / replay, pickle.dumps(rollout_state(model, venv)))
         if (self.dir / "model_best.zip").exists():
             shutil.copyfile(self.dir / "model_best.zip", ck / "model_best.tmp.zip")
             os.replace(ck / "model_best.tmp.zip", ck / f"best-{model.num_timesteps}.zip")
@@ -309,6 +348,7 @@ class _Run:
         write_json_atomic(ck / "state.json", {
             "model": name,
             "best": f"best-{model.num_timesteps}.zip",
+            "replay": replay,
             "num_timesteps": int(model.num_timesteps),
             "schedule": self.schedule.state_dict(),
             "episodes_logged": self.episodes_logged,
@@ -317,8 +357,9 @@ class _Run:
             "elapsed": self.elapsed + (time.perf_counter() - self._t0),
             "resumed": self.resumed,
         })
-        for old in ck.glob("*.zip"):
-            if old.name not in (name, f"best-{model.num_timesteps}.zip"):
+        keep = (name, f"best-{model.num_timesteps}.zip", replay)
+        for old in (*ck.glob("*.zip"), *ck.glob("*.pkl")):
+            if old.name not in keep:
                 old.unlink()
 
     def restore(self) -> bool:
@@ -329,6 +370,8 @@ class _Run:
         if state is None:
             return False
         self.checkpoint_model = self.dir / "checkpoint" / state["model"]
+        replay = state.get("replay")
+        self.replay = self._read_replay(self.dir / "checkpoint" / str(replay)) if replay else None
         best = self.dir / "checkpoint" / state["best"]
         if best.exists():  # the best model of this timeline, not one saved after the checkpoint
             shutil.copyfile(best, self.dir / "model_best.zip")
@@ -339,6 +382,22 @@ class _Run:
         self.elapsed = state["elapsed"]
         self.resumed = state["resumed"] + 1
         return True
+
+    def _read_replay(self, path: Path) -> dict | None:
+        """The checkpoint's replay state, None (with a warning) if it is missing or damaged:
+        the run then resumes on fresh tracks and random streams (as checkpoints written
+        before replay states did)."""
+        if path.name == "":
+            return None
+        try:
+            state = pickle.loads(path.read_bytes())
+            if not isinstance(state, dict) or not {"rng", "envs", "monitor"} <= set(state):
+                raise ValueError("not a replay state")
+            return state
+        except (OSError, ValueError, EOFError, pickle.UnpicklingError, AttributeError) as err:
+            print(f"warning: {path} is unusable ({err}); the run {self.dir} resumes on fresh "
+                  "tracks, so it will not match an uninterrupted run", file=sys.stderr)
+            return None
 
     def _read_state(self, state_path: Path) -> dict | None:
         """The checkpoint's state, or None (with a warning) when it or the model it names
@@ -363,6 +422,58 @@ class _Run:
         print(f"warning: {problem}; restarting the unfinished run {self.dir} from its first "
               "episode", file=sys.stderr)
         return None
+
+
+def _curriculum_envs(venv) -> list[CurriculumWrapper]:
+    envs = venv.venv.envs  # VecMonitor(DummyVecEnv([CurriculumWrapper, ...]))
+    if not all(isinstance(e, CurriculumWrapper) for e in envs):
+        raise TypeError("training envs must be CurriculumWrappers (see make_env)")
+    return envs
+
+
+def _obs_digest(obs) -> str:
+    return hashlib.sha256(np.ascontiguousarray(obs).tobytes()).hexdigest()
+
+
+def rollout_state(model, venv) -> dict:
+    """What a resume needs, besides the model, to continue the run exactly: the global random
+    generators, each env's episode in progress, VecMonitor's running episode sums, and a
+    digest of the observation the next step starts from (to check the replay)."""
+    import torch
+
+    return {
+        "rng": {"python": random.getstate(), "numpy": np.random.get_state(),
+                "torch": torch.get_rng_state().numpy()},
+        "envs": [e.episode_record() for e in _curriculum_envs(venv)],
+        "monitor": {"returns": venv.episode_returns.tolist(),
+                    "lengths": venv.episode_lengths.tolist()},
+        "last_obs": _obs_digest(model._last_obs),
+    }
+
+
+def restore_rollout(model, venv, state: dict) -> bool:
+    """Replay the recorded episodes into ``venv``'s (fresh) envs and restore the random
+    generators, so that ``model.learn`` continues where the checkpoint was taken. Returns
+    False, leaving the model to reset the envs, where the replayed observations do not match
+    the recorded digest (the envs differ from the ones that wrote the checkpoint)."""
+    import torch
+
+    envs = _curriculum_envs(venv)
+    if len(envs) != len(state["envs"]):
+        return False
+    obs = [env.replay(rec)[0] for env, rec in zip(envs, state["envs"], strict=True)]
+    last_obs = np.stack(obs).astype(venv.observation_space.dtype, copy=False)
+    if _obs_digest(last_obs) != state["last_obs"]:
+        return False
+    model._last_obs = last_obs
+    model._last_episode_starts = np.array([not rec["actions"] for rec in state["envs"]])
+    venv.episode_returns = np.array(state["monitor"]["returns"], dtype=np.float32)
+    venv.episode_lengths = np.array(state["monitor"]["lengths"], dtype=np.int64)
+    rng = state["rng"]
+    random.setstate(rng["python"])
+    np.random.set_state(rng["numpy"])
+    torch.set_rng_state(torch.from_numpy(np.asarray(rng["torch"], dtype=np.uint8)))
+    return True
 
 
 def _stored_config(run_dir: Path) -> dict | None:
@@ -426,6 +537,7 @@ def train(
         seed: defaults to ``config.train.seed``.
         progress: show a progress bar.
     """
+    require_syllabus(curriculum.sampling)  # a missing extra fails before anything is written
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor
@@ -459,18 +571,31 @@ def train(
 
     check_run_dir(run_dir)  # damaged logs fail here, before anything is rewritten
     torch.set_num_threads(config.train.torch_threads)
-    run = _Run(config, curriculum, run_dir, scheme, progress)
+    run = _Run(config, curriculum, run_dir, scheme, progress, seed)
     resuming = run.restore()
+    # Syllabus's samplings: its curriculum, built before the envs (its thread starts at their
+    # first reset, once the model exists).
+    syl = (SyllabusCurriculum(config, curriculum, run.schedule, seed, run.resumed)
+           if is_syllabus(curriculum.sampling) else None)
     venv = VecMonitor(DummyVecEnv(
-        [lambda: make_env(config, run.schedule) for _ in range(config.train.n_envs)]
+        [lambda: make_env(config, run.schedule, syl) for _ in range(config.train.n_envs)]
     ))
     total = config.total_timesteps
+    exact = False
     if resuming:
         model = PPO.load(run.checkpoint_model, env=venv, device=config.train.device)
-        model.set_random_seed(seed + 7919 * run.resumed)
+        exact = run.replay is not None and restore_rollout(model, venv, run.replay)
+        if syl is not None:
+            warn_resume(run_dir)
+        if not exact:
+            if run.replay is not None:
+                print(f"warning: {run_dir}: the replayed envs do not match the checkpoint; "
+                      "resuming on fresh tracks", file=sys.stderr)
+            model._last_obs = None  # learn() resets the envs
+            model.set_random_seed(seed + 7919 * run.resumed)
         if progress:
             print(f"{run_dir}: resuming at episode {run.episodes_logged}, "
-                  f"timestep {model.num_timesteps}")
+                  f"timestep {model.num_timesteps}" + ("" if exact else " (fresh tracks)"))
     else:
         policy = "CnnPolicy" if config.env.obs_type == "pixels" else "MlpPolicy"
         policy_kwargs = {"log_std_init": config.ppo.log_std_init}
@@ -485,13 +610,18 @@ def train(
             device=config.train.device, verbose=0,
         )
     # After SB3's set_random_seed (which seeds the envs with seed + rank): track seeds of
-    # their own per training seed, fresh after each resume so it does not replay its tracks.
-    venv.seed(track_seed_base(seed, run.resumed, config.train.n_envs))
+    # their own per training seed; after an inexact resume fresh ones, so that it does not
+    # repeat its tracks. An exact resume replayed its envs and resets none.
+    if not exact:
+        venv.seed(track_seed_base(seed, run.resumed, config.train.n_envs))
     run.open_logs()
     run._t0 = time.perf_counter()
+    callback = _callback_class()(run)
+    if syl is not None and curriculum.sampling == "plr":
+        callback = [callback, plr_callback(syl)]  # PLR's scores come from PPO's rollouts
     try:
         model.learn(
-            total_timesteps=max(total - model.num_timesteps, 0), callback=_callback_class()(run),
+            total_timesteps=max(total - model.num_timesteps, 0), callback=callback,
             reset_num_timesteps=False, tb_log_name="ppo",
         )
         # A last validation unless the last periodic one is recent (it would nearly repeat).

@@ -1,0 +1,206 @@
+"""Syllabus's automatic curricula (learning progress, PLR) as samplings of a training run."""
+
+import csv
+import json
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from bocurriculum.config import load_config
+from bocurriculum.curriculum import Curriculum, get_setting
+from bocurriculum.errors import MissingExtraError
+from bocurriculum.training import syllabus as syl
+from bocurriculum.training import train
+
+pytest.importorskip("syllabus", reason="the [syllabus] extra is not installed")
+
+CFG = load_config("smoke", overrides={"train": {"n_envs": 4, "episodes": 12}})
+STAGES = [dict(s.params) for s in get_setting("both").manual_curriculum(12).stages]
+SAMPLINGS = ["learning-progress", "plr"]
+
+
+def curriculum(sampling, budget=12):
+    return Curriculum.drawn(STAGES, budget, sampling)
+
+
+def read(path):
+    with open(path) as f:
+        return list(csv.DictReader(f))
+
+
+@pytest.fixture
+def recorder(monkeypatch):
+    """Records the run's SyllabusCurriculum, every task its curriculum draws (in draw order)
+    and every env reset's stage (in reset order)."""
+    rec = {"owners": [], "drawn": [], "resets": []}
+
+    class Recording(syl.SyllabusCurriculum):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            rec["owners"].append(self)
+            sample = self.unwrapped.sample
+
+            def recorded(k=1):
+                tasks = sample(k)
+                rec["drawn"].extend(tasks)
+                return tasks
+
+            self.unwrapped.sample = recorded  # the thread calls curriculum.sample(k=1)
+
+    reset = syl.SyllabusEnv.reset
+
+    def recorded_reset(self, **kwargs):
+        obs, info = reset(self, **kwargs)
+        u = self.env.unwrapped
+        rec["resets"].append((info["stage"], u.turn_rate, u.obstacle_prob))
+        return obs, info
+
+    monkeypatch.setattr("bocurriculum.training.run.SyllabusCurriculum", Recording)
+    monkeypatch.setattr(syl.SyllabusEnv, "reset", recorded_reset)
+    return rec
+
+
+@pytest.mark.parametrize("sampling", SAMPLINGS)
+def test_the_curriculum_picks_every_episode_and_all_envs_stay_consistent(
+        tmp_path, recorder, sampling):
+    res = train(CFG, curriculum(sampling), tmp_path / "run", scheme=sampling, progress=False)
+    eps = read(tmp_path / "run" / "episodes.csv")
+    assert len(eps) == res.episodes >= 12
+    assert {int(r["stage"]) for r in eps} <= set(range(len(STAGES)))
+    # Every finished episode ran on the psi of the task it was given.
+    for row in eps:
+        psi = STAGES[int(row["stage"])]
+        assert (float(row["turn_rate"]), float(row["obstacle_prob"])) == (
+            psi["turn_rate"], psi["obstacle_prob"])
+    # Every reset of every env took the next task the curriculum drew, and set its params.
+    resets = recorder["resets"]
+    assert len(resets) >= len(eps) + CFG.train.n_envs
+    assert [s for s, _, _ in resets] == recorder["drawn"][: len(resets)]
+    for stage, turn_rate, obstacle_prob in resets:
+        assert (turn_rate, obstacle_prob) == (STAGES[stage]["turn_rate"],
+                                              STAGES[stage]["obstacle_prob"])
+    # The run's schedule counted the episodes; the first stage is logged as a switch.
+    state = json.loads((tmp_path / "run" / "checkpoint" / "state.json").read_text())
+    assert state["replay"] == "" and state["schedule"]["episodes"] >= state["episodes_logged"]
+    assert res.switches[0]["episode"] == 0 and len(res.switches) == 1
+
+
+def test_learning_progress_learns_from_episode_success(tmp_path, recorder):
+    res = train(CFG, curriculum("learning-progress"), tmp_path / "run", progress=False)
+    lp = recorder["owners"][0].unwrapped
+    assert lp.episode_updates >= res.episodes  # every finished episode reached it
+    assert lp.distribution_updates >= 2  # the first at its first draw, then from feedback
+    assert lp.task_rates is not None and np.all((lp.task_rates >= 0) & (lp.task_rates <= 1))
+    assert lp.task_rates.max() > 0  # fractions of the track driven
+    dist = recorder["owners"][0].distribution()
+    assert sum(dist) == pytest.approx(1.0)
+    assert not np.allclose(dist, 1 / len(STAGES))  # no longer uniform
+
+
+def test_plr_scores_the_stages_from_ppos_rollouts(tmp_path, recorder):
+    train(CFG, curriculum("plr"), tmp_path / "run", progress=False)
+    plr = recorder["owners"][0].unwrapped
+    sampler = plr._task_sampler
+    assert plr.num_updates >= CFG.ppo.n_steps  # one update per rollout step
+    assert (sampler.unseen_task_weights == 0).any()  # stages scored
+    assert (sampler.task_scores > 0).any()
+    dist = recorder["owners"][0].distribution()
+    assert sum(dist) == pytest.approx(1.0)
+    assert not np.allclose(dist, 1 / len(STAGES))
+
+
+@pytest.mark.parametrize("sampling", SAMPLINGS)
+def test_the_same_seed_gives_the_same_task_sequence(tmp_path, sampling):
+    cfg = CFG.replace(train={"eval_every": 100, "checkpoint_every": 100})
+    for name in ("a", "b"):
+        train(cfg, curriculum(sampling), tmp_path / name, progress=False)
+    a, b = read(tmp_path / "a" / "episodes.csv"), read(tmp_path / "b" / "episodes.csv")
+    assert a == b
+
+
+def test_without_the_extra_these_samplings_fail_fast(tmp_path, monkeypatch):
+    monkeypatch.setitem(sys.modules, "syllabus", None)
+    for sampling in SAMPLINGS:
+        with pytest.raises(MissingExtraError) as err:
+            syl.require_syllabus(sampling)
+        assert syl.INSTALL in str(err.value) and "\n" not in str(err.value)
+    syl.require_syllabus("uniform")  # the other samplings need nothing
+    with pytest.raises(MissingExtraError, match=r"pip install -e \"\.\[syllabus\]\""):
+        train(CFG, curriculum("plr"), tmp_path / "run", progress=False)
+    assert not (tmp_path / "run").exists()  # nothing written, nothing trained
+
+
+SCRIPT = """
+import sys
+from bocurriculum.config import load_config
+from bocurriculum.curriculum import Curriculum, get_setting
+from bocurriculum.training import train
+cfg = load_config("smoke", overrides={"train": {"episodes": 40}})
+stages = [dict(s.params) for s in get_setting("both").manual_curriculum(40).stages]
+train(cfg, Curriculum.drawn(stages, 40, "learning-progress"), sys.argv[1], progress=False)
+"""
+
+
+def test_a_killed_syllabus_run_resumes_on_fresh_tracks(tmp_path, capsys):
+    run = tmp_path / "run"
+    proc = subprocess.Popen([sys.executable, "-c", SCRIPT, str(run)])
+    state = run / "checkpoint" / "state.json"
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        if state.exists() and json.loads(state.read_text())["episodes_logged"] >= 8:
+            break
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert not (run / "summary.json").exists(), "the run finished before it was killed"
+    cfg = load_config("smoke", overrides={"train": {"episodes": 40}})
+    res = train(cfg, curriculum("learning-progress", 40), run, progress=False)
+    assert "fresh curriculum" in capsys.readouterr().err
+    eps = read(run / "episodes.csv")
+    assert res.resumed == 1 and res.episodes == len(eps) >= 40
+    assert [int(r["episode"]) for r in eps] == list(range(len(eps)))
+    assert {int(r["stage"]) for r in eps} <= set(range(len(STAGES)))
+
+
+def test_importing_syllabus_leaves_numpys_error_state_alone():
+    """syllabus.curricula sets np.seterr(all='raise') on import; it is restored at once."""
+    code = ("import numpy as np\n"
+            "from bocurriculum.training.syllabus import _classes\n"
+            "before = np.geterr()\n"
+            "_classes()\n"
+            "assert np.geterr() == before, np.geterr()\n"
+            "np.float64(1e-300) * np.float64(1e-300)  # an underflow, which must not raise\n")
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
+
+
+def test_make_env_needs_the_runs_syllabus_curriculum():
+    from bocurriculum.curriculum import CurriculumSchedule
+    from bocurriculum.training import make_env
+
+    with pytest.raises(ValueError, match="SyllabusCurriculum"):
+        make_env(CFG, CurriculumSchedule(curriculum("plr")))
+
+
+def test_a_failing_curriculum_thread_fails_the_reset_at_once():
+    """An error in the curriculum's thread reaches the env's reset (not a 60 s hang)."""
+    from bocurriculum.curriculum import CurriculumSchedule
+    from bocurriculum.training import make_env
+
+    cur = curriculum("learning-progress")
+    schedule = CurriculumSchedule(cur)
+    owner = syl.SyllabusCurriculum(CFG, cur, schedule)
+
+    def broken(k=1):
+        raise FloatingPointError("underflow")
+
+    owner.unwrapped.sample = broken
+    env = make_env(CFG, schedule, owner)
+    t0 = time.time()
+    with pytest.raises(RuntimeError, match="failed in its thread.*underflow"):
+        env.reset(seed=0)
+    assert time.time() - t0 < 10
+    env.close()
