@@ -8,6 +8,7 @@ search objective is :class:`study_seed_recorder.RecordingTrial`, which records e
 each search and confirmation run evaluates.
 """
 
+import itertools
 import json
 import os
 import signal
@@ -391,7 +392,7 @@ def test_each_scheme_trains_on_the_stage_sequence_it_promises(study_dir):
             assert all(_psi(r) == order[int(r["stage"])] for r in rows[sc]), sc
             starts = [int(r["stage"]) for r in rows[sc]]
             assert starts[0] == 0 and starts[-1] == len(order) - 1
-            assert all(b >= a - 1 for a, b in zip(starts, starts[1:])), sc
+            assert all(b >= a - 1 for a, b in itertools.pairwise(starts)), sc
         drawn = [_psi(r) for r in rows["uniform"]]
         assert set(drawn) <= set(stages) and [int(r["stage"]) for r in rows["uniform"]] == [
             stages.index(p) for p in drawn]

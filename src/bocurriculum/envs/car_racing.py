@@ -46,6 +46,7 @@ Version History:
 
 from __future__ import annotations
 
+import math
 import numbers
 import reprlib
 from typing import ClassVar
@@ -53,10 +54,11 @@ from typing import ClassVar
 import Box2D
 import gymnasium as gym
 import numpy as np
+from Box2D import _Box2D as _b2
 from Box2D.b2 import contactListener, fixtureDef, polygonShape
 from gymnasium import spaces
-from gymnasium.envs.box2d.car_dynamics import Car
 
+from bocurriculum.envs.car_physics import FastCar, position, vec_x, vec_y
 from bocurriculum.envs.obstacles import place_obstacles, split_tile
 from bocurriculum.envs.params import validate_params
 from bocurriculum.envs.sensors import STATE_SIZE, TrackSensors
@@ -70,12 +72,20 @@ KERB_COLORS = (np.array([255, 255, 255], np.uint8), np.array([255, 0, 0], np.uin
 COLLISION_PENALTY = 50.0
 OUT_OF_PLAYFIELD_REWARD = -100.0
 STEP_PENALTY = 0.1
+DT = 1.0 / FPS  # the physics step (s), as CarRacing computes it
 # Separates the obstacle stream from the track stream of the same episode seed.
 _OBSTACLE_STREAM = 0x0B57AC1E
 # The action box as float64, so clipping a float64 action needs no dtype promotion.
 _ACTION_LOW = np.array([-1.0, 0.0, 0.0])
 _ACTION_HIGH = np.array([1.0, 1.0, 1.0])
 _REAL_KINDS = "biuf"  # NumPy dtype kinds an action may have: bool, (unsigned) integer, float
+_FAST_DTYPES = (np.dtype(np.float32), np.dtype(np.float64))  # actions checked without NumPy
+_isfinite = math.isfinite
+# The C++ calls behind ``contact.fixtureA`` / ``.fixtureB``, ``fixture.body``, ``body.userData``.
+_fixture_a = _b2.b2Contact___GetFixtureA
+_fixture_b = _b2.b2Contact___GetFixtureB
+_fixture_body = _b2.b2Fixture___GetBody
+_user_data = _b2.b2Body___GetUserData
 
 
 def _is_real(arr: np.ndarray) -> bool:
@@ -115,18 +125,22 @@ class _Contacts(contactListener):
     def __init__(self, env: CarRacingObstacles):
         contactListener.__init__(self)
         self.env = env
+        self._on_contact = env._on_contact
 
     def BeginContact(self, contact):
-        self.env._on_contact(contact, True)
+        self._on_contact(contact, True)
 
     def EndContact(self, contact):
-        self.env._on_contact(contact, False)
+        self._on_contact(contact, False)
 
 
 class CarRacingObstacles(gym.Env):
     """CarRacing with obstacles and turn rate; see the module docstring."""
 
     metadata: ClassVar[dict] = {"render_modes": ["human", "rgb_array"], "render_fps": FPS}
+    #: The car model: Gymnasium's ``Car`` with a faster, bit-identical ``step``
+    #: (:mod:`bocurriculum.envs.car_physics`). Tests set Gymnasium's own ``Car`` to compare.
+    car_class: ClassVar[type] = FastCar
 
     def __init__(
         self,
@@ -167,7 +181,7 @@ class CarRacingObstacles(gym.Env):
         self.world = Box2D.b2World((0, 0))
         self._fd_tile = fixtureDef(shape=polygonShape(vertices=[(0, 0), (1, 0), (1, -1), (0, -1)]))
         self._bodies: list = []
-        self.car: Car | None = None
+        self.car: FastCar | None = None
         self.track: Track | None = None
         self.obstacles: list = []
         self._obstacle_rng: np.random.Generator | None = None
@@ -206,6 +220,7 @@ class CarRacingObstacles(gym.Env):
                 pending.append(obstacle_quad)
             body = self._static_quad(quad, sensor=True)
             body.kind, body.idx, body.road_visited, body.road_friction = "road", i, False, 1.0
+            body.recolored = False  # whether a wheel has touched it (then it is ROAD_COLOR)
             self._tile_poly[i] = len(polys)
             polys.append(quad)
             colors.append(np.uint8(ROAD_COLOR + 0.01 * (i % 3) * 255))
@@ -267,7 +282,7 @@ class CarRacingObstacles(gym.Env):
         if self.render_mode is not None and self._video_renderer is None:
             self._video_renderer = self._make_renderer(600, 400)
         self._build(self.track)
-        self.car = Car(self.world, *self.track.points[0, 1:4])
+        self.car = self.car_class(self.world, *self.track.points[0, 1:4])
         self.car.hull.userData = self.car.hull
         for k, wheel in enumerate(self.car.wheels):
             wheel.wheel_index = k
@@ -283,8 +298,9 @@ class CarRacingObstacles(gym.Env):
 
     # ------------------------------------------------------------------ contacts
     def _on_contact(self, contact, begin: bool) -> None:
-        u1 = contact.fixtureA.body.userData
-        u2 = contact.fixtureB.body.userData
+        # contact.fixtureA.body.userData, contact.fixtureB.body.userData
+        u1 = _user_data(_fixture_body(_fixture_a(contact)))
+        u2 = _user_data(_fixture_body(_fixture_b(contact)))
         kind1 = getattr(u1, "kind", None)
         if kind1 is not None:
             tile, obj = u1, u2
@@ -298,8 +314,11 @@ class CarRacingObstacles(gym.Env):
         if wheel:  # road tiles and obstacles are both "not grass"
             self._wheels_on_road[obj.wheel_index] += 1 if begin else -1
         if tile.kind == "road":
-            # CarRacing recolours any touched tile to the plain road colour.
-            self._set_color(self._tile_poly[tile.idx], ROAD_COLOR)
+            # CarRacing recolours any touched tile to the plain road colour (once is enough:
+            # later recolours change nothing).
+            if not tile.recolored:
+                tile.recolored = True
+                self._set_color(self._tile_poly[tile.idx], ROAD_COLOR)
             if not wheel:
                 return
             if begin:
@@ -338,34 +357,43 @@ class CarRacingObstacles(gym.Env):
 
     # ------------------------------------------------------------------ stepping
     def _physics_step(self) -> None:
-        self.car.step(1.0 / FPS)
-        self.world.Step(1.0 / FPS, 6 * 30, 2 * 30)
-        self.t += 1.0 / FPS
+        self.car.step(DT)
+        self.world.Step(DT, 6 * 30, 2 * 30)
+        self.t += DT
 
     def step(self, action):
-        if self.car is None:
+        car = self.car
+        if car is None:
             raise RuntimeError("call reset() before step()")
-        action = self._check_action(action)
+        steer, gas, brake = self._check_action(action)
+        world = self.world
+        hull = car.hull
+        wheels_on_road = self._wheels_on_road
+        n_tiles = len(self.track)
         total = 0.0
         terminated = False
+        # Car.steer and Car.brake only store their value, so once per agent step is as good as
+        # every physics step.
+        car.steer(-steer)
+        car.brake(brake)
         for _ in range(self.frame_skip):
             # Every physics step, as CarRacing does: Car.gas moves the throttle by at most 0.1
             # per call, so applying it once per agent step would slow down acceleration.
-            self.car.steer(-action[0])
-            self.car.gas(action[1])
-            self.car.brake(action[2])
-            self._physics_step()
+            car.gas(gas)
+            car.step(DT)
+            world.Step(DT, 6 * 30, 2 * 30)
+            self.t += DT
             self.steps += 1
-            if sum(self._wheels_on_road) == 0:
+            if sum(wheels_on_road) == 0:
                 self.grass_steps += 1
             self.reward -= STEP_PENALTY
-            self.car.fuel_spent = 0.0
+            car.fuel_spent = 0.0
             step_reward = self.reward - self.prev_reward
             self.prev_reward = self.reward
-            if self.tile_visited_count == len(self.track) or self.new_lap:
+            if self.tile_visited_count == n_tiles or self.new_lap:
                 terminated = True
-            x, y = self.car.hull.position
-            if abs(x) > PLAYFIELD or abs(y) > PLAYFIELD:
+            pos = position(hull)  # x, y = car.hull.position
+            if abs(vec_x(pos)) > PLAYFIELD or abs(vec_y(pos)) > PLAYFIELD:
                 terminated = True
                 self.out_of_playfield = True
                 step_reward = OUT_OF_PLAYFIELD_REWARD
@@ -377,9 +405,24 @@ class CarRacingObstacles(gym.Env):
             self.render()
         return self._observe(), total, terminated, truncated, self._info()
 
-    def _check_action(self, action) -> np.ndarray:
-        """``action`` as a float64 array clipped to the action space; ``ValueError`` where it is
-        not 3 finite real numbers. A few NumPy operations: this runs on every step."""
+    def _check_action(self, action) -> tuple[float, float, float]:
+        """``action`` as 3 floats (steer, gas, brake) clipped to the action space;
+        ``ValueError`` where it is not 3 finite real numbers. This runs on every step: a float32
+        or float64 array of shape (3,) takes a path without NumPy calls, with the same result
+        as the general path (the same values as ``np.minimum(np.maximum(a, low), high)``)."""
+        if type(action) is np.ndarray and action.shape == (3,) and action.dtype in _FAST_DTYPES:
+            s, g, b = action.tolist()  # exact: float32 -> Python float is float64 conversion
+            if not (_isfinite(s) and _isfinite(g) and _isfinite(b)):
+                raise ValueError(_bad_action_message(action))
+            # np.maximum / np.minimum: the second operand unless the first is strictly beyond
+            # it (so -0.0 against a bound of 0.0 gives 0.0, as NumPy does)
+            s = max(-1.0, s)
+            s = min(1.0, s)
+            g = max(0.0, g)
+            g = min(1.0, g)
+            b = max(0.0, b)
+            b = min(1.0, b)
+            return s, g, b
         try:
             values = np.asarray(action)
         except (TypeError, ValueError):  # ragged nested lists
@@ -393,11 +436,13 @@ class CarRacingObstacles(gym.Env):
         if not np.isfinite(values).all():
             raise ValueError(_bad_action_message(action))
         np.maximum(values, _ACTION_LOW, out=values)  # clip in place (np.clip costs more)
-        return np.minimum(values, _ACTION_HIGH, out=values)
+        s, g, b = np.minimum(values, _ACTION_HIGH, out=values).tolist()
+        return s, g, b
 
     def _observe(self) -> np.ndarray:
         if self.obs_type == "state":
-            return self._sensors.observe(self.car, 4 - sum(1 for c in self._wheels_on_road if c))
+            w = self._wheels_on_road
+            return self._sensors.observe(self.car, (not w[0]) + (not w[1]) + (not w[2]) + (not w[3]))
         return self._frame_renderer.render(self.car, self.t)
 
     def _info(self) -> dict:

@@ -1,5 +1,6 @@
 """The compact state observation (``obs_type="state"``): a float32 vector, each field scaled to
-about ``[-1, 1]``, computed from the track geometry with a few small NumPy operations per step.
+about ``[-1, 1]``, computed from the track geometry (precomputed per episode) with one batch of
+NumPy operations and a little plain Python per step.
 
 Fields (index: meaning, scaling):
 
@@ -27,6 +28,15 @@ import math
 
 import numpy as np
 
+from bocurriculum.envs.car_physics import (
+    angular_velocity,
+    body_angle,
+    joint_angle,
+    linear_velocity,
+    position,
+    vec_x,
+    vec_y,
+)
 from bocurriculum.envs.obstacles import Obstacle
 from bocurriculum.envs.track import TRACK_WIDTH, Track
 
@@ -47,32 +57,35 @@ FIELD_NAMES: tuple[str, ...] = (
 )
 
 
-def _wrap(angle):
-    return (angle + np.pi) % (2 * np.pi) - np.pi
-
-
-def _ray_hits(origin, dirs, seg_a, seg_b) -> np.ndarray:
-    """Distance along each ray (``dirs``: (K, 2) unit vectors) to the nearest of the segments
-    ``seg_a -> seg_b`` ((J, 2) each); ``RAY_RANGE`` where none is hit within range."""
-    if len(seg_a) == 0:
-        return np.full(len(dirs), RAY_RANGE)
-    e = seg_b - seg_a  # (J, 2)
-    ao = seg_a - origin  # (J, 2)
-    den = dirs[:, None, 0] * e[None, :, 1] - dirs[:, None, 1] * e[None, :, 0]  # (K, J)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = (ao[None, :, 0] * e[None, :, 1] - ao[None, :, 1] * e[None, :, 0]) / den
-        u = (ao[None, :, 0] * dirs[:, None, 1] - ao[None, :, 1] * dirs[:, None, 0]) / den
-    valid = (t > 0) & (u >= 0) & (u <= 1)
-    t = np.where(valid, t, RAY_RANGE)
-    return np.minimum(t.min(axis=1), RAY_RANGE)
+_TWO_PI = 2 * np.pi
+_N_EDGE = len(EDGE_RAY_DEG)
+_N_OBST = len(OBSTACLE_RAY_DEG)
+_N_RAYS = _N_EDGE + _N_OBST
+_NEAR = 8  # _locate looks this many tiles either side of the last one
+_HALF_PI = np.pi / 2
+_CONE = math.radians(max(abs(d) for d in OBSTACLE_RAY_DEG))  # half-angle of the obstacle rays
+_MARGIN = 1e-3  # rad and m: what the obstacle rays' reach test leaves to spare
+_LOST2 = (3 * TRACK_WIDTH) ** 2
 
 
 class TrackSensors:
-    """Computes the state vector for one track; build a new one per episode."""
+    """Computes the state vector for one track; build a new one per episode.
+
+    What depends only on the car's tile is precomputed per tile, once per episode: the edge
+    segments of the window of tiles around it (``WINDOW_BEHIND`` behind to ``WINDOW_AHEAD``
+    ahead) as rows of ``(n, J)`` arrays, the obstacles in that window (sides and a bounding
+    circle), the next obstacle ahead, the tiles ``AHEAD_TILES`` ahead. ``observe`` then casts
+    the edge rays against its tile's row in one batch of NumPy operations, the obstacle rays in
+    plain Python against the few obstacle sides within reach, and computes the scalar fields
+    with :mod:`math`. Every float is that of the plain formulation (each ray against each
+    segment of the window, the same operations on the same operands), so the observation is
+    bit-identical to it; ``tests/envs/test_sensors.py`` checks that against a reference
+    implementation.
+    """
 
     def __init__(self, track: Track, obstacles: list[Obstacle], obstacle_quads: list):
         pts = track.points
-        self.n = len(pts)
+        n = self.n = len(pts)
         self.centre = pts[:, 2:4].copy()
         self.beta = pts[:, 1].copy()
         normal = np.stack([np.cos(self.beta), np.sin(self.beta)], axis=1)
@@ -85,71 +98,230 @@ class TrackSensors:
         self.obstacle_a = quads
         self.obstacle_b = np.roll(quads, -1, axis=1)
         self.idx = 0
-        self._edge_rel = np.radians(EDGE_RAY_DEG)
-        self._obst_rel = np.radians(OBSTACLE_RAY_DEG)
-        self._ahead = np.asarray(AHEAD_TILES)
-        self._window = np.arange(-WINDOW_BEHIND, WINDOW_AHEAD + 1)
-        self._near = np.arange(-8, 9)
 
-    def _locate(self, pos: np.ndarray) -> int:
-        cand = (self.idx + self._near) % self.n
-        d2 = ((self.centre[cand] - pos) ** 2).sum(axis=1)
-        best = int(np.argmin(d2))
-        if d2[best] > (3 * TRACK_WIDTH) ** 2:  # lost (e.g. far on the grass): global search
+        # Edge segments of the window around each tile: tile j spans points j-1 -> j.
+        tiles = np.arange(n)
+        w = (tiles[:, None] + np.arange(-WINDOW_BEHIND, WINDOW_AHEAD + 1)) % n
+        wp = (w - 1) % n
+        seg_a = np.concatenate([self.left[wp], self.right[wp]], axis=1)  # (n, 2W, 2)
+        seg_b = np.concatenate([self.left[w], self.right[w]], axis=1)
+        e = seg_b - seg_a
+        self._ax = np.ascontiguousarray(seg_a[:, :, 0])
+        self._ay = np.ascontiguousarray(seg_a[:, :, 1])
+        self._ex = np.ascontiguousarray(e[:, :, 0])
+        self._ey = np.ascontiguousarray(e[:, :, 1])
+        # per tile: start x, start y, direction x, direction y, -direction y (row views)
+        self._tile_rows = list(zip(self._ax, self._ay, self._ex, self._ey, -self._ey))
+        self._edge_rel = np.radians(EDGE_RAY_DEG)[:, None]  # (rays, 1)
+        self._obst_rel = np.radians(OBSTACLE_RAY_DEG)
+
+        # The obstacles in the window around each tile: for each, a bounding circle (centre,
+        # radius) and its 4 sides as (start x, start y, direction x, direction y).
+        ahead = (self.obstacle_tiles[None, :] - tiles[:, None]) % n  # (n, K)
+        near = (ahead <= WINDOW_AHEAD) | (ahead >= n - WINDOW_BEHIND)
+        oe = self.obstacle_b - self.obstacle_a  # (K, 4, 2)
+        centres = quads.mean(axis=1) if len(quads) else np.zeros((0, 2))
+        radii = (
+            np.sqrt(((quads - centres[:, None]) ** 2).sum(-1)).max(axis=1)
+            if len(quads) else np.zeros(0)
+        )
+        records = [
+            (
+                float(centres[k, 0]), float(centres[k, 1]), float(radii[k]),
+                [tuple(v) for v in np.concatenate([quads[k], oe[k]], axis=1).tolist()],
+            )
+            for k in range(len(quads))
+        ]
+        self._tile_obstacles = [
+            [records[k] for k in np.flatnonzero(near[i]).tolist()] for i in range(n)
+        ] if len(quads) else [[]] * n
+
+        # The next obstacle ahead of each tile (not the tile itself) within the lookahead.
+        self._next_obstacle = [(1.0, 0.0)] * n
+        if len(self.obstacle_tiles):
+            ahead_pos = np.where(ahead > 0, ahead, np.iinfo(np.int64).max)
+            k = np.argmin(ahead_pos, axis=1)
+            dist = ahead[tiles, k]
+            within = ahead_pos[tiles, k] <= OBSTACLE_LOOKAHEAD
+            self._next_obstacle = [
+                (d, s) if w else (1.0, 0.0)
+                for d, s, w in zip(
+                    (dist / OBSTACLE_LOOKAHEAD).tolist(),
+                    self.obstacle_sides[k].tolist(),
+                    within.tolist(),
+                )
+            ]
+        # Per-tile scalars as Python floats, and the centre line padded by _NEAR tiles on each
+        # side so that the tiles around any tile are one contiguous run.
+        self._beta = self.beta.tolist()
+        self._cx = self.centre[:, 0].tolist()
+        self._cy = self.centre[:, 1].tolist()
+        pad = np.arange(-_NEAR, n + _NEAR) % n
+        self._pcx = self.centre[pad, 0].tolist()
+        self._pcy = self.centre[pad, 1].tolist()
+        self._ahead_rows = ((tiles[:, None] + np.asarray(AHEAD_TILES)) % n).tolist()
+        self._delta = np.empty(2)
+
+    def _locate(self, px: float, py: float) -> int:
+        """The tile nearest to ``(px, py)`` among the ``_NEAR`` either side of the last one,
+        or over the whole track when that is too far (the car is lost on the grass); the first
+        of equally near ones, as ``np.argmin`` would pick."""
+        cx, cy = self._pcx, self._pcy
+        start = self.idx  # padded index of tile idx - _NEAR
+        best, best_d = start, math.inf
+        for j in range(start, start + 2 * _NEAR + 1):
+            dx = cx[j] - px
+            dy = cy[j] - py
+            d = dx * dx + dy * dy
+            if d < best_d:
+                best, best_d = j, d
+        if best_d > _LOST2:  # lost (e.g. far on the grass): global search
+            pos = np.array([px, py])
             self.idx = int(np.argmin(((self.centre - pos) ** 2).sum(axis=1)))
         else:
-            self.idx = int(cand[best])
+            self.idx = (best - _NEAR) % self.n
         return self.idx
+
+    def _obstacle_rays(self, near: list, px: float, py: float, theta: float) -> list:
+        """Distance along each obstacle ray to the nearest side of the obstacles ``near``
+        (``RAY_RANGE`` if none is hit within it), with the same float operations as the edge
+        rays, in plain Python (at most a few sides are in reach). An obstacle whose bounding
+        circle lies beyond the range, or outside the rays' cone, by more than ``_MARGIN`` (far
+        more than any rounding error) cannot be hit, and is skipped."""
+        best = [RAY_RANGE] * _N_OBST
+        if not near:
+            return best
+        dirs = None
+        for ocx, ocy, radius, sides in near:
+            cx = ocx - px
+            cy = ocy - py
+            dist = math.hypot(cx, cy)
+            if dist - radius > RAY_RANGE + _MARGIN:
+                continue
+            if dist > radius + _MARGIN:
+                # angle between the heading, (-sin theta, cos theta), and the centre
+                off = (math.atan2(cy, cx) - theta - _HALF_PI + math.pi) % _TWO_PI - math.pi
+                if abs(off) > _CONE + math.asin(radius / dist) + _MARGIN:
+                    continue
+            if dirs is None:
+                ang = theta + self._obst_rel
+                dirs = list(zip((-np.sin(ang)).tolist(), np.cos(ang).tolist()))
+            for sx, sy, ex, ey in sides:
+                ax = sx - px
+                ay = sy - py
+                tnum = ax * ey - ay * ex
+                for k, (dx, dy) in enumerate(dirs):
+                    den = dx * ey - dy * ex
+                    if den == 0:  # parallel: t and u are infinite or nan, never a hit
+                        continue
+                    t = tnum / den
+                    if t > 0 and t < best[k]:
+                        u = (ax * dy - ay * dx) / den
+                        if u >= 0 and u <= 1:
+                            best[k] = t
+        return best
 
     def observe(self, car, wheels_off_road: int) -> np.ndarray:
         """The state vector for ``car`` (a Gymnasium ``Car``) on this track."""
         hull = car.hull
-        pos = np.array(hull.position, dtype=np.float64)
-        theta = hull.angle
-        i = self._locate(pos)
-        # Edge segments of the tiles around the car: tile j spans points j-1 -> j.
-        w = (i + self._window) % self.n
-        wp = (w - 1) % self.n
-        seg_a = np.concatenate([self.left[wp], self.right[wp]])
-        seg_b = np.concatenate([self.left[w], self.right[w]])
+        p = position(hull)
+        px = vec_x(p)
+        py = vec_y(p)
+        theta = body_angle(hull)
+        i = self._locate(px, py)
+
+        # Edge rays against the window's edges, in one batch. The plain formulation: ray
+        # direction d = (-sin a, cos a), segment start s and direction e, a = s - car;
+        # den = dx ey - dy ex, t = (ax ey - ay ex) / den along the ray, u = (ax dy - ay dx) /
+        # den along the segment; a hit is t > 0 and 0 <= u <= 1. The same floats come from
+        # sin a = sn, cos a = cs and nay = car_y - s_y = -ay (IEEE products and quotients are
+        # sign-symmetric): dx ey = sn (-ey), ay dx = nay sn, ay ex = -(nay ex). (A zero may
+        # change sign, which changes neither a hit nor its t.)
         ang = theta + self._edge_rel
-        edge = _ray_hits(pos, np.stack([-np.sin(ang), np.cos(ang)], axis=1), seg_a, seg_b)
+        sn = np.sin(ang)
+        cs = np.cos(ang)
+        sx, sy, ex, ey, ney = self._tile_rows[i]
+        ax = sx - px
+        nay = py - sy
+        den = sn * ney - cs * ex
+        tnum = ax * ey + nay * ex
+        unum = ax * cs - nay * sn
+        if den.all():
+            t = tnum / den
+            u = unum / den
+        else:  # a ray parallel to a segment: t and u infinite or nan there, never a hit
+            with np.errstate(divide="ignore", invalid="ignore"):
+                t = tnum / den
+                u = unum / den
+        # 0 <= u <= 1 as u * u <= u: the same for every finite u and nan; u = +inf (den = 0)
+        # can only add t = +inf, which never changes the minimum (at most RAY_RANGE)
+        valid = t > 0
+        valid &= u * u <= u
+        edge = np.where(valid, t, RAY_RANGE).min(axis=1).tolist()
 
-        ahead_tiles = (self.obstacle_tiles - i) % self.n if len(self.obstacle_tiles) else None
-        if ahead_tiles is not None:
-            near = (ahead_tiles <= WINDOW_AHEAD) | (ahead_tiles >= self.n - WINDOW_BEHIND)
-            oa = self.obstacle_a[near].reshape(-1, 2)
-            ob = self.obstacle_b[near].reshape(-1, 2)
-        else:
-            oa = ob = np.empty((0, 2))
-        ang = theta + self._obst_rel
-        obst = _ray_hits(pos, np.stack([-np.sin(ang), np.cos(ang)], axis=1), oa, ob)
+        obst = self._obstacle_rays(self._tile_obstacles[i], px, py, theta)
 
-        vx, vy = hull.linearVelocity
+        v = linear_velocity(hull)
+        vx = vec_x(v)
+        vy = vec_y(v)
         st, ct = math.sin(theta), math.cos(theta)
         forward = -st * vx + ct * vy
         sideways = ct * vx + st * vy
-        heading_err = _wrap(self.beta[i] - theta)
-        lateral = float(np.dot(pos - self.centre[i], self.normal[i]))
-        ahead = _wrap(self.beta[(i + self._ahead) % self.n] - theta)
-        if ahead_tiles is not None and (ahead_tiles[ahead_tiles > 0] <= OBSTACLE_LOOKAHEAD).any():
-            k = int(np.argmin(np.where(ahead_tiles > 0, ahead_tiles, self.n)))
-            next_dist, next_side = ahead_tiles[k] / OBSTACLE_LOOKAHEAD, self.obstacle_sides[k]
-        else:
-            next_dist, next_side = 1.0, 0.0
-        obs = np.empty(STATE_SIZE, dtype=np.float32)
-        ne, no = len(EDGE_RAY_DEG), len(OBSTACLE_RAY_DEG)
-        obs[:ne] = edge / RAY_RANGE
-        obs[ne : ne + no] = obst / RAY_RANGE
-        k = ne + no
-        obs[k : k + 6] = (
-            forward / 100.0,
-            sideways / 20.0,
-            hull.angularVelocity / 5.0,
-            car.wheels[0].joint.angle / 0.42,
-            heading_err / np.pi,
-            lateral / (2 * TRACK_WIDTH),
+        pi = math.pi
+        beta = self._beta
+        heading_err = (beta[i] - theta + pi) % _TWO_PI - pi
+        delta = self._delta  # np.dot, as the plain formulation (its BLAS may use FMA)
+        delta[0] = px - self._cx[i]
+        delta[1] = py - self._cy[i]
+        lateral = float(np.dot(delta, self.normal[i]))
+        a0, a1, a2, a3, a4 = self._ahead_rows[i]
+        next_dist, next_side = self._next_obstacle[i]
+        # The fields in order, as float64, clipped to [-1, 1] where they can leave it (the
+        # same as clipping the float32 vector: rounding is monotone and +-1 are exact).
+        e0, e1, e2, e3, e4, e5, e6, e7, e8 = edge
+        o0, o1, o2, o3, o4 = obst
+        v = forward / 100.0
+        forward = min(max(v, -1.0), 1.0)
+        v = sideways / 20.0
+        sideways = min(max(v, -1.0), 1.0)
+        v = angular_velocity(hull) / 5.0
+        spin = min(max(v, -1.0), 1.0)
+        v = joint_angle(car.wheels[0].joint) / 0.42
+        steering = min(max(v, -1.0), 1.0)
+        v = lateral / (2 * TRACK_WIDTH)
+        lateral = min(max(v, -1.0), 1.0)
+        # rays: at most RAY_RANGE (so at most 1) except for an edge ray that validly hits
+        # every segment (never, but cheap to handle)
+        return np.array(
+            [
+                e0 / RAY_RANGE if e0 < RAY_RANGE else 1.0,
+                e1 / RAY_RANGE if e1 < RAY_RANGE else 1.0,
+                e2 / RAY_RANGE if e2 < RAY_RANGE else 1.0,
+                e3 / RAY_RANGE if e3 < RAY_RANGE else 1.0,
+                e4 / RAY_RANGE if e4 < RAY_RANGE else 1.0,
+                e5 / RAY_RANGE if e5 < RAY_RANGE else 1.0,
+                e6 / RAY_RANGE if e6 < RAY_RANGE else 1.0,
+                e7 / RAY_RANGE if e7 < RAY_RANGE else 1.0,
+                e8 / RAY_RANGE if e8 < RAY_RANGE else 1.0,
+                o0 / RAY_RANGE,
+                o1 / RAY_RANGE,
+                o2 / RAY_RANGE,
+                o3 / RAY_RANGE,
+                o4 / RAY_RANGE,
+                forward,
+                sideways,
+                spin,
+                steering,
+                heading_err / pi,
+                lateral,
+                ((beta[a0] - theta + pi) % _TWO_PI - pi) / pi,
+                ((beta[a1] - theta + pi) % _TWO_PI - pi) / pi,
+                ((beta[a2] - theta + pi) % _TWO_PI - pi) / pi,
+                ((beta[a3] - theta + pi) % _TWO_PI - pi) / pi,
+                ((beta[a4] - theta + pi) % _TWO_PI - pi) / pi,
+                next_dist,
+                next_side,
+                min(max(wheels_off_road / 4.0, 0.0), 1.0),
+            ],
+            dtype=np.float32,
         )
-        obs[k + 6 : k + 6 + len(AHEAD_TILES)] = ahead / np.pi
-        obs[-3:] = (next_dist, next_side, wheels_off_road / 4.0)
-        return np.clip(obs, -1.0, 1.0, out=obs)
