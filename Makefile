@@ -35,6 +35,7 @@ test: install
 
 bench: install
 	$(PY) benchmarks/bench_env.py
+	$(PY) benchmarks/bench_training.py
 
 lint: install
 	$(VENV)/bin/ruff check src tests benchmarks

@@ -1,27 +1,190 @@
-"""Training and evaluation throughput for different process layouts, on this machine.
+"""Training throughput: this code against a reference commit, the env's share of a training
+run, the CNN options for the paper's pixel setting, and the process layouts.
 
-Measures agent timesteps per second of PPO training (rollouts + updates) with the ``quick``
-preset's hyperparameters for:
+Sections (each measured on one core unless it says otherwise, torch with one thread):
 
-* one process, one env (``DummyVecEnv``, n_envs=1)
-* one process, four envs in lockstep (``DummyVecEnv``, n_envs=4: the preset's layout)
-* one run on a ``SubprocVecEnv`` with one env process per core
-* two independent runs at once, one process each (how the study uses two cores)
+1. **quick preset, this code vs ``--reference``** (default ``cda9798``, the code before
+   issue 10's speed-ups): PPO agent timesteps/s of the quick preset's training (state
+   observations, 4 envs in one process, MLP 64x64) and the share of that time spent inside
+   the envs. The reference is checked out with ``git archive`` and run as a subprocess with
+   its own ``src`` on ``PYTHONPATH``; rounds alternate between the two, and the ratio is the
+   median of the per-round ratios (machine noise hits both alike).
+2. **CNN options** (pixels): SB3's NatureCNN on our 96x96x3 frames (the paper's observation),
+   rl-zoo's CarRacing recipe (64x64 grayscale, frame stack 2, frame skip 2), each with torch
+   threads 1 and 2 and in channels-last memory format.
+3. ``--layouts``: process layouts for state training (one env, four envs, SubprocVecEnv, two
+   runs at once) and evaluation with 1 and 2 workers.
 
-and the time to evaluate a trained-size policy on N hard-set episodes with 1 and 2 workers.
-
-    python benchmarks/bench_training.py [--timesteps 8192] [--episodes 100]
+    python benchmarks/bench_training.py [--timesteps 8192] [--rounds 3] [--reference REV]
+                                        [--cnn-timesteps 2048] [--skip-cnn] [--layouts]
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import multiprocessing as mp
 import os
+import subprocess
+import sys
+import tarfile
 import tempfile
 import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# Run in a subprocess against the code on its PYTHONPATH (this or the reference commit), the way
+# its train() builds a run (its vector env class); only APIs that both have: load_config,
+# CurriculumSchedule(curriculum), make_env(cfg, schedule), study.pipeline.default_curriculum.
+_QUICK_RATE = r"""
+import json, os, sys, time
+os.sched_setaffinity(0, {int(sys.argv[2])})
+import torch
+torch.set_num_threads(1)
+from stable_baselines3 import PPO
+from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor
+try:  # the vector env train() uses (LockstepVecEnv since issue 10)
+    from bocurriculum.training.vec_env import LockstepVecEnv as DummyVecEnv
+except ImportError:
+    pass
+from bocurriculum.config import load_config
+from bocurriculum.curriculum import CurriculumSchedule
+from bocurriculum.study.pipeline import default_curriculum
+from bocurriculum.training.run import make_env
+
+cfg = load_config("quick")
+schedule = CurriculumSchedule(default_curriculum(cfg))
+dummy = DummyVecEnv([lambda: make_env(cfg, schedule)] * cfg.train.n_envs)
+env_time = [0.0]
+inner = dummy.step_wait
+def timed():
+    t = time.perf_counter()
+    out = inner()
+    env_time[0] += time.perf_counter() - t
+    return out
+dummy.step_wait = timed
+venv = VecMonitor(dummy)
+venv.seed(0)
+p = cfg.ppo
+model = PPO("MlpPolicy", venv, n_steps=p.n_steps, batch_size=p.batch_size, n_epochs=p.n_epochs,
+            learning_rate=p.learning_rate, policy_kwargs={"net_arch": list(p.net_arch)}, seed=0,
+            device="cpu", verbose=0)
+model.learn(p.n_steps * cfg.train.n_envs)  # warm-up: imports, first allocations
+n = int(sys.argv[1])
+env_time[0] = 0.0
+t0 = time.process_time(), time.perf_counter()
+model.learn(n, reset_num_timesteps=False)
+cpu, wall = time.process_time() - t0[0], time.perf_counter() - t0[1]
+print(json.dumps({"rate": n / cpu, "wall_rate": n / wall, "env_share": env_time[0] / wall}))
+"""
 
 
+def _core() -> int:
+    return min(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 0
+
+
+def quick_rate(src: Path, timesteps: int) -> dict:
+    """One measurement of the quick preset's training with the code in ``src``."""
+    env = {**os.environ, "PYTHONPATH": str(src), "SDL_VIDEODRIVER": "dummy"}
+    out = subprocess.run([sys.executable, "-c", _QUICK_RATE, str(timesteps), str(_core())],
+                         env=env, capture_output=True, text=True, check=False)
+    if out.returncode != 0:
+        raise RuntimeError(f"measurement with {src} failed:\n{out.stderr[-2000:]}")
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def checkout(rev: str, into: Path) -> Path:
+    """``src`` of commit ``rev`` (via ``git archive``) under ``into``."""
+    data = subprocess.run(["git", "-C", str(ROOT), "archive", rev, "src"], capture_output=True,
+                          check=True).stdout
+    tar = into / "src.tar"
+    tar.write_bytes(data)
+    with tarfile.open(tar) as t:
+        t.extractall(into, filter="data")
+    return into / "src"
+
+
+def section_quick(args) -> None:
+    with tempfile.TemporaryDirectory() as tmp:
+        ref = checkout(args.reference, Path(tmp))
+        rows: dict[str, list[dict]] = {"this code": [], f"reference {args.reference}": []}
+        for _ in range(args.rounds):
+            rows["this code"].append(quick_rate(ROOT / "src", args.timesteps))
+            rows[f"reference {args.reference}"].append(quick_rate(ref, args.timesteps))
+    ours, base = rows["this code"], rows[f"reference {args.reference}"]
+    ratio = float(np.median([a["rate"] / b["rate"] for a, b in zip(ours, base, strict=True)]))
+    print(f"\n1. quick preset training, one core, {args.timesteps} timesteps after a warm-up "
+          f"rollout, {args.rounds} alternating rounds (median; rate = timesteps per CPU second)")
+    print(f"{'code':34s} {'timesteps/s':>12s} {'env share':>10s}")
+    for name, rs in rows.items():
+        print(f"{name:34s} {np.median([r['rate'] for r in rs]):12,.0f} "
+              f"{np.median([r['env_share'] for r in rs]):10.0%}")
+    verdict = "PASS" if ratio >= 1.6 else "FAIL"
+    print(f"{verdict}: training >= 1.6x the reference's timesteps/s (measured {ratio:.2f}x)")
+
+
+# ------------------------------------------------------------------------------ CNN options
+def _cnn_env(recipe: str):
+    import gymnasium as gym
+
+    import bocurriculum  # noqa: F401  (registers the env)
+    from bocurriculum.envs import ENV_ID
+
+    if recipe == "nature96":
+        return gym.make(ENV_ID, obs_type="pixels", frame_skip=1)
+    # rl-zoo's CarRacing recipe: frame skip 2, 64x64 grayscale, 2 frames stacked
+    env = gym.make(ENV_ID, obs_type="pixels", frame_skip=2)
+    env = gym.wrappers.GrayscaleObservation(env, keep_dim=True)
+    env = gym.wrappers.ResizeObservation(env, (64, 64))
+    return gym.wrappers.FrameStackObservation(env, 2)
+
+
+def cnn_rate(recipe: str, threads: int, channels_last: bool, timesteps: int) -> float:
+    """PPO (CnnPolicy, SB3's NatureCNN) agent timesteps per second of wall time."""
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor
+
+    torch.set_num_threads(threads)
+    venv = VecMonitor(DummyVecEnv([lambda: _cnn_env(recipe)]))
+    model = PPO("CnnPolicy", venv, n_steps=512, batch_size=128, n_epochs=4, seed=0,
+                device="cpu", verbose=0)
+    if channels_last:
+        model.policy.to(memory_format=torch.channels_last)
+    model.learn(512)  # warm-up
+    t0 = time.perf_counter()
+    model.learn(timesteps, reset_num_timesteps=False)
+    rate = timesteps / (time.perf_counter() - t0)
+    venv.close()
+    return rate
+
+
+def _cnn_worker(args) -> float:
+    return cnn_rate(*args)
+
+
+def section_cnn(args) -> None:
+    print(f"\n2. CNN PPO on pixels (n_steps 512, batch 128, 4 epochs), {args.cnn_timesteps} "
+          "timesteps after a warm-up, wall time")
+    print(f"{'option':62s} {'timesteps/s':>12s} {'x first':>8s}")
+    ctx = mp.get_context("spawn")
+    rows = []
+    for recipe, label in (("nature96", "NatureCNN, 96x96x3, frame skip 1"),
+                          ("zoo64", "rl-zoo recipe: 64x64 gray, stack 2, frame skip 2")):
+        for threads in (1, 2):
+            for cl in (False, True):
+                with ctx.Pool(1) as pool:  # a fresh process: no thread-pool state carried
+                    rate = pool.apply(_cnn_worker, ((recipe, threads, cl, args.cnn_timesteps),))
+                name = f"{label}, {threads} thread(s)" + (", channels-last" if cl else "")
+                rows.append((name, rate))
+    for name, rate in rows:
+        print(f"{name:62s} {rate:12,.0f} {rate / rows[0][1]:8.2f}")
+
+
+# ---------------------------------------------------------------------------- layouts
 def _train_rate(n_envs: int, timesteps: int, subproc: bool = False) -> float:
     import torch
     from stable_baselines3 import PPO
@@ -29,7 +192,7 @@ def _train_rate(n_envs: int, timesteps: int, subproc: bool = False) -> float:
 
     from bocurriculum.config import load_config
     from bocurriculum.curriculum import CurriculumSchedule
-    from bocurriculum.study.pipeline import default_curriculum
+    from bocurriculum.study.schemes import default_curriculum
     from bocurriculum.training.run import make_env
 
     torch.set_num_threads(1)
@@ -65,14 +228,10 @@ def eval_seconds(episodes: int, workers: int, model_path: str) -> float:
     return time.perf_counter() - t0
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--timesteps", type=int, default=8192)
-    ap.add_argument("--episodes", type=int, default=100)
-    args = ap.parse_args()
+def section_layouts(args) -> None:
     cores = os.cpu_count() or 1
     ts = args.timesteps
-    print(f"{cores} cores; quick preset PPO; {ts} timesteps per measurement")
+    print(f"\n3. layouts: {cores} cores; quick preset PPO; {ts} timesteps per measurement")
     rows = [
         ("1 process, DummyVecEnv n_envs=1", _train_rate(1, ts)),
         ("1 process, DummyVecEnv n_envs=4", _train_rate(4, ts)),
@@ -90,8 +249,8 @@ def main() -> None:
     import gymnasium as gym
     from stable_baselines3 import PPO
 
+    import bocurriculum  # noqa: F401  (registers the env)
     from bocurriculum.envs import ENV_ID
-    from bocurriculum.training.run import make_env  # noqa: F401  (env registration)
 
     with tempfile.TemporaryDirectory() as tmp:
         env = gym.make(ENV_ID, obs_type="state", frame_skip=4)
@@ -101,7 +260,31 @@ def main() -> None:
         for w in (1, 2):
             s = eval_seconds(args.episodes, w, path)
             print(f"evaluation, {args.episodes} hard episodes, {w} worker(s): {s:.1f} s "
-                  f"({args.episodes / s:.1f} episodes/s; 500 episodes: ~{500 / args.episodes * s:.0f} s)")
+                  f"({args.episodes / s:.1f} episodes/s)")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--timesteps", type=int, default=8192)
+    ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--reference", default="cda9798",
+                    help="commit to compare with (default: cda9798, before issue 10)")
+    ap.add_argument("--cnn-timesteps", type=int, default=2048)
+    ap.add_argument("--skip-cnn", action="store_true")
+    ap.add_argument("--layouts", action="store_true", help="also the process layouts")
+    ap.add_argument("--episodes", type=int, default=100, help="evaluation episodes (layouts)")
+    args = ap.parse_args()
+    import platform
+
+    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+          f"Python {platform.python_version()}")
+    section_quick(args)
+    if not args.skip_cnn:
+        if hasattr(os, "sched_setaffinity"):
+            os.sched_setaffinity(0, set(os.sched_getaffinity(0)))  # threads 2 needs 2 cores
+        section_cnn(args)
+    if args.layouts:
+        section_layouts(args)
 
 
 if __name__ == "__main__":

@@ -188,3 +188,19 @@ def test_track_seeds_never_repeat_across_resumes_and_stay_below_evaluation_seeds
         for r in range(50):
             b = track_seed_base(seed, r, n_envs)
             assert 0 <= b and b + n_envs <= TEST_SEED_BASE
+
+
+def test_the_lockstep_vec_env_trains_exactly_as_sb3_s_dummy_vec_env(tmp_path, monkeypatch):
+    """LockstepVecEnv only drops DummyVecEnv's deep copy of the infos: same episodes, same
+    weights."""
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from bocurriculum.training import vec_env
+
+    a = train(CFG, CUR, tmp_path / "lockstep", seed=3, progress=False)
+    monkeypatch.setattr(vec_env, "LockstepVecEnv", DummyVecEnv)
+    b = train(CFG, CUR, tmp_path / "dummy", seed=3, progress=False)
+    assert read(tmp_path / "lockstep" / "episodes.csv") == read(tmp_path / "dummy" / "episodes.csv")
+    assert a.evaluations == b.evaluations
+    pa, pb = _params(tmp_path / "lockstep" / "model_final.zip"), _params(tmp_path / "dummy" / "model_final.zip")
+    assert all(np.array_equal(pa[k], pb[k]) for k in pa)

@@ -19,14 +19,15 @@ def _measure(cfg: StudyConfig, barrier=None) -> dict[str, float]:
     timing starts once every process of the measurement is ready."""
     import torch
     from stable_baselines3 import PPO
-    from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor
+    from stable_baselines3.common.vec_env import VecMonitor
 
     from bocurriculum.curriculum import CurriculumSchedule
     from bocurriculum.training.run import make_env
+    from bocurriculum.training.vec_env import LockstepVecEnv
 
     torch.set_num_threads(cfg.train.torch_threads)
     schedule = CurriculumSchedule(default_curriculum(cfg))
-    venv = VecMonitor(DummyVecEnv([lambda: make_env(cfg, schedule)] * cfg.train.n_envs))
+    venv = VecMonitor(LockstepVecEnv([lambda: make_env(cfg, schedule)] * cfg.train.n_envs))
     venv.seed(cfg.train.seed)
     policy = "CnnPolicy" if cfg.env.obs_type == "pixels" else "MlpPolicy"
     kwargs = {"net_arch": list(cfg.ppo.net_arch)} if policy == "MlpPolicy" else {}

@@ -425,7 +425,7 @@ class _Run:
 
 
 def _curriculum_envs(venv) -> list[CurriculumWrapper]:
-    envs = venv.venv.envs  # VecMonitor(DummyVecEnv([CurriculumWrapper, ...]))
+    envs = venv.venv.envs  # VecMonitor(LockstepVecEnv([CurriculumWrapper, ...]))
     if not all(isinstance(e, CurriculumWrapper) for e in envs):
         raise TypeError("training envs must be CurriculumWrappers (see make_env)")
     return envs
@@ -540,7 +540,9 @@ def train(
     require_syllabus(curriculum.sampling)  # a missing extra fails before anything is written
     import torch
     from stable_baselines3 import PPO
-    from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    from bocurriculum.training.vec_env import LockstepVecEnv
 
     run_dir = ensure_dir(run_dir, "run directory")
     lr = config.ppo.learning_rate if learning_rate is None else float(learning_rate)
@@ -577,7 +579,7 @@ def train(
     # first reset, once the model exists).
     syl = (SyllabusCurriculum(config, curriculum, run.schedule, seed, run.resumed)
            if is_syllabus(curriculum.sampling) else None)
-    venv = VecMonitor(DummyVecEnv(
+    venv = VecMonitor(LockstepVecEnv(
         [lambda: make_env(config, run.schedule, syl) for _ in range(config.train.n_envs)]
     ))
     total = config.total_timesteps
