@@ -137,9 +137,9 @@ def _cnn_env(recipe: str):
         return gym.make(ENV_ID, obs_type="pixels", frame_skip=1)
     # rl-zoo's CarRacing recipe: frame skip 2, 64x64 grayscale, 2 frames stacked
     env = gym.make(ENV_ID, obs_type="pixels", frame_skip=2)
-    env = gym.wrappers.GrayscaleObservation(env, keep_dim=True)
+    env = gym.wrappers.GrayscaleObservation(env, keep_dim=False)
     env = gym.wrappers.ResizeObservation(env, (64, 64))
-    return gym.wrappers.FrameStackObservation(env, 2)
+    return gym.wrappers.FrameStackObservation(env, 2)  # (2, 64, 64): channels first
 
 
 def cnn_rate(recipe: str, threads: int, channels_last: bool, timesteps: int) -> float:
@@ -271,6 +271,7 @@ def main() -> None:
                     help="commit to compare with (default: cda9798, before issue 10)")
     ap.add_argument("--cnn-timesteps", type=int, default=2048)
     ap.add_argument("--skip-cnn", action="store_true")
+    ap.add_argument("--skip-quick", action="store_true", help="skip section 1")
     ap.add_argument("--layouts", action="store_true", help="also the process layouts")
     ap.add_argument("--episodes", type=int, default=100, help="evaluation episodes (layouts)")
     args = ap.parse_args()
@@ -278,7 +279,8 @@ def main() -> None:
 
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
           f"Python {platform.python_version()}")
-    section_quick(args)
+    if not args.skip_quick:
+        section_quick(args)
     if not args.skip_cnn:
         if hasattr(os, "sched_setaffinity"):
             os.sched_setaffinity(0, set(os.sched_getaffinity(0)))  # threads 2 needs 2 cores
