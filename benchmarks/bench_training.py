@@ -4,9 +4,11 @@ run, the CNN options for the paper's pixel setting, and the process layouts.
 Sections (each measured on one core unless it says otherwise, torch with one thread):
 
 1. **quick preset, this code vs ``--reference``** (default ``cda9798``, the code before
-   issue 10's speed-ups): PPO agent timesteps/s of the quick preset's training (state
-   observations, 4 envs in one process, MLP 64x64) and the share of that time spent inside
-   the envs. The reference is checked out with ``git archive`` and run as a subprocess with
+   issue 10's speed-ups), agent timesteps per CPU second and the share of the time spent
+   inside the envs: (a) a whole training run as ``bocurriculum train --preset quick`` runs it
+   (``train()``: rollouts, updates, episode logs, validation every 40 episodes, checkpoints;
+   ``--run-episodes`` long, 200 by default), (b) PPO's ``learn`` loop alone (state
+   observations, 4 envs in one process, MLP 64x64). The reference is checked out with ``git archive`` and run as a subprocess with
    its own ``src`` on ``PYTHONPATH``; rounds alternate between the two, and the ratio is the
    median of the per-round ratios (machine noise hits both alike).
 2. **CNN options** (pixels): SB3's NatureCNN on our 96x96x3 frames (the paper's observation),
@@ -16,7 +18,8 @@ Sections (each measured on one core unless it says otherwise, torch with one thr
    runs at once) and evaluation with 1 and 2 workers.
 
     python benchmarks/bench_training.py [--timesteps 8192] [--rounds 3] [--reference REV]
-                                        [--cnn-timesteps 2048] [--skip-cnn] [--layouts]
+                                        [--run-episodes 200] [--cnn-timesteps 2048]
+                                        [--skip-quick] [--skip-cnn] [--layouts]
 """
 
 from __future__ import annotations
@@ -50,6 +53,10 @@ try:  # the vector env train() uses (LockstepVecEnv since issue 10)
     from bocurriculum.training.vec_env import LockstepVecEnv as DummyVecEnv
 except ImportError:
     pass
+try:  # train() runs PPO without torch.distributions' argument checks (since issue 10)
+    from bocurriculum.training.policy import unchecked_distributions
+except ImportError:
+    from contextlib import nullcontext as unchecked_distributions
 from bocurriculum.config import load_config
 from bocurriculum.curriculum import CurriculumSchedule
 from bocurriculum.study.pipeline import default_curriculum
@@ -76,8 +83,42 @@ model.learn(p.n_steps * cfg.train.n_envs)  # warm-up: imports, first allocations
 n = int(sys.argv[1])
 env_time[0] = 0.0
 t0 = time.process_time(), time.perf_counter()
-model.learn(n, reset_num_timesteps=False)
+with unchecked_distributions():
+    model.learn(n, reset_num_timesteps=False)
 cpu, wall = time.process_time() - t0[0], time.perf_counter() - t0[1]
+print(json.dumps({"rate": n / cpu, "wall_rate": n / wall, "env_share": env_time[0] / wall}))
+"""
+
+
+# A whole quick-preset training run, as `bocurriculum train --preset quick` runs it (train():
+# rollouts and updates, episode logs, validation every 40 episodes, checkpoints), shortened to
+# argv[1] episodes; the env's share is the time inside the env's step and reset (validation
+# episodes included). Imports come before the clock.
+_FULL_RUN = r"""
+import json, os, sys, tempfile, time
+os.sched_setaffinity(0, {int(sys.argv[2])})
+import torch, torch._dynamo, stable_baselines3  # noqa: F401  (imports before the clock)
+from bocurriculum.config import load_config
+from bocurriculum.envs.car_racing import CarRacingObstacles
+from bocurriculum.study.pipeline import default_curriculum
+from bocurriculum.training.run import train
+
+env_time = [0.0]
+def timed(inner):
+    def method(self, *args, **kwargs):
+        t = time.perf_counter()
+        out = inner(self, *args, **kwargs)
+        env_time[0] += time.perf_counter() - t
+        return out
+    return method
+CarRacingObstacles.step = timed(CarRacingObstacles.step)
+CarRacingObstacles.reset = timed(CarRacingObstacles.reset)
+cfg = load_config("quick", overrides={"train": {"episodes": int(sys.argv[1])}})
+with tempfile.TemporaryDirectory() as run_dir:
+    t0 = time.process_time(), time.perf_counter()
+    train(cfg, default_curriculum(cfg), run_dir, scheme="default", progress=False)
+    cpu, wall = time.process_time() - t0[0], time.perf_counter() - t0[1]
+n = cfg.total_timesteps
 print(json.dumps({"rate": n / cpu, "wall_rate": n / wall, "env_share": env_time[0] / wall}))
 """
 
@@ -86,10 +127,10 @@ def _core() -> int:
     return min(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 0
 
 
-def quick_rate(src: Path, timesteps: int) -> dict:
+def quick_rate(src: Path, timesteps: int, script: str = _QUICK_RATE) -> dict:
     """One measurement of the quick preset's training with the code in ``src``."""
     env = {**os.environ, "PYTHONPATH": str(src), "SDL_VIDEODRIVER": "dummy"}
-    out = subprocess.run([sys.executable, "-c", _QUICK_RATE, str(timesteps), str(_core())],
+    out = subprocess.run([sys.executable, "-c", script, str(timesteps), str(_core())],
                          env=env, capture_output=True, text=True, check=False)
     if out.returncode != 0:
         raise RuntimeError(f"measurement with {src} failed:\n{out.stderr[-2000:]}")
@@ -107,23 +148,35 @@ def checkout(rev: str, into: Path) -> Path:
     return into / "src"
 
 
-def section_quick(args) -> None:
-    with tempfile.TemporaryDirectory() as tmp:
-        ref = checkout(args.reference, Path(tmp))
-        rows: dict[str, list[dict]] = {"this code": [], f"reference {args.reference}": []}
-        for _ in range(args.rounds):
-            rows["this code"].append(quick_rate(ROOT / "src", args.timesteps))
-            rows[f"reference {args.reference}"].append(quick_rate(ref, args.timesteps))
-    ours, base = rows["this code"], rows[f"reference {args.reference}"]
+def _report(title: str, rows: dict[str, list[dict]], goal: float = 1.6) -> None:
+    (ours, base) = rows.values()
     ratio = float(np.median([a["rate"] / b["rate"] for a, b in zip(ours, base, strict=True)]))
-    print(f"\n1. quick preset training, one core, {args.timesteps} timesteps after a warm-up "
-          f"rollout, {args.rounds} alternating rounds (median; rate = timesteps per CPU second)")
+    print(title)
     print(f"{'code':34s} {'timesteps/s':>12s} {'env share':>10s}")
     for name, rs in rows.items():
         print(f"{name:34s} {np.median([r['rate'] for r in rs]):12,.0f} "
               f"{np.median([r['env_share'] for r in rs]):10.0%}")
-    verdict = "PASS" if ratio >= 1.6 else "FAIL"
-    print(f"{verdict}: training >= 1.6x the reference's timesteps/s (measured {ratio:.2f}x)")
+    verdict = "PASS" if ratio >= goal else "FAIL"
+    print(f"{verdict}: >= {goal}x the reference's timesteps/s (measured {ratio:.2f}x)")
+
+
+def section_quick(args) -> None:
+    names = ("this code", f"reference {args.reference}")
+    loop: dict[str, list[dict]] = {n: [] for n in names}
+    run: dict[str, list[dict]] = {n: [] for n in names}
+    with tempfile.TemporaryDirectory() as tmp:
+        ref = checkout(args.reference, Path(tmp))
+        for _ in range(args.rounds):
+            for name, src in zip(names, (ROOT / "src", ref), strict=True):
+                loop[name].append(quick_rate(src, args.timesteps))
+                if args.run_episodes:
+                    run[name].append(quick_rate(src, args.run_episodes, _FULL_RUN))
+    rounds = f"{args.rounds} alternating rounds (median; rate = timesteps per CPU second)"
+    if args.run_episodes:
+        _report(f"\n1a. a quick-preset training run (train(), {args.run_episodes} episodes: "
+                f"rollouts, updates, validation, checkpoints), one core, {rounds}", run)
+    _report(f"\n1b. PPO's learn loop alone, quick preset, one core, {args.timesteps} timesteps "
+            f"after a warm-up rollout, {rounds}", loop)
 
 
 # ------------------------------------------------------------------------------ CNN options
@@ -269,6 +322,8 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--reference", default="cda9798",
                     help="commit to compare with (default: cda9798, before issue 10)")
+    ap.add_argument("--run-episodes", type=int, default=200,
+                    help="episodes of the whole training run of section 1a (0: skip it)")
     ap.add_argument("--cnn-timesteps", type=int, default=2048)
     ap.add_argument("--skip-cnn", action="store_true")
     ap.add_argument("--skip-quick", action="store_true", help="skip section 1")

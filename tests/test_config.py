@@ -9,6 +9,7 @@ TIMESTEPS = {
     "smoke": 12 * 200 // 4,  # 600
     "quick": 400 * 1000 // 4,  # 100 000 (README: "400 episodes (100k steps)")
     "benchmark": 400 * 1000 // 4,  # the quick budget, every scheme
+    "pixels": 400 * 1000 // 4,  # the quick budget on pixels
     "paper": 1000 * 1000 // 1,  # 1 000 000 (the paper's 1M steps)
 }
 

@@ -23,7 +23,7 @@ else:  # pragma: no cover
 
 from bocurriculum.errors import ConfigError
 
-PRESETS = ("smoke", "quick", "benchmark", "paper")
+PRESETS = ("smoke", "quick", "benchmark", "pixels", "paper")
 
 
 # The seed layout that the bounds below protect. Training run ``seed`` draws its tracks from

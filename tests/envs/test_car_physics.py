@@ -135,3 +135,40 @@ def test_controls_match_gymnasium_car(value):
     b.car.steer(value)
     for wa, wb in zip(a.car.wheels, b.car.wheels):
         assert _bits((wa.gas, wa.brake, wa.steer)) == _bits((wb.gas, wb.brake, wb.steer))
+
+
+def test_static_quads_build_the_bodies_carracing_builds():
+    """``StaticQuads`` against CarRacing's ``fd.shape.vertices = quad;
+    world.CreateStaticBody(fixtures=fd)``: same polygon (vertices, normals, centroid), same
+    static body at the origin, userData the body itself, the sensor flag, the attributes."""
+    import Box2D
+    from Box2D.b2 import fixtureDef, polygonShape
+
+    from bocurriculum.envs.car_physics import StaticQuads
+
+    def polygon(body):
+        shape = body.fixtures[0].shape
+        return (_bits([tuple(v) for v in shape.vertices]), _bits([tuple(n) for n in shape.normals]),
+                _bits(tuple(shape.centroid)), shape.vertexCount)
+
+    rng = np.random.default_rng(0)
+    stock_world, world = Box2D.b2World((0, 0)), Box2D.b2World((0, 0))
+    stock_fd, fd = (fixtureDef(shape=polygonShape(vertices=[(0, 0), (1, 0), (1, -1), (0, -1)]))
+                    for _ in range(2))
+    quads = StaticQuads(world, fd)
+    for k in range(50):
+        centre = rng.uniform(-300, 300, 2)
+        quad = [tuple(centre + d) for d in ([-3, -1], [3, -1.2], [2.5, 1.5], [-2.8, 1])]
+        sensor = bool(k % 3)
+        stock_fd.shape.vertices = quad
+        ref = stock_world.CreateStaticBody(fixtures=stock_fd)
+        ref.userData = ref
+        ref.fixtures[0].sensor = sensor
+        body = quads(quad, sensor, kind="road", idx=k)
+        assert polygon(body) == polygon(ref)
+        assert body.type == ref.type == Box2D.b2_staticBody
+        assert _bits(tuple(body.position)) == _bits(tuple(ref.position)) and body.angle == 0
+        assert body.userData is body and body.fixtures[0].sensor is sensor
+        assert (body.kind, body.idx) == ("road", k)
+        f, g = body.fixtures[0], ref.fixtures[0]
+        assert (f.friction, f.restitution, f.density) == (g.friction, g.restitution, g.density)

@@ -14,8 +14,10 @@ def test_same_track_and_random_stream_as_carracing_v3(seed):
     track = generate_track(rng, 0.31)
     assert np.array_equal(np.array(ref.track), track.points)
     quads = []
+    road = track.road_quads()  # what a reset builds: the same floats as tile_vertices
     for i in range(len(track)):
-        quads.append(track.tile_vertices(i))
+        assert road[i] == track.tile_vertices(i)
+        quads.append(road[i])
         if track.border[i]:
             quads.append(track.kerb_vertices(i))
     assert len(quads) == len(ref.road_poly)

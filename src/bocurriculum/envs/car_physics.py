@@ -31,6 +31,7 @@ from __future__ import annotations
 import math
 
 from Box2D import _Box2D as _b2
+from Box2D.b2 import bodyDef, staticBody
 from gymnasium.envs.box2d.car_dynamics import (
     ENGINE_POWER,
     FRICTION_LIMIT,
@@ -50,6 +51,48 @@ joint_angle = _b2.b2RevoluteJoint___GetJointAngle  # joint.angle
 set_motor_speed = _b2.b2RevoluteJoint___SetMotorSpeed  # joint.motorSpeed = s
 vec_x = _b2.b2Vec2_x_get  # v[0] / v.x
 vec_y = _b2.b2Vec2_y_get  # v[1] / v.y
+
+_create_body = _b2.b2World___CreateBody  # world.CreateBody(body_def)
+_create_fixture = _b2.b2Body___CreateFixture  # body.CreateFixture(fixture_def)
+_set_user_data = _b2.b2Body___SetUserData  # body.userData = obj
+_set_sensor = _b2.b2Fixture___SetSensor  # fixture.sensor = flag
+_set_vertex = _b2.b2PolygonShape_set_vertex  # shape.set_vertex(i, x, y)
+_set_vertex_count = _b2.b2PolygonShape_vertexCount_set  # shape.vertexCount = n
+_polygon_update = _b2.b2PolygonShape___set_vertices_internal  # centroid and normals
+
+
+class StaticQuads:
+    """Creates the one-fixture static bodies of road tiles and obstacles.
+
+    ``quads(vertices, sensor, **attributes)`` does what CarRacing does for each tile,
+    ``fixture_def.shape.vertices = vertices; body = world.CreateStaticBody(fixtures=
+    fixture_def); body.userData = body; body.fixtures[0].sensor = sensor``, through the same
+    C++ calls in the same order (pybox2d's ``vertices`` setter calls ``set_vertex`` for each
+    vertex, sets the count and updates the polygon; ``CreateStaticBody`` creates a body from a
+    default static body definition, then the fixture), without the Python layers around them:
+    about half the time of a reset's ~300 bodies. The attributes go into the body's
+    ``__dict__``, where pybox2d's proxies keep Python attributes.
+    """
+
+    def __init__(self, world, fixture_def):
+        self.world = world
+        self.fixture_def = fixture_def
+        self.shape = fixture_def.shape
+        self.body_def = bodyDef(type=staticBody)
+
+    def __call__(self, vertices, sensor: bool, **attributes):
+        shape = self.shape
+        for i, (x, y) in enumerate(vertices):
+            _set_vertex(shape, i, x, y)
+        _set_vertex_count(shape, len(vertices))
+        _polygon_update(shape)
+        body = _create_body(self.world, self.body_def)
+        fixture = _create_fixture(body, self.fixture_def)
+        _set_user_data(body, body)
+        _set_sensor(fixture, sensor)
+        body.__dict__.update(attributes)
+        return body
+
 
 # Stock evaluates these on every call, with these very operations.
 _GRASS_FRICTION_LIMIT = FRICTION_LIMIT * 0.6

@@ -58,7 +58,7 @@ from Box2D import _Box2D as _b2
 from Box2D.b2 import contactListener, fixtureDef, polygonShape
 from gymnasium import spaces
 
-from bocurriculum.envs.car_physics import FastCar, position, vec_x, vec_y
+from bocurriculum.envs.car_physics import FastCar, StaticQuads, position, vec_x, vec_y
 from bocurriculum.envs.obstacles import place_obstacles, split_tile
 from bocurriculum.envs.params import validate_params
 from bocurriculum.envs.sensors import STATE_SIZE, TrackSensors
@@ -180,6 +180,7 @@ class CarRacingObstacles(gym.Env):
 
         self.world = Box2D.b2World((0, 0))
         self._fd_tile = fixtureDef(shape=polygonShape(vertices=[(0, 0), (1, 0), (1, -1), (0, -1)]))
+        self._quads = StaticQuads(self.world, self._fd_tile)
         self._bodies: list = []
         self.car: FastCar | None = None
         self.track: Track | None = None
@@ -198,11 +199,8 @@ class CarRacingObstacles(gym.Env):
             self.car.destroy()
             self.car = None
 
-    def _static_quad(self, vertices, sensor: bool):
-        self._fd_tile.shape.vertices = vertices
-        body = self.world.CreateStaticBody(fixtures=self._fd_tile)
-        body.userData = body
-        body.fixtures[0].sensor = sensor
+    def _static_quad(self, vertices, sensor: bool, **attributes):
+        body = self._quads(vertices, sensor, **attributes)
         self._bodies.append(body)
         return body
 
@@ -212,15 +210,16 @@ class CarRacingObstacles(gym.Env):
         polys, colors, obstacle_quads = [], [], []
         self._tile_poly = np.zeros(len(track), dtype=np.int64)
         pending = []
+        road_quads = track.road_quads()
         for i in range(len(track)):
-            quad = track.tile_vertices(i)
+            quad = road_quads[i]
             if i in by_tile:
                 c1, c2 = tuple(track.points[i, 2:4]), tuple(track.points[i - 1, 2:4])
                 obstacle_quad, quad = split_tile(quad, c1, c2, by_tile[i].side)
                 pending.append(obstacle_quad)
-            body = self._static_quad(quad, sensor=True)
-            body.kind, body.idx, body.road_visited, body.road_friction = "road", i, False, 1.0
-            body.recolored = False  # whether a wheel has touched it (then it is ROAD_COLOR)
+            # recolored: whether a wheel has touched it (then it is ROAD_COLOR)
+            self._static_quad(quad, sensor=True, kind="road", idx=i, road_visited=False,
+                              road_friction=1.0, recolored=False)
             self._tile_poly[i] = len(polys)
             polys.append(quad)
             colors.append(np.uint8(ROAD_COLOR + 0.01 * (i % 3) * 255))
@@ -229,8 +228,8 @@ class CarRacingObstacles(gym.Env):
                 colors.append(KERB_COLORS[i % 2])
         # Obstacle bodies come after all tiles, so without obstacles the world is CarRacing's.
         for k, quad in enumerate(pending):
-            body = self._static_quad(quad, sensor=not self.solid_obstacles)
-            body.kind, body.idx, body.hit, body.road_friction = "obstacle", k, False, 1.0
+            self._static_quad(quad, sensor=not self.solid_obstacles, kind="obstacle", idx=k,
+                              hit=False, road_friction=1.0)
             polys.append(quad)
             colors.append(OBSTACLE_COLOR)
             obstacle_quads.append(quad)

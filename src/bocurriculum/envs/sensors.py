@@ -118,7 +118,6 @@ class TrackSensors:
         # The obstacles in the window around each tile: for each, a bounding circle (centre,
         # radius) and its 4 sides as (start x, start y, direction x, direction y).
         ahead = (self.obstacle_tiles[None, :] - tiles[:, None]) % n  # (n, K)
-        near = (ahead <= WINDOW_AHEAD) | (ahead >= n - WINDOW_BEHIND)
         oe = self.obstacle_b - self.obstacle_a  # (K, 4, 2)
         centres = quads.mean(axis=1) if len(quads) else np.zeros((0, 2))
         radii = (
@@ -132,10 +131,12 @@ class TrackSensors:
             )
             for k in range(len(quads))
         ]
-        self._tile_obstacles = [
-            [records[k] for k in np.flatnonzero(near[i]).tolist()] for i in range(n)
-        ] if len(quads) else [[]] * n
-
+        # Obstacle k is in the window of tiles tile_k - WINDOW_AHEAD ... tile_k + WINDOW_BEHIND
+        # (mod n); each tile lists its obstacles in ascending k.
+        self._tile_obstacles = [[] for _ in range(n)]
+        for k, tile in enumerate(self.obstacle_tiles.tolist()):
+            for i in {(tile - a) % n for a in range(-WINDOW_BEHIND, WINDOW_AHEAD + 1)}:
+                self._tile_obstacles[i].append(records[k])
         # The next obstacle ahead of each tile (not the tile itself) within the lookahead.
         self._next_obstacle = [(1.0, 0.0)] * n
         if len(self.obstacle_tiles):

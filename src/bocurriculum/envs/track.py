@@ -63,6 +63,17 @@ class Track:
             (x2 - TRACK_WIDTH * math.cos(beta2), y2 - TRACK_WIDTH * math.sin(beta2)),
         ]
 
+    def road_quads(self) -> list[list[Point]]:
+        """Every tile's :meth:`tile_vertices`, the same floats, with each point's cosine and
+        sine computed once (a reset builds all of them)."""
+        w = TRACK_WIDTH
+        left, right = [], []
+        for _, beta, x, y in self.points.tolist():
+            c, s = math.cos(beta), math.sin(beta)
+            left.append((x - w * c, y - w * s))
+            right.append((x + w * c, y + w * s))
+        return [[left[i], right[i], right[i - 1], left[i - 1]] for i in range(len(left))]
+
     def kerb_vertices(self, i: int) -> list[Point]:
         """The kerb quad of tile ``i`` (only meaningful where ``border[i]``)."""
         _, beta1, x1, y1 = (float(v) for v in self.points[i])
@@ -131,26 +142,36 @@ def _next_destination(checkpoints, alpha: float, dest_i: int) -> tuple[float, in
 
 
 def _trace(checkpoints, turn_rate: float) -> list[tuple[float, float, float, float]]:
-    """Steer from checkpoint to checkpoint for up to five laps, one point per step."""
+    """Steer from checkpoint to checkpoint for up to five laps, one point per step.
+
+    The loop of Gymnasium's ``_create_track``, with the same float operations in the same
+    order; the common case of :func:`_next_destination` (the current checkpoint is still
+    ahead) is inlined, as are the math functions, since this runs ~1,500 times per track."""
+    atan2, cos, sin = math.atan2, math.cos, math.sin
+    two_pi, one_and_half_pi = 2 * math.pi, 1.5 * math.pi
+    n = len(checkpoints)
     x, y, beta = 1.5 * TRACK_RAD, 0.0, 0.0
     dest_i, laps, visited_other_side = 0, 0, False
     trace = []
+    append = trace.append
     for _ in range(2500):
-        alpha = math.atan2(y, x)
+        alpha = atan2(y, x)
         if visited_other_side and alpha > 0:
             laps += 1
             visited_other_side = False
         if alpha < 0:
             visited_other_side = True
-            alpha += 2 * math.pi
-        alpha, dest_i, dest_x, dest_y = _next_destination(checkpoints, alpha, dest_i)
-        r1x, r1y = math.cos(beta), math.sin(beta)
+            alpha += two_pi
+        dest_alpha, dest_x, dest_y = checkpoints[dest_i % n]
+        if not alpha <= dest_alpha:
+            alpha, dest_i, dest_x, dest_y = _next_destination(checkpoints, alpha, dest_i)
+        r1x, r1y = cos(beta), sin(beta)
         p1x, p1y = -r1y, r1x
         proj = r1x * (dest_x - x) + r1y * (dest_y - y)
-        while beta - alpha > 1.5 * math.pi:
-            beta -= 2 * math.pi
-        while beta - alpha < -1.5 * math.pi:
-            beta += 2 * math.pi
+        while beta - alpha > one_and_half_pi:
+            beta -= two_pi
+        while beta - alpha < -one_and_half_pi:
+            beta += two_pi
         prev_beta = beta
         proj *= SCALE
         if proj > 0.3:
@@ -159,10 +180,15 @@ def _trace(checkpoints, turn_rate: float) -> list[tuple[float, float, float, flo
             beta += min(turn_rate, abs(0.001 * proj))
         x += p1x * TRACK_DETAIL_STEP
         y += p1y * TRACK_DETAIL_STEP
-        trace.append((alpha, prev_beta * 0.5 + beta * 0.5, x, y))
+        append((alpha, prev_beta * 0.5 + beta * 0.5, x, y))
         if laps > 4:
             break
     return trace
+
+
+def _sign(v: float) -> float:
+    """``np.sign`` of a float, as a Python float."""
+    return 1.0 if v > 0 else (-1.0 if v < 0 else (0.0 if v == 0 else v))
 
 
 def _kerbs(points: list[tuple[float, float, float, float]], turn_rate: float) -> np.ndarray:
@@ -175,7 +201,7 @@ def _kerbs(points: list[tuple[float, float, float, float]], turn_rate: float) ->
             beta1 = points[i - neg][1]
             beta2 = points[i - neg - 1][1]
             good &= abs(beta1 - beta2) > turn_rate * 0.2
-            oneside += np.sign(beta1 - beta2)
+            oneside += _sign(beta1 - beta2)
         border[i] = good and abs(oneside) == BORDER_MIN_COUNT
     # In place, as Gymnasium does: kerbs spread backwards, and those that wrap past index 0
     # onto the end of the track spread again when the loop reaches them.

@@ -22,6 +22,7 @@ def _measure(cfg: StudyConfig, barrier=None) -> dict[str, float]:
     from stable_baselines3.common.vec_env import VecMonitor
 
     from bocurriculum.curriculum import CurriculumSchedule
+    from bocurriculum.training.policy import unchecked_distributions
     from bocurriculum.training.run import make_env
     from bocurriculum.training.vec_env import LockstepVecEnv
 
@@ -37,15 +38,16 @@ def _measure(cfg: StudyConfig, barrier=None) -> dict[str, float]:
     n = cfg.ppo.n_steps * cfg.train.n_envs
     if barrier is not None:
         barrier.wait()
-    t0 = time.perf_counter()
-    model.learn(n)
-    train_s = (time.perf_counter() - t0) / n
-    obs = venv.reset()
-    t0 = time.perf_counter()
-    steps = 100
-    for _ in range(steps):
-        obs = venv.step(model.predict(obs, deterministic=True)[0])[0]
-    eval_s = (time.perf_counter() - t0) / (steps * cfg.train.n_envs)
+    with unchecked_distributions():  # as training and evaluation run
+        t0 = time.perf_counter()
+        model.learn(n)
+        train_s = (time.perf_counter() - t0) / n
+        obs = venv.reset()
+        t0 = time.perf_counter()
+        steps = 100
+        for _ in range(steps):
+            obs = venv.step(model.predict(obs, deterministic=True)[0])[0]
+        eval_s = (time.perf_counter() - t0) / (steps * cfg.train.n_envs)
     venv.close()
     return {"train_s_per_step": train_s, "env_s_per_step": eval_s}
 
@@ -187,12 +189,13 @@ def describe_plan(cfg: StudyConfig, out: Path, measure: bool = True) -> str:
         rates = measure_throughput(cfg, processes=max(1, min(cfg.search.parallel, cores)))
         est = estimate_seconds(cfg, rates)
         total = sum(v for k, v in est.items() if k != "training_run")
+        steps = [("baselines", "baselines"), ("search", "search"),
+                 ("random_search", "random search"), ("confirmation", "confirmation"),
+                 ("bo_runs", "searched schemes' runs"), ("evaluation", "evaluation")]
+        parts = ", ".join(f"{label} {_fmt(est[key])}" for key, label in steps if est[key] > 0)
         lines.append(
             f"  measured {1 / rates['train_s_per_step']:,.0f} training timesteps/s; estimate: "
-            f"one run {_fmt(est['training_run'])}; baselines {_fmt(est['baselines'])}, search "
-            f"{_fmt(est['search'])}, random search {_fmt(est['random_search'])}, "
-            f"confirmation {_fmt(est['confirmation'])}, searched schemes' runs "
-            f"{_fmt(est['bo_runs'])}, evaluation {_fmt(est['evaluation'])}: about "
-            f"{_fmt(total)} in all (finished steps are reused)"
+            f"one run {_fmt(est['training_run'])}; {parts}: about {_fmt(total)} in all "
+            "(finished steps are reused)"
         )
     return "\n".join(lines)

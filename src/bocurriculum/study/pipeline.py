@@ -117,8 +117,11 @@ class Study:
                 "search.n_warmup"
             ) from err
 
-    def open(self) -> None:
-        self.validate()
+    def open(self, validate: bool = True) -> None:
+        """Create or reopen the study directory (``validate``: run :meth:`validate` first;
+        the CLI has already)."""
+        if validate:
+            self.validate()
         self.dir.mkdir(parents=True, exist_ok=True)
         meta = self._meta()
         config = result_identity(self.cfg)
@@ -467,10 +470,12 @@ class Study:
         return build_report(self.dir)
 
 
-def run_study(cfg: StudyConfig, out: str | Path, progress: bool = True) -> Path:
-    """Run (or resume) the whole study into ``out``; returns the report path."""
+def run_study(cfg: StudyConfig, out: str | Path, progress: bool = True,
+              validated: bool = False) -> Path:
+    """Run (or resume) the whole study into ``out``; returns the report path.
+    ``validated``: the caller has run ``Study(cfg, out).validate()`` already."""
     study = Study(cfg, out, progress)
-    study.open()
+    study.open(validate=not validated)
     study.baselines()
     if "bo" in cfg.study.schemes:  # random search requires bo (its warm-up and journal)
         study.search()

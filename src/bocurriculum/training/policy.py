@@ -12,6 +12,7 @@ generator.
 from __future__ import annotations
 
 import zipfile
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -21,6 +22,26 @@ from bocurriculum.errors import ModelError
 
 MODES = ("mean", "mode", "stochastic")
 _FIX = "retrain it or point to another model file (e.g. RUN/model_final.zip)"
+
+
+@contextmanager
+def unchecked_distributions():
+    """Within this block, ``torch.distributions`` skip their argument checks.
+
+    SB3 builds a ``Normal`` for every rollout step and every policy call; by default torch
+    checks its mean and scale (and each ``log_prob`` sample) against their constraints, which
+    costs more than the ``Normal`` itself (about 45 of 85 us for a sample and its log-prob
+    here). The checks only raise on NaN or non-positive scales; no value changes, so training
+    and evaluation stay bit-identical. The previous default is restored on exit.
+    """
+    from torch.distributions import Distribution
+
+    previous = Distribution._validate_args
+    Distribution.set_default_validate_args(False)
+    try:
+        yield
+    finally:
+        Distribution.set_default_validate_args(previous)
 
 
 def check_model_file(path) -> Path:
@@ -154,7 +175,7 @@ class ModelPolicy:
         mode = self.mode
 
         def act(obs: np.ndarray, active: np.ndarray) -> np.ndarray:
-            with torch.no_grad():
+            with torch.no_grad(), unchecked_distributions():
                 obs_t, _ = policy.obs_to_tensor(obs)
                 dist = policy.get_distribution(obs_t).distribution
                 mu = dist.mean.cpu().numpy().astype(np.float64)

@@ -46,7 +46,7 @@ from bocurriculum.curriculum import Curriculum, CurriculumSchedule, CurriculumWr
 from bocurriculum.envs import ENV_ID
 from bocurriculum.errors import ModelError, ResumeError
 from bocurriculum.evaluation import SETTING_SETS, episode_specs, run_batch, summarize
-from bocurriculum.training.policy import ModelPolicy, check_model_file
+from bocurriculum.training.policy import ModelPolicy, check_model_file, unchecked_distributions
 from bocurriculum.training.syllabus import (
     SyllabusCurriculum,
     is_syllabus,
@@ -622,14 +622,15 @@ def train(
     if syl is not None and curriculum.sampling == "plr":
         callback = [callback, plr_callback(syl)]  # PLR's scores come from PPO's rollouts
     try:
-        model.learn(
-            total_timesteps=max(total - model.num_timesteps, 0), callback=callback,
-            reset_num_timesteps=False, tb_log_name="ppo",
-        )
-        # A last validation unless the last periodic one is recent (it would nearly repeat).
-        last = run.evaluations[-1]["episode"] if run.evaluations else -10**9
-        if run.episodes_logged - last >= max(1, config.train.eval_every // 2):
-            run.validate(model, model.num_timesteps)
+        with unchecked_distributions():  # same values, less time per policy call
+            model.learn(
+                total_timesteps=max(total - model.num_timesteps, 0), callback=callback,
+                reset_num_timesteps=False, tb_log_name="ppo",
+            )
+            # A last validation unless the last periodic one is recent (it would nearly repeat).
+            last = run.evaluations[-1]["episode"] if run.evaluations else -10**9
+            if run.episodes_logged - last >= max(1, config.train.eval_every // 2):
+                run.validate(model, model.num_timesteps)
     finally:
         run.close_logs()
         venv.close()

@@ -1,0 +1,43 @@
+"""The plan and the measured estimate that `bocurriculum run` (and --dry-run) prints."""
+
+from bocurriculum.config import load_config
+from bocurriculum.study.estimate import describe_plan, estimate_seconds, plan_counts
+
+RATES = {"train_s_per_step": 1e-3, "env_s_per_step": 1e-4}  # seconds per agent timestep
+
+
+def test_a_real_measurement_names_only_the_steps_the_study_has(tmp_path):
+    cfg = load_config("smoke", overrides={"study": {"schemes": ["default", "manual"]}})
+    text = describe_plan(cfg, tmp_path / "study")
+    estimate = text.splitlines()[-1]
+    assert "training timesteps/s" in estimate and "baselines" in estimate
+    for absent in ("random search", "confirmation", "search ", "searched schemes"):
+        assert absent not in estimate, estimate
+    assert not (tmp_path / "study").exists()  # a plan writes nothing
+
+
+def test_steps_without_runs_cost_nothing_and_the_others_scale_with_their_runs():
+    cfg = load_config("quick")
+    n = plan_counts(cfg)
+    assert n["random_runs"] == 0 and n["baseline_runs"] == 10 and n["bo_runs"] == 5
+    est = estimate_seconds(cfg, RATES)
+    assert est["random_search"] == 0
+    # 2 runs at once: 10 baseline runs take 5 run times, the 5 BO runs 3
+    assert est["baselines"] == 5 * est["training_run"]
+    assert est["bo_runs"] == 3 * est["training_run"]
+    doubled = estimate_seconds(cfg, {k: 2 * v for k, v in RATES.items()})
+    assert doubled["training_run"] == 2 * est["training_run"]
+
+
+def test_the_pixels_preset_is_the_quick_study_on_the_paper_s_observation():
+    quick, pixels = load_config("quick"), load_config("pixels")
+    assert pixels.env.obs_type == "pixels" and quick.env.obs_type == "state"
+    assert pixels.search == quick.search and pixels.eval == quick.eval
+    assert pixels.train == quick.train
+    assert plan_counts(pixels) == plan_counts(quick)
+    # the paper's observation: 96x96 RGB frames
+    from bocurriculum.envs.car_racing import CarRacingObstacles
+
+    env = CarRacingObstacles(**pixels.env.kwargs())
+    assert env.observation_space.shape == (96, 96, 3)
+    env.close()
