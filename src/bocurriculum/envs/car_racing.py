@@ -69,6 +69,8 @@ FPS = 50
 ROAD_COLOR = np.array([102, 102, 102], dtype=np.uint8)
 OBSTACLE_COLOR = np.array([235, 80, 80], dtype=np.uint8)
 KERB_COLORS = (np.array([255, 255, 255], np.uint8), np.array([255, 0, 0], np.uint8))
+# CarRacing's road tile shades, tile i has _TILE_COLORS[i % 3] (its expression, computed once)
+_TILE_COLORS = tuple(np.uint8(ROAD_COLOR + 0.01 * k * 255) for k in range(3))
 COLLISION_PENALTY = 50.0
 OUT_OF_PLAYFIELD_REWARD = -100.0
 STEP_PENALTY = 0.1
@@ -222,7 +224,7 @@ class CarRacingObstacles(gym.Env):
                               road_friction=1.0, recolored=False)
             self._tile_poly[i] = len(polys)
             polys.append(quad)
-            colors.append(np.uint8(ROAD_COLOR + 0.01 * (i % 3) * 255))
+            colors.append(_TILE_COLORS[i % 3])
             if track.border[i]:
                 polys.append(track.kerb_vertices(i))
                 colors.append(KERB_COLORS[i % 2])

@@ -27,6 +27,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
 
 from bocurriculum.envs.car_physics import (
     angular_velocity,
@@ -43,6 +44,7 @@ from bocurriculum.envs.track import TRACK_WIDTH, Track
 EDGE_RAY_DEG = (-90, -60, -30, -15, 0, 15, 30, 60, 90)
 OBSTACLE_RAY_DEG = (-30, -15, 0, 15, 30)
 AHEAD_TILES = (3, 6, 10, 15, 25)
+_A0, _A1, _A2, _A3, _A4 = AHEAD_TILES
 RAY_RANGE = 50.0
 OBSTACLE_LOOKAHEAD = 40
 WINDOW_BEHIND, WINDOW_AHEAD = 6, 22
@@ -99,24 +101,34 @@ class TrackSensors:
         self.obstacle_b = np.roll(quads, -1, axis=1)
         self.idx = 0
 
-        # Edge segments of the window around each tile: tile j spans points j-1 -> j.
-        tiles = np.arange(n)
-        w = (tiles[:, None] + np.arange(-WINDOW_BEHIND, WINDOW_AHEAD + 1)) % n
-        wp = (w - 1) % n
-        seg_a = np.concatenate([self.left[wp], self.right[wp]], axis=1)  # (n, 2W, 2)
-        seg_b = np.concatenate([self.left[w], self.right[w]], axis=1)
-        e = seg_b - seg_a
-        self._ax = np.ascontiguousarray(seg_a[:, :, 0])
-        self._ay = np.ascontiguousarray(seg_a[:, :, 1])
-        self._ex = np.ascontiguousarray(e[:, :, 0])
-        self._ey = np.ascontiguousarray(e[:, :, 1])
-        # per tile: start x, start y, direction x, direction y, -direction y (row views)
-        self._tile_rows = list(zip(self._ax, self._ay, self._ex, self._ey, -self._ey))
+        # Edge segments of the window around each tile: tile j spans points j-1 -> j, so tile
+        # i's window starts at points (i - WINDOW_BEHIND - 1 + k) % n and ends one point later,
+        # k < width: rows of a sliding window over the edge coordinates padded around the
+        # loop (start: rows 0..n-1, end: rows 1..n). Columns: the left edges, then the right.
+        width = WINDOW_BEHIND + WINDOW_AHEAD + 1
+        pad = np.arange(-WINDOW_BEHIND - 1, n + WINDOW_AHEAD) % n  # n + width indices
+
+        def window(left, right, first):
+            return np.concatenate([sliding_window_view(left[pad], width)[first : first + n],
+                                   sliding_window_view(right[pad], width)[first : first + n]],
+                                  axis=1)
+
+        lx, ly = self.left[:, 0], self.left[:, 1]
+        rx, ry = self.right[:, 0], self.right[:, 1]
+        self._ax = window(lx, rx, 0)  # (n, 2 width)
+        self._ay = window(ly, ry, 0)
+        self._ex = window(lx, rx, 1) - self._ax
+        self._ey = window(ly, ry, 1) - self._ay
+        self._ney = -self._ey
+        # per tile: start x, start y, direction x, direction y, -direction y (row views, made
+        # when the car first reaches the tile)
+        self._tile_rows = [None] * n
         self._edge_rel = np.radians(EDGE_RAY_DEG)[:, None]  # (rays, 1)
         self._obst_rel = np.radians(OBSTACLE_RAY_DEG)
 
         # The obstacles in the window around each tile: for each, a bounding circle (centre,
         # radius) and its 4 sides as (start x, start y, direction x, direction y).
+        tiles = np.arange(n)
         ahead = (self.obstacle_tiles[None, :] - tiles[:, None]) % n  # (n, K)
         oe = self.obstacle_b - self.obstacle_a  # (K, 4, 2)
         centres = quads.mean(axis=1) if len(quads) else np.zeros((0, 2))
@@ -160,7 +172,8 @@ class TrackSensors:
         pad = np.arange(-_NEAR, n + _NEAR) % n
         self._pcx = self.centre[pad, 0].tolist()
         self._pcy = self.centre[pad, 1].tolist()
-        self._ahead_rows = ((tiles[:, None] + np.asarray(AHEAD_TILES)) % n).tolist()
+        # beta of tile i + a (mod n) for a in AHEAD_TILES is _beta_ahead[i + a]
+        self._beta_ahead = self.beta[np.arange(n + max(AHEAD_TILES)) % n].tolist()
         self._delta = np.empty(2)
 
     def _locate(self, px: float, py: float) -> int:
@@ -241,7 +254,11 @@ class TrackSensors:
         ang = theta + self._edge_rel
         sn = np.sin(ang)
         cs = np.cos(ang)
-        sx, sy, ex, ey, ney = self._tile_rows[i]
+        rows = self._tile_rows[i]
+        if rows is None:
+            rows = self._tile_rows[i] = (self._ax[i], self._ay[i], self._ex[i], self._ey[i],
+                                         self._ney[i])
+        sx, sy, ex, ey, ney = rows
         ax = sx - px
         nay = py - sy
         den = sn * ney - cs * ex
@@ -275,7 +292,9 @@ class TrackSensors:
         delta[0] = px - self._cx[i]
         delta[1] = py - self._cy[i]
         lateral = float(np.dot(delta, self.normal[i]))
-        a0, a1, a2, a3, a4 = self._ahead_rows[i]
+        ahead = self._beta_ahead
+        b0, b1, b2, b3, b4 = (ahead[i + _A0], ahead[i + _A1], ahead[i + _A2], ahead[i + _A3],
+                              ahead[i + _A4])
         next_dist, next_side = self._next_obstacle[i]
         # The fields in order, as float64, clipped to [-1, 1] where they can leave it (the
         # same as clipping the float32 vector: rounding is monotone and +-1 are exact).
@@ -315,11 +334,11 @@ class TrackSensors:
                 steering,
                 heading_err / pi,
                 lateral,
-                ((beta[a0] - theta + pi) % _TWO_PI - pi) / pi,
-                ((beta[a1] - theta + pi) % _TWO_PI - pi) / pi,
-                ((beta[a2] - theta + pi) % _TWO_PI - pi) / pi,
-                ((beta[a3] - theta + pi) % _TWO_PI - pi) / pi,
-                ((beta[a4] - theta + pi) % _TWO_PI - pi) / pi,
+                ((b0 - theta + pi) % _TWO_PI - pi) / pi,
+                ((b1 - theta + pi) % _TWO_PI - pi) / pi,
+                ((b2 - theta + pi) % _TWO_PI - pi) / pi,
+                ((b3 - theta + pi) % _TWO_PI - pi) / pi,
+                ((b4 - theta + pi) % _TWO_PI - pi) / pi,
                 next_dist,
                 next_side,
                 min(max(wheels_off_road / 4.0, 0.0), 1.0),
