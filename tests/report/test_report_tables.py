@@ -224,3 +224,16 @@ def test_set_labels():
     # the pipeline labels files bucketN for every setting: the setting decides the psi
     assert set_label("bucket2", "turn_rate") == "Level 2 [0.41, 0.00]"
     assert set_label("bucket5", "obstacles") == "Level 5 [0.31, 0.13]"
+
+
+def test_timings_table_shows_how_full_the_training_slots_were():
+    from bocurriculum.report.tables import timings_table
+
+    plain = timings_table({"baselines": 100.0, "evaluation": 20.0})
+    assert plain.headers == ("Step", "Seconds", "h:mm:ss")
+    assert plain.rows[-1] == ("total", "120", "0:02:00")
+    # baselines: 150 of 200 slot-seconds (2 slots x 100 s); evaluation trains nothing
+    table = timings_table({"baselines": 100.0, "evaluation": 20.0},
+                          {"baselines": (150.0, 200.0)})
+    assert table.headers[-1] == "Training slots busy"
+    assert [r[-1] for r in table.rows] == ["75%", "", "75%"]

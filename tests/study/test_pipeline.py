@@ -124,6 +124,19 @@ def test_every_scheme_and_final_seed_has_a_finished_run(study_dir):
         assert (out / name).exists(), name
 
 
+def test_study_json_and_the_report_say_how_full_the_training_slots_were(study_dir):
+    out, _ = study_dir
+    meta = json.loads((out / "study.json").read_text())
+    steps = {"baselines", "search", "confirmation", "random search", "bo runs", "random runs"}
+    assert steps <= set(meta["busy"]) <= set(meta["timings"])
+    for step, (used, slots) in meta["busy"].items():
+        # the workers' time on the step's runs, within its slot-seconds (rounding aside)
+        assert 0 < used <= slots + 0.2, step
+        assert slots >= CFG.search.parallel * meta["timings"][step] - 0.2, step
+    table = (out / "report.md").read_text().split("Wall-clock time per step")[1]
+    assert "Training slots busy" in table.split("\n\n")[1]
+
+
 def test_journal_trials_use_the_seed_plan_and_confirm_the_top_candidates(study_dir):
     out, _ = study_dir
     s = CFG.search

@@ -162,7 +162,9 @@ def _summary_blocks(study: Study) -> list[Block]:
     if study.runs:
         blocks.append(tables.runs_table(study.runs))
     if study.timings:
-        blocks += [_Para("Wall-clock time per step:"), tables.timings_table(study.timings)]
+        blocks += [_Para("Wall-clock time per step (training slots busy: the workers' time on "
+                         "the step's training runs over search.parallel x its wall time):"),
+                   tables.timings_table(study.timings, study.busy)]
     return blocks
 
 

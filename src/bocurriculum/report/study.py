@@ -102,6 +102,9 @@ class Study:
         video: path of the BO agent's video, or None.
         notes: what was missing or could not be read.
         random_best: the random-search baseline's pick, or None.
+        busy: ``{step: (busy, slots)}`` from ``study.json``: seconds the workers spent on
+            the step's training runs, and the slot-seconds it had (``search.parallel`` x its
+            wall time, over every session); steps without them are absent.
     """
 
     root: Path
@@ -119,6 +122,7 @@ class Study:
     video: Path | None
     notes: tuple[str, ...] = field(default_factory=tuple)
     random_best: Mapping[str, Any] | None = None
+    busy: Mapping[str, tuple[float, float]] = field(default_factory=dict)
     """``search/random_best.json`` (the random-search baseline's pick), or None."""
 
     def section(self, name: str) -> Mapping[str, Any]:
@@ -290,6 +294,9 @@ def load_study(study_dir: str | Path) -> Study:
     setting = str(meta.get("setting") or config.get("setting") or "both")
     timings = {str(k): float(v) for k, v in (meta.get("timings") or {}).items()
                if isinstance(v, (int, float)) and not isinstance(v, bool)}
+    busy = {str(k): (float(v[0]), float(v[1])) for k, v in (meta.get("busy") or {}).items()
+            if isinstance(v, list) and len(v) == 2
+            and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v)}
 
     runs: dict[str, RunData] = {}
     seed_runs: dict[str, dict[int, RunData]] = {}
@@ -325,6 +332,7 @@ def load_study(study_dir: str | Path) -> Study:
         config=config,
         setting=setting,
         timings=timings,
+        busy=busy,
         runs=runs,
         seed_runs=seed_runs,
         trials=trials,

@@ -328,13 +328,27 @@ def _hms(seconds: float) -> str:
     return f"{s // 3600}:{s % 3600 // 60:02d}:{s % 60:02d}"
 
 
-def timings_table(timings: Mapping[str, float]) -> Table:
-    """Wall-clock time per pipeline step, plus the total."""
-    rows = [(step, f"{sec:.0f}", _hms(sec)) for step, sec in timings.items()]
+def timings_table(timings: Mapping[str, float],
+                  busy: Mapping[str, tuple[float, float]] | None = None) -> Table:
+    """Wall-clock time per pipeline step, plus the total; with ``busy`` (``{step: (seconds
+    the workers spent on its training runs, the slot-seconds it had)}``), how full its
+    training slots were."""
+    busy = dict(busy or {})
+
+    def full(used: float, slots: float) -> str:
+        return f"{min(used / slots, 1.0):.0%}" if slots > 0 else ""
+
+    rows = []
+    for step, sec in timings.items():
+        row = (step, f"{sec:.0f}", _hms(sec))
+        rows.append(row + ((full(*busy[step]) if step in busy else "",) if busy else ()))
     if timings:
         total = float(sum(timings.values()))
-        rows.append(("total", f"{total:.0f}", _hms(total)))
-    return Table(("Step", "Seconds", "h:mm:ss"), tuple(rows))
+        row = ("total", f"{total:.0f}", _hms(total))
+        used = sum(u for u, _ in busy.values())
+        rows.append(row + ((full(used, sum(s for _, s in busy.values())),) if busy else ()))
+    header = ("Step", "Seconds", "h:mm:ss") + (("Training slots busy",) if busy else ())
+    return Table(header, tuple(rows))
 
 
 def runs_table(runs: Mapping[str, Any]) -> Table:

@@ -22,6 +22,7 @@ see validation episodes, and the test episodes are used once, at the end.
 from __future__ import annotations
 
 import json
+import math
 import os
 import time
 from pathlib import Path
@@ -65,12 +66,15 @@ def _train_scheme(config: dict, scheme: str, seed: int, run_dir: str,
     it pickles). With ``root`` (the study directory) the run's result files come back as
     bytes keyed by their path under it, for a driver that shares no filesystem with the
     worker (a multi-node Ray cluster)."""
+    t0 = time.perf_counter()
     cfg = from_dict(config)
     curriculum, lr = scheme_curriculum(cfg, scheme, point)
     res = train(cfg, curriculum, run_dir, learning_rate=lr, scheme=scheme, seed=seed,
                 progress=False)
     files = shipped_files(Path(run_dir), Path(root)) if root is not None else {}
-    return {"run_dir": res.run_dir, "wall_seconds": res.wall_seconds, "files": files}
+    # busy_seconds: this call's time in the worker (wall_seconds adds earlier sessions')
+    return {"run_dir": res.run_dir, "wall_seconds": res.wall_seconds, "files": files,
+            "busy_seconds": time.perf_counter() - t0}
 
 
 def _count_rows(path: Path) -> int:
@@ -135,10 +139,26 @@ class Study:
             write_json_atomic(self.dir / "study.json",
                         {"config": config, "setting": self.cfg.setting, "timings": {}})
 
-    def _timing(self, step: str, seconds: float) -> None:
+    def _timing(self, step: str, seconds: float, busy: float | None = None) -> None:
+        """Add ``seconds`` of wall-clock time to ``step``, and ``busy`` seconds that workers
+        spent on its runs out of ``search.parallel`` x ``seconds`` slot-seconds (so the report
+        can say how full the training slots were)."""
         meta = self._meta()
         meta["timings"][step] = round(seconds + meta["timings"].get(step, 0.0), 1)
+        if busy is not None:
+            kept = meta.setdefault("busy", {})
+            used, slots = kept.get(step, (0.0, 0.0))
+            kept[step] = [round(used + busy, 1),
+                          round(slots + self.cfg.search.parallel * seconds, 1)]
         write_json_atomic(self.dir / "study.json", meta)
+
+    @staticmethod
+    def _journal_busy(journal, since: float, until: float = math.inf) -> float:
+        """Seconds of the journal's runs whose latest attempt started in ``[since, until)``
+        (epoch seconds) and ended."""
+        return float(sum(r.duration for r in journal.runs()
+                         if r.duration is not None and r.started is not None
+                         and since <= r.started < until))
 
     def say(self, text: str) -> None:
         if self.progress:
@@ -171,6 +191,7 @@ class Study:
         from bocurriculum.search.loop import write_files
 
         t0 = time.perf_counter()
+        busy = 0.0
         eps = self.cfg.train.episodes
         bar = tqdm(total=eps * len(todo),
                    desc=f"{step} ({', '.join(schemes)} x {len(seeds)} seeds)", unit="ep",
@@ -187,11 +208,12 @@ class Study:
                         bar.close()
                         raise RuntimeError(f"training {outcome.key} failed:\n{outcome.value}")
                     write_files(self.dir, outcome.value.get("files") or {})
+                    busy += float(outcome.value.get("busy_seconds") or 0.0)
                 bar.n = sum(min(_count_rows(self.run_dir(sc, sd) / "episodes.csv"), eps)
                             for sc, sd in todo)
                 bar.refresh()
         bar.close()
-        self._timing(step, time.perf_counter() - t0)
+        self._timing(step, time.perf_counter() - t0, busy)
 
     def baselines(self) -> None:
         """Train every scheme that needs no search (PPO-Default, the manual curriculum, ...)
@@ -232,7 +254,7 @@ class Study:
         plan = cfg.seed_plan()
         objective = CurriculumTrial(cfg.to_dict(), str(sdir))
         points = random_points(bounds, s.n_trials, cfg.train.seed, exclude=warm)
-        t0 = time.perf_counter()
+        t0, since = time.perf_counter(), time.time()
         common = {"parallel": s.parallel, "max_retries": s.max_retries,
                   "progress": self.progress, "status": self._trial_status(objective),
                   "files_root": sdir}
@@ -259,7 +281,8 @@ class Study:
                                        "the journal")
                 # the best confirmed mean; ties: the higher ranked by observed mean
                 chosen = max(done, key=lambda t: (t.objective, -top.index(list(t.point))))
-        self._timing("random search", time.perf_counter() - t0)
+            busy = self._journal_busy(journal, since)
+        self._timing("random search", time.perf_counter() - t0, busy)
         best = {"trial": chosen.id, "point": list(chosen.point), "objective": chosen.objective,
                 "stderr": chosen.stderr, "phase": chosen.phase,
                 "ranked": [{"trial": t.id, "point": list(t.point), "mean": t.objective,
@@ -290,7 +313,7 @@ class Study:
         optimizer = self._optimizer(setting, bounds)
         warm = warmup_design(setting, cfg.train.episodes, s.n_warmup)
         plan = cfg.seed_plan()
-        t0 = time.perf_counter()
+        t0, since = time.perf_counter(), time.time()
         objective = CurriculumTrial(cfg.to_dict(), str(sdir))
         d = cfg.to_dict()
         with Journal(sdir / "journal.sqlite") as journal, self._executor() as ex:
@@ -308,7 +331,9 @@ class Study:
                 raise RuntimeError("the search finished without a single successful trial")
             ranked = [{"trial": t.id, "point": list(t.point), "posterior_mean": m,
                        "mean": t.objective, "stderr": t.stderr} for t, m in result.ranked]
-            self._timing("search", time.perf_counter() - t0)
+            until = time.time()
+            self._timing("search", time.perf_counter() - t0,
+                         self._journal_busy(journal, since, until))
             t0 = time.perf_counter()
             chosen = result.best
             confirmed: list[dict] = []
@@ -325,7 +350,8 @@ class Study:
                 if pick is None:
                     raise RuntimeError("every confirmation trial failed; see the journal")
                 chosen = pick
-                self._timing("confirmation", time.perf_counter() - t0)
+                self._timing("confirmation", time.perf_counter() - t0,
+                             self._journal_busy(journal, until))
             done = [t for t in journal.completed() if t.phase in ("warmup", "bo")]
         self._save_posterior(bounds, setting, done, sdir)
         best = {"trial": chosen.id, "point": list(chosen.point), "objective": chosen.objective,
