@@ -13,7 +13,9 @@ Sections (each measured on one core unless it says otherwise, torch with one thr
    median of the per-round ratios (machine noise hits both alike).
 2. **CNN options** (pixels): SB3's NatureCNN on our 96x96x3 frames (the paper's observation),
    rl-zoo's CarRacing recipe (64x64 grayscale, frame stack 2, frame skip 2), each with torch
-   threads 1 and 2 and in channels-last memory format.
+   threads 1 and 2 and in channels-last memory format; then the ``pixels`` preset's own
+   training and evaluation rates (what ``bocurriculum run --preset pixels --dry-run``
+   measures).
 3. ``--layouts``: process layouts for state training (one env, four envs, SubprocVecEnv, two
    runs at once) and evaluation with 1 and 2 workers.
 
@@ -222,7 +224,7 @@ def _cnn_worker(args) -> float:
 def section_cnn(args) -> None:
     print(f"\n2. CNN PPO on pixels (n_steps 512, batch 128, 4 epochs), {args.cnn_timesteps} "
           "timesteps after a warm-up, wall time")
-    print(f"{'option':62s} {'timesteps/s':>12s} {'x first':>8s}")
+    print(f"{'option':72s} {'timesteps/s':>12s} {'x first':>8s}")
     ctx = mp.get_context("spawn")
     rows = []
     for recipe, label in (("nature96", "NatureCNN, 96x96x3, frame skip 1"),
@@ -234,7 +236,22 @@ def section_cnn(args) -> None:
                 name = f"{label}, {threads} thread(s)" + (", channels-last" if cl else "")
                 rows.append((name, rate))
     for name, rate in rows:
-        print(f"{name:62s} {rate:12,.0f} {rate / rows[0][1]:8.2f}")
+        print(f"{name:72s} {rate:12,.0f} {rate / rows[0][1]:8.2f}")
+    with ctx.Pool(1) as pool:
+        rates = pool.apply(_preset_rates, ("pixels",))
+    print(f"the pixels preset's own training (96x96x3, action repeat 4, 4 envs, n_steps 256, "
+          f"batch 256, 10 epochs, 1 thread): {1 / rates['train_s_per_step']:,.0f} timesteps/s; "
+          f"its policy stepping the envs (validation, tests): "
+          f"{1 / rates['env_s_per_step']:,.0f} timesteps/s")
+
+
+def _preset_rates(preset: str) -> dict:
+    """What `bocurriculum run --dry-run` measures for a preset: one PPO rollout and update,
+    then the policy stepping the envs (bocurriculum.study.estimate)."""
+    from bocurriculum.config import load_config
+    from bocurriculum.study.estimate import measure_throughput
+
+    return measure_throughput(load_config(preset))
 
 
 # ---------------------------------------------------------------------------- layouts

@@ -44,4 +44,17 @@ def test_tracks_command_writes_a_png(tmp_path):
 
 def test_report_on_a_non_study_dir(tmp_path, capsys):
     assert main(["report", str(tmp_path)]) == 2
-    assert "not a study directory" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "neither a study directory (no study.json) nor a training run" in err
+
+
+def test_report_on_a_training_run_plots_its_curves(tmp_path, capsys):
+    run = tmp_path / "run"
+    assert main(["train", "--preset", "smoke", "--out", str(run), "--quiet"]) == 0
+    capsys.readouterr()
+    assert main(["report", str(run)]) == 0
+    out = capsys.readouterr().out
+    for name in ("training", "validation"):
+        png = run / "figures" / f"{name}.png"
+        assert f"figures/{name}.png: {png}" in out
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

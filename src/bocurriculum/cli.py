@@ -242,13 +242,15 @@ def cmd_search(args) -> int:
 
 
 def cmd_report(args) -> int:
-    from bocurriculum.report.build import build_report
+    from bocurriculum.report.build import build_report, build_run_figures
 
     d = Path(args.dir)
-    if not (d / "study.json").exists():
-        raise BocurriculumError(f"{str(d)!r} is not a study directory (no study.json)")
-    check_writable_dir(d, "study directory")
-    paths = build_report(d)
+    is_run = (d / "episodes.csv").exists() and not (d / "study.json").exists()
+    if not (d / "study.json").exists() and not is_run:
+        raise BocurriculumError(f"{str(d)!r} is neither a study directory (no study.json) nor "
+                                "a training run (no episodes.csv)")
+    check_writable_dir(d, "run directory" if is_run else "study directory")
+    paths = build_run_figures(d) if is_run else build_report(d)
     for name, path in paths.items():
         print(f"{name}: {path}")
     return 0
@@ -332,11 +334,15 @@ def build_parser() -> argparse.ArgumentParser:
     _executor_args(p)
     p.set_defaults(func=cmd_search)
 
-    p = sub.add_parser("report", help="rebuild report.md/html and figures from a study dir",
+    p = sub.add_parser("report", help="rebuild report.md/html and figures from a study dir "
+                                      "(or plot a training run's curves)",
                        description="Rebuild report.md, report.html and figures/ of a study "
                                    "directory from what it holds (no training, no evaluation); "
-                                   "missing pieces are listed in the report.")
-    p.add_argument("dir", metavar="DIR", help="a study directory written by `bocurriculum run`")
+                                   "missing pieces are listed in the report. Given a training "
+                                   "run's directory instead, write its training and validation "
+                                   "curves to DIR/figures/.")
+    p.add_argument("dir", metavar="DIR", help="a study directory written by `bocurriculum run`, "
+                                              "or a run directory of `bocurriculum train`")
     p.set_defaults(func=cmd_report)
 
     p = sub.add_parser("presets", help="list or show the shipped presets",

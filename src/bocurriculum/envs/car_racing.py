@@ -302,10 +302,11 @@ class CarRacingObstacles(gym.Env):
         # contact.fixtureA.body.userData, contact.fixtureB.body.userData
         u1 = _user_data(_fixture_body(_fixture_a(contact)))
         u2 = _user_data(_fixture_body(_fixture_b(contact)))
-        kind1 = getattr(u1, "kind", None)
-        if kind1 is not None:
+        # Our tiles and obstacles keep "kind" in their __dict__ (StaticQuads); a dict lookup
+        # is cheaper than getattr's failed lookup on the car's bodies (~1.4 contacts per step)
+        if u1 is not None and "kind" in u1.__dict__:
             tile, obj = u1, u2
-        elif getattr(u2, "kind", None) is not None:
+        elif u2 is not None and "kind" in u2.__dict__:
             tile, obj = u2, u1
         else:
             return

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import base64
 import html
+import json
 import os
 import re
 from collections.abc import Callable, Sequence
@@ -21,7 +22,7 @@ from bocurriculum.errors import BocurriculumError
 from bocurriculum.evaluation.sets import EVAL_SETS
 from bocurriculum.report import figures, runstats, stats, tables
 from bocurriculum.report.labels import SCHEME_LABELS, SCHEME_ORDER, set_roles
-from bocurriculum.report.study import Study, load_study, posterior_pairs
+from bocurriculum.report.study import Study, load_run, load_study, posterior_pairs
 
 TRACK_SEEDS = (1, 2, 3)
 """Track seeds of Figure 1 (not training, validation or test seeds)."""
@@ -267,6 +268,37 @@ def _run_level_blocks(study: Study, n_boot: int, seed: int,
                                                       xlabel="training episode",
                                                       ylabel="validation return"))
     return blocks
+
+
+def build_run_figures(run_dir: str | Path) -> dict[str, Path]:
+    """The training curves of one training run (``bocurriculum train --out DIR``): its
+    return per episode and its validations, as ``DIR/figures/training.png`` and
+    ``validation.png`` (each written when the run has the data).
+
+    Raises:
+        FileNotFoundError: if ``run_dir`` does not exist.
+        BocurriculumError: if it holds neither training episodes nor validations.
+    """
+    run = load_run(run_dir)
+    config = {}
+    try:
+        config = json.loads((run.path / "config.json").read_text())
+    except (OSError, ValueError):
+        pass
+    scheme = str(config.get("scheme") or "default")
+    fig_dir = run.path / "figures"
+    written: dict[str, Path] = {}
+    for name, plot in (("training", figures.plot_training_rewards),
+                       ("validation", figures.plot_validation)):
+        try:
+            written[f"figures/{name}.png"] = plot({scheme: run}, fig_dir / f"{name}.png")
+        except ValueError:  # no episodes (or no validations) yet
+            continue
+    if not written:
+        raise BocurriculumError(f"{run.path} holds no training episodes and no validations "
+                                "(episodes.csv, evaluations.csv); pass a run directory "
+                                "written by `bocurriculum train --out DIR`")
+    return written
 
 
 def build_report(study_dir: str | Path, *, n_boot: int = 10_000, seed: int = 0,

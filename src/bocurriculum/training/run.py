@@ -199,7 +199,11 @@ def make_env(config: StudyConfig, schedule: CurriculumSchedule,
     Syllabus samplings by ``syllabus``, the run's Syllabus curriculum, which then picks every
     episode's stage: bocurriculum.training.syllabus)."""
     params = schedule.curriculum.params_at(0)
-    env = gym.make(ENV_ID, **config.env.kwargs(), **params)
+    # The env itself, without the passive checker and order enforcer gym.make puts around
+    # it (the registration adds no time limit): the env checks its own actions and
+    # refuses a step before reset, and the two layers cost ~1% of training.
+    env = gym.make(ENV_ID, disable_env_checker=True, **config.env.kwargs(),
+                   **params).unwrapped
     if syllabus is not None:
         return syllabus.wrap(env)
     if is_syllabus(schedule.curriculum.sampling):
