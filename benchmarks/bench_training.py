@@ -224,7 +224,7 @@ def _cnn_worker(args) -> float:
 def section_cnn(args) -> None:
     print(f"\n2. CNN PPO on pixels (n_steps 512, batch 128, 4 epochs), {args.cnn_timesteps} "
           "timesteps after a warm-up, wall time")
-    print(f"{'option':72s} {'timesteps/s':>12s} {'x first':>8s}")
+    print(f"{'option':78s} {'timesteps/s':>12s} {'x first':>8s}")
     ctx = mp.get_context("spawn")
     rows = []
     for recipe, label in (("nature96", "NatureCNN, 96x96x3, frame skip 1"),
@@ -236,7 +236,7 @@ def section_cnn(args) -> None:
                 name = f"{label}, {threads} thread(s)" + (", channels-last" if cl else "")
                 rows.append((name, rate))
     for name, rate in rows:
-        print(f"{name:72s} {rate:12,.0f} {rate / rows[0][1]:8.2f}")
+        print(f"{name:78s} {rate:12,.0f} {rate / rows[0][1]:8.2f}")
     with ctx.Pool(1) as pool:
         rates = pool.apply(_preset_rates, ("pixels",))
     print(f"the pixels preset's own training (96x96x3, action repeat 4, 4 envs, n_steps 256, "
