@@ -129,6 +129,15 @@ def physics_steps_per_second(env, actions: np.ndarray, frame_skip: int) -> float
     return (done + info.get("steps", 0)) / dt
 
 
+def reset_seconds(env, seeds: range) -> float:
+    """CPU seconds per ``reset`` onto a new track (the track, its bodies, the sensors or the
+    renderer's scene, and CarRacing's first physics step)."""
+    t0 = time.process_time()
+    for seed in seeds:
+        env.reset(seed=seed)
+    return (time.process_time() - t0) / len(seeds)
+
+
 def pixel_difference(seeds: int, steps: int) -> dict[str, float]:
     diffs, per_channel = [], []
     for seed in range(seeds):
@@ -158,6 +167,7 @@ def main() -> None:
     ap.add_argument("--stock-steps", type=int, default=200,
                     help="physics steps per round of stock CarRacing-v3 (slow)")
     ap.add_argument("--seeds", type=int, default=3, help="tracks for the pixel difference")
+    ap.add_argument("--resets", type=int, default=10, help="resets per round and variant")
     ap.add_argument("--before", action="store_true",
                     help="also time the state env as it was before issue 10")
     args = ap.parse_args()
@@ -172,12 +182,17 @@ def main() -> None:
     table = variants(args.before)
     envs = {name: (make(), fs) for name, (make, fs) in table.items()}
     rates: dict[str, list[float]] = {name: [] for name in table}
-    for _ in range(args.rounds):
+    reset_names = [n for n in table if not n.startswith("CarRacing-v3 (stock")]
+    resets: dict[str, list[float]] = {name: [] for name in reset_names}
+    for r in range(args.rounds):
         for name, (env, fs) in envs.items():
             acts = drives[fs]
             if name.startswith("CarRacing"):
                 acts = acts[: args.stock_steps]
             rates[name].append(physics_steps_per_second(env, acts, fs))
+        seeds = range(100 + r * args.resets, 100 + (r + 1) * args.resets)  # new tracks
+        for name in reset_names:
+            resets[name].append(reset_seconds(envs[name][0], seeds))
     floor_name = "floor (CarRacing-v3, drawing off)"
     med = {name: float(np.median(r)) for name, r in rates.items()}
     # ratios per round (each variant against the floor of the same round), then the median
@@ -193,6 +208,12 @@ def main() -> None:
         q = ratio[name]
         print(f"{name:36s} {med[name]:16,.0f} {np.median(q):8.2f} "
               f"{med[name] / stock:8.1f}   {q.min():.2f}-{q.max():.2f}")
+    floor_reset = np.array(resets[floor_name])
+    print(f"reset onto a new track ({args.resets} seeds per round; ms of CPU, median; x floor: "
+          "the floor's time over ours, per round):")
+    for name in reset_names:
+        q = floor_reset / np.array(resets[name])
+        print(f"  {name:34s} {np.median(resets[name]) * 1e3:6.2f} ms {np.median(q):6.2f}x")
     pd = pixel_difference(args.seeds, 400)
     print(f"pixel difference vs CarRacing-v3 (p=0, {pd['frames']} frames, {args.seeds} tracks): "
           f"mean {pd['mean']:.2f} / 255 (R {pd['r']:.2f}, G {pd['g']:.2f}, B {pd['b']:.2f}), "
