@@ -8,9 +8,10 @@ Sections (each measured on one core unless it says otherwise, torch with one thr
    inside the envs: (a) a whole training run as ``bocurriculum train --preset quick`` runs it
    (``train()``: rollouts, updates, episode logs, validation every 40 episodes, checkpoints;
    ``--run-episodes`` long, 200 by default), (b) PPO's ``learn`` loop alone (state
-   observations, 4 envs in one process, MLP 64x64). The reference is checked out with ``git archive`` and run as a subprocess with
-   its own ``src`` on ``PYTHONPATH``; rounds alternate between the two, and the ratio is the
-   median of the per-round ratios (machine noise hits both alike).
+   observations, 4 envs in one process, MLP 64x64). The reference is checked out with
+   ``git archive`` and run as a subprocess with its own ``src`` on ``PYTHONPATH``; rounds
+   alternate between the two, and the ratio is the median of the per-round ratios (machine
+   noise hits both alike).
 2. **CNN options** (pixels): SB3's NatureCNN on our 96x96x3 frames (the paper's observation),
    rl-zoo's CarRacing recipe (64x64 grayscale, frame stack 2, frame skip 2), each with torch
    threads 1 and 2 and in channels-last memory format; then the ``pixels`` preset's own

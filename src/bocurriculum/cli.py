@@ -23,8 +23,9 @@ def _common(p: argparse.ArgumentParser, out_required: bool = False) -> None:
     p.add_argument("--preset", default="quick", choices=list(PRESETS),
                    help="configuration preset: smoke (seconds, for tests), quick (2-core laptop, "
                         "about an hour for the whole study), benchmark (every scheme at the quick "
-                        "budget), pixels (the paper's pixel observation, the whole study overnight on "
-                        "2 cores), paper (full size, GPUs or a cluster); default: quick")
+                        "budget), pixels (the paper's pixel observation, the whole study "
+                        "overnight on 2 cores), paper (full size, GPUs or a cluster); default: "
+                        "quick")
     p.add_argument("--config", metavar="FILE", help="TOML file overriding any preset field, e.g. "
                    "'[train]\\nepisodes = 400' (see `bocurriculum presets show quick`)")
     p.add_argument("--out", metavar="DIR", required=out_required,

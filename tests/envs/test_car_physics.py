@@ -172,3 +172,17 @@ def test_static_quads_build_the_bodies_carracing_builds():
         assert (body.kind, body.idx) == ("road", k)
         f, g = body.fixtures[0], ref.fixtures[0]
         assert (f.friction, f.restitution, f.density) == (g.friction, g.restitution, g.density)
+
+
+def test_static_quads_refuse_polygons_box2d_cannot_hold():
+    import Box2D
+    from Box2D.b2 import fixtureDef, polygonShape
+
+    from bocurriculum.envs.car_physics import StaticQuads
+
+    quads = StaticQuads(Box2D.b2World((0, 0)),
+                        fixtureDef(shape=polygonShape(vertices=[(0, 0), (1, 0), (1, 1)])))
+    with pytest.raises(ValueError, match="needs 3 to 16 vertices; got 2"):
+        quads([(0, 0), (1, 0)], True)
+    with pytest.raises(ValueError, match="got 17"):
+        quads([(math.cos(k), math.sin(k)) for k in range(17)], True)

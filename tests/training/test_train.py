@@ -204,3 +204,32 @@ def test_the_lockstep_vec_env_trains_exactly_as_sb3_s_dummy_vec_env(tmp_path, mo
     assert a.evaluations == b.evaluations
     pa, pb = _params(tmp_path / "lockstep" / "model_final.zip"), _params(tmp_path / "dummy" / "model_final.zip")
     assert all(np.array_equal(pa[k], pb[k]) for k in pa)
+
+
+def test_non_finite_policy_weights_stop_the_run_before_any_checkpoint(tmp_path):
+    """torch.distributions' own checks are off during training (unchecked_distributions), so
+    the run's callback checks the weights before each rollout, before it may checkpoint."""
+    import types
+
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    from bocurriculum.curriculum import CurriculumSchedule
+    from bocurriculum.study.schemes import default_curriculum
+    from bocurriculum.training.run import _callback_class, make_env
+    from bocurriculum.training.vec_env import LockstepVecEnv
+
+    cfg = load_config("smoke")
+    venv = VecMonitor(LockstepVecEnv(
+        [lambda: make_env(cfg, CurriculumSchedule(default_curriculum(cfg)))]))
+    model = PPO("MlpPolicy", venv, n_steps=8, batch_size=8, policy_kwargs={"net_arch": [4]},
+                device="cpu")
+    callback = _callback_class()(types.SimpleNamespace(dir=tmp_path))  # the run it reports
+    callback.init_callback(model)
+    callback.on_rollout_start()  # finite weights: nothing happens
+    with torch.no_grad():
+        next(model.policy.parameters()).view(-1)[0] = float("nan")
+    with pytest.raises(FloatingPointError, match="no longer finite"):
+        callback.on_rollout_start()
+    venv.close()

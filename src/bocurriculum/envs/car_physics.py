@@ -59,6 +59,7 @@ _set_sensor = _b2.b2Fixture___SetSensor  # fixture.sensor = flag
 _set_vertex = _b2.b2PolygonShape_set_vertex  # shape.set_vertex(i, x, y)
 _set_vertex_count = _b2.b2PolygonShape_vertexCount_set  # shape.vertexCount = n
 _polygon_update = _b2.b2PolygonShape___set_vertices_internal  # centroid and normals
+_MAX_POLYGON_VERTICES = _b2.b2_maxPolygonVertices
 
 
 class StaticQuads:
@@ -81,6 +82,9 @@ class StaticQuads:
         self.body_def = bodyDef(type=staticBody)
 
     def __call__(self, vertices, sensor: bool, **attributes):
+        if not 3 <= len(vertices) <= _MAX_POLYGON_VERTICES:  # pybox2d's setter checks this
+            raise ValueError(f"a static polygon needs 3 to {_MAX_POLYGON_VERTICES} vertices; "
+                             f"got {len(vertices)}")
         shape = self.shape
         for i, (x, y) in enumerate(vertices):
             _set_vertex(shape, i, x, y)

@@ -303,7 +303,8 @@ class CarRacingObstacles(gym.Env):
         u1 = _user_data(_fixture_body(_fixture_a(contact)))
         u2 = _user_data(_fixture_body(_fixture_b(contact)))
         # Our tiles and obstacles keep "kind" in their __dict__ (StaticQuads); a dict lookup
-        # is cheaper than getattr's failed lookup on the car's bodies (~1.4 contacts per step)
+        # is cheaper than getattr's failed lookup on the car's bodies (~1.4 contacts per step).
+        # Every body of this world has a pybox2d body (or None) as its userData.
         if u1 is not None and "kind" in u1.__dict__:
             tile, obj = u1, u2
         elif u2 is not None and "kind" in u2.__dict__:

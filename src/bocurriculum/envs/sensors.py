@@ -106,11 +106,11 @@ class TrackSensors:
         # k < width: rows of a sliding window over the edge coordinates padded around the
         # loop (start: rows 0..n-1, end: rows 1..n). Columns: the left edges, then the right.
         width = WINDOW_BEHIND + WINDOW_AHEAD + 1
-        pad = np.arange(-WINDOW_BEHIND - 1, n + WINDOW_AHEAD) % n  # n + width indices
+        around = np.arange(-WINDOW_BEHIND - 1, n + WINDOW_AHEAD) % n  # n + width indices
 
         def window(left, right, first):
-            return np.concatenate([sliding_window_view(left[pad], width)[first : first + n],
-                                   sliding_window_view(right[pad], width)[first : first + n]],
+            return np.concatenate([sliding_window_view(left[around], width)[first : first + n],
+                                   sliding_window_view(right[around], width)[first : first + n]],
                                   axis=1)
 
         lx, ly = self.left[:, 0], self.left[:, 1]

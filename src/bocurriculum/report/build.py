@@ -12,6 +12,7 @@ import html
 import json
 import os
 import re
+import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -163,9 +164,11 @@ def _summary_blocks(study: Study) -> list[Block]:
     if study.runs:
         blocks.append(tables.runs_table(study.runs))
     if study.timings:
-        blocks += [_Para("Wall-clock time per step (training slots busy: the workers' time on "
-                         "the step's training runs over search.parallel x its wall time):"),
-                   tables.timings_table(study.timings, study.busy)]
+        text = "Wall-clock time per step"
+        if study.busy:
+            text += (" (training slots busy: the time the step's training runs were in flight "
+                     "over search.parallel x its wall time)")
+        blocks += [_Para(text + ":"), tables.timings_table(study.timings, study.busy)]
     return blocks
 
 
@@ -279,21 +282,24 @@ def build_run_figures(run_dir: str | Path) -> dict[str, Path]:
         FileNotFoundError: if ``run_dir`` does not exist.
         BocurriculumError: if it holds neither training episodes nor validations.
     """
-    run = load_run(run_dir)
+    notes: list[str] = []
+    run = load_run(run_dir, notes)
+    for note in notes:  # damaged or cut-off files: said, and plotted as far as they go
+        print(f"note: {note}", file=sys.stderr)
     config = {}
     try:
         config = json.loads((run.path / "config.json").read_text())
     except (OSError, ValueError):
         pass
-    scheme = str(config.get("scheme") or "default")
+    scheme = str(config.get("scheme") or "default") if isinstance(config, dict) else "default"
     fig_dir = run.path / "figures"
     written: dict[str, Path] = {}
-    for name, plot in (("training", figures.plot_training_rewards),
-                       ("validation", figures.plot_validation)):
-        try:
+    for name, column, data, plot in (
+        ("training", "return", run.episodes, figures.plot_training_rewards),
+        ("validation", "return_mean", run.evaluations, figures.plot_validation),
+    ):
+        if len(data.get(column, ())) > 0:  # no episodes (or no validations) yet: no figure
             written[f"figures/{name}.png"] = plot({scheme: run}, fig_dir / f"{name}.png")
-        except ValueError:  # no episodes (or no validations) yet
-            continue
     if not written:
         raise BocurriculumError(f"{run.path} holds no training episodes and no validations "
                                 "(episodes.csv, evaluations.csv); pass a run directory "

@@ -102,9 +102,10 @@ class Study:
         video: path of the BO agent's video, or None.
         notes: what was missing or could not be read.
         random_best: the random-search baseline's pick, or None.
-        busy: ``{step: (busy, slots)}`` from ``study.json``: seconds the workers spent on
-            the step's training runs, and the slot-seconds it had (``search.parallel`` x its
-            wall time, over every session); steps without them are absent.
+        busy: ``{step: (busy, slots)}`` from ``study.json``: seconds the step's training
+            runs were in flight, and the slot-seconds it had (``search.parallel`` x its wall
+            time), over the sessions that recorded them (studies begun before this was
+            recorded count only the later sessions); steps without them are absent.
     """
 
     root: Path
@@ -122,8 +123,8 @@ class Study:
     video: Path | None
     notes: tuple[str, ...] = field(default_factory=tuple)
     random_best: Mapping[str, Any] | None = None
-    busy: Mapping[str, tuple[float, float]] = field(default_factory=dict)
     """``search/random_best.json`` (the random-search baseline's pick), or None."""
+    busy: Mapping[str, tuple[float, float]] = field(default_factory=dict)
 
     def section(self, name: str) -> Mapping[str, Any]:
         """One section of the stored configuration (``train``, ``search``, ...), or ``{}``."""

@@ -331,12 +331,12 @@ def _hms(seconds: float) -> str:
 def timings_table(timings: Mapping[str, float],
                   busy: Mapping[str, tuple[float, float]] | None = None) -> Table:
     """Wall-clock time per pipeline step, plus the total; with ``busy`` (``{step: (seconds
-    the workers spent on its training runs, the slot-seconds it had)}``), how full its
-    training slots were."""
+    its training runs were in flight, the slot-seconds it had)}``), how full its training
+    slots were (not clipped: above 100% would show an overcount)."""
     busy = dict(busy or {})
 
     def full(used: float, slots: float) -> str:
-        return f"{min(used / slots, 1.0):.0%}" if slots > 0 else ""
+        return f"{used / slots:.0%}" if slots > 0 else ""
 
     rows = []
     for step, sec in timings.items():

@@ -140,9 +140,12 @@ class Study:
                         {"config": config, "setting": self.cfg.setting, "timings": {}})
 
     def _timing(self, step: str, seconds: float, busy: float | None = None) -> None:
-        """Add ``seconds`` of wall-clock time to ``step``, and ``busy`` seconds that workers
-        spent on its runs out of ``search.parallel`` x ``seconds`` slot-seconds (so the report
-        can say how full the training slots were)."""
+        """Add ``seconds`` of wall-clock time to ``step``, and ``busy`` seconds its training
+        runs were in flight out of ``search.parallel`` x ``seconds`` slot-seconds, so that the
+        report can say how full the training slots were. ``busy`` is the workers' own time
+        for the final-comparison runs and the journal's submit-to-result time (start-up
+        included) for search runs; a failed attempt's time and a step that fails are not
+        counted."""
         meta = self._meta()
         meta["timings"][step] = round(seconds + meta["timings"].get(step, 0.0), 1)
         if busy is not None:

@@ -31,8 +31,10 @@ def unchecked_distributions():
     SB3 builds a ``Normal`` for every rollout step and every policy call; by default torch
     checks its mean and scale (and each ``log_prob`` sample) against their constraints, which
     costs more than the ``Normal`` itself (about 45 of 85 us for a sample and its log-prob
-    here). The checks only raise on NaN or non-positive scales; no value changes, so training
-    and evaluation stay bit-identical. The previous default is restored on exit.
+    here). The checks only raise on NaN or non-positive scales; no finite value changes, so
+    training and evaluation stay bit-identical. NaN weights are then no longer caught by
+    torch: ``train`` checks the policy's weights before each rollout instead. The previous
+    default is restored on exit. It sets a class attribute, so it is not thread-safe.
     """
     from torch.distributions import Distribution
 

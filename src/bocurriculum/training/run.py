@@ -201,7 +201,8 @@ def make_env(config: StudyConfig, schedule: CurriculumSchedule,
     params = schedule.curriculum.params_at(0)
     # The env itself, without the passive checker and order enforcer gym.make puts around
     # it (the registration adds no time limit): the env checks its own actions and
-    # refuses a step before reset, and the two layers cost ~1% of training.
+    # refuses a step before reset, and the two layers cost ~1% of training
+    # (disable_env_checker also skips the checker's one-time checks at creation).
     env = gym.make(ENV_ID, disable_env_checker=True, **config.env.kwargs(),
                    **params).unwrapped
     if syllabus is not None:
@@ -224,7 +225,15 @@ def _callback_class():
             self._checkpoint_due = False
 
         def _on_rollout_start(self) -> None:
-            # Between rollouts the model and optimiser are consistent: checkpoint here.
+            # Between rollouts the model and optimiser are consistent: checkpoint here. Without
+            # torch.distributions' checks (unchecked_distributions) a diverged update no longer
+            # fails at the next Normal: refuse non-finite weights here, before any checkpoint.
+            policy = self.model.policy
+            if not all(bool(p.isfinite().all()) for p in policy.parameters()):
+                raise FloatingPointError(
+                    f"{self.run.dir}: PPO's policy weights are no longer finite (NaN or inf) "
+                    "after an update; lower ppo.learning_rate or ppo.max_grad_norm and retrain "
+                    "(the last checkpoint, if any, is from before)")
             if self._checkpoint_due:
                 self.run.checkpoint(self.model, self.model.get_env())
                 self._checkpoint_due = False

@@ -1,12 +1,14 @@
-"""The vector env of a training run: SB3's ``DummyVecEnv`` without its per-step deep copies.
+"""The vector env of a training run: SB3's ``DummyVecEnv`` without its per-step deep
+copies.
 
 ``DummyVecEnv.step_wait`` deep-copies the list of info dicts on every step, so that an env that
 later mutates a dict it returned cannot change what the learner saw. Our envs return a fresh
 dict (and a fresh observation array) on every step and never touch it again, so a shallow copy
 of each dict gives the learner the same values; the deep copy cost about 5% of a quick-preset
 training run (``benchmarks/bench_training.py``). It also deep-copies its observation buffer (a
-dict of arrays) for every step and reset; a copy of each array is the same. Everything else, including the order of steps,
-resets and the final-observation bookkeeping, is ``DummyVecEnv``'s.
+dict of arrays) for every step and reset; a copy of each array is the same. Everything else,
+including the order of steps, resets and the final-observation bookkeeping, is
+``DummyVecEnv``'s.
 """
 
 from __future__ import annotations
