@@ -246,8 +246,8 @@ def cmd_report(args) -> int:
     from bocurriculum.report.build import build_report, build_run_figures
 
     d = Path(args.dir)
-    is_run = (d / "episodes.csv").exists() and not (d / "study.json").exists()
-    if not (d / "study.json").exists() and not is_run:
+    is_run = not (d / "study.json").exists() and (d / "episodes.csv").exists()
+    if not is_run and not (d / "study.json").exists():
         raise BocurriculumError(f"{str(d)!r} is neither a study directory (no study.json) nor "
                                 "a training run (no episodes.csv)")
     check_writable_dir(d, "run directory" if is_run else "study directory")

@@ -78,7 +78,7 @@ class Track:
         """The kerb quad of tile ``i`` (only meaningful where ``border[i]``)."""
         _, beta1, x1, y1 = (float(v) for v in self.points[i])
         _, beta2, x2, y2 = (float(v) for v in self.points[i - 1])
-        side = float(np.sign(beta2 - beta1))
+        side = _sign(beta2 - beta1)
         c1, s1, c2, s2 = math.cos(beta1), math.sin(beta1), math.cos(beta2), math.sin(beta2)
         return [
             (x1 + side * TRACK_WIDTH * c1, y1 + side * TRACK_WIDTH * s1),

@@ -9,7 +9,8 @@ missing.
 Task space: the curriculum's stages, ``DiscreteTaskSpace(len(stages))``; task ``i`` resets the
 env with ``options = curriculum.stages[i].params``.
 
-Env stack (one per vector env, all in one process under ``LockstepVecEnv``, SB3's ``DummyVecEnv``)::
+Env stack (one per vector env, all in one process under ``LockstepVecEnv``, a lean
+``DummyVecEnv``)::
 
     CarRacingObstacles
     -> StageTaskWrapper       a Syllabus ``TaskWrapper``: task -> reset options; sets
