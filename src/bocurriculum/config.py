@@ -226,7 +226,9 @@ class EvalConfig:
 
     test_episodes: int = 500
     bucket_episodes: int = 100
-    workers: int = 2
+    workers: int = 1
+    """Processes each agent's test spreads its episodes over, inside its executor slot (the
+    study tests ``search.parallel`` agents at once, beside its last training runs)."""
     batch_size: int = 16
     policy_mode: str = "mean"
     """``mean`` (expected clipped action: acts as the agent was trained), ``mode`` (SB3's

@@ -1,5 +1,7 @@
 """The plan and the measured estimate that `bocurriculum run` (and --dry-run) prints."""
 
+import pytest
+
 from bocurriculum.config import load_config
 from bocurriculum.study.estimate import describe_plan, estimate_seconds, plan_counts
 
@@ -25,6 +27,14 @@ def test_steps_without_runs_cost_nothing_and_the_others_scale_with_their_runs():
     # 2 runs at once: 10 baseline runs take 5 run times, the 5 BO runs 3
     assert est["baselines"] == 5 * est["training_run"]
     assert est["bo_runs"] == 3 * est["training_run"]
+    # the tests fill the slot the odd fifth BO run leaves: evaluation adds only the rest
+    tests = n["test_episodes"] * cfg.env.max_steps / cfg.env.frame_skip * RATES["env_s_per_step"]
+    assert tests / 2 < est["training_run"] / 2 and est["evaluation"] == 0  # all fits beside
+    slow = estimate_seconds(cfg, {**RATES, "env_s_per_step": 1e-2})  # 100x slower tests
+    tests = 100 * tests
+    rest = 5 * slow["training_run"] / 2 + tests / 2 - slow["bo_runs"]
+    assert 0 < slow["evaluation"] == pytest.approx(rest)
+    assert slow["evaluation"] < tests / 2
     doubled = estimate_seconds(cfg, {k: 2 * v for k, v in RATES.items()})
     assert doubled["training_run"] == 2 * est["training_run"]
 

@@ -127,8 +127,10 @@ def test_every_scheme_and_final_seed_has_a_finished_run(study_dir):
 def test_study_json_and_the_report_say_how_full_the_training_slots_were(study_dir):
     out, _ = study_dir
     meta = json.loads((out / "study.json").read_text())
-    steps = {"baselines", "search", "confirmation", "random search", "bo runs", "random runs"}
-    assert steps <= set(meta["busy"]) <= set(meta["timings"])
+    # the searched schemes' runs and every agent's test: one batch on the training slots
+    steps = {"baselines", "search", "confirmation", "random search",
+             "bo and random runs and evaluation"}
+    assert steps == set(meta["busy"]) == set(meta["timings"])
     for step, (used, slots) in meta["busy"].items():
         # the workers' time on the step's runs, within its slot-seconds (rounding aside)
         assert 0 < used <= slots + 0.2, step
@@ -324,8 +326,8 @@ def test_rerun_of_a_finished_study_retrains_and_reevaluates_nothing(study_dir, c
         mp.setattr("bocurriculum.study.pipeline.CurriculumTrial", RecordingTrial)
         run_study(CFG, out, progress=True)
     said = capsys.readouterr().out
-    # baselines, search, random search, bo runs, random runs, evaluation
-    assert said.count("done before, reused") == 6
+    # baselines, search, random search, bo and random runs and evaluation
+    assert said.count("done before, reused") == 4
     assert _stamps(out) == stamps  # no run, trial, model, CSV or search result rewritten
     assert _runs(out) == runs  # no attempt started
 

@@ -393,6 +393,7 @@ class FrameRenderer:
         self._hull_color_src = None
         self._hull_color = (204, 0, 0)
         self._sprites: dict = {}
+        self._centre_offsets: dict = {}  # canvas rows -> offset of their centre (_visible)
         self._sprite = None
         self._steady_zoom = self.zoom * self.scale
         self.set_scene(np.zeros((0, 4, 2)), np.zeros((0, 3), dtype=np.uint8))
@@ -506,8 +507,11 @@ class FrameRenderer:
     def _visible(self, centres: np.ndarray, lim: np.ndarray, M: np.ndarray, rows: int):
         """Sorted indices of the polygons whose centre ``(K, 1, 2)`` lies within ``lim``
         ``(K, 1, 2)`` of the centre of the canvas' first ``rows`` rows."""
-        Mc = M - np.array([[0.0, 0.0, 0.5 * self._cw - 0.5], [0.0, 0.0, 0.5 * rows - 0.5]])
-        c = cv2.transform(centres, Mc)
+        off = self._centre_offsets.get(rows)
+        if off is None:
+            off = self._centre_offsets[rows] = np.array(
+                [[0.0, 0.0, 0.5 * self._cw - 0.5], [0.0, 0.0, 0.5 * rows - 0.5]])
+        c = cv2.transform(centres, M - off)
         np.abs(c, out=c)
         inside = c <= lim  # (K, 1, 2) bool; both coordinates inside <=> the uint16 is 0x0101
         return np.flatnonzero(inside.view(np.uint16).ravel() == 0x0101)
@@ -760,8 +764,13 @@ class FrameRenderer:
             self._hull_color = _as_color(np.asarray(hc, float) * 255)
             self._hull_color_src = hc
         if geo["hull_fixtures"] is not None and z == self._steady_zoom:
-            # stock hull, zoom settled: drawn after the downscale from an exact sprite
-            self._sprite = self._hull_sprite(geo["hull_fixtures"], z)
+            # stock hull, zoom settled: drawn after the downscale from an exact sprite (the
+            # same one every frame while the hull keeps its colour)
+            cached = geo.get("sprite")
+            if cached is None or cached[0] != self._hull_color:
+                cached = geo["sprite"] = (
+                    self._hull_color, self._hull_sprite(geo["hull_fixtures"], z))
+            self._sprite = cached[1]
             return
         # the view is centred on the hull and turns with it: for a given zoom the hull always
         # lands on the same canvas pixels, so transform it once

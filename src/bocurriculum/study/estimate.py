@@ -119,15 +119,20 @@ def estimate_seconds(cfg: StudyConfig, rates: dict[str, float]) -> dict[str, flo
     n = plan_counts(cfg)
     # The search waits for earlier trials (batch): about batch * seeds runs can be in flight.
     search_par = max(1, min(par, cfg.search.batch * cfg.search.seeds))
-    evaluation = n["test_episodes"] * ep_steps * eval_step / max(1, min(cfg.eval.workers, cores))
+    # The searched schemes' runs and the tests share the slots (Study.final): the tests fill
+    # the slots the last runs leave, so evaluation adds only what does not fit beside them.
+    bo_runs = run * np.ceil(n["bo_runs"] / par)
+    test_par = max(1, min(par * cfg.eval.workers, cores))
+    tests = n["test_episodes"] * ep_steps * eval_step
+    final = max(bo_runs, (n["bo_runs"] * run) / par + tests / test_par)
     return {
         "training_run": run,
         "baselines": run * np.ceil(n["baseline_runs"] / par),
         "search": run * np.ceil(n["search_runs"] / search_par),
         "random_search": run * np.ceil(n["random_runs"] / par),
         "confirmation": run * np.ceil(n["confirm_runs"] / par),
-        "bo_runs": run * np.ceil(n["bo_runs"] / par),
-        "evaluation": evaluation,
+        "bo_runs": bo_runs,
+        "evaluation": final - bo_runs,
     }
 
 
@@ -191,7 +196,8 @@ def describe_plan(cfg: StudyConfig, out: Path, measure: bool = True) -> str:
         total = sum(v for k, v in est.items() if k != "training_run")
         steps = [("baselines", "baselines"), ("search", "search"),
                  ("random_search", "random search"), ("confirmation", "confirmation"),
-                 ("bo_runs", "searched schemes' runs"), ("evaluation", "evaluation")]
+                 ("bo_runs", "searched schemes' runs"),
+                 ("evaluation", "evaluation (beyond what fits beside them)")]
         parts = ", ".join(f"{label} {_fmt(est[key])}" for key, label in steps if est[key] > 0)
         lines.append(
             f"  measured {1 / rates['train_s_per_step']:,.0f} training timesteps/s; estimate: "

@@ -3,9 +3,10 @@
 ``run_study`` trains PPO-Default and the manual curriculum with ``eval.seeds`` fresh training
 seeds each, runs the BO curriculum search (replicated trials), retrains its top candidates
 with fresh seeds to confirm the pick, trains the confirmed BO curriculum with the same fresh
-seeds as the baselines, tests every (scheme, seed) agent on the same test episodes, and writes
-the report with run-level statistics. Each step leaves its results in the study directory and
-is skipped when they are there, so rerunning the same command continues where it stopped::
+seeds as the baselines while it tests every (scheme, seed) agent on the same test episodes
+(one batch of units on the executor's slots), and writes the report with run-level
+statistics. Each step leaves its results in the study directory and is skipped when they
+are there, so rerunning the same command continues where it stopped::
 
     STUDY/study.json                 the configuration (a different one is refused), timings
     STUDY/runs/{scheme}/seed_SS/     final-comparison training runs (default, manual, bo)
@@ -75,6 +76,32 @@ def _train_scheme(config: dict, scheme: str, seed: int, run_dir: str,
     # busy_seconds: this call's time in the worker (wall_seconds adds earlier sessions')
     return {"run_dir": res.run_dir, "wall_seconds": res.wall_seconds, "files": files,
             "busy_seconds": time.perf_counter() - t0}
+
+
+def _evaluate_agent(config: dict, model_name: str, model: bytes,
+                    jobs: list[tuple[str, str, int, str]]) -> dict:
+    """Worker entry point: one agent's test episodes, ``jobs`` = ``(label, set name,
+    episodes, policy mode)``, with ``eval.workers`` processes. The model comes as bytes
+    (the worker may share no filesystem with the driver); the results go back as
+    ``{label: [EpisodeResult, ...]}``."""
+    import tempfile
+
+    import torch
+
+    t0 = time.perf_counter()
+    torch.set_num_threads(1)  # as evaluation workers always ran
+    cfg = from_dict(config)
+    e = cfg.eval
+    out = {}
+    with tempfile.TemporaryDirectory(prefix="bocurriculum-eval-") as tmp:
+        path = Path(tmp) / model_name
+        path.write_bytes(model)
+        for label, set_name, n, mode in jobs:
+            specs = episode_specs(set_name, n, "test")
+            out[label] = evaluate(specs, ModelPolicy(path=str(path), mode=mode),
+                                  cfg.env.kwargs(), workers=e.workers,
+                                  batch_size=e.batch_size)
+    return {"results": out, "busy_seconds": time.perf_counter() - t0}
 
 
 def _count_rows(path: Path) -> int:
@@ -178,11 +205,12 @@ class Study:
         """The final-comparison training run of one scheme and seed."""
         return self.dir / "runs" / scheme / f"seed_{seed:02d}"
 
-    def _train_final(self, schemes: tuple[str, ...], point: list[int] | None = None,
-                     step: str = "baselines") -> None:
-        """Train ``schemes`` x the final seeds, as parallel units on the executor. Each run's
-        result files come back as bytes and are written here (identical ones are skipped),
-        so the runs need no filesystem shared with the workers."""
+    def _train_final(self, schemes: dict[str, list[int] | None], step: str) -> None:
+        """Train ``schemes`` (``{scheme: searched point or None}``) x the final seeds, as one
+        batch of parallel units on the executor, so that no slot idles while a run of any of
+        them waits. Each run's result files come back as bytes and are written here
+        (identical ones are skipped), so the runs need no filesystem shared with the
+        workers."""
         seeds = self.cfg.seed_plan().final
         todo = [(sc, sd) for sc in schemes for sd in seeds
                 if not (self.run_dir(sc, sd) / "summary.json").exists()]
@@ -202,7 +230,7 @@ class Study:
         with self._executor() as ex:
             for scheme, seed in todo:
                 ex.submit((scheme, seed), _train_scheme, self.cfg.to_dict(), scheme, seed,
-                          str(self.run_dir(scheme, seed)), point, str(self.dir))
+                          str(self.run_dir(scheme, seed)), schemes[scheme], str(self.dir))
             left = set(todo)
             while left:
                 for outcome in ex.wait(timeout=2.0):
@@ -221,16 +249,9 @@ class Study:
     def baselines(self) -> None:
         """Train every scheme that needs no search (PPO-Default, the manual curriculum, ...)
         with every final seed."""
-        fixed = tuple(n for n in self.cfg.study.schemes if not SCHEMES[n].searched)
+        fixed = {n: None for n in self.cfg.study.schemes if not SCHEMES[n].searched}
         if fixed:
-            self._train_final(fixed)
-
-    def final_bo(self) -> None:
-        """Train the curricula the searches chose (BO, random search) with every final seed."""
-        for scheme, name in (("bo", "best.json"), ("random", "random_best.json")):
-            if scheme in self.cfg.study.schemes:
-                best = json.loads((self.dir / "search" / name).read_text())
-                self._train_final((scheme,), list(best["point"]), step=f"{scheme} runs")
+            self._train_final(fixed, "baselines")
 
     def random_search(self) -> dict | None:
         """The random-search baseline, on the search's journal: the BO search's warm-up
@@ -428,39 +449,99 @@ class Study:
                     jobs.append((scheme, seed, b, f"bucket{i + 1}", e.bucket_episodes))
         return jobs
 
-    def evaluate(self) -> dict:
-        """Every (scheme, seed) agent on the same test episodes; per-episode CSVs and
-        ``summary.json`` (``{scheme: {seed: {label: summary}}}``)."""
+    def _chosen_points(self) -> dict[str, list[int]]:
+        """The curricula the searches chose: ``{"bo": point, "random": point}`` (the searched
+        schemes of the study)."""
+        chosen = {}
+        for scheme, name in (("bo", "best.json"), ("random", "random_best.json")):
+            if scheme in self.cfg.study.schemes:
+                best = json.loads((self.dir / "search" / name).read_text())
+                chosen[scheme] = list(best["point"])
+        return chosen
+
+    def final(self) -> dict:
+        """Train the curricula the searches chose (BO, random search) with every final seed,
+        and test every (scheme, seed) agent on the same test episodes, as one batch of units
+        on the executor: an agent's test starts as soon as its training is done and a slot
+        is free, so no slot idles while any of this work waits (e.g. during an odd last
+        training run). Per-episode CSVs and ``eval/summary.json`` (``{scheme: {seed: {label:
+        summary}}}``) are written after each agent. The step is "bo runs and evaluation"
+        (or "bo and random runs and evaluation"; "evaluation" without a searched scheme)."""
         from tqdm.auto import tqdm
 
+        from bocurriculum.search.loop import write_files
+
+        chosen = self._chosen_points()
+        step = f"{' and '.join(chosen)} runs and evaluation" if chosen else "evaluation"
+        seeds = self.cfg.seed_plan().final
+        train_todo = [(sc, sd) for sc in chosen for sd in seeds
+                      if not (self.run_dir(sc, sd) / "summary.json").exists()]
         edir = self.dir / "eval"
         edir.mkdir(exist_ok=True)
         summary_path = edir / "summary.json"
         summary = json.loads(summary_path.read_text()) if summary_path.exists() else {}
-        jobs = [j for j in self.evaluation_jobs()
-                if j[3] not in summary.get(j[0], {}).get(str(j[1]), {})]
-        if not jobs:
-            self.say("evaluation: done before, reused")
-            return summary
-        t0 = time.perf_counter()
-        bar = tqdm(total=sum(j[4] for j in jobs), desc="evaluate", unit="ep",
-                   disable=not self.progress, dynamic_ncols=True)
         e = self.cfg.eval
-        for scheme, seed, set_name, label, n in jobs:
-            bar.set_postfix_str(f"{scheme} seed {seed} {label}")
-            mode = "stochastic" if label == "hard_stochastic" else e.policy_mode
-            specs = episode_specs(set_name, n, "test")
-            results = evaluate(specs, ModelPolicy(path=self._model(scheme, seed), mode=mode),
-                               self.cfg.env.kwargs(), workers=e.workers, batch_size=e.batch_size,
-                               progress=bar.update)
-            out = edir / scheme / f"seed_{seed:02d}"
-            out.mkdir(parents=True, exist_ok=True)
-            write_csv(results, out / f"{label}.csv")
-            summary.setdefault(scheme, {}).setdefault(str(seed), {})[label] = {
-                "set": set_name, "mode": mode, **summarize(results)}
-            write_json_atomic(summary_path, summary)  # after each job: a kill loses one job at most
+        todo: dict[tuple[str, int], list[tuple[str, str, int, str]]] = {}
+        for scheme, seed, set_name, label, n in self.evaluation_jobs():
+            if label not in summary.get(scheme, {}).get(str(seed), {}):
+                mode = "stochastic" if label == "hard_stochastic" else e.policy_mode
+                todo.setdefault((scheme, seed), []).append((label, set_name, n, mode))
+        if not train_todo and not todo:
+            self.say(f"{step}: done before, reused")
+            return summary
+        eps = self.cfg.train.episodes
+        bar = tqdm(total=eps * len(train_todo) + sum(j[2] for v in todo.values() for j in v),
+                   desc=f"{step} ({len(train_todo)} runs, {len(todo)} agents)", unit="ep",
+                   disable=not self.progress, dynamic_ncols=True)
+        t0 = time.perf_counter()
+        busy = 0.0
+        config = self.cfg.to_dict()
+        tested = 0
+
+        def submit_test(ex, agent: tuple[str, int]) -> None:
+            model = Path(self._model(*agent))
+            ex.submit(("test", *agent), _evaluate_agent, config, model.name, model.read_bytes(),
+                      todo[agent])
+
+        with self._executor() as ex:
+            # FIFO: the trainings first, then the tests of the agents trained already
+            for scheme, seed in train_todo:
+                ex.submit(("train", scheme, seed), _train_scheme, config, scheme, seed,
+                          str(self.run_dir(scheme, seed)), chosen[scheme], str(self.dir))
+            for agent in todo:
+                if agent not in train_todo:
+                    submit_test(ex, agent)
+            left = {("train", *a) for a in train_todo} | {("test", *a) for a in todo}
+            while left:
+                for outcome in ex.wait(timeout=2.0):
+                    left.discard(outcome.key)
+                    kind, agent = outcome.key[0], outcome.key[1:]
+                    if not outcome.ok:
+                        bar.close()
+                        what = "training" if kind == "train" else "testing"
+                        raise RuntimeError(f"{what} {agent} failed:\n{outcome.value}")
+                    busy += float(outcome.value.get("busy_seconds") or 0.0)
+                    if kind == "train":
+                        write_files(self.dir, outcome.value.get("files") or {})
+                        if agent in todo:
+                            submit_test(ex, agent)
+                        continue
+                    scheme, seed = agent
+                    out = edir / scheme / f"seed_{seed:02d}"
+                    out.mkdir(parents=True, exist_ok=True)
+                    for label, set_name, _n, mode in todo[agent]:
+                        results = outcome.value["results"][label]
+                        write_csv(results, out / f"{label}.csv")
+                        summary.setdefault(scheme, {}).setdefault(str(seed), {})[label] = {
+                            "set": set_name, "mode": mode, **summarize(results)}
+                    # after each agent: a kill loses the agents in flight at most
+                    write_json_atomic(summary_path, summary)
+                    tested += sum(j[2] for j in todo[agent])
+                bar.n = tested + sum(min(_count_rows(self.run_dir(*a) / "episodes.csv"), eps)
+                                     for a in train_todo)
+                bar.refresh()
         bar.close()
-        self._timing("evaluation", time.perf_counter() - t0)
+        self._timing(step, time.perf_counter() - t0, busy)
         return summary
 
     def video(self, max_frames: int = 250) -> Path | None:
@@ -509,8 +590,7 @@ def run_study(cfg: StudyConfig, out: str | Path, progress: bool = True,
     if "bo" in cfg.study.schemes:  # random search requires bo (its warm-up and journal)
         study.search()
         study.random_search()
-    study.final_bo()
-    study.evaluate()
+    study.final()
     try:
         study.video()
     except ImportError as err:  # the fast renderer is needed for frames
