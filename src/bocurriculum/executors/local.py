@@ -1,24 +1,29 @@
 """Local executor: each call runs in its own fresh worker process on this machine.
 
-One process per call (``spawn`` start method, not ``fork``: safe with threads, torch and
-open files in the driver) rather than a process pool, so a worker that dies (``os._exit``,
+One process per call rather than a process pool, so a worker that dies (``os._exit``,
 SIGKILL, out of memory) fails only its own call: a pool would break and fail every call in
-flight. Each call also starts from a clean interpreter, which suits long training runs. The
-start-up cost (an interpreter and the imports of ``fn``'s module, about a second) is small
-next to a trial.
+flight. Each call also starts from a clean process, which suits long training runs.
 
-A worker watches its driver: if the driver dies (e.g. ``kill -9``) the worker exits within a
-second instead of training on as an orphan next to the trial that a resumed search redoes.
+Workers are forked by a ``forkserver`` (not ``fork``: the driver may hold threads, torch
+state and open files; the fork server is a fresh single-threaded interpreter) that has
+imported the training stack once (torch, Stable-Baselines3, this package; ``PRELOAD``). A
+worker then starts in ~20 ms instead of the 2-3 s a ``spawn`` interpreter takes to import
+it all again, which counts for every training run and test of a study. Where the fork server
+is not available the executor falls back to ``spawn``.
+
+A worker watches its driver through its result pipe: if the driver dies (e.g. ``kill -9``)
+the worker exits within a second instead of training on as an orphan next to the trial that
+a resumed search redoes (the fork server exits once the driver and its workers are gone).
 """
 
 from __future__ import annotations
 
 import multiprocessing as mp
 import os
+import select
 import signal
 import sys
 import threading
-import time
 import traceback
 from collections import deque
 from collections.abc import Callable, Hashable
@@ -33,21 +38,44 @@ _PARENT_POLL_S = 0.5
 _EXIT_GRACE_S = 2.0  # how long a worker may take to exit after sending its result / SIGTERM
 
 
-def _watch_parent(parent_pid: int) -> None:
+#: Modules the fork server imports once, so that workers start with them loaded (``torch._dynamo``
+#: is what torch's optimisers import on first use, ~1.4 s).
+PRELOAD = ("bocurriculum.study.pipeline", "bocurriculum.search.loop", "torch._dynamo")
+
+
+def _context():
+    """The ``forkserver`` context, preloaded (see the module docstring), else ``spawn``."""
+    try:
+        ctx = mp.get_context("forkserver")
+    except ValueError:  # pragma: no cover - platforms without fork (Windows)
+        return mp.get_context("spawn")
+    ctx.set_forkserver_preload(list(PRELOAD))
+    return ctx
+
+
+def _watch_driver(conn: Connection) -> None:
+    """Exit when the driver dies: the read end of this worker's result pipe, which only the
+    driver holds, closes then, and the write end (watched through a duplicate, so that
+    closing ``conn`` after the result stops nothing) reports an error. (The worker's parent
+    is the fork server, which lives as long as any worker does, so it cannot be watched.)"""
+    fd = os.dup(conn.fileno())
+    poller = select.poll()
+    poller.register(fd, 0)  # POLLERR and POLLHUP are always reported
+
     def watch() -> None:
         while True:
-            time.sleep(_PARENT_POLL_S)
-            if os.getppid() != parent_pid:
-                os._exit(70)
+            for _, event in poller.poll(_PARENT_POLL_S * 1000):
+                if event & (select.POLLERR | select.POLLHUP):
+                    os._exit(70)
 
     threading.Thread(target=watch, name="watch-driver", daemon=True).start()
 
 
-def _worker_main(conn: Connection, parent_pid: int, fn: Callable[..., Any], args: tuple) -> None:
+def _worker_main(conn: Connection, fn: Callable[..., Any], args: tuple) -> None:
     # Ctrl-C reaches the whole process group: let the driver alone handle it (it stops the
     # workers on shutdown) rather than every worker reporting a spurious failure.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    _watch_parent(parent_pid)
+    _watch_driver(conn)
     try:
         payload: tuple[bool, Any] = (True, fn(*args))
     except BaseException:  # noqa: BLE001 - everything the call raised goes back as text
@@ -76,12 +104,13 @@ def _describe_exit(exitcode: int | None) -> str:
 
 @dataclass
 class _Job:
-    process: Any  # multiprocessing.context.SpawnProcess
+    process: Any  # multiprocessing.context.ForkServerProcess (or SpawnProcess)
     conn: Connection
 
 
 class LocalExecutor(Executor):
-    """Runs each call in a fresh ``spawn`` worker process, at most ``parallel`` at once.
+    """Runs each call in a fresh worker process (forked by a preloaded fork server), at most
+    ``parallel`` at once.
 
     Args:
         parallel: calls to run at once (>= 1), e.g. the number of cores to use.
@@ -92,7 +121,7 @@ class LocalExecutor(Executor):
 
     def __init__(self, parallel: int) -> None:
         self.parallel = validate_parallel(parallel)
-        self._ctx = mp.get_context("spawn")
+        self._ctx = _context()
         self._queue: deque[tuple[Hashable, Callable[..., Any], tuple]] = deque()
         self._running: dict[Hashable, _Job] = {}
 
@@ -112,7 +141,7 @@ class LocalExecutor(Executor):
             recv, send = self._ctx.Pipe(duplex=False)
             # Not daemonic: a trial may start processes of its own (e.g. vectorised envs).
             proc = self._ctx.Process(
-                target=_worker_main, args=(send, os.getpid(), fn, args),
+                target=_worker_main, args=(send, fn, args),
                 name=f"bocurriculum-worker-{key}",
             )
             try:
