@@ -36,6 +36,7 @@ test: install
 bench: install
 	$(PY) benchmarks/bench_env.py
 	$(PY) benchmarks/bench_training.py
+	$(PY) benchmarks/bench_executor.py
 
 lint: install
 	$(VENV)/bin/ruff check src tests benchmarks

@@ -45,6 +45,13 @@ def parent_pid() -> int:
     return os.getppid()
 
 
+def preloaded(modules: list[str]) -> dict[str, bool]:
+    """Which of ``modules`` this worker had imported before the call began."""
+    import sys
+
+    return {name: name in sys.modules for name in modules}
+
+
 class KillFirstAttempt:
     """A search objective whose worker SIGKILLs itself the first time it meets ``trial``.
 

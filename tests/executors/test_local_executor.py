@@ -1,3 +1,4 @@
+import os
 import signal
 import subprocess
 import sys
@@ -65,6 +66,21 @@ def test_wait_times_out_and_keys_must_be_unique():
         t = time.time()
         assert ex.wait(0.2) == [] and time.time() - t < 1.0
     assert ex.pending == 0  # shutdown dropped it
+
+
+def test_workers_start_with_the_training_stack_imported_by_the_fork_server():
+    from bocurriculum.executors.local import PRELOAD
+
+    names = [*PRELOAD, "torch", "stable_baselines3", "bocurriculum.training"]
+    with LocalExecutor(2) as ex:
+        for key in range(3):
+            ex.submit(key, tasks.preloaded, names)
+        ex.submit("parent", tasks.parent_pid)
+        out = drain(ex)
+    for key in range(3):
+        assert out[key].ok and all(out[key].value.values()), out[key].value
+    # forked by the fork server (a child of this process), not by the driver itself
+    assert out["parent"].ok and out["parent"].value != os.getpid()
 
 
 def test_worker_exits_when_its_driver_is_killed(tmp_path):

@@ -237,3 +237,9 @@ def test_timings_table_shows_how_full_the_training_slots_were():
                           {"baselines": (150.0, 200.0)})
     assert table.headers[-1] == "Training slots busy"
     assert [r[-1] for r in table.rows] == ["75%", "", "75%"]
+    # baselines beside the search: a row of their own, not added to the total time
+    side = timings_table({"baselines": 100.0, "search": 300.0},
+                         {"baselines": (100.0, 100.0), "search": (500.0, 600.0)},
+                         {"baselines": "search"})
+    assert [r[0] for r in side.rows] == ["baselines (beside the search)", "search", "total"]
+    assert side.rows[-1] == ("total", "300", "0:05:00", "86%")  # 600 of 700 slot-seconds

@@ -901,6 +901,9 @@ class FrameRenderer:
             ends = np.rint(frac[:, None, None, None] * col[None, :, None, :]).astype(np.uint8)
             self._hbars.append((color, full, ends))  # ends: (257, rows, 1, 3)
         self._text: dict = {}  # score text patches
+        # the vertical bars' paint is a function of their 5 row indices: kept per index tuple
+        # (while the speed and the wheels' spin change little between frames, it repeats)
+        self._vpaint: dict = {}
 
     def _indicator_rects(self, car) -> list:
         """Stock's indicator rectangles ``(x0, x1, y0, y1, color)``, in reference pixel edges
@@ -967,13 +970,20 @@ class FrameRenderer:
             else:
                 idx.append(101)
         else:
-            rows = self._vrows[idx]  # (5, rows)
-            free = np.maximum(rows[1:4] - rows[2:5], 0.0)  # rows the next wheel bar leaves
-            paint = np.concatenate([rows, free]).T @ self._vcols
             b0, b1 = self._vblock
-            if not self._bar_exact:  # the top row keeps part of the view
+            if self._bar_exact:
+                key = tuple(idx)
+                block = self._vpaint.get(key)
+                if block is None:
+                    if len(self._vpaint) >= 4096:
+                        self._vpaint.clear()
+                    block = self._vpaint[key] = cv2.convertScaleAbs(
+                        self._vertical_paint(idx)).reshape(-1, b1 - b0, 3)
+                out[top:, b0:b1] = block
+            else:  # the top row keeps part of the view
+                paint = self._vertical_paint(idx)
                 paint += out[top:, b0:b1].reshape(paint.shape)
-            out[top:, b0:b1] = cv2.convertScaleAbs(paint).reshape(-1, b1 - b0, 3)
+                out[top:, b0:b1] = cv2.convertScaleAbs(paint).reshape(-1, b1 - b0, 3)
             # horizontal bars: full columns from a template, end columns by coverage
             sx = self._sx
             r0, r1 = self._hr0, self._hr1
@@ -1002,6 +1012,13 @@ class FrameRenderer:
                         out[r0:r1, cl + 1 : cr] = full[:, cl + 1 : cr]
         if score is not None:
             self._draw_score(out, score)
+
+    def _vertical_paint(self, idx: list) -> np.ndarray:
+        """``(bar rows, block width * 3)`` float paint of the vertical bars for their row
+        indices ``idx`` (see ``_init_indicators``)."""
+        rows = self._vrows[idx]  # (5, rows)
+        free = np.maximum(rows[1:4] - rows[2:5], 0.0)  # rows the next wheel bar leaves
+        return np.concatenate([rows, free]).T @ self._vcols
 
     def _draw_indicators_slow(self, out: np.ndarray, rects: list) -> None:
         """General case (a bar reaching above the black bar, at speeds above ~200): the

@@ -40,7 +40,9 @@ _EXIT_GRACE_S = 2.0  # how long a worker may take to exit after sending its resu
 
 #: Modules the fork server imports once, so that workers start with them loaded (``torch._dynamo``
 #: is what torch's optimisers import on first use, ~1.4 s).
-PRELOAD = ("bocurriculum.study.pipeline", "bocurriculum.search.loop", "torch._dynamo")
+PRELOAD = (
+    "bocurriculum.study.pipeline", "bocurriculum.search.loop", "stable_baselines3", "torch._dynamo",
+)
 
 
 def _context():
@@ -76,6 +78,13 @@ def _worker_main(conn: Connection, fn: Callable[..., Any], args: tuple) -> None:
     # workers on shutdown) rather than every worker reporting a spurious failure.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     _watch_driver(conn)
+    # The worker inherits its parent's start method (forkserver) as the default, so implicit
+    # multiprocessing objects (e.g. tqdm's lock) would be semaphores registered with the
+    # driver's resource tracker, which reports them as leaked at the driver's exit. With the
+    # platform's "fork" default they are unlinked at once. (Code that starts processes here
+    # names its context: the evaluation runner spawns, SB3's SubprocVecEnv uses forkserver.)
+    if "fork" in mp.get_all_start_methods():
+        mp.set_start_method("fork", force=True)
     try:
         payload: tuple[bool, Any] = (True, fn(*args))
     except BaseException:  # noqa: BLE001 - everything the call raised goes back as text

@@ -168,7 +168,8 @@ def _summary_blocks(study: Study) -> list[Block]:
         if study.busy:
             text += (" (training slots busy: the time the step's training runs were in flight "
                      "over search.parallel x its wall time)")
-        blocks += [_Para(text + ":"), tables.timings_table(study.timings, study.busy)]
+        blocks += [_Para(text + ":"),
+                   tables.timings_table(study.timings, study.busy, study.beside)]
     return blocks
 
 

@@ -125,6 +125,9 @@ class Study:
     random_best: Mapping[str, Any] | None = None
     """``search/random_best.json`` (the random-search baseline's pick), or None."""
     busy: Mapping[str, tuple[float, float]] = field(default_factory=dict)
+    beside: Mapping[str, str] = field(default_factory=dict)
+    """``{step: step it ran beside}`` from ``study.json`` (e.g. the baselines trained on the
+    slots the search left free)."""
 
     def section(self, name: str) -> Mapping[str, Any]:
         """One section of the stored configuration (``train``, ``search``, ...), or ``{}``."""
@@ -298,6 +301,8 @@ def load_study(study_dir: str | Path) -> Study:
     busy = {str(k): (float(v[0]), float(v[1])) for k, v in (meta.get("busy") or {}).items()
             if isinstance(v, list) and len(v) == 2
             and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v)}
+    beside = {str(k): str(v) for k, v in (meta.get("beside") or {}).items()
+              if isinstance(v, str) and k in timings}
 
     runs: dict[str, RunData] = {}
     seed_runs: dict[str, dict[int, RunData]] = {}
@@ -334,6 +339,7 @@ def load_study(study_dir: str | Path) -> Study:
         setting=setting,
         timings=timings,
         busy=busy,
+        beside=beside,
         runs=runs,
         seed_runs=seed_runs,
         trials=trials,

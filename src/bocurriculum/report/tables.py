@@ -329,21 +329,27 @@ def _hms(seconds: float) -> str:
 
 
 def timings_table(timings: Mapping[str, float],
-                  busy: Mapping[str, tuple[float, float]] | None = None) -> Table:
+                  busy: Mapping[str, tuple[float, float]] | None = None,
+                  beside: Mapping[str, str] | None = None) -> Table:
     """Wall-clock time per pipeline step, plus the total; with ``busy`` (``{step: (seconds
     its training runs were in flight, the slot-seconds it had)}``), how full its training
-    slots were (not clipped: above 100% would show an overcount)."""
+    slots were (not clipped: above 100% would show an overcount). ``beside`` (``{step: the
+    step it ran beside}``): steps that ran at the same time as another, on slots that one
+    left free; their rows say so and their time is not added to the total (their runs and
+    slots are)."""
     busy = dict(busy or {})
+    beside = dict(beside or {})
 
     def full(used: float, slots: float) -> str:
         return f"{used / slots:.0%}" if slots > 0 else ""
 
     rows = []
     for step, sec in timings.items():
-        row = (step, f"{sec:.0f}", _hms(sec))
+        label = f"{step} (beside the {beside[step]})" if step in beside else step
+        row = (label, f"{sec:.0f}", _hms(sec))
         rows.append(row + ((full(*busy[step]) if step in busy else "",) if busy else ()))
     if timings:
-        total = float(sum(timings.values()))
+        total = float(sum(v for k, v in timings.items() if k not in beside))
         row = ("total", f"{total:.0f}", _hms(total))
         used = sum(u for u, _ in busy.values())
         rows.append(row + ((full(used, sum(s for _, s in busy.values())),) if busy else ()))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 import time
 from pathlib import Path
@@ -105,6 +106,26 @@ def plan_counts(cfg: StudyConfig) -> dict[str, int]:
     }
 
 
+def beside_search_width(cfg: StudyConfig, n_runs: int) -> int:
+    """How many of ``n_runs`` baseline runs to train at once beside the search, on the slots
+    its BO phase leaves free (``search.parallel`` minus ``search.batch`` x the search's
+    seeds: the most runs BO has in flight), or 0 (train them first, on every slot).
+
+    Beside only when they fit in no more rounds of those slots than the BO phase has
+    (``n_trials / batch``), so that they end with the search rather than after it. On 2 cores
+    (the quick preset: 2 slots, batch 2 x 2 seeds) no slot is free and this is 0; on a
+    cluster with more slots than the search can fill, the baselines cost no wall time.
+    """
+    s = cfg.search
+    if n_runs <= 0 or "bo" not in cfg.study.schemes:
+        return 0
+    spare = s.parallel - s.batch * len(cfg.seed_plan().search)
+    if spare <= 0:
+        return 0
+    width = min(spare, n_runs)
+    return width if math.ceil(n_runs / width) <= math.ceil(s.n_trials / s.batch) else 0
+
+
 def estimate_seconds(cfg: StudyConfig, rates: dict[str, float]) -> dict[str, float]:
     """Wall-clock estimate of each step, from :func:`measure_throughput`'s rates."""
     cores = max(os.cpu_count() or 1, 1)
@@ -118,7 +139,9 @@ def estimate_seconds(cfg: StudyConfig, rates: dict[str, float]) -> dict[str, flo
            + (n_val * cfg.train.eval_episodes + score) * ep_steps * eval_step)
     n = plan_counts(cfg)
     # The search waits for earlier trials (batch): about batch * seeds runs can be in flight.
-    search_par = max(1, min(par, cfg.search.batch * cfg.search.seeds))
+    # Where that leaves slots free, the baselines train on them beside the search.
+    beside = beside_search_width(cfg, n["baseline_runs"])
+    search_par = max(1, min(par - beside, cfg.search.batch * cfg.search.seeds))
     # The searched schemes' runs and the tests share the slots (Study.final): the tests fill
     # the slots the last runs leave, so evaluation adds only what does not fit beside them.
     bo_runs = run * np.ceil(n["bo_runs"] / par)
@@ -127,7 +150,7 @@ def estimate_seconds(cfg: StudyConfig, rates: dict[str, float]) -> dict[str, flo
     final = max(bo_runs, (n["bo_runs"] * run) / par + tests / test_par)
     return {
         "training_run": run,
-        "baselines": run * np.ceil(n["baseline_runs"] / par),
+        "baselines": 0.0 if beside else run * np.ceil(n["baseline_runs"] / par),
         "search": run * np.ceil(n["search_runs"] / search_par),
         "random_search": run * np.ceil(n["random_runs"] / par),
         "confirmation": run * np.ceil(n["confirm_runs"] / par),
@@ -161,6 +184,11 @@ def describe_plan(cfg: StudyConfig, out: Path, measure: bool = True) -> str:
             f"{SCHEMES[f].label}" + (f" {rules[f]}" if f in rules else "") for f in fixed)
          + f"; {len(p.final)} seeds each {list(p.final)}") if fixed else "  1. baselines: none",
     ]
+    beside = beside_search_width(cfg, n["baseline_runs"])
+    if beside:
+        spare = s.parallel - s.batch * len(p.search)
+        lines[-1] += (f"; beside the search, on {beside} of the {spare} slots (of "
+                      f"{s.parallel}) it leaves free")
     if "bo" in cfg.study.schemes:
         lines += [
             (f"  2. BO search: {s.n_warmup} warm-up + {s.n_trials} trials x {len(p.search)} "

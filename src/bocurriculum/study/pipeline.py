@@ -22,9 +22,11 @@ see validation episodes, and the test episodes are used once, at the end.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
+import threading
 import time
 from pathlib import Path
 
@@ -34,6 +36,7 @@ from bocurriculum.config import StudyConfig, from_dict
 from bocurriculum.curriculum import PAPER_EPISODES, get_setting
 from bocurriculum.errors import ConfigError, ResumeError
 from bocurriculum.evaluation import SETTING_SETS, episode_specs, evaluate, summarize, write_csv
+from bocurriculum.study.estimate import beside_search_width
 from bocurriculum.study.schemes import (  # noqa: F401 - default_curriculum: re-exported
     SCHEMES,
     default_curriculum,
@@ -120,6 +123,9 @@ class Study:
         self.dir = Path(out)
         self.progress = progress
         self.sets = SETTING_SETS[cfg.setting]
+        #: slots the steps of this thread may use (fewer while the baselines train beside)
+        self.width = cfg.search.parallel
+        self._lock = threading.Lock()  # study.json: the baselines may write it from a thread
 
     # ------------------------------------------------------------------ bookkeeping
     def _meta(self) -> dict:
@@ -166,21 +172,26 @@ class Study:
             write_json_atomic(self.dir / "study.json",
                         {"config": config, "setting": self.cfg.setting, "timings": {}})
 
-    def _timing(self, step: str, seconds: float, busy: float | None = None) -> None:
+    def _timing(self, step: str, seconds: float, busy: float | None = None,
+                parallel: int | None = None, beside: str | None = None) -> None:
         """Add ``seconds`` of wall-clock time to ``step``, and ``busy`` seconds its training
-        runs were in flight out of ``search.parallel`` x ``seconds`` slot-seconds, so that the
-        report can say how full the training slots were. ``busy`` is the workers' own time
-        for the final-comparison runs and the journal's submit-to-result time (start-up
-        included) for search runs; a failed attempt's time and a step that fails are not
-        counted."""
-        meta = self._meta()
-        meta["timings"][step] = round(seconds + meta["timings"].get(step, 0.0), 1)
-        if busy is not None:
-            kept = meta.setdefault("busy", {})
-            used, slots = kept.get(step, (0.0, 0.0))
-            kept[step] = [round(used + busy, 1),
-                          round(slots + self.cfg.search.parallel * seconds, 1)]
-        write_json_atomic(self.dir / "study.json", meta)
+        runs were in flight out of ``parallel`` (default: the step's slots, ``self.width``)
+        x ``seconds`` slot-seconds, so that the report can say how full the training slots
+        were. ``busy`` is the workers' own time for the final-comparison runs and the
+        journal's submit-to-result time (start-up included) for search runs; a failed
+        attempt's time and a step that fails are not counted. ``beside``: the step this one
+        ran beside (its time overlaps that one's and is not added to the total)."""
+        with self._lock:
+            meta = self._meta()
+            meta["timings"][step] = round(seconds + meta["timings"].get(step, 0.0), 1)
+            if busy is not None:
+                kept = meta.setdefault("busy", {})
+                used, slots = kept.get(step, (0.0, 0.0))
+                kept[step] = [round(used + busy, 1),
+                              round(slots + (parallel or self.width) * seconds, 1)]
+            if beside is not None:
+                meta.setdefault("beside", {})[step] = beside
+            write_json_atomic(self.dir / "study.json", meta)
 
     @staticmethod
     def _journal_busy(journal, since: float, until: float = math.inf) -> float:
@@ -194,18 +205,20 @@ class Study:
         if self.progress:
             print(text, flush=True)
 
-    def _executor(self):
+    def _executor(self, parallel: int | None = None):
         from bocurriculum.executors import make_executor
 
         s = self.cfg.search
-        return make_executor(s.executor, s.parallel, s.ray_address or None)
+        return make_executor(s.executor, parallel or self.width, s.ray_address or None)
 
     # ------------------------------------------------------------------ steps
     def run_dir(self, scheme: str, seed: int) -> Path:
         """The final-comparison training run of one scheme and seed."""
         return self.dir / "runs" / scheme / f"seed_{seed:02d}"
 
-    def _train_final(self, schemes: dict[str, list[int] | None], step: str) -> None:
+    def _train_final(self, schemes: dict[str, list[int] | None], step: str,
+                     parallel: int | None = None, stop: threading.Event | None = None,
+                     beside: str | None = None) -> None:
         """Train ``schemes`` (``{scheme: searched point or None}``) x the final seeds, as one
         batch of parallel units on the executor, so that no slot idles while a run of any of
         them waits. Each run's result files come back as bytes and are written here
@@ -224,15 +237,19 @@ class Study:
         t0 = time.perf_counter()
         busy = 0.0
         eps = self.cfg.train.episodes
+        where = f", beside the {beside}" if beside else ""
         bar = tqdm(total=eps * len(todo),
-                   desc=f"{step} ({', '.join(schemes)} x {len(seeds)} seeds)", unit="ep",
-                   disable=not self.progress, dynamic_ncols=True)
-        with self._executor() as ex:
+                   desc=f"{step} ({', '.join(schemes)} x {len(seeds)} seeds{where})", unit="ep",
+                   disable=not self.progress, dynamic_ncols=True, position=1 if beside else None)
+        with self._executor(parallel) as ex:
             for scheme, seed in todo:
                 ex.submit((scheme, seed), _train_scheme, self.cfg.to_dict(), scheme, seed,
                           str(self.run_dir(scheme, seed)), schemes[scheme], str(self.dir))
             left = set(todo)
             while left:
+                if stop is not None and stop.is_set():  # the steps beside it failed
+                    bar.close()
+                    return
                 for outcome in ex.wait(timeout=2.0):
                     left.discard(outcome.key)
                     if not outcome.ok:
@@ -244,14 +261,62 @@ class Study:
                             for sc, sd in todo)
                 bar.refresh()
         bar.close()
-        self._timing(step, time.perf_counter() - t0, busy)
+        self._timing(step, time.perf_counter() - t0, busy, parallel, beside)
+
+    def _fixed_schemes(self) -> dict[str, None]:
+        return {n: None for n in self.cfg.study.schemes if not SCHEMES[n].searched}
 
     def baselines(self) -> None:
         """Train every scheme that needs no search (PPO-Default, the manual curriculum, ...)
         with every final seed."""
-        fixed = {n: None for n in self.cfg.study.schemes if not SCHEMES[n].searched}
+        fixed = self._fixed_schemes()
         if fixed:
             self._train_final(fixed, "baselines")
+
+    @contextlib.contextmanager
+    def baselines_beside_search(self):
+        """Train the baselines beside the steps run in this context (the searches) on the
+        slots those leave free (:func:`beside_search_width`), or before them, on all slots,
+        where none are free. Beside: a thread trains them with their own executor of that
+        many slots while the searches get the rest; leaving the context waits for them (and
+        stops them when the searches failed)."""
+        fixed = self._fixed_schemes()
+        todo = [(sc, sd) for sc in fixed for sd in self.cfg.seed_plan().final
+                if not (self.run_dir(sc, sd) / "summary.json").exists()]
+        searched = (self.dir / "search" / "best.json").exists()  # resumed after the search
+        width = 0 if searched else beside_search_width(self.cfg, len(todo))
+        if not width:
+            self.baselines()
+            yield
+            return
+        errors: list[BaseException] = []
+        stop = threading.Event()
+
+        def train_baselines() -> None:
+            try:
+                self._train_final(fixed, "baselines", parallel=width, stop=stop,
+                                  beside="search")
+            except BaseException as err:  # noqa: BLE001 - raised in the main thread
+                errors.append(err)
+
+        self.say(f"baselines: {len(todo)} runs beside the search, on {width} of its "
+                 f"{self.cfg.search.parallel} slots")
+        # a Ray the study owns for both (an executor that started Ray stops it at its end)
+        owner = self._executor() if self.cfg.search.executor == "ray" else contextlib.nullcontext()
+        with owner:
+            thread = threading.Thread(target=train_baselines, name="baselines", daemon=True)
+            self.width = self.cfg.search.parallel - width
+            thread.start()
+            try:
+                yield
+            except BaseException:
+                stop.set()
+                raise
+            finally:
+                thread.join()
+                self.width = self.cfg.search.parallel
+        if errors:
+            raise errors[0]
 
     def random_search(self) -> dict | None:
         """The random-search baseline, on the search's journal: the BO search's warm-up
@@ -279,7 +344,7 @@ class Study:
         objective = CurriculumTrial(cfg.to_dict(), str(sdir))
         points = random_points(bounds, s.n_trials, cfg.train.seed, exclude=warm)
         t0, since = time.perf_counter(), time.time()
-        common = {"parallel": s.parallel, "max_retries": s.max_retries,
+        common = {"parallel": self.width, "max_retries": s.max_retries,
                   "progress": self.progress, "status": self._trial_status(objective),
                   "files_root": sdir}
         with Journal(sdir / "journal.sqlite") as journal, self._executor() as ex:
@@ -343,7 +408,7 @@ class Study:
         with Journal(sdir / "journal.sqlite") as journal, self._executor() as ex:
             result = run_search(
                 objective, optimizer, journal, ex, warm, s.n_trials, seeds=plan.search,
-                first_seeds=plan.first, batch=s.batch, parallel=s.parallel,
+                first_seeds=plan.first, batch=s.batch, parallel=self.width,
                 max_retries=s.max_retries, progress=self.progress,
                 config={"train": d["train"], "ppo": d["ppo"], "env": d["env"],
                         "objective": s.objective, "objective_k": s.objective_k,
@@ -364,7 +429,7 @@ class Study:
             if s.confirm_top:
                 top = [list(t.point) for t, _ in result.ranked[: s.confirm_top]]
                 trials = run_confirmation(
-                    objective, journal, ex, top, plan.confirm, parallel=s.parallel,
+                    objective, journal, ex, top, plan.confirm, parallel=self.width,
                     max_retries=s.max_retries, progress=self.progress,
                     status=self._trial_status(objective), files_root=sdir)
                 confirmed = [{"trial": t.id, "point": list(t.point), "mean": t.objective,
@@ -586,10 +651,10 @@ def run_study(cfg: StudyConfig, out: str | Path, progress: bool = True,
     ``validated``: the caller has run ``Study(cfg, out).validate()`` already."""
     study = Study(cfg, out, progress)
     study.open(validate=not validated)
-    study.baselines()
-    if "bo" in cfg.study.schemes:  # random search requires bo (its warm-up and journal)
-        study.search()
-        study.random_search()
+    with study.baselines_beside_search():
+        if "bo" in cfg.study.schemes:  # random search requires bo (its warm-up and journal)
+            study.search()
+            study.random_search()
     study.final()
     try:
         study.video()
