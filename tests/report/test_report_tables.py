@@ -238,8 +238,9 @@ def test_timings_table_shows_how_full_the_training_slots_were():
     assert table.headers[-1] == "Training slots busy"
     assert [r[-1] for r in table.rows] == ["75%", "", "75%"]
     # baselines beside the search: a row of their own, not added to the total time
-    side = timings_table({"baselines": 100.0, "search": 300.0},
-                         {"baselines": (100.0, 100.0), "search": (500.0, 600.0)},
-                         {"baselines": "search"})
+    side = timings_table({"baselines (beside the search)": 100.0, "search": 300.0},
+                         {"baselines (beside the search)": (100.0, 100.0),
+                          "search": (500.0, 600.0)},
+                         {"baselines (beside the search)": "search"})
     assert [r[0] for r in side.rows] == ["baselines (beside the search)", "search", "total"]
     assert side.rows[-1] == ("total", "300", "0:05:00", "86%")  # 600 of 700 slot-seconds

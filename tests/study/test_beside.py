@@ -7,16 +7,22 @@ import pytest
 from bocurriculum.config import load_config
 from bocurriculum.search.journal import Journal
 from bocurriculum.study import Study, run_study
-from bocurriculum.study.estimate import beside_search_width, estimate_seconds, plan_counts
+from bocurriculum.study.estimate import (
+    BESIDE_STEP,
+    beside_search_width,
+    estimate_seconds,
+    plan_counts,
+    search_width,
+)
 
 RATES = {"train_s_per_step": 1e-3, "env_s_per_step": 1e-4}
 
 
 @pytest.mark.parametrize(("preset", "parallel", "width"), [
-    ("quick", 2, 0),    # 2 slots, BO has batch 2 x 2 seeds in flight: none free
-    ("quick", 5, 0),    # 1 free slot: 10 baseline runs would outlast the 3 BO rounds
-    ("quick", 8, 4),    # 4 free: 10 runs in 3 rounds, as many as BO's
-    ("paper", 16, 10),  # batch 1 x 1 seed: all 10 baseline runs at once beside the search
+    ("quick", 2, 0),    # 2 slots; the warm-up alone has 10 runs to run at once: none free
+    ("quick", 11, 0),   # 1 free slot: 10 baseline runs would outlast the 3 BO rounds
+    ("quick", 14, 4),   # 4 free: 10 runs in 3 rounds, as many as BO's
+    ("paper", 16, 9),   # the search needs 7 (warm-up: 3 + 4 seeds): 10 runs, 9 at once
 ])
 def test_the_baselines_use_the_slots_the_search_leaves_when_they_fit(preset, parallel, width):
     cfg = load_config(preset, overrides={"search": {"parallel": parallel}})
@@ -39,16 +45,21 @@ def _summary(run_dir):
 
 
 def test_a_study_trains_its_baselines_beside_its_search_with_the_same_results(tmp_path):
-    # smoke: BO runs one trial x one seed at a time; 3 slots leave 2 for the 2 baseline runs
+    # smoke: the search has at most 3 runs in flight (its warm-up: 2 + 1 seeds); 5 slots
+    # leave 2 for the 2 baseline runs
     cfg = load_config("smoke", overrides={"study": {"schemes": ["default", "bo"]},
-                                          "search": {"parallel": 3}})
-    assert beside_search_width(cfg, 2) == 2
+                                          "search": {"parallel": 5}})
+    assert search_width(cfg) == 3 and beside_search_width(cfg, 2) == 2
     out = tmp_path / "beside"
     run_study(cfg, out, progress=False)
     meta = json.loads((out / "study.json").read_text())
-    assert meta["beside"] == {"baselines": "search"}
-    assert meta["busy"]["baselines"][1] == pytest.approx(2 * meta["timings"]["baselines"], abs=0.2)
-    assert meta["busy"]["search"][1] == pytest.approx(1 * meta["timings"]["search"], abs=0.2)
+    assert meta["beside"] == {BESIDE_STEP: "search"}
+    assert "baselines" not in meta["timings"]
+    used, slots = meta["busy"][BESIDE_STEP]
+    # their 2 slots for the whole search (idle ones too), at least their own time
+    assert 0 < used <= slots + 0.2
+    assert slots >= 2 * meta["timings"][BESIDE_STEP] - 0.2
+    assert meta["busy"]["search"][1] == pytest.approx(3 * meta["timings"]["search"], abs=0.2)
     # the baselines ran while the search did
     with Journal(out / "search" / "journal.sqlite") as journal:
         runs = [r for r in journal.runs() if r.started is not None]
@@ -58,7 +69,7 @@ def test_a_study_trains_its_baselines_beside_its_search_with_the_same_results(tm
         summary = out / "runs" / "default" / f"seed_{seed:02d}" / "summary.json"
         assert search_start < summary.stat().st_mtime < search_end
     report = (out / "report.md").read_text()
-    assert "| baselines (beside the search) |" in report
+    assert f"| {BESIDE_STEP} |" in report
     # the same runs as baselines trained first, on their own
     alone = tmp_path / "alone"
     study = Study(cfg.replace(search={"parallel": 1}), alone, progress=False)
@@ -70,3 +81,36 @@ def test_a_study_trains_its_baselines_beside_its_search_with_the_same_results(tm
             alone / "runs" / "default" / name)
         assert (out / "runs" / "default" / name / "episodes.csv").read_bytes() == (
             alone / "runs" / "default" / name / "episodes.csv").read_bytes()
+
+
+def test_with_ray_the_baselines_and_the_search_share_one_ray_that_lives_to_the_end(tmp_path):
+    ray = pytest.importorskip("ray")
+    cfg = load_config("smoke", overrides={"study": {"schemes": ["default", "bo"]},
+                                          "search": {"parallel": 5, "executor": "ray"}})
+    out = tmp_path / "ray"
+    study = Study(cfg, out, progress=False)
+    study.open()
+    before = ray.is_initialized()  # another test's Ray, which the study must leave alone
+    with study.baselines_beside_search():
+        assert ray.is_initialized() and study.width == 3
+        study.search()  # its executor and the baselines' share the study's Ray
+        assert ray.is_initialized()
+    assert ray.is_initialized() == before  # the study's own Ray stopped once both were done
+    assert study.width == 5
+    meta = json.loads((out / "study.json").read_text())
+    assert meta["beside"] == {BESIDE_STEP: "search"}
+    for seed in cfg.seed_plan().final:
+        assert (out / "runs" / "default" / f"seed_{seed:02d}" / "summary.json").exists()
+
+
+def test_a_resumed_search_trains_the_missing_baselines_first_on_every_slot(tmp_path):
+    cfg = load_config("smoke", overrides={"study": {"schemes": ["default", "bo"]},
+                                          "search": {"parallel": 5}})
+    study = Study(cfg, tmp_path, progress=False)
+    study.open()
+    (tmp_path / "search").mkdir()
+    (tmp_path / "search" / "journal.sqlite").touch()  # the search had begun in a session before
+    with study.baselines_beside_search():
+        assert study.width == 5  # the search has all the slots
+        meta = json.loads((tmp_path / "study.json").read_text())
+        assert "baselines" in meta["timings"] and not meta.get("beside")

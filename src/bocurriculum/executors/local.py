@@ -5,11 +5,13 @@ SIGKILL, out of memory) fails only its own call: a pool would break and fail eve
 flight. Each call also starts from a clean process, which suits long training runs.
 
 Workers are forked by a ``forkserver`` (not ``fork``: the driver may hold threads, torch
-state and open files; the fork server is a fresh single-threaded interpreter) that has
-imported the training stack once (torch, Stable-Baselines3, this package; ``PRELOAD``). A
-worker then starts in ~20 ms instead of the 2-3 s a ``spawn`` interpreter takes to import
-it all again, which counts for every training run and test of a study. Where the fork server
-is not available the executor falls back to ``spawn``.
+state and open files; the fork server is a fresh interpreter that has only imported modules,
+run no torch operation and started no thread of ours) that has imported the training stack
+once (torch, Stable-Baselines3, this package; ``PRELOAD``). A worker then starts in ~0.1 s
+instead of the 2-3 s a ``spawn`` interpreter takes to import it all again, which counts for
+every training run and test of a study. Where the fork server is not available the executor
+falls back to ``spawn``. The fork server keeps the environment the driver had when it started
+(at the first call): later changes to ``os.environ`` in the driver do not reach the workers.
 
 A worker watches its driver through its result pipe: if the driver dies (e.g. ``kill -9``)
 the worker exits within a second instead of training on as an orphan next to the trial that
@@ -55,29 +57,35 @@ def _context():
     return ctx
 
 
-def _watch_driver(conn: Connection) -> None:
+def _watch_driver(conn: Connection) -> threading.Event:
     """Exit when the driver dies: the read end of this worker's result pipe, which only the
     driver holds, closes then, and the write end (watched through a duplicate, so that
-    closing ``conn`` after the result stops nothing) reports an error. (The worker's parent
-    is the fork server, which lives as long as any worker does, so it cannot be watched.)"""
+    closing ``conn`` stops nothing) reports an error. The worker sets the returned event
+    before it sends its result: the driver closes its end once it has read it, which is no
+    reason to cut the worker's own exit short. (The worker's parent is the fork server, which
+    stays while any of its workers runs, so the parent cannot tell.)"""
     fd = os.dup(conn.fileno())
     poller = select.poll()
     poller.register(fd, 0)  # POLLERR and POLLHUP are always reported
+    sending = threading.Event()
 
     def watch() -> None:
         while True:
             for _, event in poller.poll(_PARENT_POLL_S * 1000):
+                if sending.is_set():
+                    return
                 if event & (select.POLLERR | select.POLLHUP):
                     os._exit(70)
 
     threading.Thread(target=watch, name="watch-driver", daemon=True).start()
+    return sending
 
 
 def _worker_main(conn: Connection, fn: Callable[..., Any], args: tuple) -> None:
     # Ctrl-C reaches the whole process group: let the driver alone handle it (it stops the
     # workers on shutdown) rather than every worker reporting a spurious failure.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    _watch_driver(conn)
+    sending = _watch_driver(conn)
     # The worker inherits its parent's start method (forkserver) as the default, so implicit
     # multiprocessing objects (e.g. tqdm's lock) would be semaphores registered with the
     # driver's resource tracker, which reports them as leaked at the driver's exit. With the
@@ -89,6 +97,9 @@ def _worker_main(conn: Connection, fn: Callable[..., Any], args: tuple) -> None:
         payload: tuple[bool, Any] = (True, fn(*args))
     except BaseException:  # noqa: BLE001 - everything the call raised goes back as text
         payload = (False, traceback.format_exc())
+    sys.stdout.flush()
+    sys.stderr.flush()
+    sending.set()
     try:
         conn.send(payload)
     except Exception:  # noqa: BLE001 - e.g. an unpicklable result

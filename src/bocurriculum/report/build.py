@@ -167,7 +167,7 @@ def _summary_blocks(study: Study) -> list[Block]:
         text = "Wall-clock time per step"
         if study.busy:
             text += (" (training slots busy: the time the step's training runs were in flight "
-                     "over search.parallel x its wall time)")
+                     "over the slots it had x its wall time)")
         blocks += [_Para(text + ":"),
                    tables.timings_table(study.timings, study.busy, study.beside)]
     return blocks

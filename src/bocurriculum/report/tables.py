@@ -335,8 +335,7 @@ def timings_table(timings: Mapping[str, float],
     its training runs were in flight, the slot-seconds it had)}``), how full its training
     slots were (not clipped: above 100% would show an overcount). ``beside`` (``{step: the
     step it ran beside}``): steps that ran at the same time as another, on slots that one
-    left free; their rows say so and their time is not added to the total (their runs and
-    slots are)."""
+    could not use; their time is not added to the total (their runs and slots are)."""
     busy = dict(busy or {})
     beside = dict(beside or {})
 
@@ -345,8 +344,7 @@ def timings_table(timings: Mapping[str, float],
 
     rows = []
     for step, sec in timings.items():
-        label = f"{step} (beside the {beside[step]})" if step in beside else step
-        row = (label, f"{sec:.0f}", _hms(sec))
+        row = (step, f"{sec:.0f}", _hms(sec))
         rows.append(row + ((full(*busy[step]) if step in busy else "",) if busy else ()))
     if timings:
         total = float(sum(v for k, v in timings.items() if k not in beside))

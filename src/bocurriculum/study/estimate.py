@@ -106,20 +106,32 @@ def plan_counts(cfg: StudyConfig) -> dict[str, int]:
     }
 
 
+BESIDE_STEP = "baselines (beside the search)"
+
+
+def search_width(cfg: StudyConfig) -> int:
+    """The most runs the search step (warm-up, BO, confirmation) has in flight at once: all
+    warm-up trials (the first with ``len(first)`` seeds), a BO batch, or the confirmation."""
+    s, plan = cfg.search, cfg.seed_plan()
+    return max(len(plan.first) + (s.n_warmup - 1) * len(plan.search),
+               s.batch * len(plan.search), s.confirm_top * len(plan.confirm))
+
+
 def beside_search_width(cfg: StudyConfig, n_runs: int) -> int:
     """How many of ``n_runs`` baseline runs to train at once beside the search, on the slots
-    its BO phase leaves free (``search.parallel`` minus ``search.batch`` x the search's
-    seeds: the most runs BO has in flight), or 0 (train them first, on every slot).
+    it can never fill (``search.parallel`` minus :func:`search_width`), or 0 (train them first,
+    on every slot).
 
     Beside only when they fit in no more rounds of those slots than the BO phase has
-    (``n_trials / batch``), so that they end with the search rather than after it. On 2 cores
-    (the quick preset: 2 slots, batch 2 x 2 seeds) no slot is free and this is 0; on a
-    cluster with more slots than the search can fill, the baselines cost no wall time.
+    (``n_trials / batch``), so that they end before the search does, and the search keeps
+    every slot it could use. On 2 cores (quick: 2 slots) no slot is free and this is 0; the
+    paper preset on 16 slots (the search needs at most 7) trains its 10 baseline runs 9 at a
+    time beside the search instead of a round before it.
     """
     s = cfg.search
     if n_runs <= 0 or "bo" not in cfg.study.schemes:
         return 0
-    spare = s.parallel - s.batch * len(cfg.seed_plan().search)
+    spare = s.parallel - search_width(cfg)
     if spare <= 0:
         return 0
     width = min(spare, n_runs)
@@ -140,8 +152,8 @@ def estimate_seconds(cfg: StudyConfig, rates: dict[str, float]) -> dict[str, flo
     n = plan_counts(cfg)
     # The search waits for earlier trials (batch): about batch * seeds runs can be in flight.
     # Where that leaves slots free, the baselines train on them beside the search.
-    beside = beside_search_width(cfg, n["baseline_runs"])
-    search_par = max(1, min(par - beside, cfg.search.batch * cfg.search.seeds))
+    beside = beside_search_width(cfg, n["baseline_runs"])  # on slots the search cannot use
+    search_par = max(1, min(par, cfg.search.batch * cfg.search.seeds))
     # The searched schemes' runs and the tests share the slots (Study.final): the tests fill
     # the slots the last runs leave, so evaluation adds only what does not fit beside them.
     bo_runs = run * np.ceil(n["bo_runs"] / par)
@@ -186,9 +198,9 @@ def describe_plan(cfg: StudyConfig, out: Path, measure: bool = True) -> str:
     ]
     beside = beside_search_width(cfg, n["baseline_runs"])
     if beside:
-        spare = s.parallel - s.batch * len(p.search)
-        lines[-1] += (f"; beside the search, on {beside} of the {spare} slots (of "
-                      f"{s.parallel}) it leaves free")
+        lines[-1] += (f"; beside the search, {beside} at once on the "
+                      f"{s.parallel - search_width(cfg)} of the {s.parallel} slots it cannot "
+                      "use")
     if "bo" in cfg.study.schemes:
         lines += [
             (f"  2. BO search: {s.n_warmup} warm-up + {s.n_trials} trials x {len(p.search)} "

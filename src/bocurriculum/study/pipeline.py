@@ -36,7 +36,7 @@ from bocurriculum.config import StudyConfig, from_dict
 from bocurriculum.curriculum import PAPER_EPISODES, get_setting
 from bocurriculum.errors import ConfigError, ResumeError
 from bocurriculum.evaluation import SETTING_SETS, episode_specs, evaluate, summarize, write_csv
-from bocurriculum.study.estimate import beside_search_width
+from bocurriculum.study.estimate import BESIDE_STEP, beside_search_width
 from bocurriculum.study.schemes import (  # noqa: F401 - default_curriculum: re-exported
     SCHEMES,
     default_curriculum,
@@ -173,22 +173,24 @@ class Study:
                         {"config": config, "setting": self.cfg.setting, "timings": {}})
 
     def _timing(self, step: str, seconds: float, busy: float | None = None,
-                parallel: int | None = None, beside: str | None = None) -> None:
+                parallel: int | None = None, beside: str | None = None,
+                slots: float | None = None) -> None:
         """Add ``seconds`` of wall-clock time to ``step``, and ``busy`` seconds its training
         runs were in flight out of ``parallel`` (default: the step's slots, ``self.width``)
         x ``seconds`` slot-seconds, so that the report can say how full the training slots
         were. ``busy`` is the workers' own time for the final-comparison runs and the
         journal's submit-to-result time (start-up included) for search runs; a failed
         attempt's time and a step that fails are not counted. ``beside``: the step this one
-        ran beside (its time overlaps that one's and is not added to the total)."""
+        ran beside (its time overlaps that one's and is not added to the total); ``slots``:
+        its slot-seconds, where not ``parallel`` x ``seconds``."""
         with self._lock:
             meta = self._meta()
             meta["timings"][step] = round(seconds + meta["timings"].get(step, 0.0), 1)
             if busy is not None:
                 kept = meta.setdefault("busy", {})
-                used, slots = kept.get(step, (0.0, 0.0))
-                kept[step] = [round(used + busy, 1),
-                              round(slots + (parallel or self.width) * seconds, 1)]
+                used, kept_slots = kept.get(step, (0.0, 0.0))
+                had = (parallel or self.width) * seconds if slots is None else slots
+                kept[step] = [round(used + busy, 1), round(kept_slots + had, 1)]
             if beside is not None:
                 meta.setdefault("beside", {})[step] = beside
             write_json_atomic(self.dir / "study.json", meta)
@@ -218,18 +220,20 @@ class Study:
 
     def _train_final(self, schemes: dict[str, list[int] | None], step: str,
                      parallel: int | None = None, stop: threading.Event | None = None,
-                     beside: str | None = None) -> None:
+                     beside: str | None = None) -> tuple[float, float] | None:
         """Train ``schemes`` (``{scheme: searched point or None}``) x the final seeds, as one
         batch of parallel units on the executor, so that no slot idles while a run of any of
         them waits. Each run's result files come back as bytes and are written here
         (identical ones are skipped), so the runs need no filesystem shared with the
-        workers."""
+        workers. ``parallel``: slots (default ``self.width``); ``stop``: return early when
+        set; ``beside``: the step these runs train beside, which then records no timing and
+        returns ``(seconds, busy seconds)`` for the caller to record."""
         seeds = self.cfg.seed_plan().final
         todo = [(sc, sd) for sc in schemes for sd in seeds
                 if not (self.run_dir(sc, sd) / "summary.json").exists()]
         if not todo:
             self.say(f"{step}: done before, reused")
-            return
+            return None
         from tqdm.auto import tqdm
 
         from bocurriculum.search.loop import write_files
@@ -249,7 +253,7 @@ class Study:
             while left:
                 if stop is not None and stop.is_set():  # the steps beside it failed
                     bar.close()
-                    return
+                    return None
                 for outcome in ex.wait(timeout=2.0):
                     left.discard(outcome.key)
                     if not outcome.ok:
@@ -261,7 +265,10 @@ class Study:
                             for sc, sd in todo)
                 bar.refresh()
         bar.close()
-        self._timing(step, time.perf_counter() - t0, busy, parallel, beside)
+        if beside:
+            return time.perf_counter() - t0, busy
+        self._timing(step, time.perf_counter() - t0, busy, parallel)
+        return None
 
     def _fixed_schemes(self) -> dict[str, None]:
         return {n: None for n in self.cfg.study.schemes if not SCHEMES[n].searched}
@@ -275,48 +282,71 @@ class Study:
 
     @contextlib.contextmanager
     def baselines_beside_search(self):
-        """Train the baselines beside the steps run in this context (the searches) on the
-        slots those leave free (:func:`beside_search_width`), or before them, on all slots,
-        where none are free. Beside: a thread trains them with their own executor of that
-        many slots while the searches get the rest; leaving the context waits for them (and
-        stops them when the searches failed)."""
+        """Train the baselines beside the BO search run in this context, on the slots it can
+        never fill (:func:`~bocurriculum.study.estimate.beside_search_width`), or before it, on
+        every slot, where there are none (or the search has begun already: a resumed study).
+        Beside: a thread trains them with their own executor of that many slots while the
+        search gets the rest; leaving the context waits for them (and stops them when the
+        search failed or was interrupted). Their time is recorded as the step
+        ``BESIDE_STEP``, not added to the study's total; its slot-seconds are their slots x
+        the whole context, idle ones included; waiting for them after the search, if at all,
+        is a step of its own."""
         fixed = self._fixed_schemes()
         todo = [(sc, sd) for sc in fixed for sd in self.cfg.seed_plan().final
                 if not (self.run_dir(sc, sd) / "summary.json").exists()]
-        searched = (self.dir / "search" / "best.json").exists()  # resumed after the search
-        width = 0 if searched else beside_search_width(self.cfg, len(todo))
+        begun = (self.dir / "search" / "journal.sqlite").exists()
+        width = 0 if begun else beside_search_width(self.cfg, len(todo))
         if not width:
             self.baselines()
             yield
             return
-        errors: list[BaseException] = []
+        result: list = []
         stop = threading.Event()
 
         def train_baselines() -> None:
             try:
-                self._train_final(fixed, "baselines", parallel=width, stop=stop,
-                                  beside="search")
+                result.append(self._train_final(fixed, "baselines", parallel=width, stop=stop,
+                                                beside="search"))
             except BaseException as err:  # noqa: BLE001 - raised in the main thread
-                errors.append(err)
+                result.append(err)
+                self.say(f"baselines: failed ({type(err).__name__}); the search goes on, "
+                         "and the study stops after it")
 
-        self.say(f"baselines: {len(todo)} runs beside the search, on {width} of its "
-                 f"{self.cfg.search.parallel} slots")
+        parallel = self.cfg.search.parallel
+        self.say(f"baselines: {len(todo)} runs beside the search, {width} at once on slots "
+                 f"it cannot use (it keeps {parallel - width} of {parallel})")
         # a Ray the study owns for both (an executor that started Ray stops it at its end)
         owner = self._executor() if self.cfg.search.executor == "ray" else contextlib.nullcontext()
+        t0 = time.perf_counter()
         with owner:
             thread = threading.Thread(target=train_baselines, name="baselines", daemon=True)
-            self.width = self.cfg.search.parallel - width
+            self.width = parallel - width
             thread.start()
             try:
-                yield
-            except BaseException:
-                stop.set()
-                raise
+                try:
+                    yield
+                except BaseException:
+                    stop.set()
+                    raise
+                finally:
+                    t_search = time.perf_counter()
+                    try:
+                        thread.join()
+                    except BaseException:  # e.g. Ctrl-C while waiting: stop them, then go
+                        stop.set()
+                        thread.join()
+                        raise
             finally:
-                thread.join()
-                self.width = self.cfg.search.parallel
-        if errors:
-            raise errors[0]
+                self.width = parallel
+        if result and isinstance(result[0], BaseException):
+            raise result[0]
+        if result and result[0] is not None:
+            seconds, busy = result[0]
+            self._timing(BESIDE_STEP, seconds, busy, beside="search",
+                         slots=width * (time.perf_counter() - t0))
+        wait = time.perf_counter() - t_search
+        if wait > 1.0:
+            self._timing("waiting for the baselines", wait)
 
     def random_search(self) -> dict | None:
         """The random-search baseline, on the search's journal: the BO search's warm-up
@@ -652,9 +682,10 @@ def run_study(cfg: StudyConfig, out: str | Path, progress: bool = True,
     study = Study(cfg, out, progress)
     study.open(validate=not validated)
     with study.baselines_beside_search():
-        if "bo" in cfg.study.schemes:  # random search requires bo (its warm-up and journal)
+        if "bo" in cfg.study.schemes:
             study.search()
-            study.random_search()
+    if "bo" in cfg.study.schemes:  # random search requires bo (its warm-up and journal)
+        study.random_search()
     study.final()
     try:
         study.video()
