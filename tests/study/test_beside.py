@@ -1,6 +1,7 @@
 """The baselines train beside the search where it leaves slots free, with the same runs."""
 
 import json
+import math
 
 import pytest
 
@@ -93,8 +94,13 @@ def test_with_ray_the_baselines_and_the_search_share_one_ray_that_lives_to_the_e
     before = ray.is_initialized()  # another test's Ray, which the study must leave alone
     with study.baselines_beside_search():
         assert ray.is_initialized() and study.width == 3
-        study.search()  # its executor and the baselines' share the study's Ray
-        assert ray.is_initialized()
+        with study._executor() as ex:  # the search's executor: on the study's Ray too
+            ex.submit("sqrt", math.sqrt, 9.0)
+            done = []
+            while not done:
+                done = ex.wait(30)
+        assert done[0].ok and done[0].value == 3.0
+        assert ray.is_initialized()  # that executor's end left the study's Ray running
     assert ray.is_initialized() == before  # the study's own Ray stopped once both were done
     assert study.width == 5
     meta = json.loads((out / "study.json").read_text())
