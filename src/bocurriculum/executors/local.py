@@ -36,7 +36,7 @@ from typing import Any
 
 from bocurriculum.executors.base import Executor, Outcome, validate_parallel
 
-_PARENT_POLL_S = 0.5
+_DRIVER_POLL_S = 0.5
 _EXIT_GRACE_S = 2.0  # how long a worker may take to exit after sending its result / SIGTERM
 
 
@@ -71,7 +71,7 @@ def _watch_driver(conn: Connection) -> threading.Event:
 
     def watch() -> None:
         while True:
-            for _, event in poller.poll(_PARENT_POLL_S * 1000):
+            for _, event in poller.poll(_DRIVER_POLL_S * 1000):
                 if sending.is_set():
                     return
                 if event & (select.POLLERR | select.POLLHUP):
@@ -106,8 +106,6 @@ def _worker_main(conn: Connection, fn: Callable[..., Any], args: tuple) -> None:
         conn.send((False, "the result could not be sent back to the driver:\n"
                    + traceback.format_exc()))
     conn.close()
-    sys.stdout.flush()
-    sys.stderr.flush()
 
 
 def _describe_exit(exitcode: int | None) -> str:

@@ -151,7 +151,6 @@ def estimate_seconds(cfg: StudyConfig, rates: dict[str, float]) -> dict[str, flo
            + (n_val * cfg.train.eval_episodes + score) * ep_steps * eval_step)
     n = plan_counts(cfg)
     # The search waits for earlier trials (batch): about batch * seeds runs can be in flight.
-    # Where that leaves slots free, the baselines train on them beside the search.
     beside = beside_search_width(cfg, n["baseline_runs"])  # on slots the search cannot use
     search_par = max(1, min(par, cfg.search.batch * cfg.search.seeds))
     # The searched schemes' runs and the tests share the slots (Study.final): the tests fill

@@ -173,23 +173,21 @@ class Study:
                         {"config": config, "setting": self.cfg.setting, "timings": {}})
 
     def _timing(self, step: str, seconds: float, busy: float | None = None,
-                parallel: int | None = None, beside: str | None = None,
-                slots: float | None = None) -> None:
+                beside: str | None = None, slots: float | None = None) -> None:
         """Add ``seconds`` of wall-clock time to ``step``, and ``busy`` seconds its training
-        runs were in flight out of ``parallel`` (default: the step's slots, ``self.width``)
-        x ``seconds`` slot-seconds, so that the report can say how full the training slots
-        were. ``busy`` is the workers' own time for the final-comparison runs and the
+        runs were in flight out of ``self.width`` (the step's slots) x ``seconds``
+        slot-seconds, so that the report can say how full the training slots were. ``busy`` is the workers' own time for the final-comparison runs and the
         journal's submit-to-result time (start-up included) for search runs; a failed
         attempt's time and a step that fails are not counted. ``beside``: the step this one
         ran beside (its time overlaps that one's and is not added to the total); ``slots``:
-        its slot-seconds, where not ``parallel`` x ``seconds``."""
+        its slot-seconds, where not ``self.width`` x ``seconds``."""
         with self._lock:
             meta = self._meta()
             meta["timings"][step] = round(seconds + meta["timings"].get(step, 0.0), 1)
             if busy is not None:
                 kept = meta.setdefault("busy", {})
                 used, kept_slots = kept.get(step, (0.0, 0.0))
-                had = (parallel or self.width) * seconds if slots is None else slots
+                had = self.width * seconds if slots is None else slots
                 kept[step] = [round(used + busy, 1), round(kept_slots + had, 1)]
             if beside is not None:
                 meta.setdefault("beside", {})[step] = beside
@@ -218,37 +216,57 @@ class Study:
         """The final-comparison training run of one scheme and seed."""
         return self.dir / "runs" / scheme / f"seed_{seed:02d}"
 
-    def _train_final(self, schemes: dict[str, list[int] | None], step: str,
+    def _untrained(self, schemes) -> list[tuple[str, int]]:
+        """The (scheme, final seed) runs of ``schemes`` not finished yet."""
+        return [(sc, sd) for sc in schemes for sd in self.cfg.seed_plan().final
+                if not (self.run_dir(sc, sd) / "summary.json").exists()]
+
+    def _submit_run(self, ex, key, scheme: str, seed: int, point: list[int] | None) -> None:
+        """One final-comparison run as a unit on ``ex``; its outcome goes to
+        :meth:`_take_run`."""
+        ex.submit(key, _train_scheme, self.cfg.to_dict(), scheme, seed,
+                  str(self.run_dir(scheme, seed)), point, str(self.dir))
+
+    def _take_run(self, outcome) -> float:
+        """Write a finished run's result files (they come back as bytes, so the runs need no
+        filesystem shared with the workers; identical ones are skipped); its busy seconds."""
+        from bocurriculum.search.loop import write_files
+
+        if not outcome.ok:
+            raise RuntimeError(f"training {outcome.key} failed:\n{outcome.value}")
+        write_files(self.dir, outcome.value.get("files") or {})
+        return float(outcome.value.get("busy_seconds") or 0.0)
+
+    def _episodes_done(self, runs) -> int:
+        """Training episodes the final-comparison ``runs`` have logged (progress bars)."""
+        eps = self.cfg.train.episodes
+        return sum(min(_count_rows(self.run_dir(sc, sd) / "episodes.csv"), eps)
+                   for sc, sd in runs)
+
+    def _train_final(self, schemes: tuple[str, ...], step: str,
                      parallel: int | None = None, stop: threading.Event | None = None,
                      beside: str | None = None) -> tuple[float, float] | None:
-        """Train ``schemes`` (``{scheme: searched point or None}``) x the final seeds, as one
-        batch of parallel units on the executor, so that no slot idles while a run of any of
-        them waits. Each run's result files come back as bytes and are written here
-        (identical ones are skipped), so the runs need no filesystem shared with the
-        workers. ``parallel``: slots (default ``self.width``); ``stop``: return early when
-        set; ``beside``: the step these runs train beside, which then records no timing and
+        """Train the unsearched ``schemes`` x the final seeds, as one batch of parallel units
+        on the executor, so that no slot idles while a run of any of them waits.
+        ``parallel``: slots (default ``self.width``); ``stop``: return early when set;
+        ``beside``: the step these runs train beside, which then records no timing and
         returns ``(seconds, busy seconds)`` for the caller to record."""
-        seeds = self.cfg.seed_plan().final
-        todo = [(sc, sd) for sc in schemes for sd in seeds
-                if not (self.run_dir(sc, sd) / "summary.json").exists()]
+        todo = self._untrained(schemes)
         if not todo:
             self.say(f"{step}: done before, reused")
             return None
         from tqdm.auto import tqdm
 
-        from bocurriculum.search.loop import write_files
-
         t0 = time.perf_counter()
         busy = 0.0
         eps = self.cfg.train.episodes
         where = f", beside the {beside}" if beside else ""
-        bar = tqdm(total=eps * len(todo),
-                   desc=f"{step} ({', '.join(schemes)} x {len(seeds)} seeds{where})", unit="ep",
+        bar = tqdm(total=eps * len(todo), desc=f"{step} ({', '.join(schemes)} x "
+                   f"{len(self.cfg.seed_plan().final)} seeds{where})", unit="ep",
                    disable=not self.progress, dynamic_ncols=True, position=1 if beside else None)
         with self._executor(parallel) as ex:
             for scheme, seed in todo:
-                ex.submit((scheme, seed), _train_scheme, self.cfg.to_dict(), scheme, seed,
-                          str(self.run_dir(scheme, seed)), schemes[scheme], str(self.dir))
+                self._submit_run(ex, (scheme, seed), scheme, seed, None)
             left = set(todo)
             while left:
                 if stop is not None and stop.is_set():  # the steps beside it failed
@@ -256,22 +274,21 @@ class Study:
                     return None
                 for outcome in ex.wait(timeout=2.0):
                     left.discard(outcome.key)
-                    if not outcome.ok:
+                    try:
+                        busy += self._take_run(outcome)
+                    except RuntimeError:
                         bar.close()
-                        raise RuntimeError(f"training {outcome.key} failed:\n{outcome.value}")
-                    write_files(self.dir, outcome.value.get("files") or {})
-                    busy += float(outcome.value.get("busy_seconds") or 0.0)
-                bar.n = sum(min(_count_rows(self.run_dir(sc, sd) / "episodes.csv"), eps)
-                            for sc, sd in todo)
+                        raise
+                bar.n = self._episodes_done(todo)
                 bar.refresh()
         bar.close()
         if beside:
             return time.perf_counter() - t0, busy
-        self._timing(step, time.perf_counter() - t0, busy, parallel)
+        self._timing(step, time.perf_counter() - t0, busy)
         return None
 
-    def _fixed_schemes(self) -> dict[str, None]:
-        return {n: None for n in self.cfg.study.schemes if not SCHEMES[n].searched}
+    def _fixed_schemes(self) -> tuple[str, ...]:
+        return tuple(n for n in self.cfg.study.schemes if not SCHEMES[n].searched)
 
     def baselines(self) -> None:
         """Train every scheme that needs no search (PPO-Default, the manual curriculum, ...)
@@ -292,8 +309,7 @@ class Study:
         the whole context, idle ones included; waiting for them after the search, if at all,
         is a step of its own."""
         fixed = self._fixed_schemes()
-        todo = [(sc, sd) for sc in fixed for sd in self.cfg.seed_plan().final
-                if not (self.run_dir(sc, sd) / "summary.json").exists()]
+        todo = self._untrained(fixed)
         begun = (self.dir / "search" / "journal.sqlite").exists()
         width = 0 if begun else beside_search_width(self.cfg, len(todo))
         if not width:
@@ -564,13 +580,9 @@ class Study:
         (or "bo and random runs and evaluation"; "evaluation" without a searched scheme)."""
         from tqdm.auto import tqdm
 
-        from bocurriculum.search.loop import write_files
-
         chosen = self._chosen_points()
         step = f"{' and '.join(chosen)} runs and evaluation" if chosen else "evaluation"
-        seeds = self.cfg.seed_plan().final
-        train_todo = [(sc, sd) for sc in chosen for sd in seeds
-                      if not (self.run_dir(sc, sd) / "summary.json").exists()]
+        train_todo = self._untrained(chosen)
         edir = self.dir / "eval"
         edir.mkdir(exist_ok=True)
         summary_path = edir / "summary.json"
@@ -601,8 +613,7 @@ class Study:
         with self._executor() as ex:
             # FIFO: the trainings first, then the tests of the agents trained already
             for scheme, seed in train_todo:
-                ex.submit(("train", scheme, seed), _train_scheme, config, scheme, seed,
-                          str(self.run_dir(scheme, seed)), chosen[scheme], str(self.dir))
+                self._submit_run(ex, ("train", scheme, seed), scheme, seed, chosen[scheme])
             for agent in todo:
                 if agent not in train_todo:
                     submit_test(ex, agent)
@@ -615,12 +626,12 @@ class Study:
                         bar.close()
                         what = "training" if kind == "train" else "testing"
                         raise RuntimeError(f"{what} {agent} failed:\n{outcome.value}")
-                    busy += float(outcome.value.get("busy_seconds") or 0.0)
                     if kind == "train":
-                        write_files(self.dir, outcome.value.get("files") or {})
+                        busy += self._take_run(outcome)
                         if agent in todo:
                             submit_test(ex, agent)
                         continue
+                    busy += float(outcome.value.get("busy_seconds") or 0.0)
                     scheme, seed = agent
                     out = edir / scheme / f"seed_{seed:02d}"
                     out.mkdir(parents=True, exist_ok=True)
@@ -632,8 +643,7 @@ class Study:
                     # after each agent: a kill loses the agents in flight at most
                     write_json_atomic(summary_path, summary)
                     tested += sum(j[2] for j in todo[agent])
-                bar.n = tested + sum(min(_count_rows(self.run_dir(*a) / "episodes.csv"), eps)
-                                     for a in train_todo)
+                bar.n = tested + self._episodes_done(train_todo)
                 bar.refresh()
         bar.close()
         self._timing(step, time.perf_counter() - t0, busy)
