@@ -1,6 +1,6 @@
 """The compact state observation (``obs_type="state"``): a float32 vector, each field scaled to
-about ``[-1, 1]``, computed from the track geometry (precomputed per episode) with one batch of
-NumPy operations and a little plain Python per step.
+about ``[-1, 1]``, computed from the track geometry (precomputed per episode) by one compiled
+kernel per step (``envs.kernels``).
 
 Fields (index: meaning, scaling):
 
@@ -38,6 +38,7 @@ from bocurriculum.envs.car_physics import (
     vec_x,
     vec_y,
 )
+from bocurriculum.envs.kernels import state_vector
 from bocurriculum.envs.obstacles import Obstacle
 from bocurriculum.envs.track import TRACK_WIDTH, Track
 
@@ -59,12 +60,7 @@ FIELD_NAMES: tuple[str, ...] = (
 )
 
 
-_TWO_PI = 2 * np.pi
-_N_EDGE = len(EDGE_RAY_DEG)
-_N_OBST = len(OBSTACLE_RAY_DEG)
-_N_RAYS = _N_EDGE + _N_OBST
-_NEAR = 8  # _locate looks this many tiles either side of the last one
-_HALF_PI = np.pi / 2
+_NEAR = 8  # the car's tile is looked for this many tiles either side of the last one
 _CONE = math.radians(max(abs(d) for d in OBSTACLE_RAY_DEG))  # half-angle of the obstacle rays
 _MARGIN = 1e-3  # rad and m: what the obstacle rays' reach test leaves to spare
 _LOST2 = (3 * TRACK_WIDTH) ** 2
@@ -75,14 +71,16 @@ class TrackSensors:
 
     What depends only on the car's tile is precomputed per tile, once per episode: the edge
     segments of the window of tiles around it (``WINDOW_BEHIND`` behind to ``WINDOW_AHEAD``
-    ahead) as rows of ``(n, J)`` arrays, the obstacles in that window (sides and a bounding
-    circle), the next obstacle ahead, the tiles ``AHEAD_TILES`` ahead. ``observe`` then casts
-    the edge rays against its tile's row in one batch of NumPy operations, the obstacle rays in
-    plain Python against the few obstacle sides within reach, and computes the scalar fields
-    with :mod:`math`. Every float is that of the plain formulation (each ray against each
-    segment of the window, the same operations on the same operands), so the observation is
-    bit-identical to it; ``tests/envs/test_sensors.py`` checks that against a reference
-    implementation.
+    ahead) as rows of an ``(n, 5, J)`` array, the obstacles in that window (CSR lists of their
+    sides and bounding circles), the next obstacle ahead, the tiles ``AHEAD_TILES`` ahead.
+    ``observe`` then finds the car's tile, casts the edge rays against its row, the obstacle
+    rays against the sides of the obstacles within reach (an obstacle whose bounding circle is
+    beyond the range or outside the rays' cone by more than ``_MARGIN``, far more than any
+    rounding error, cannot be hit and is skipped), and computes the scalar fields, all in
+    ``envs.kernels.state_vector``. Every float is that of the plain formulation (each ray
+    against each segment of the window, the same operations on the same operands), so the
+    observation is bit-identical to it; ``tests/envs/test_sensors.py`` checks that against a
+    reference implementation.
     """
 
     def __init__(self, track: Track, obstacles: list[Obstacle], obstacle_quads: list):
@@ -120,10 +118,9 @@ class TrackSensors:
         self._ex = window(lx, rx, 1) - self._ax
         self._ey = window(ly, ry, 1) - self._ay
         self._ney = -self._ey
-        # per tile: start x, start y, direction x, direction y, -direction y (row views, made
-        # when the car first reaches the tile)
-        self._tile_rows = [None] * n
-        self._edge_rel = np.radians(EDGE_RAY_DEG)[:, None]  # (rays, 1)
+        self._seg = np.ascontiguousarray(
+            np.stack([self._ax, self._ay, self._ex, self._ey, -self._ey], axis=1))  # (n, 5, J)
+        self._edge_rel = np.radians(EDGE_RAY_DEG)
         self._obst_rel = np.radians(OBSTACLE_RAY_DEG)
 
         # The obstacles in the window around each tile: for each, a bounding circle (centre,
@@ -136,104 +133,37 @@ class TrackSensors:
             np.sqrt(((quads - centres[:, None]) ** 2).sum(-1)).max(axis=1)
             if len(quads) else np.zeros(0)
         )
-        records = [
-            (
-                float(centres[k, 0]), float(centres[k, 1]), float(radii[k]),
-                [tuple(v) for v in np.concatenate([quads[k], oe[k]], axis=1).tolist()],
-            )
-            for k in range(len(quads))
-        ]
+        self._ocirc = np.ascontiguousarray(np.concatenate([centres, radii[:, None]], axis=1))
+        self._osides = np.ascontiguousarray(np.concatenate([quads, oe], axis=2))  # (K, 4, 4)
         # Obstacle k is in the window of tiles tile_k - WINDOW_AHEAD ... tile_k + WINDOW_BEHIND
-        # (mod n); each tile lists its obstacles in ascending k.
-        self._tile_obstacles = [[] for _ in range(n)]
+        # (mod n); each tile lists its obstacles in ascending k (CSR: tile i's are
+        # _tile_obs[_tile_ptr[i] : _tile_ptr[i + 1]]).
+        lists = [[] for _ in range(n)]
         for k, tile in enumerate(self.obstacle_tiles.tolist()):
-            for i in {(tile - a) % n for a in range(-WINDOW_BEHIND, WINDOW_AHEAD + 1)}:
-                self._tile_obstacles[i].append(records[k])
+            for i in sorted({(tile - a) % n for a in range(-WINDOW_BEHIND, WINDOW_AHEAD + 1)}):
+                lists[i].append(k)
+        self._tile_ptr = np.cumsum([0] + [len(x) for x in lists]).astype(np.int64)
+        self._tile_obs = np.array([k for x in lists for k in x], dtype=np.int64)
         # The next obstacle ahead of each tile (not the tile itself) within the lookahead.
-        self._next_obstacle = [(1.0, 0.0)] * n
+        self._next_dist = np.ones(n)
+        self._next_side = np.zeros(n)
         if len(self.obstacle_tiles):
             ahead_pos = np.where(ahead > 0, ahead, np.iinfo(np.int64).max)
             k = np.argmin(ahead_pos, axis=1)
-            dist = ahead[tiles, k]
             within = ahead_pos[tiles, k] <= OBSTACLE_LOOKAHEAD
-            self._next_obstacle = [
-                (d, s) if w else (1.0, 0.0)
-                for d, s, w in zip(
-                    (dist / OBSTACLE_LOOKAHEAD).tolist(),
-                    self.obstacle_sides[k].tolist(),
-                    within.tolist(),
-                )
-            ]
-        # Per-tile scalars as Python floats, and the centre line padded by _NEAR tiles on each
-        # side so that the tiles around any tile are one contiguous run.
-        self._beta = self.beta.tolist()
+            dist = ahead[tiles, k] / OBSTACLE_LOOKAHEAD
+            self._next_dist = np.where(within, dist, 1.0)
+            self._next_side = np.where(within, self.obstacle_sides[k].astype(np.float64), 0.0)
+        # The centre line padded by _NEAR tiles on each side, so that the tiles around any
+        # tile are one contiguous run; beta of tile i + a (mod n) is _beta_ahead[i + a].
+        pad = np.arange(-_NEAR, n + _NEAR) % n
+        self._pcx = np.ascontiguousarray(self.centre[pad, 0])
+        self._pcy = np.ascontiguousarray(self.centre[pad, 1])
+        self._beta_ahead = self.beta[np.arange(n + max(AHEAD_TILES)) % n]
+        self._ahead = np.array(AHEAD_TILES, dtype=np.int64)
         self._cx = self.centre[:, 0].tolist()
         self._cy = self.centre[:, 1].tolist()
-        pad = np.arange(-_NEAR, n + _NEAR) % n
-        self._pcx = self.centre[pad, 0].tolist()
-        self._pcy = self.centre[pad, 1].tolist()
-        # beta of tile i + a (mod n) for a in AHEAD_TILES is _beta_ahead[i + a]
-        self._beta_ahead = self.beta[np.arange(n + max(AHEAD_TILES)) % n].tolist()
         self._delta = np.empty(2)
-
-    def _locate(self, px: float, py: float) -> int:
-        """The tile nearest to ``(px, py)`` among the ``_NEAR`` either side of the last one,
-        or over the whole track when that is too far (the car is lost on the grass); the first
-        of equally near ones, as ``np.argmin`` would pick."""
-        cx, cy = self._pcx, self._pcy
-        start = self.idx  # padded index of tile idx - _NEAR
-        best, best_d = start, math.inf
-        for j in range(start, start + 2 * _NEAR + 1):
-            dx = cx[j] - px
-            dy = cy[j] - py
-            d = dx * dx + dy * dy
-            if d < best_d:
-                best, best_d = j, d
-        if best_d > _LOST2:  # lost (e.g. far on the grass): global search
-            pos = np.array([px, py])
-            self.idx = int(np.argmin(((self.centre - pos) ** 2).sum(axis=1)))
-        else:
-            self.idx = (best - _NEAR) % self.n
-        return self.idx
-
-    def _obstacle_rays(self, near: list, px: float, py: float, theta: float) -> list:
-        """Distance along each obstacle ray to the nearest side of the obstacles ``near``
-        (``RAY_RANGE`` if none is hit within it), with the same float operations as the edge
-        rays, in plain Python (at most a few sides are in reach). An obstacle whose bounding
-        circle lies beyond the range, or outside the rays' cone, by more than ``_MARGIN`` (far
-        more than any rounding error) cannot be hit, and is skipped."""
-        best = [RAY_RANGE] * _N_OBST
-        if not near:
-            return best
-        dirs = None
-        for ocx, ocy, radius, sides in near:
-            cx = ocx - px
-            cy = ocy - py
-            dist = math.hypot(cx, cy)
-            if dist - radius > RAY_RANGE + _MARGIN:
-                continue
-            if dist > radius + _MARGIN:
-                # angle between the heading, (-sin theta, cos theta), and the centre
-                off = (math.atan2(cy, cx) - theta - _HALF_PI + math.pi) % _TWO_PI - math.pi
-                if abs(off) > _CONE + math.asin(radius / dist) + _MARGIN:
-                    continue
-            if dirs is None:
-                ang = theta + self._obst_rel
-                dirs = list(zip((-np.sin(ang)).tolist(), np.cos(ang).tolist()))
-            for sx, sy, ex, ey in sides:
-                ax = sx - px
-                ay = sy - py
-                tnum = ax * ey - ay * ex
-                for k, (dx, dy) in enumerate(dirs):
-                    den = dx * ey - dy * ex
-                    if den == 0:  # parallel: t and u are infinite or nan, never a hit
-                        continue
-                    t = tnum / den
-                    if t > 0 and t < best[k]:
-                        u = (ax * dy - ay * dx) / den
-                        if u >= 0 and u <= 1:
-                            best[k] = t
-        return best
 
     def observe(self, car, wheels_off_road: int) -> np.ndarray:
         """The state vector for ``car`` (a Gymnasium ``Car``) on this track."""
@@ -242,106 +172,26 @@ class TrackSensors:
         px = vec_x(p)
         py = vec_y(p)
         theta = body_angle(hull)
-        i = self._locate(px, py)
-
-        # Edge rays against the window's edges, in one batch. The plain formulation: ray
-        # direction d = (-sin a, cos a), segment start s and direction e, a = s - car;
-        # den = dx ey - dy ex, t = (ax ey - ay ex) / den along the ray, u = (ax dy - ay dx) /
-        # den along the segment; a hit is t > 0 and 0 <= u <= 1. The same floats come from
-        # sin a = sn, cos a = cs and nay = car_y - s_y = -ay (IEEE products and quotients are
-        # sign-symmetric): dx ey = sn (-ey), ay dx = nay sn, ay ex = -(nay ex). (A zero may
-        # change sign, which changes neither a hit nor its t.)
+        v = linear_velocity(hull)
+        # the rays' directions with NumPy's sin and cos (see envs.kernels)
         ang = theta + self._edge_rel
         sn = np.sin(ang)
         cs = np.cos(ang)
-        rows = self._tile_rows[i]
-        if rows is None:
-            rows = self._tile_rows[i] = (self._ax[i], self._ay[i], self._ex[i], self._ey[i],
-                                         self._ney[i])
-        sx, sy, ex, ey, ney = rows
-        ax = sx - px
-        nay = py - sy
-        den = sn * ney - cs * ex
-        tnum = ax * ey + nay * ex
-        unum = ax * cs - nay * sn
-        if den.all():
-            t = tnum / den
-            u = unum / den
-        else:  # a ray parallel to a segment: t and u infinite or nan there, never a hit
-            with np.errstate(divide="ignore", invalid="ignore"):
-                t = tnum / den
-                u = unum / den
-        # 0 <= u <= 1 as u * u <= u: the same for every finite u and nan; u = +inf (den = 0)
-        # can only add t = +inf, which never changes the minimum (at most RAY_RANGE)
-        valid = t > 0
-        valid &= u * u <= u
-        edge = np.where(valid, t, RAY_RANGE).min(axis=1).tolist()
-
-        obst = self._obstacle_rays(self._tile_obstacles[i], px, py, theta)
-
-        v = linear_velocity(hull)
-        vx = vec_x(v)
-        vy = vec_y(v)
-        st, ct = math.sin(theta), math.cos(theta)
-        forward = -st * vx + ct * vy
-        sideways = ct * vx + st * vy
-        pi = math.pi
-        beta = self._beta
-        heading_err = (beta[i] - theta + pi) % _TWO_PI - pi
+        ang = theta + self._obst_rel
+        odx = -np.sin(ang)
+        ody = np.cos(ang)
+        out, i = state_vector(
+            px, py, theta, vec_x(v), vec_y(v), angular_velocity(hull),
+            joint_angle(car.wheels[0].joint), wheels_off_road, self.idx, self.n, _NEAR, _LOST2,
+            self._pcx, self._pcy, self.centre, self._seg, sn, cs, odx, ody,
+            self._tile_ptr, self._tile_obs, self._ocirc, self._osides,
+            self._beta_ahead, self._ahead, self._next_dist, self._next_side,
+            RAY_RANGE, _MARGIN, _CONE,
+        )
+        self.idx = i
         delta = self._delta  # np.dot, as the plain formulation (its BLAS may use FMA)
         delta[0] = px - self._cx[i]
         delta[1] = py - self._cy[i]
-        lateral = float(np.dot(delta, self.normal[i]))
-        ahead = self._beta_ahead
-        b0, b1, b2, b3, b4 = (ahead[i + _A0], ahead[i + _A1], ahead[i + _A2], ahead[i + _A3],
-                              ahead[i + _A4])
-        next_dist, next_side = self._next_obstacle[i]
-        # The fields in order, as float64, clipped to [-1, 1] where they can leave it (the
-        # same as clipping the float32 vector: rounding is monotone and +-1 are exact).
-        e0, e1, e2, e3, e4, e5, e6, e7, e8 = edge
-        o0, o1, o2, o3, o4 = obst
-        v = forward / 100.0
-        forward = min(max(v, -1.0), 1.0)
-        v = sideways / 20.0
-        sideways = min(max(v, -1.0), 1.0)
-        v = angular_velocity(hull) / 5.0
-        spin = min(max(v, -1.0), 1.0)
-        v = joint_angle(car.wheels[0].joint) / 0.42
-        steering = min(max(v, -1.0), 1.0)
-        v = lateral / (2 * TRACK_WIDTH)
-        lateral = min(max(v, -1.0), 1.0)
-        # rays: at most RAY_RANGE (so at most 1) except for an edge ray that validly hits
-        # every segment (never, but cheap to handle)
-        return np.array(
-            [
-                e0 / RAY_RANGE if e0 < RAY_RANGE else 1.0,
-                e1 / RAY_RANGE if e1 < RAY_RANGE else 1.0,
-                e2 / RAY_RANGE if e2 < RAY_RANGE else 1.0,
-                e3 / RAY_RANGE if e3 < RAY_RANGE else 1.0,
-                e4 / RAY_RANGE if e4 < RAY_RANGE else 1.0,
-                e5 / RAY_RANGE if e5 < RAY_RANGE else 1.0,
-                e6 / RAY_RANGE if e6 < RAY_RANGE else 1.0,
-                e7 / RAY_RANGE if e7 < RAY_RANGE else 1.0,
-                e8 / RAY_RANGE if e8 < RAY_RANGE else 1.0,
-                o0 / RAY_RANGE,
-                o1 / RAY_RANGE,
-                o2 / RAY_RANGE,
-                o3 / RAY_RANGE,
-                o4 / RAY_RANGE,
-                forward,
-                sideways,
-                spin,
-                steering,
-                heading_err / pi,
-                lateral,
-                ((b0 - theta + pi) % _TWO_PI - pi) / pi,
-                ((b1 - theta + pi) % _TWO_PI - pi) / pi,
-                ((b2 - theta + pi) % _TWO_PI - pi) / pi,
-                ((b3 - theta + pi) % _TWO_PI - pi) / pi,
-                ((b4 - theta + pi) % _TWO_PI - pi) / pi,
-                next_dist,
-                next_side,
-                min(max(wheels_off_road / 4.0, 0.0), 1.0),
-            ],
-            dtype=np.float32,
-        )
+        v = float(np.dot(delta, self.normal[i])) / (2 * TRACK_WIDTH)
+        out[19] = min(max(v, -1.0), 1.0)
+        return out

@@ -41,9 +41,11 @@ _EXIT_GRACE_S = 2.0  # how long a worker may take to exit after sending its resu
 
 
 #: Modules the fork server imports once, so that workers start with them loaded (``torch._dynamo``
-#: is what torch's optimisers import on first use, ~1.4 s).
+#: is what torch's optimisers import on first use, ~1.4 s; the env module brings Box2D and the
+#: compiled kernels of ``envs.kernels``, ~0.7 s from Numba's cache).
 PRELOAD = (
-    "bocurriculum.study.pipeline", "bocurriculum.search.loop", "stable_baselines3", "torch._dynamo",
+    "bocurriculum.study.pipeline", "bocurriculum.search.loop", "bocurriculum.envs.car_racing",
+    "stable_baselines3", "torch._dynamo",
 )
 
 

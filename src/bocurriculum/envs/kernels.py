@@ -1,0 +1,184 @@
+"""Per-step numeric kernels, compiled with Numba.
+
+An env step does a few hundred float operations on small arrays; as NumPy calls each of them
+costs a microsecond or two of call overhead, which was most of the state observation's time.
+These kernels do the same operations, on the same operands, in the same order, in compiled
+loops, so they give the same floats (IEEE arithmetic without fused multiply-adds: Numba
+contracts nothing unless ``fastmath`` is on, and it is off here). What they cannot reproduce
+stays with NumPy in the caller: sines and cosines of arrays (NumPy's vectorised ``sin`` may
+round differently from the C library's) and ``np.dot`` (its BLAS may fuse).
+
+``tests/envs/test_sensors.py`` checks the observation bit for bit against a plain NumPy
+reference implementation. Compiled code is cached on disk (``cache=True``, next to this file
+or in Numba's cache directory), so only the first process on a machine pays the compile time;
+the local executor's fork server imports this module, and its workers inherit the code.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+_PI = math.pi
+_TWO_PI = 2 * math.pi
+_HALF_PI = math.pi / 2
+
+
+@njit(cache=True, nogil=True)
+def _clip1(v):
+    # Python's min(max(v, -1.0), 1.0): max keeps v unless -1.0 > v, min keeps it unless 1.0 < v
+    if -1.0 > v:  # noqa: PLR1730  (explicit: the NaN behaviour of Python's max and min)
+        v = -1.0
+    if 1.0 < v:  # noqa: PLR1730
+        v = 1.0
+    return v
+
+
+@njit(cache=True, nogil=True)
+def _wrap_rel(b, theta):
+    # ((b - theta + pi) % 2pi - pi) / pi, with Python's float modulo
+    return ((b - theta + _PI) % _TWO_PI - _PI) / _PI
+
+
+_F1 = "float64[::1]"
+_I1 = "int64[::1]"
+_STATE_VECTOR = (
+    "Tuple((float32[::1], int64))("
+    + ", ".join(
+        ["float64"] * 7 + ["int64"] * 4 + ["float64"]
+        + [_F1, _F1, "float64[:, ::1]", "float64[:, :, ::1]", _F1, _F1, _F1, _F1]
+        + [_I1, _I1, "float64[:, ::1]", "float64[:, :, ::1]", _F1, _I1, _F1, _F1]
+        + ["float64"] * 3
+    )
+    + ")"
+)
+
+
+# compiled (or loaded from the cache) on import, so that forked workers inherit the code
+@njit(_STATE_VECTOR, cache=True, nogil=True)
+def state_vector(
+    px, py, theta, vx, vy, spin, steer, off_road, start, n, near, lost2,
+    pcx, pcy, centre, seg, sn, cs, odx, ody, tile_ptr, tile_obs, ocirc, osides,
+    beta_ahead, ahead, next_dist, next_side, ray_range, margin, cone,
+):
+    """The state vector (``envs.sensors``) but for its lateral offset, and the car's tile.
+
+    Args (all float64 unless noted): the car's position ``px, py``, heading ``theta``,
+    velocity ``vx, vy``, angular velocity ``spin``, steering joint angle ``steer``, wheels off
+    the road ``off_road`` (int); ``start``: padded index of the last tile minus ``near``;
+    ``n`` tiles; ``lost2``: squared distance beyond which the car is lost; ``pcx, pcy``: the
+    centre line padded by ``near`` tiles either side; ``centre`` ``(n, 2)``; ``seg`` ``(n, 5,
+    J)``: per tile, the window's edge segments (start x, start y, direction x, direction y,
+    -direction y); ``sn, cs`` ``(9,)``: sine and cosine of the edge rays' angles; ``odx, ody``
+    ``(5,)``: the obstacle rays' directions; ``tile_ptr, tile_obs`` (int): the obstacles in
+    each tile's window, CSR; ``ocirc`` ``(K, 3)``: their bounding circles; ``osides`` ``(K, 4,
+    4)``: their sides (start x, start y, direction x, direction y); ``beta_ahead``: track
+    directions, padded ahead; ``ahead`` (int): the tile offsets of the curvature fields;
+    ``next_dist, next_side`` ``(n,)``: the next obstacle ahead of each tile.
+
+    Returns ``(float32 vector with 0 for the lateral offset, tile index)``.
+    """
+    # ------------------------------------------------------------------- the car's tile
+    best = start
+    best_d = math.inf
+    for j in range(start, start + 2 * near + 1):
+        dx = pcx[j] - px
+        dy = pcy[j] - py
+        d = dx * dx + dy * dy
+        if d < best_d:
+            best = j
+            best_d = d
+    if best_d > lost2:  # lost (e.g. far on the grass): global search, np.argmin's pick
+        i = 0
+        best_d = math.inf
+        for j in range(n):
+            dx = centre[j, 0] - px
+            dy = centre[j, 1] - py
+            d = dx * dx + dy * dy
+            if d < best_d:
+                i = j
+                best_d = d
+    else:
+        i = (best - near) % n
+
+    out = np.empty(28, np.float32)
+    # ------------------------------------------------------------------------ edge rays
+    # ray direction (-sin a, cos a), segment start s and direction e, a = s - car; den =
+    # dx ey - dy ex, t = (ax ey - ay ex) / den along the ray, u = (ax dy - ay dx) / den along
+    # the segment; a hit is t > 0 and 0 <= u <= 1. Written as the NumPy batch it replaces:
+    # nay = py - sy, den = sn ney - cs ex, tnum = ax ey + nay ex, unum = ax cs - nay sn.
+    rows = seg[i]
+    m = rows.shape[1]
+    for r in range(sn.shape[0]):
+        s = sn[r]
+        c = cs[r]
+        e = ray_range
+        for j in range(m):
+            ex = rows[2, j]
+            ax = rows[0, j] - px
+            nay = py - rows[1, j]
+            den = s * rows[4, j] - c * ex
+            t = (ax * rows[3, j] + nay * ex) / den
+            if t > 0 and t < e:
+                u = (ax * c - nay * s) / den
+                if u * u <= u:
+                    e = t
+        out[r] = e / ray_range if e < ray_range else 1.0
+
+    # -------------------------------------------------------------------- obstacle rays
+    no = odx.shape[0]
+    obst = np.full(no, ray_range)
+    for q in range(tile_ptr[i], tile_ptr[i + 1]):
+        k = tile_obs[q]
+        cx = ocirc[k, 0] - px
+        cy = ocirc[k, 1] - py
+        radius = ocirc[k, 2]
+        dist = math.hypot(cx, cy)
+        if dist - radius > ray_range + margin:
+            continue
+        if dist > radius + margin:
+            off = (math.atan2(cy, cx) - theta - _HALF_PI + _PI) % _TWO_PI - _PI
+            if abs(off) > cone + math.asin(radius / dist) + margin:
+                continue
+        for side in range(4):
+            ax = osides[k, side, 0] - px
+            ay = osides[k, side, 1] - py
+            ex = osides[k, side, 2]
+            ey = osides[k, side, 3]
+            tnum = ax * ey - ay * ex
+            for r in range(no):
+                dx = odx[r]
+                dy = ody[r]
+                den = dx * ey - dy * ex
+                if den == 0:
+                    continue
+                t = tnum / den
+                if t > 0 and t < obst[r]:
+                    u = (ax * dy - ay * dx) / den
+                    if u >= 0 and u <= 1:
+                        obst[r] = t
+    for r in range(no):
+        out[9 + r] = obst[r] / ray_range
+
+    # ------------------------------------------------------------------ scalar fields
+    st = math.sin(theta)
+    ct = math.cos(theta)
+    out[14] = _clip1((-st * vx + ct * vy) / 100.0)
+    out[15] = _clip1((ct * vx + st * vy) / 20.0)
+    out[16] = _clip1(spin / 5.0)
+    out[17] = _clip1(steer / 0.42)
+    out[18] = _wrap_rel(beta_ahead[i], theta)
+    out[19] = 0.0  # the lateral offset: the caller's (np.dot)
+    for a in range(ahead.shape[0]):
+        out[20 + a] = _wrap_rel(beta_ahead[i + ahead[a]], theta)
+    out[25] = next_dist[i]
+    out[26] = next_side[i]
+    w = off_road / 4.0
+    if 0.0 > w:  # noqa: PLR1730
+        w = 0.0
+    if 1.0 < w:  # noqa: PLR1730
+        w = 1.0
+    out[27] = w
+    return out, i
