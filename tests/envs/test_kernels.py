@@ -36,3 +36,17 @@ def test_wrap_is_pythons_float_modulo(b):
 @pytest.mark.parametrize("v", SPECIAL + [0.5, -0.5, 1.0000001, -1.0000001])
 def test_clip_is_pythons_min_max(v):
     assert _same(_clip1(v), min(max(v, -1.0), 1.0))
+
+
+def test_compiles_without_a_cache_directory():
+    # a function without a source file: Numba has nowhere to cache it (as for a read-only
+    # install), so the kernels compile in memory instead of failing at import
+    from numba import njit
+
+    from bocurriculum.envs.kernels import _compiled
+
+    scope: dict = {}
+    exec("def twice(x):\n    return 2.0 * x\n", scope)  # noqa: S102  (no source file, on purpose)
+    with pytest.raises(RuntimeError, match="cannot cache"):
+        njit(cache=True)(scope["twice"])
+    assert _compiled("float64(float64)")(scope["twice"])(1.5) == 3.0

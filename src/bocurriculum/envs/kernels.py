@@ -26,7 +26,20 @@ _TWO_PI = 2 * math.pi
 _HALF_PI = math.pi / 2
 
 
-@njit(cache=True, nogil=True)
+def _compiled(*signature):
+    """``numba.njit`` with the on-disk cache, or without it where Numba finds no writable
+    cache directory (e.g. a read-only install and home): then each process compiles."""
+
+    def decorate(fn):
+        try:
+            return njit(*signature, cache=True, nogil=True)(fn)
+        except RuntimeError:  # "cannot cache function ...: no locator available"
+            return njit(*signature, nogil=True)(fn)
+
+    return decorate
+
+
+@_compiled()
 def _clip1(v):
     # Python's min(max(v, -1.0), 1.0): max keeps v unless -1.0 > v, min keeps it unless 1.0 < v
     if -1.0 > v:  # noqa: PLR1730  (explicit: the NaN behaviour of Python's max and min)
@@ -36,7 +49,7 @@ def _clip1(v):
     return v
 
 
-@njit(cache=True, nogil=True)
+@_compiled()
 def _wrap_rel(b, theta):
     # ((b - theta + pi) % 2pi - pi) / pi, with Python's float modulo
     return ((b - theta + _PI) % _TWO_PI - _PI) / _PI
@@ -57,7 +70,7 @@ _STATE_VECTOR = (
 
 
 # compiled (or loaded from the cache) on import, so that forked workers inherit the code
-@njit(_STATE_VECTOR, cache=True, nogil=True)
+@_compiled(_STATE_VECTOR)
 def state_vector(
     px, py, theta, vx, vy, spin, steer, off_road, start, n, near, lost2,
     pcx, pcy, centre, seg, sn, cs, odx, ody, tile_ptr, tile_obs, ocirc, osides,
@@ -107,7 +120,7 @@ def state_vector(
     # ------------------------------------------------------------------------ edge rays
     # ray direction (-sin a, cos a), segment start s and direction e, a = s - car; den =
     # dx ey - dy ex, t = (ax ey - ay ex) / den along the ray, u = (ax dy - ay dx) / den along
-    # the segment; a hit is t > 0 and 0 <= u <= 1. Written as the NumPy batch it replaces:
+    # the segment; a hit is t > 0 and 0 <= u <= 1. Written as the earlier NumPy batch had it:
     # nay = py - sy, den = sn ney - cs ex, tnum = ax ey + nay ex, unum = ax cs - nay sn.
     rows = seg[i]
     m = rows.shape[1]
