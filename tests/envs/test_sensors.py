@@ -232,3 +232,36 @@ def test_no_obstacles_and_wrap_around_the_start():
         u.car.hull.angle = float(u.track.points[tile, 1])
         _same(ours.observe(u.car, 0), ref.observe(u.car, 0), f"tile {tile}")
         assert ours.idx == ref.idx
+
+
+def test_rays_parallel_to_the_edges():
+    """A square track whose edges are exactly axis-parallel, and a car heading exactly along
+    them: some rays are parallel to some segments (zero denominators), which must count as no
+    hit, as in the reference, and must not raise."""
+    import Box2D
+
+    from bocurriculum.envs.car_physics import FastCar
+    from bocurriculum.envs.track import Track
+
+    side = 40  # points per side, 5 m apart
+    rows = []
+    for k, (beta, x0, y0, dx, dy) in enumerate((
+        (0.0, 100.0, -100.0, 0.0, 5.0),  # up the right side: direction (-sin 0, cos 0)
+        (math.pi / 2, 100.0, 100.0, -5.0, 0.0),  # left along the top
+        (math.pi, -100.0, 100.0, 0.0, -5.0),  # down the left side
+        (-math.pi / 2, -100.0, -100.0, 5.0, 0.0),  # right along the bottom
+    )):
+        for j in range(side):
+            rows.append((k * math.pi / 2, beta, x0 + j * dx, y0 + j * dy))
+    track = Track(points=np.array(rows), border=np.zeros(len(rows), bool), turn_rate=0.0)
+    ours, ref = TrackSensors(track, [], []), ReferenceSensors(track, [], [])
+    world = Box2D.b2World((0, 0))
+    checked = 0
+    for x, y, angle in ((100.0, -20.0, 0.0), (100.0, 37.5, 0.0), (-100.0, 50.0, math.pi),
+                        (0.0, 100.0, math.pi / 2), (30.0, -100.0, -math.pi / 2),
+                        (103.0, 0.0, 0.0)):
+        car = FastCar(world, angle, x, y)
+        _same(ours.observe(car, 0), ref.observe(car, 0), f"car at {(x, y, angle)}")
+        car.destroy()
+        checked += 1
+    assert checked == 6

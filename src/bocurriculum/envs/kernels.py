@@ -28,13 +28,16 @@ _HALF_PI = math.pi / 2
 
 def _compiled(*signature):
     """``numba.njit`` with the on-disk cache, or without it where Numba finds no writable
-    cache directory (e.g. a read-only install and home): then each process compiles."""
+    cache directory (e.g. a read-only install and home): then each process compiles. Float
+    division by zero gives IEEE infinities and NaN, as in NumPy (``error_model="numpy"``;
+    Numba's default raises ``ZeroDivisionError``)."""
 
     def decorate(fn):
+        options = {"nogil": True, "error_model": "numpy"}
         try:
-            return njit(*signature, cache=True, nogil=True)(fn)
+            return njit(*signature, cache=True, **options)(fn)
         except RuntimeError:  # "cannot cache function ...: no locator available"
-            return njit(*signature, nogil=True)(fn)
+            return njit(*signature, **options)(fn)
 
     return decorate
 
@@ -133,6 +136,8 @@ def state_vector(
             ax = rows[0, j] - px
             nay = py - rows[1, j]
             den = s * rows[4, j] - c * ex
+            if den == 0:  # parallel: t and u are infinite or nan, never a hit
+                continue
             t = (ax * rows[3, j] + nay * ex) / den
             if t > 0 and t < e:
                 u = (ax * c - nay * s) / den
