@@ -6,7 +6,11 @@ These kernels do the same operations, on the same operands, in the same order, i
 loops, so they give the same floats (IEEE arithmetic without fused multiply-adds: Numba
 contracts nothing unless ``fastmath`` is on, and it is off here). What they cannot reproduce
 stays with NumPy in the caller: sines and cosines of arrays (NumPy's vectorised ``sin`` may
-round differently from the C library's) and ``np.dot`` (its BLAS may fuse).
+round differently from the C library's) and ``np.dot`` (its BLAS may fuse). Scalar ``math``
+functions are the C library's, as in Python, except ``math.hypot`` (Python has its own, 1 ulp
+apart at times), which only feeds the obstacle rays' reach test, whose 1e-3 margin dwarfs an
+ulp. The floats are the same for finite inputs; with NaN inputs (a diverged physics step) a
+NaN field may come out with the other sign bit, as LLVM may commute an addition's operands.
 
 ``tests/envs/test_sensors.py`` checks the observation bit for bit against a plain NumPy
 reference implementation. Compiled code is cached on disk (``cache=True``, next to this file
