@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 
-from bocurriculum.envs.kernels import _clip1, _wrap_rel
+from bocurriculum.envs.kernels import _clip, _wrap_rel
 
 SPECIAL = [0.0, -0.0, 1.0, -1.0, math.pi, -math.pi, 2 * math.pi, -2 * math.pi, 3 * math.pi,
            -3 * math.pi, 1e-300, -1e-300, 1e300, -1e300, math.inf, -math.inf, math.nan,
@@ -35,7 +35,8 @@ def test_wrap_is_pythons_float_modulo(b):
 
 @pytest.mark.parametrize("v", SPECIAL + [0.5, -0.5, 1.0000001, -1.0000001])
 def test_clip_is_pythons_min_max(v):
-    assert _same(_clip1(v), min(max(v, -1.0), 1.0))
+    assert _same(_clip(v, -1.0, 1.0), min(max(v, -1.0), 1.0))
+    assert _same(_clip(v, 0.0, 1.0), min(max(v, 0.0), 1.0))
 
 
 def test_compiles_without_a_cache_directory():

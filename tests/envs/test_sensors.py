@@ -256,12 +256,9 @@ def test_rays_parallel_to_the_edges():
     track = Track(points=np.array(rows), border=np.zeros(len(rows), bool), turn_rate=0.0)
     ours, ref = TrackSensors(track, [], []), ReferenceSensors(track, [], [])
     world = Box2D.b2World((0, 0))
-    checked = 0
     for x, y, angle in ((100.0, -20.0, 0.0), (100.0, 37.5, 0.0), (-100.0, 50.0, math.pi),
                         (0.0, 100.0, math.pi / 2), (30.0, -100.0, -math.pi / 2),
                         (103.0, 0.0, 0.0)):
         car = FastCar(world, angle, x, y)
         _same(ours.observe(car, 0), ref.observe(car, 0), f"car at {(x, y, angle)}")
         car.destroy()
-        checked += 1
-    assert checked == 6

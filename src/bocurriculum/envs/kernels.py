@@ -47,13 +47,28 @@ def _compiled(*signature):
 
 
 @_compiled()
-def _clip1(v):
-    # Python's min(max(v, -1.0), 1.0): max keeps v unless -1.0 > v, min keeps it unless 1.0 < v
-    if -1.0 > v:  # noqa: PLR1730  (explicit: the NaN behaviour of Python's max and min)
-        v = -1.0
-    if 1.0 < v:  # noqa: PLR1730
-        v = 1.0
+def _clip(v, lo, hi):
+    # Python's min(max(v, lo), hi): max keeps v unless lo > v, min keeps it unless hi < v
+    if lo > v:  # noqa: PLR1730  (explicit: the NaN behaviour of Python's max and min)
+        v = lo
+    if hi < v:  # noqa: PLR1730
+        v = hi
     return v
+
+
+@_compiled()
+def _nearest(xs, ys, lo, hi, px, py):
+    # the first j in [lo, hi) nearest to (px, py) (np.argmin's pick), and its squared distance
+    best = lo
+    best_d = math.inf
+    for j in range(lo, hi):
+        dx = xs[j] - px
+        dy = ys[j] - py
+        d = dx * dx + dy * dy
+        if d < best_d:
+            best = j
+            best_d = d
+    return best, best_d
 
 
 @_compiled()
@@ -68,7 +83,7 @@ _STATE_VECTOR = (
     "Tuple((float32[::1], int64))("
     + ", ".join(
         ["float64"] * 7 + ["int64"] * 4 + ["float64"]
-        + [_F1, _F1, "float64[:, ::1]", "float64[:, :, ::1]", _F1, _F1, _F1, _F1]
+        + [_F1, _F1, "float64[:, :, ::1]", _F1, _F1, _F1, _F1]
         + [_I1, _I1, "float64[:, ::1]", "float64[:, :, ::1]", _F1, _I1, _F1, _F1]
         + ["float64"] * 3
     )
@@ -80,7 +95,7 @@ _STATE_VECTOR = (
 @_compiled(_STATE_VECTOR)
 def state_vector(
     px, py, theta, vx, vy, spin, steer, off_road, start, n, near, lost2,
-    pcx, pcy, centre, seg, sn, cs, odx, ody, tile_ptr, tile_obs, ocirc, osides,
+    pcx, pcy, seg, sn, cs, odx, ody, tile_ptr, tile_obs, ocirc, osides,
     beta_ahead, ahead, next_dist, next_side, ray_range, margin, cone,
 ):
     """The state vector (``envs.sensors``) but for its lateral offset, and the car's tile.
@@ -89,7 +104,7 @@ def state_vector(
     velocity ``vx, vy``, angular velocity ``spin``, steering joint angle ``steer``, wheels off
     the road ``off_road`` (int); ``start``: padded index of the last tile minus ``near``;
     ``n`` tiles; ``lost2``: squared distance beyond which the car is lost; ``pcx, pcy``: the
-    centre line padded by ``near`` tiles either side; ``centre`` ``(n, 2)``; ``seg`` ``(n, 5,
+    centre line padded by ``near`` tiles either side; ``seg`` ``(n, 5,
     J)``: per tile, the window's edge segments (start x, start y, direction x, direction y,
     -direction y); ``sn, cs`` ``(9,)``: sine and cosine of the edge rays' angles; ``odx, ody``
     ``(5,)``: the obstacle rays' directions; ``tile_ptr, tile_obs`` (int): the obstacles in
@@ -101,29 +116,16 @@ def state_vector(
     Returns ``(float32 vector with 0 for the lateral offset, tile index)``.
     """
     # ------------------------------------------------------------------- the car's tile
-    best = start
-    best_d = math.inf
-    for j in range(start, start + 2 * near + 1):
-        dx = pcx[j] - px
-        dy = pcy[j] - py
-        d = dx * dx + dy * dy
-        if d < best_d:
-            best = j
-            best_d = d
-    if best_d > lost2:  # lost (e.g. far on the grass): global search, np.argmin's pick
-        i = 0
-        best_d = math.inf
-        for j in range(n):
-            dx = centre[j, 0] - px
-            dy = centre[j, 1] - py
-            d = dx * dx + dy * dy
-            if d < best_d:
-                i = j
-                best_d = d
-    else:
-        i = (best - near) % n
+    best, best_d = _nearest(pcx, pcy, start, start + 2 * near + 1, px, py)
+    if best_d > lost2:  # lost (e.g. far on the grass): global search
+        best, best_d = _nearest(pcx, pcy, near, near + n, px, py)
+    i = (best - near) % n
 
-    out = np.empty(28, np.float32)
+    ne = sn.shape[0]
+    no = odx.shape[0]
+    na = ahead.shape[0]
+    f = ne + no  # the scalar fields' first index
+    out = np.empty(f + 6 + na + 3, np.float32)
     # ------------------------------------------------------------------------ edge rays
     # ray direction (-sin a, cos a), segment start s and direction e, a = s - car; den =
     # dx ey - dy ex, t = (ax ey - ay ex) / den along the ray, u = (ax dy - ay dx) / den along
@@ -131,7 +133,7 @@ def state_vector(
     # nay = py - sy, den = sn ney - cs ex, tnum = ax ey + nay ex, unum = ax cs - nay sn.
     rows = seg[i]
     m = rows.shape[1]
-    for r in range(sn.shape[0]):
+    for r in range(ne):
         s = sn[r]
         c = cs[r]
         e = ray_range
@@ -150,7 +152,6 @@ def state_vector(
         out[r] = e / ray_range if e < ray_range else 1.0
 
     # -------------------------------------------------------------------- obstacle rays
-    no = odx.shape[0]
     obst = np.full(no, ray_range)
     for q in range(tile_ptr[i], tile_ptr[i + 1]):
         k = tile_obs[q]
@@ -182,25 +183,20 @@ def state_vector(
                     if u >= 0 and u <= 1:
                         obst[r] = t
     for r in range(no):
-        out[9 + r] = obst[r] / ray_range
+        out[ne + r] = obst[r] / ray_range
 
     # ------------------------------------------------------------------ scalar fields
     st = math.sin(theta)
     ct = math.cos(theta)
-    out[14] = _clip1((-st * vx + ct * vy) / 100.0)
-    out[15] = _clip1((ct * vx + st * vy) / 20.0)
-    out[16] = _clip1(spin / 5.0)
-    out[17] = _clip1(steer / 0.42)
-    out[18] = _wrap_rel(beta_ahead[i], theta)
-    out[19] = 0.0  # the lateral offset: the caller's (np.dot)
-    for a in range(ahead.shape[0]):
-        out[20 + a] = _wrap_rel(beta_ahead[i + ahead[a]], theta)
-    out[25] = next_dist[i]
-    out[26] = next_side[i]
-    w = off_road / 4.0
-    if 0.0 > w:  # noqa: PLR1730
-        w = 0.0
-    if 1.0 < w:  # noqa: PLR1730
-        w = 1.0
-    out[27] = w
+    out[f] = _clip((-st * vx + ct * vy) / 100.0, -1.0, 1.0)
+    out[f + 1] = _clip((ct * vx + st * vy) / 20.0, -1.0, 1.0)
+    out[f + 2] = _clip(spin / 5.0, -1.0, 1.0)
+    out[f + 3] = _clip(steer / 0.42, -1.0, 1.0)
+    out[f + 4] = _wrap_rel(beta_ahead[i], theta)
+    out[f + 5] = 0.0  # the lateral offset: the caller's (np.dot)
+    for a in range(na):
+        out[f + 6 + a] = _wrap_rel(beta_ahead[i + ahead[a]], theta)
+    out[f + 6 + na] = next_dist[i]
+    out[f + 7 + na] = next_side[i]
+    out[f + 8 + na] = _clip(off_road / 4.0, 0.0, 1.0)
     return out, i

@@ -60,6 +60,7 @@ FIELD_NAMES: tuple[str, ...] = (
 )
 
 
+_LATERAL = FIELD_NAMES.index("lateral_offset")  # the field the kernel leaves to np.dot
 _NEAR = 8  # the car's tile is looked for this many tiles either side of the last one
 _CONE = math.radians(max(abs(d) for d in OBSTACLE_RAY_DEG))  # half-angle of the obstacle rays
 _MARGIN = 1e-3  # rad and m: what the obstacle rays' reach test leaves to spare
@@ -113,13 +114,12 @@ class TrackSensors:
 
         lx, ly = self.left[:, 0], self.left[:, 1]
         rx, ry = self.right[:, 0], self.right[:, 1]
-        self._ax = window(lx, rx, 0)  # (n, 2 width)
-        self._ay = window(ly, ry, 0)
-        self._ex = window(lx, rx, 1) - self._ax
-        self._ey = window(ly, ry, 1) - self._ay
-        self._ney = -self._ey
-        self._seg = np.ascontiguousarray(
-            np.stack([self._ax, self._ay, self._ex, self._ey, -self._ey], axis=1))  # (n, 5, J)
+        ax = window(lx, rx, 0)  # (n, 2 width)
+        ay = window(ly, ry, 0)
+        ex = window(lx, rx, 1) - ax
+        ey = window(ly, ry, 1) - ay
+        # per tile: start x, start y, direction x, direction y, -direction y
+        self._seg = np.ascontiguousarray(np.stack([ax, ay, ex, ey, -ey], axis=1))  # (n, 5, J)
         self._edge_rel = np.radians(EDGE_RAY_DEG)
         self._obst_rel = np.radians(OBSTACLE_RAY_DEG)
 
@@ -183,7 +183,7 @@ class TrackSensors:
         out, i = state_vector(
             px, py, theta, vec_x(v), vec_y(v), angular_velocity(hull),
             joint_angle(car.wheels[0].joint), wheels_off_road, self.idx, self.n, _NEAR, _LOST2,
-            self._pcx, self._pcy, self.centre, self._seg, sn, cs, odx, ody,
+            self._pcx, self._pcy, self._seg, sn, cs, odx, ody,
             self._tile_ptr, self._tile_obs, self._ocirc, self._osides,
             self._beta_ahead, self._ahead, self._next_dist, self._next_side,
             RAY_RANGE, _MARGIN, _CONE,
@@ -193,5 +193,5 @@ class TrackSensors:
         delta[0] = px - self._cx[i]
         delta[1] = py - self._cy[i]
         v = float(np.dot(delta, self.normal[i])) / (2 * TRACK_WIDTH)
-        out[19] = min(max(v, -1.0), 1.0)
+        out[_LATERAL] = min(max(v, -1.0), 1.0)
         return out
