@@ -62,6 +62,7 @@ from bocurriculum.envs.car_physics import (
     vec_x,
     vec_y,
 )
+from bocurriculum.envs.raster import draw_calls, draw_frame
 
 __all__ = [
     "BG_COLOR",
@@ -103,6 +104,11 @@ _HULL_UNION = (
 )  # fmt: skip
 
 _SHIFT = 8  # fixed-point fractional bits for cv2.fillPoly
+_PALETTE_RESET = 192  # colours the compiled rasteriser's palette keeps between frames
+
+
+class _PaletteFull(Exception):
+    """A frame needs more than 256 colours: the compiled rasteriser cannot draw it."""
 _ONE = float(1 << _SHIFT)
 _LINE = cv2.LINE_8
 
@@ -359,9 +365,14 @@ class FrameRenderer:
         playfield: float = PLAYFIELD,
         edge_compensation: bool = True,
         match_stock_levels: bool = True,
+        raster: str = "compiled",
     ) -> None:
         if int(width) < 1 or int(height) < 1 or int(supersample) < 1:
             raise ValueError("width, height and supersample must be positive")
+        if raster not in ("compiled", "opencv"):
+            raise ValueError(f"raster must be 'compiled' or 'opencv', got {raster!r}")
+        self.raster = raster
+        self._compiled = raster == "compiled"
         self.width = int(width)
         self.height = int(height)
         self.supersample = int(supersample)
@@ -377,6 +388,12 @@ class FrameRenderer:
         self._kmax = max(self._kx, self._ky)
         self._canvas = np.zeros((self._ch, self._cw, 3), dtype=np.uint8)
         self._bg_template = np.empty_like(self._canvas)
+        # the compiled rasteriser draws palette indices (one byte a pixel) instead of colours
+        self._index = np.zeros((self._ch, self._cw), dtype=np.uint8)
+        self._palette = np.zeros((256, 3), dtype=np.uint8)
+        self._palette_ids: dict = {}
+        self._background_id = 0
+        self._frame = None
         self.set_background(bg_color, grass_color)
         self._level_loss = _stock_level_loss(self.width, self.height) if match_stock_levels else 0
         # canvas pixels by which free edges are shrunk (OpenCV over-coverage minus pygame's)
@@ -559,11 +576,14 @@ class FrameRenderer:
         # the indicator bar covers whole output rows: leave them out of the drawing
         rows = self._bar_row0 if indicators and self._bar_exact else self.height
         canvas = self._canvas[: rows * self.supersample]
-        self._draw_background(canvas, x, y, angle, M1, z)
-        self._draw_scene(canvas, M, M1, z)
-        self._sprite = None
-        self._draw_car(canvas, car, M1, z)
-        out = self._downsample(canvas, rows)
+        out = None
+        if self._compiled:
+            try:
+                out = self._draw(canvas, car, x, y, angle, M, M1, z, rows, compiled=True)
+            except _PaletteFull:  # more than 256 colours in one frame: draw it with OpenCV
+                self._palette_ids.clear()
+        if out is None:
+            out = self._draw(canvas, car, x, y, angle, M, M1, z, rows, compiled=False)
         if self._sprite is not None:
             r0, r1, c0, c1, inv, alpha, color = self._sprite
             sub = out[r0:r1, c0:c1]
@@ -573,6 +593,67 @@ class FrameRenderer:
         if self._level_loss:
             cv2.subtract(out, (self._level_loss,) * 3 + (0,), dst=out)
         return out
+
+    def _draw(self, canvas, car, x, y, angle, M, M1, z, rows: int, compiled: bool):
+        """Draw the view (background, scene, car) and box-filter it into a new output image
+        (its first ``rows`` rows), with the compiled rasteriser or with OpenCV."""
+        self._frame = [] if compiled else None
+        if compiled and len(self._palette_ids) > _PALETTE_RESET:
+            self._palette_ids.clear()  # start the palette afresh (between frames only)
+        self._draw_background(canvas, x, y, angle, M1, z)
+        self._draw_scene(canvas, M, M1, z)
+        self._sprite = None
+        self._draw_car(canvas, car, M1, z)
+        if not compiled:
+            return self._downsample(canvas, rows)
+        frame = self._frame
+        self._frame = None
+        if frame:
+            pts = np.concatenate([p.reshape(-1, 2) for p, _, _ in frame])
+            calls = np.array([(0, *p.shape[:2], v) for p, v, _ in frame], np.int64)
+            sizes = calls[:, 1] * calls[:, 2]
+            calls[1:, 0] = np.cumsum(sizes[:-1])
+        else:
+            pts = np.zeros((0, 2), np.int32)
+            calls = np.zeros((0, 4), np.int64)
+        index = self._index[: rows * self.supersample]
+        if self.supersample == 2:
+            out = np.empty((self.height, self.width, 3), np.uint8)
+            draw_frame(index, self._background_id, pts, calls, self._palette, out[:rows])
+            return out
+        index.fill(self._background_id)
+        draw_calls(index, pts, calls)
+        return self._downsample(self._palette[index], rows)
+
+    def _color_id(self, color: tuple) -> int:
+        """Palette index of ``color`` (a new one if needed)."""
+        ids = self._palette_ids
+        i = ids.get(color)
+        if i is None:
+            i = len(ids)
+            if i >= 256:
+                raise _PaletteFull
+            ids[color] = i
+            self._palette[i] = color
+        return i
+
+    def _clear(self, canvas: np.ndarray, color: tuple) -> None:
+        """Paint the whole canvas ``color`` (the first thing drawn in a frame)."""
+        if self._frame is None:
+            if color == self.bg_color:
+                np.copyto(canvas, self._bg_template[: len(canvas)])
+            else:
+                canvas[...] = color
+        else:
+            self._background_id = self._color_id(color)
+
+    def _fill(self, canvas: np.ndarray, pts: np.ndarray, color: tuple) -> None:
+        """``cv2.fillPoly(canvas, pts, color)`` (``pts``: ``(K, N, 2)`` int32, fixed point with
+        ``_SHIFT`` fractional bits); the compiled rasteriser queues it for the frame."""
+        if self._frame is None:
+            cv2.fillPoly(canvas, pts, color, _LINE, _SHIFT)
+        else:
+            self._frame.append((pts, self._color_id(color), None))
 
     def _downsample(self, canvas: np.ndarray, rows: int) -> np.ndarray:
         """The output image: ``canvas`` box-filtered into its first ``rows`` rows."""
@@ -626,10 +707,10 @@ class FrameRenderer:
         cx = car_x - math.sin(angle) * (WINDOW_H / 4) / z
         cy = car_y + math.cos(angle) * (WINDOW_H / 4) / z
         if max(abs(cx), abs(cy)) + r <= self.playfield:
-            np.copyto(canvas, self._bg_template[: len(canvas)])
+            self._clear(canvas, self.bg_color)
         else:
-            canvas.fill(0)
-            cv2.fillPoly(canvas, self._fixed(self._field.at(z), M1), self.bg_color, _LINE, _SHIFT)
+            self._clear(canvas, (0, 0, 0))
+            self._fill(canvas, self._fixed(self._field.at(z), M1), self.bg_color)
         # grass patches whose cell meets the view's bounding box
         g = self._grass_dim
         n = self._grass_n
@@ -643,7 +724,7 @@ class FrameRenderer:
             self._grass_grid = self._grass.at(z).reshape(n, n, 4, 2)
             self._grass_zoom = z
         block = self._grass_grid[ix0 : ix1 + 1, iy0 : iy1 + 1].reshape(-1, 4, 2)
-        cv2.fillPoly(canvas, self._fixed(block, M1), self.grass_color, _LINE, _SHIFT)
+        self._fill(canvas, self._fixed(block, M1), self.grass_color)
 
     def _draw_scene(self, canvas, M, M1, z) -> None:
         if len(self._key) == 0:
@@ -661,7 +742,7 @@ class FrameRenderer:
         for g in range(len(colors)):
             s, e = cuts[g], cuts[g + 1]
             if e > s:
-                cv2.fillPoly(canvas, pts[s:e], colors[g], _LINE, _SHIFT)
+                self._fill(canvas, pts[s:e], colors[g])
 
     # ------------------------------------------------------------------- car
     def _car_geometry(self, car, z: float) -> dict:
@@ -752,12 +833,12 @@ class FrameRenderer:
         nw = len(wheels)
         wpts = pts[:n_wheel].reshape(nw, -1, 2)
         if geo["same_color"]:
-            cv2.fillPoly(canvas, wpts, geo["wheel_colors"][0], _LINE, _SHIFT)
+            self._fill(canvas, wpts, geo["wheel_colors"][0])
         else:
             for i in range(nw):
-                cv2.fillPoly(canvas, wpts[i : i + 1], geo["wheel_colors"][i], _LINE, _SHIFT)
+                self._fill(canvas, wpts[i : i + 1], geo["wheel_colors"][i])
         if n_stripe:
-            cv2.fillPoly(canvas, pts[n_wheel:].reshape(-1, 4, 2), _WHEEL_WHITE, _LINE, _SHIFT)
+            self._fill(canvas, pts[n_wheel:].reshape(-1, 4, 2), _WHEEL_WHITE)
         hull = car.hull
         hc = hull.color
         if hc is not self._hull_color_src:
@@ -780,7 +861,7 @@ class FrameRenderer:
                 self._fixed(_body_to_world(hull, h)[None], M1) for h in geo["hull_local"]
             ]
         for p in hull_pts:
-            cv2.fillPoly(canvas, p, self._hull_color, _LINE, _SHIFT)
+            self._fill(canvas, p, self._hull_color)
 
     def _hull_sprite(self, hulls: list, z: float) -> tuple:
         """``(r0, r1, c0, c1, 1 - alpha, colour image)`` of the hull at the output resolution.

@@ -45,6 +45,7 @@ _EXIT_GRACE_S = 2.0  # how long a worker may take to exit after sending its resu
 #: compiled kernels of ``envs.kernels``, ~0.7 s from Numba's cache).
 PRELOAD = (
     "bocurriculum.study.pipeline", "bocurriculum.search.loop", "bocurriculum.envs.car_racing",
+    "bocurriculum.envs.render",
     "stable_baselines3", "torch._dynamo",
 )
 

@@ -1,0 +1,293 @@
+"""Compiled polygon fills that reproduce ``cv2.fillPoly`` pixel for pixel, and the frame's 2x
+box-filter downscale, for :class:`bocurriculum.envs.render.FrameRenderer`.
+
+The renderer used to issue about ten ``cv2.fillPoly`` calls and a ``cv2.resize`` per frame on a
+3-channel canvas; with their Python bindings' overhead that was a third of a pixel env step.
+Here one compiled call draws the whole frame on a one-channel canvas of *palette indices*
+(one byte per pixel instead of three) and box-filters it straight into the RGB output.
+
+The fill is ``cv2.fillPoly`` with ``LINE_8`` and a fractional ``shift``, written from the
+behaviour OpenCV documents and shows (``tests/envs/test_raster.py`` compares the two pixel for
+pixel on thousands of random polygons, on and off the canvas):
+
+* vertices are fixed-point: ``x`` is kept with 16 fractional bits, ``y`` is rounded to a pixel
+  row (half up);
+* every edge of every contour is first drawn as an 8-connected Bresenham line between its
+  rounded end points, clipped to the image (integer clipping of the end points, then stepping
+  from the left end), which makes the fill "fat";
+* then the rows are filled by the even-odd rule over all contours of the call: on row ``y`` the
+  edges with ``y0 <= y < y1`` cross at ``x = x_top + (y - y0) * dx`` (``dx`` the truncated
+  per-row slope), sorted and paired, and each pair fills the pixels from ``ceil(xa)`` to
+  ``floor(xb)``.
+
+The downscale is ``cv2.resize(..., INTER_AREA)`` at exactly half the size: each output value
+is ``(a + b + c + d + 2) >> 2`` of its 2x2 block.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from bocurriculum.envs.kernels import _compiled
+
+__all__ = ["downscale_palette", "draw_calls", "draw_frame"]
+
+_XY_SHIFT = 16
+_XY_ONE = 1 << _XY_SHIFT
+
+
+@_compiled()
+def _clip_line(w, h, x1, y1, x2, y2):
+    # Cohen-Sutherland with integer (truncating) intersections, as OpenCV's clipLine
+    right = w - 1
+    bottom = h - 1
+    c1 = (x1 < 0) + (x1 > right) * 2 + (y1 < 0) * 4 + (y1 > bottom) * 8
+    c2 = (x2 < 0) + (x2 > right) * 2 + (y2 < 0) * 4 + (y2 > bottom) * 8
+    if (c1 & c2) == 0 and (c1 | c2) != 0:
+        if c1 & 12:
+            a = 0 if c1 < 8 else bottom
+            x1 += _tdiv((a - y1) * (x2 - x1), y2 - y1)
+            y1 = a
+            c1 = (x1 < 0) + (x1 > right) * 2
+        if c2 & 12:
+            a = 0 if c2 < 8 else bottom
+            x2 += _tdiv((a - y2) * (x2 - x1), y2 - y1)
+            y2 = a
+            c2 = (x2 < 0) + (x2 > right) * 2
+        if (c1 & c2) == 0 and (c1 | c2) != 0:
+            if c1:
+                a = 0 if c1 == 1 else right
+                y1 += _tdiv((a - x1) * (y2 - y1), x2 - x1)
+                x1 = a
+                c1 = 0
+            if c2:
+                a = 0 if c2 == 1 else right
+                y2 += _tdiv((a - x2) * (y2 - y1), x2 - x1)
+                x2 = a
+                c2 = 0
+    return (c1 | c2) == 0, x1, y1, x2, y2
+
+
+@_compiled()
+def _tdiv(a, b):
+    # C's integer division (truncation toward zero); Python's // floors
+    q = abs(a) // abs(b)
+    return q if (a >= 0) == (b >= 0) else -q
+
+
+@_compiled()
+def _line(img, x1, y1, x2, y2, v):
+    h, w = img.shape
+    if not (0 <= x1 < w and 0 <= x2 < w and 0 <= y1 < h and 0 <= y2 < h):
+        ok, x1, y1, x2, y2 = _clip_line(w, h, x1, y1, x2, y2)
+        if not ok:
+            return
+    if x2 < x1:  # step from the left end
+        x1, y1, x2, y2 = x2, y2, x1, y1
+    dx = x2 - x1
+    dy = y2 - y1
+    sy = 1
+    if dy < 0:
+        dy = -dy
+        sy = -1
+    x = x1
+    y = y1
+    if dy > dx:  # steep: a step in y each pixel, in x when the error turns negative
+        err = dy - 2 * dx
+        for _ in range(dy + 1):
+            img[y, x] = v
+            if err < 0:
+                err += 2 * dy - 2 * dx
+                x += 1
+            else:
+                err -= 2 * dx
+            y += sy
+    else:
+        err = dx - 2 * dy
+        for _ in range(dx + 1):
+            img[y, x] = v
+            if err < 0:
+                err += 2 * dx - 2 * dy
+                y += sy
+            else:
+                err -= 2 * dy
+            x += 1
+
+
+@_compiled()
+def _fill_call(img, pts, start, k, n, v, ey0, ey1, ex, edx, order, ax, adx, ay1):
+    """One ``cv2.fillPoly(img, pts[start:start + k * n].reshape(k, n, 2), v, LINE_8, 8)``."""
+    h, w = img.shape
+    ne = 0
+    for c in range(k):
+        base = start + c * n
+        px0 = np.int64(pts[base + n - 1, 0]) << 8
+        py0 = (np.int64(pts[base + n - 1, 1]) + 128) >> 8
+        for i in range(n):
+            px1 = np.int64(pts[base + i, 0]) << 8
+            py1 = (np.int64(pts[base + i, 1]) + 128) >> 8
+            tx0 = (px0 + (_XY_ONE >> 1)) >> _XY_SHIFT
+            tx1 = (px1 + (_XY_ONE >> 1)) >> _XY_SHIFT
+            _line(img, tx0, py0, tx1, py1, v)
+            if py0 != py1:
+                # the edge as the fill sees it: where the outline was clipped, the clipped
+                # (pixel) end points, extended back to the edge's own rows
+                cx0, cy0, cx1, cy1 = px0, py0, px1, py1
+                if not (0 <= tx0 < w and 0 <= tx1 < w and 0 <= py0 < h and 0 <= py1 < h):
+                    _, ux0, uy0, ux1, uy1 = _clip_line(w, h, tx0, py0, tx1, py1)
+                    if uy0 != uy1:
+                        cy0 = uy0
+                        cy1 = uy1
+                    cx0 = ux0 << _XY_SHIFT
+                    cx1 = ux1 << _XY_SHIFT
+                d = _tdiv(cx1 - cx0, cy1 - cy0)
+                if py0 < py1:
+                    ey0[ne] = py0
+                    ey1[ne] = py1
+                    ex[ne] = cx0 + (py0 - cy0) * d
+                else:
+                    ey0[ne] = py1
+                    ey1[ne] = py0
+                    ex[ne] = cx1 + (py1 - cy1) * d
+                edx[ne] = d
+                ne += 1
+            px0 = px1
+            py0 = py1
+    if ne < 2:
+        return
+    # edges by their top row (their order within a row does not matter: the spans of a row
+    # depend on the set of crossings only)
+    for i in range(ne):
+        order[i] = i
+    for i in range(1, ne):
+        j = i
+        o = order[i]
+        while j > 0 and ey0[order[j - 1]] > ey0[o]:
+            order[j] = order[j - 1]
+            j -= 1
+        order[j] = o
+    ymax = 0
+    for i in range(ne):
+        ymax = max(ymax, ey1[i])
+    ymax = min(ymax, h)
+    y = max(ey0[order[0]], 0)
+    na = 0  # active edges, kept sorted by x
+    nxt = 0
+    while y < ymax:
+        # drop the edges that end above this row
+        m = 0
+        for i in range(na):
+            if ay1[i] > y:
+                ax[m] = ax[i]
+                adx[m] = adx[i]
+                ay1[m] = ay1[i]
+                m += 1
+        na = m
+        # add the edges that start on (or, for the first row, above) it
+        while nxt < ne and ey0[order[nxt]] <= y:
+            e = order[nxt]
+            nxt += 1
+            if ey1[e] <= y:
+                continue
+            ax[na] = ex[e] + (y - ey0[e]) * edx[e]
+            adx[na] = edx[e]
+            ay1[na] = ey1[e]
+            na += 1
+        if na == 0:
+            if nxt >= ne:
+                break
+            y = ey0[order[nxt]]
+            continue
+        # insertion sort by x (the list is nearly sorted from the row before)
+        for i in range(1, na):
+            xi = ax[i]
+            di = adx[i]
+            yi = ay1[i]
+            j = i
+            while j > 0 and ax[j - 1] > xi:
+                ax[j] = ax[j - 1]
+                adx[j] = adx[j - 1]
+                ay1[j] = ay1[j - 1]
+                j -= 1
+            ax[j] = xi
+            adx[j] = di
+            ay1[j] = yi
+        for i in range(0, na - 1, 2):
+            x1 = (ax[i] + _XY_ONE - 1) >> _XY_SHIFT
+            x2 = ax[i + 1] >> _XY_SHIFT
+            if x1 < w and x2 >= 0:
+                x1 = max(x1, 0)
+                x2 = min(x2, w - 1)
+                for x in range(x1, x2 + 1):
+                    img[y, x] = v
+        for i in range(na):
+            ax[i] += adx[i]
+        y += 1
+
+
+_IMG = "uint8[:, ::1]"
+_PTS = "int32[:, ::1]"
+_CALLS = "int64[:, ::1]"
+_RGB = "uint8[:, :, ::1]"
+
+
+@_compiled(f"void({_IMG}, {_PTS}, {_CALLS})")
+def draw_calls(img, pts, calls):
+    """Draw fill calls on the one-channel ``img`` (rows, width) uint8, in order.
+
+    Args:
+        img: C-contiguous ``(rows, width)`` uint8, drawn in place.
+        pts: ``(P, 2)`` int32 vertices, fixed point with 8 fractional bits (``shift=8``).
+        calls: ``(G, 4)`` int64 rows ``(start, contours, vertices per contour, value)``: call
+            ``g`` is ``cv2.fillPoly(img, pts[start:start + k * n].reshape(k, n, 2), value,
+            cv2.LINE_8, 8)``.
+    """
+    cap = 1
+    for g in range(calls.shape[0]):
+        cap = max(cap, calls[g, 1] * calls[g, 2])
+    ey0 = np.empty(cap, np.int64)
+    ey1 = np.empty(cap, np.int64)
+    ex = np.empty(cap, np.int64)
+    edx = np.empty(cap, np.int64)
+    order = np.empty(cap, np.int64)
+    ax = np.empty(cap, np.int64)
+    adx = np.empty(cap, np.int64)
+    ay1 = np.empty(cap, np.int64)
+    for g in range(calls.shape[0]):
+        _fill_call(img, pts, calls[g, 0], calls[g, 1], calls[g, 2], np.uint8(calls[g, 3]),
+                   ey0, ey1, ex, edx, order, ax, adx, ay1)
+
+
+@_compiled(f"void({_IMG}, {_IMG}, {_RGB})")
+def downscale_palette(img, palette, out):
+    """``out[r, c] = (sum of palette[img[2r:2r+2, 2c:2c+2]] + 2) >> 2`` per channel: the
+    palette image's colours box-filtered to half size (``cv2.INTER_AREA`` at 2x).
+
+    Args:
+        img: ``(2 * rows, 2 * width)`` uint8 palette indices.
+        palette: ``(256, 3)`` uint8 colours.
+        out: ``(rows, width, 3)`` uint8, written.
+    """
+    rows, width = out.shape[0], out.shape[1]
+    for r in range(rows):
+        a = img[2 * r]
+        b = img[2 * r + 1]
+        for c in range(width):
+            i0 = a[2 * c]
+            i1 = a[2 * c + 1]
+            i2 = b[2 * c]
+            i3 = b[2 * c + 1]
+            for ch in range(3):
+                s = (np.int32(palette[i0, ch]) + np.int32(palette[i1, ch])
+                     + np.int32(palette[i2, ch]) + np.int32(palette[i3, ch]) + 2)
+                out[r, c, ch] = np.uint8(s >> 2)
+
+
+@_compiled(f"void({_IMG}, int64, {_PTS}, {_CALLS}, {_IMG}, {_RGB})")
+def draw_frame(img, background, pts, calls, palette, out):
+    """A whole frame: ``img`` cleared to ``background``, the fill ``calls`` drawn on it (see
+    :func:`draw_calls`), and the result box-filtered into ``out`` (see
+    :func:`downscale_palette`)."""
+    img[:, :] = np.uint8(background)
+    draw_calls(img, pts, calls)
+    downscale_palette(img, palette, out)

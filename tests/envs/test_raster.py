@@ -1,0 +1,121 @@
+"""The compiled rasteriser against OpenCV, pixel for pixel: ``cv2.fillPoly`` on random polygons
+(on the canvas, around it and far outside), ``cv2.resize(INTER_AREA)`` at half size, and whole
+frames of the renderer drawn both ways along drives."""
+
+from __future__ import annotations
+
+import cv2
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import bocurriculum  # noqa: F401
+from bocurriculum.envs import ENV_ID
+from bocurriculum.envs.raster import downscale_palette, draw_calls
+from bocurriculum.envs.render import FrameRenderer
+from bocurriculum.envs.scripted import TrackFollower
+
+
+def _random_polygons(rng, h, w):
+    k = int(rng.integers(1, 8))
+    n = int(rng.choice([2, 3, 4, 4, 5, 8, 20]))
+    mode = int(rng.integers(0, 4))
+    if mode == 0:  # on and around the canvas
+        xy = rng.uniform(-0.2, 1.2, size=(k, n, 2)) * [w, h]
+    elif mode == 1:  # mostly outside it
+        xy = rng.uniform(-3, 4, size=(k, n, 2)) * [w, h]
+    elif mode == 2:  # small shapes near the borders (the clipped-outline cases)
+        c = rng.uniform(-0.3, 1.3, size=(k, 1, 2)) * [w, h]
+        xy = c + rng.normal(0, rng.uniform(0.5, 20), size=(k, n, 2))
+    else:  # far away
+        xy = rng.uniform(-1e4, 1e4, size=(k, n, 2))
+    if rng.random() < 0.3:  # vertices on half pixels: rounding ties
+        xy = np.round(xy * 2) / 2
+    return np.round(xy * 256).astype(np.int32)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_fill_matches_opencv(seed):
+    rng = np.random.default_rng(seed)
+    for _ in range(1500):
+        h, w = int(rng.integers(1, 120)), int(rng.integers(1, 120))
+        pts = _random_polygons(rng, h, w)
+        ref = np.zeros((h, w), np.uint8)
+        cv2.fillPoly(ref, pts, 9, cv2.LINE_8, 8)
+        got = np.zeros((h, w), np.uint8)
+        draw_calls(got, pts.reshape(-1, 2), np.array([[0, *pts.shape[:2], 9]], np.int64))
+        np.testing.assert_array_equal(got, ref, err_msg=f"{h}x{w} polygons {pts.tolist()}")
+
+
+def test_calls_paint_in_order():
+    """Several calls on one canvas: each is a separate fillPoly, later ones on top."""
+    rng = np.random.default_rng(7)
+    for _ in range(300):
+        h, w = int(rng.integers(5, 80)), int(rng.integers(5, 80))
+        ref = np.full((h, w), 3, np.uint8)
+        got = ref.copy()
+        parts, calls, start = [], [], 0
+        for value in rng.integers(0, 256, size=int(rng.integers(1, 6))).tolist():
+            pts = _random_polygons(rng, h, w)
+            cv2.fillPoly(ref, pts, value, cv2.LINE_8, 8)
+            parts.append(pts.reshape(-1, 2))
+            calls.append((start, *pts.shape[:2], value))
+            start += pts.shape[0] * pts.shape[1]
+        draw_calls(got, np.concatenate(parts), np.array(calls, np.int64))
+        np.testing.assert_array_equal(got, ref)
+
+
+def test_downscale_matches_inter_area():
+    rng = np.random.default_rng(3)
+    for _ in range(100):
+        h, w = int(rng.integers(1, 60)), int(rng.integers(1, 60))
+        palette = rng.integers(0, 256, size=(256, 3), dtype=np.uint8)
+        index = rng.integers(0, 256, size=(2 * h, 2 * w), dtype=np.uint8)
+        ref = cv2.resize(palette[index], (w, h), interpolation=cv2.INTER_AREA)
+        got = np.empty((h, w, 3), np.uint8)
+        downscale_palette(index, palette, got)
+        np.testing.assert_array_equal(got, ref)
+
+
+@pytest.mark.parametrize(("size", "supersample"), [((96, 96), 2), ((96, 96), 1), ((64, 48), 3)])
+def test_frames_match_opencv_raster(size, supersample):
+    """The renderer draws the same frames with either rasteriser, along a drive with obstacles,
+    the zoom-in of the first second and a car leaving the track."""
+    env = gym.make(ENV_ID, obs_type="state", obstacle_prob=0.2, turn_rate=0.5)
+    u = env.unwrapped
+    renderers = [FrameRenderer(*size, supersample, raster=r) for r in ("compiled", "opencv")]
+    for seed in (0, 1):
+        env.reset(seed=seed)
+        for r in renderers:
+            r.set_scene(u.scene_polygons, u.scene_colors)
+        driver = TrackFollower(u, speed=45.0, lateral=0.6 * seed)
+        for step in range(160):
+            if step % 3 == 0:
+                a, b = (r.render(u.car, u.t, score=float(step)) for r in renderers)
+                np.testing.assert_array_equal(a, b, err_msg=f"seed {seed} step {step}")
+            if any(env.step(driver())[2:4]):
+                break
+
+
+def test_palette_overflow_falls_back_to_opencv():
+    """A frame with more than 256 colours is drawn with OpenCV (the same picture)."""
+    env = gym.make(ENV_ID, obs_type="state")
+    u = env.unwrapped
+    env.reset(seed=0)
+    polys = np.asarray(u.scene_polygons)
+    colors = np.stack([np.arange(len(polys)) % 256, np.arange(len(polys)) // 256 * 40,
+                       np.full(len(polys), 7)], 1)
+    renderers = [FrameRenderer(raster=r) for r in ("compiled", "opencv")]
+    for r in renderers:
+        r.set_scene(polys, colors)
+    for _ in range(30):
+        env.step(np.array([0.0, 0.5, 0.0], np.float32))
+    # a zoomed-out view (t = 0) shows hundreds of tiles, each its own colour
+    a, b = (r.render(u.car, 0.0) for r in renderers)
+    np.testing.assert_array_equal(a, b)
+    assert not renderers[0]._palette_ids  # the palette was given up for this frame
+
+
+def test_raster_option_is_checked():
+    with pytest.raises(ValueError, match="raster must be 'compiled' or 'opencv'"):
+        FrameRenderer(raster="pygame")
