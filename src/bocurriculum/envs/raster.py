@@ -26,14 +26,61 @@ is ``(a + b + c + d + 2) >> 2`` of its 2x2 block.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from llvmlite import ir
+from numba.core import types
+from numba.extending import intrinsic
 
 from bocurriculum.envs.kernels import _compiled
 
-__all__ = ["downscale_palette", "draw_calls", "draw_frame"]
+__all__ = [
+    "car_world", "downscale_palette", "draw_calls", "draw_frame", "draw_view", "transform_points",
+]
 
 _XY_SHIFT = 16
 _XY_ONE = 1 << _XY_SHIFT
+
+
+@intrinsic
+def _fma(typingctx, a, b, c):
+    """``a * b + c`` rounded once (LLVM's ``fma``: the CPU's instruction, or the C library's
+    exact software version where the CPU has none)."""
+    sig = types.float64(types.float64, types.float64, types.float64)
+
+    def codegen(context, builder, signature, args):
+        d = ir.DoubleType()
+        fn = builder.module.declare_intrinsic("llvm.fma", [d], ir.FunctionType(d, [d, d, d]))
+        return builder.call(fn, args)
+
+    return sig, codegen
+
+
+@_compiled()
+def _affine(m, fused, x, y):
+    # cv2.transform's arithmetic for one point: with FMA (OpenCV's AVX2 code) or without
+    if fused:
+        return (_fma(m[0, 0], x, m[0, 1] * y) + m[0, 2],
+                _fma(m[1, 0], x, m[1, 1] * y) + m[1, 2])
+    return (m[0, 0] * x + m[0, 1] * y + m[0, 2],
+            m[1, 0] * x + m[1, 1] * y + m[1, 2])
+
+
+@_compiled("void(float64[:, ::1], float64[:, ::1], boolean, float64[:, ::1])")
+def transform_points(pts, m, fused, out):
+    """``out = cv2.transform(pts[:, None], m)[:, 0]`` for ``(P, 2)`` points and a ``(2, 3)``
+    matrix, with (``fused``) or without a fused multiply-add."""
+    for i in range(pts.shape[0]):
+        out[i, 0], out[i, 1] = _affine(m, fused, pts[i, 0], pts[i, 1])
+
+
+@_compiled()
+def _put_fixed(buf, j, m, fused, x, y):
+    # one vertex, transformed and truncated to int32 as NumPy's astype (in range)
+    u, v = _affine(m, fused, x, y)
+    buf[j, 0] = np.int32(np.int64(u))
+    buf[j, 1] = np.int32(np.int64(v))
 
 
 @_compiled()
@@ -218,8 +265,7 @@ def _fill_call(img, pts, start, k, n, v, ey0, ey1, ex, edx, order, ax, adx, ay1)
             if x1 < w and x2 >= 0:
                 x1 = max(x1, 0)
                 x2 = min(x2, w - 1)
-                for x in range(x1, x2 + 1):
-                    img[y, x] = v
+                img[y, x1 : x2 + 1] = v
         for i in range(na):
             ax[i] += adx[i]
         y += 1
@@ -268,19 +314,24 @@ def downscale_palette(img, palette, out):
         palette: ``(256, 3)`` uint8 colours.
         out: ``(rows, width, 3)`` uint8, written.
     """
+    # each colour packed into one integer, a channel every 10 bits: four of them and the
+    # rounding term add up without carries (4 * 255 + 2 < 1024)
+    packed = np.empty(256, np.uint32)
+    for i in range(256):
+        packed[i] = (np.uint32(palette[i, 0]) | (np.uint32(palette[i, 1]) << 10)
+                     | (np.uint32(palette[i, 2]) << 20))
+    half = np.uint32(2 | (2 << 10) | (2 << 20))
     rows, width = out.shape[0], out.shape[1]
     for r in range(rows):
         a = img[2 * r]
         b = img[2 * r + 1]
+        o = out[r]
         for c in range(width):
-            i0 = a[2 * c]
-            i1 = a[2 * c + 1]
-            i2 = b[2 * c]
-            i3 = b[2 * c + 1]
-            for ch in range(3):
-                s = (np.int32(palette[i0, ch]) + np.int32(palette[i1, ch])
-                     + np.int32(palette[i2, ch]) + np.int32(palette[i3, ch]) + 2)
-                out[r, c, ch] = np.uint8(s >> 2)
+            t = (packed[a[2 * c]] + packed[a[2 * c + 1]] + packed[b[2 * c]]
+                 + packed[b[2 * c + 1]] + half)
+            o[c, 0] = np.uint8((t >> 2) & 255)
+            o[c, 1] = np.uint8((t >> 12) & 255)
+            o[c, 2] = np.uint8((t >> 22) & 255)
 
 
 @_compiled(f"void({_IMG}, int64, {_PTS}, {_CALLS}, {_IMG}, {_RGB})")
@@ -291,3 +342,122 @@ def draw_frame(img, background, pts, calls, palette, out):
     img[:, :] = np.uint8(background)
     draw_calls(img, pts, calls)
     downscale_palette(img, palette, out)
+
+
+@_compiled(
+    "void(uint8[:, ::1], float64[:, ::1], boolean, int64, boolean, float64[:, ::1], int64, "
+    "float64[:, :, :, ::1], int64, int64, int64, int64, int64, "
+    "float64[:, :, ::1], int64[::1], float64[:, ::1], float64[:, ::1], float64[:, ::1], "
+    "int64[::1], int64[::1], float64[:, ::1], int64[:, ::1], int32[:, ::1], int64[:, ::1])"
+)
+def draw_view(img, m1, fused, background, draw_field, field, field_id,
+              grass, gx0, gx1, gy0, gy1, grass_id,
+              scene, order, centres, lim, m_cull, group_starts, group_ids,
+              world, world_calls, fixed, fixed_calls):
+    """The renderer's whole view on the palette canvas ``img``, in stock's drawing order.
+
+    * ``img`` is cleared to ``background``; the playfield square ``field`` (world ``(4, 2)``)
+      is filled with ``field_id`` if ``draw_field``;
+    * the grass patches ``grass[gx0:gx1 + 1, gy0:gy1 + 1]`` (a grid of world quads) in one call;
+    * the scene: polygon ``order[r]`` of ``scene`` (world quads) for each rank ``r``, grouped by
+      ``group_starts`` (a call per group, value ``group_ids[g]``), skipping polygons whose
+      centre, mapped by ``m_cull``, lies outside ``[-lim, lim]``;
+    * ``world_calls`` on the world points ``world`` and ``fixed_calls`` on the already
+      transformed ``fixed`` points (rows as :func:`draw_calls`).
+
+    World points are mapped by ``m1`` (the view transform times ``2**8``) as ``cv2.transform``
+    does (``fused``: with a fused multiply-add) and truncated, as the OpenCV path does.
+    """
+    nv = max(4 * grass.shape[0] * grass.shape[1], 4 * scene.shape[0], world.shape[0],
+             fixed.shape[0], 4)
+    buf = np.empty((nv, 2), np.int32)
+    ey0 = np.empty(nv, np.int64)
+    ey1 = np.empty(nv, np.int64)
+    ex = np.empty(nv, np.int64)
+    edx = np.empty(nv, np.int64)
+    eorder = np.empty(nv, np.int64)
+    ax = np.empty(nv, np.int64)
+    adx = np.empty(nv, np.int64)
+    ay1 = np.empty(nv, np.int64)
+    img[:, :] = np.uint8(background)
+    if draw_field:
+        for j in range(4):
+            _put_fixed(buf, j, m1, fused, field[j, 0], field[j, 1])
+        _fill_call(img, buf, 0, 1, 4, np.uint8(field_id), ey0, ey1, ex, edx, eorder, ax, adx,
+                   ay1)
+    k = 0
+    for ix in range(gx0, gx1 + 1):
+        for iy in range(gy0, gy1 + 1):
+            for j in range(4):
+                _put_fixed(buf, 4 * k + j, m1, fused, grass[ix, iy, j, 0], grass[ix, iy, j, 1])
+            k += 1
+    if k:
+        _fill_call(img, buf, 0, k, 4, np.uint8(grass_id), ey0, ey1, ex, edx, eorder, ax, adx,
+                   ay1)
+    m = scene.shape[0]
+    for g in range(group_starts.shape[0]):
+        r1 = group_starts[g + 1] if g + 1 < group_starts.shape[0] else m
+        k = 0
+        for r in range(group_starts[g], r1):
+            i = order[r]
+            u, v = _affine(m_cull, fused, centres[i, 0], centres[i, 1])
+            if abs(u) <= lim[i, 0] and abs(v) <= lim[i, 1]:
+                for j in range(4):
+                    _put_fixed(buf, 4 * k + j, m1, fused, scene[i, j, 0], scene[i, j, 1])
+                k += 1
+        if k:
+            _fill_call(img, buf, 0, k, 4, np.uint8(group_ids[g]), ey0, ey1, ex, edx, eorder, ax,
+                       adx, ay1)
+    for j in range(world.shape[0]):
+        _put_fixed(buf, j, m1, fused, world[j, 0], world[j, 1])
+    for c in range(world_calls.shape[0]):
+        _fill_call(img, buf, world_calls[c, 0], world_calls[c, 1], world_calls[c, 2],
+                   np.uint8(world_calls[c, 3]), ey0, ey1, ex, edx, eorder, ax, adx, ay1)
+    for c in range(fixed_calls.shape[0]):
+        _fill_call(img, fixed, fixed_calls[c, 0], fixed_calls[c, 1], fixed_calls[c, 2],
+                   np.uint8(fixed_calls[c, 3]), ey0, ey1, ex, edx, eorder, ax, adx, ay1)
+
+
+@_compiled("int64(float64[:, ::1], float64[:, ::1], float64, float64, float64, float64[:, ::1])")
+def car_world(wheels, local, stripe_x, stripe_d, wheel_r, out):
+    """World vertices of the wheels and of their tyres' white bands, as
+    ``FrameRenderer._car_world`` computes them (its Python complex arithmetic, written out).
+
+    Args:
+        wheels: ``(W, 4)`` rows ``(x, y, angle, phase)`` of the wheel bodies.
+        local: ``(V, 2)`` wheel polygon in wheel coordinates.
+        stripe_x, stripe_d: the band's half width and its shrink; ``wheel_r``: wheel radius.
+        out: ``(W * V + 4 * W, 2)``: the wheels' vertices, then 4 per band shown.
+
+    Returns:
+        The number of band vertices written after the ``W * V`` wheel vertices.
+    """
+    nv = local.shape[0]
+    j = wheels.shape[0] * nv
+    for w in range(wheels.shape[0]):
+        px, py, a, ph = wheels[w, 0], wheels[w, 1], wheels[w, 2], wheels[w, 3]
+        ca = math.cos(a)
+        sa = math.sin(a)
+        for i in range(nv):
+            vx, vy = local[i, 0], local[i, 1]
+            out[w * nv + i, 0] = px + (ca * vx - sa * vy)
+            out[w * nv + i, 1] = py + (ca * vy + sa * vx)
+        s1 = math.sin(ph)
+        s2 = math.sin(ph + 1.2)
+        if s1 > 0 and s2 > 0:
+            continue
+        c1 = math.copysign(1.0, math.cos(ph)) if s1 > 0 else math.cos(ph)
+        c2 = math.copysign(1.0, math.cos(ph + 1.2)) if s2 > 0 else math.cos(ph + 1.2)
+        if c1 <= c2:
+            ya, yb = wheel_r * c1, wheel_r * c2
+        else:
+            ya, yb = wheel_r * c2, wheel_r * c1
+        q = 0.25 * (yb - ya)
+        dy = min(stripe_d, q)  # Python's min(stripe_d, q)
+        ya += dy
+        yb -= dy
+        for vx, vy in ((-stripe_x, ya), (stripe_x, ya), (stripe_x, yb), (-stripe_x, yb)):
+            out[j, 0] = px + (ca * vx - sa * vy)
+            out[j, 1] = py + (ca * vy + sa * vx)
+            j += 1
+    return j - wheels.shape[0] * nv

@@ -62,7 +62,7 @@ from bocurriculum.envs.car_physics import (
     vec_x,
     vec_y,
 )
-from bocurriculum.envs.raster import draw_calls, draw_frame
+from bocurriculum.envs.raster import car_world, downscale_palette, draw_view, transform_points
 
 __all__ = [
     "BG_COLOR",
@@ -105,6 +105,8 @@ _HULL_UNION = (
 
 _SHIFT = 8  # fixed-point fractional bits for cv2.fillPoly
 _PALETTE_RESET = 192  # colours the compiled rasteriser's palette keeps between frames
+_NO_FIXED = np.zeros((0, 2), np.int32)
+_NO_CALLS = np.zeros((0, 4), np.int64)
 
 
 class _PaletteFull(Exception):
@@ -326,6 +328,32 @@ class _Shrinkable:
         return self._cached if idx is None else self._cached.take(idx, axis=0)
 
 
+_ARITHMETIC: list = []
+
+
+def _transform_arithmetic() -> bool | None:
+    """How ``cv2.transform`` maps points on this machine: ``True`` with a fused multiply-add
+    (OpenCV's AVX2 code), ``False`` without, ``None`` if neither reproduces it (then the
+    renderer keeps OpenCV). Probed once per process on random points and matrices."""
+    if not _ARITHMETIC:
+        rng = np.random.default_rng(0)
+        found = None
+        for fused in (True, False):
+            ok = True
+            for n in (1, 2, 3, 5, 8, 17, 64, 301):
+                pts = rng.uniform(-400, 400, (n, 2))
+                m = rng.uniform(-60, 60, (2, 3))
+                ref = cv2.transform(pts.reshape(-1, 1, 2), m).reshape(-1, 2)
+                got = np.empty_like(pts)
+                transform_points(pts, m, fused, got)
+                ok = ok and bool(np.array_equal(got, ref))
+            if ok:
+                found = fused
+                break
+        _ARITHMETIC.append(found)
+    return _ARITHMETIC[0]
+
+
 class FrameRenderer:
     """Draws CarRacing's car-centred view from precomputed world-space polygons.
 
@@ -392,8 +420,11 @@ class FrameRenderer:
         self._index = np.zeros((self._ch, self._cw), dtype=np.uint8)
         self._palette = np.zeros((256, 3), dtype=np.uint8)
         self._palette_ids: dict = {}
-        self._background_id = 0
-        self._frame = None
+        self._group_ids = None  # palette index of each (layer, colour) group of the scene
+        # the compiled path maps points as cv2.transform does here, or is not used
+        self._fused = _transform_arithmetic() if self._compiled else None
+        if self._fused is None:
+            self._compiled = False
         self.set_background(bg_color, grass_color)
         self._level_loss = _stock_level_loss(self.width, self.height) if match_stock_levels else 0
         # canvas pixels by which free edges are shrunk (OpenCV over-coverage minus pygame's)
@@ -454,6 +485,7 @@ class FrameRenderer:
         self._scene = _Shrinkable(polys, dist, self._kiso)
         centres = polys.mean(axis=1)
         self._centres = np.ascontiguousarray(centres.reshape(-1, 1, 2))
+        self._centres2 = self._centres.reshape(-1, 2)
         radii = np.sqrt(((polys - centres[:, None]) ** 2).sum(-1)).max(axis=1)
         self._radii = radii.reshape(-1, 1, 1)
         self._lim_key = None
@@ -494,6 +526,7 @@ class FrameRenderer:
         self._group_colors = [
             ((k >> 16) & 255, (k >> 8) & 255, k & 255) for k in ks[starts].tolist()
         ]
+        self._group_ids = None
         self._dirty = False
 
     # -------------------------------------------------------------- geometry
@@ -575,15 +608,19 @@ class FrameRenderer:
         M1 = M * _ONE
         # the indicator bar covers whole output rows: leave them out of the drawing
         rows = self._bar_row0 if indicators and self._bar_exact else self.height
-        canvas = self._canvas[: rows * self.supersample]
         out = None
+        self._sprite = None
         if self._compiled:
             try:
-                out = self._draw(canvas, car, x, y, angle, M, M1, z, rows, compiled=True)
+                out = self._draw_compiled(car, x, y, angle, M, M1, z, rows)
             except _PaletteFull:  # more than 256 colours in one frame: draw it with OpenCV
                 self._palette_ids.clear()
         if out is None:
-            out = self._draw(canvas, car, x, y, angle, M, M1, z, rows, compiled=False)
+            canvas = self._canvas[: rows * self.supersample]
+            self._draw_background(canvas, x, y, angle, M1, z)
+            self._draw_scene(canvas, M, M1, z)
+            self._draw_car(canvas, car, M1, z)
+            out = self._downsample(canvas, rows)
         if self._sprite is not None:
             r0, r1, c0, c1, inv, alpha, color = self._sprite
             sub = out[r0:r1, c0:c1]
@@ -594,35 +631,36 @@ class FrameRenderer:
             cv2.subtract(out, (self._level_loss,) * 3 + (0,), dst=out)
         return out
 
-    def _draw(self, canvas, car, x, y, angle, M, M1, z, rows: int, compiled: bool):
-        """Draw the view (background, scene, car) and box-filter it into a new output image
-        (its first ``rows`` rows), with the compiled rasteriser or with OpenCV."""
-        self._frame = [] if compiled else None
-        if compiled and len(self._palette_ids) > _PALETTE_RESET:
+    def _draw_compiled(self, car, x, y, angle, M, M1, z, rows: int) -> np.ndarray:
+        """The view (background, scene, car) drawn by one compiled call on the palette canvas
+        and box-filtered into a new output image (its first ``rows`` rows); the same pixels
+        as the OpenCV path (``_draw_background``, ``_draw_scene``, ``_draw_car``)."""
+        if len(self._palette_ids) > _PALETTE_RESET:
             self._palette_ids.clear()  # start the palette afresh (between frames only)
-        self._draw_background(canvas, x, y, angle, M1, z)
-        self._draw_scene(canvas, M, M1, z)
-        self._sprite = None
-        self._draw_car(canvas, car, M1, z)
-        if not compiled:
-            return self._downsample(canvas, rows)
-        frame = self._frame
-        self._frame = None
-        if frame:
-            pts = np.concatenate([p.reshape(-1, 2) for p, _, _ in frame])
-            calls = np.array([(0, *p.shape[:2], v) for p, v, _ in frame], np.int64)
-            sizes = calls[:, 1] * calls[:, 2]
-            calls[1:, 0] = np.cumsum(sizes[:-1])
-        else:
-            pts = np.zeros((0, 2), np.int32)
-            calls = np.zeros((0, 4), np.int64)
+            self._group_ids = None
         index = self._index[: rows * self.supersample]
+        crows = len(index)
+        inside, grass_range = self._background_plan(x, y, angle, z)
+        bg_id = self._color_id(self.bg_color)
+        background = bg_id if inside else self._color_id((0, 0, 0))
+        grass = self._grass_at(z)
+        if self._group_ids is None:
+            self._group_ids = np.array([self._color_id(c) for c in self._group_colors], np.int64)
+        off = self._centre_offsets.get(crows)
+        if off is None:
+            off = self._centre_offsets[crows] = np.array(
+                [[0.0, 0.0, 0.5 * self._cw - 0.5], [0.0, 0.0, 0.5 * crows - 0.5]])
+        world, calls, fixed, fixed_calls = self._car_calls(car, M1, z)
+        draw_view(
+            index, M1, self._fused, background, not inside, self._field.at(z)[0], bg_id,
+            grass, *grass_range, self._color_id(self.grass_color),
+            self._scene.at(z), self._order, self._centres2, self._scene_lim(z, crows)[:, 0],
+            M - off, self._group_starts, self._group_ids, world, calls, fixed, fixed_calls,
+        )
         if self.supersample == 2:
             out = np.empty((self.height, self.width, 3), np.uint8)
-            draw_frame(index, self._background_id, pts, calls, self._palette, out[:rows])
+            downscale_palette(index, self._palette, out[:rows])
             return out
-        index.fill(self._background_id)
-        draw_calls(index, pts, calls)
         return self._downsample(self._palette[index], rows)
 
     def _color_id(self, color: tuple) -> int:
@@ -636,24 +674,6 @@ class FrameRenderer:
             ids[color] = i
             self._palette[i] = color
         return i
-
-    def _clear(self, canvas: np.ndarray, color: tuple) -> None:
-        """Paint the whole canvas ``color`` (the first thing drawn in a frame)."""
-        if self._frame is None:
-            if color == self.bg_color:
-                np.copyto(canvas, self._bg_template[: len(canvas)])
-            else:
-                canvas[...] = color
-        else:
-            self._background_id = self._color_id(color)
-
-    def _fill(self, canvas: np.ndarray, pts: np.ndarray, color: tuple) -> None:
-        """``cv2.fillPoly(canvas, pts, color)`` (``pts``: ``(K, N, 2)`` int32, fixed point with
-        ``_SHIFT`` fractional bits); the compiled rasteriser queues it for the frame."""
-        if self._frame is None:
-            cv2.fillPoly(canvas, pts, color, _LINE, _SHIFT)
-        else:
-            self._frame.append((pts, self._color_id(color), None))
 
     def _downsample(self, canvas: np.ndarray, rows: int) -> np.ndarray:
         """The output image: ``canvas`` box-filtered into its first ``rows`` rows."""
@@ -700,31 +720,47 @@ class FrameRenderer:
         # half-diagonal of the view, in reference-window pixels
         self._view_radius = math.hypot(WINDOW_W / 2, WINDOW_H / 2) + 2.0
 
-    def _draw_background(self, canvas, car_x, car_y, angle, M1, z) -> None:
+    def _background_plan(self, car_x, car_y, angle, z) -> tuple:
+        """``(inside, (ix0, ix1, iy0, iy1))``: whether the view lies inside the playfield
+        (else it is drawn on black), and the grass patches whose cell meets its bounding box
+        (an empty range when ``ix1 < ix0`` or ``iy1 < iy0``)."""
         # world point at the view centre: reference-window (500, 400), i.e. 200 px ahead of the
         # car; the view lies within view_radius / z of it
         r = self._view_radius / z
         cx = car_x - math.sin(angle) * (WINDOW_H / 4) / z
         cy = car_y + math.cos(angle) * (WINDOW_H / 4) / z
-        if max(abs(cx), abs(cy)) + r <= self.playfield:
-            self._clear(canvas, self.bg_color)
-        else:
-            self._clear(canvas, (0, 0, 0))
-            self._fill(canvas, self._fixed(self._field.at(z), M1), self.bg_color)
-        # grass patches whose cell meets the view's bounding box
+        inside = max(abs(cx), abs(cy)) + r <= self.playfield
         g = self._grass_dim
         n = self._grass_n
         ix0 = max(0, math.ceil(((cx - r) / g - 1 + 20) / 2))
         ix1 = min(n - 1, math.floor(((cx + r) / g + 20) / 2))
         iy0 = max(0, math.ceil(((cy - r) / g - 1 + 20) / 2))
         iy1 = min(n - 1, math.floor(((cy + r) / g + 20) / 2))
-        if ix1 < ix0 or iy1 < iy0:
-            return
+        return inside, (ix0, ix1, iy0, iy1)
+
+    def _grass_at(self, z: float) -> np.ndarray:
+        """The ``(n, n, 4, 2)`` grid of grass patches shrunk for ``z``."""
         if self._grass_zoom != z:
+            n = self._grass_n
             self._grass_grid = self._grass.at(z).reshape(n, n, 4, 2)
             self._grass_zoom = z
-        block = self._grass_grid[ix0 : ix1 + 1, iy0 : iy1 + 1].reshape(-1, 4, 2)
+        return self._grass_grid
+
+    def _draw_background(self, canvas, car_x, car_y, angle, M1, z) -> None:
+        inside, (ix0, ix1, iy0, iy1) = self._background_plan(car_x, car_y, angle, z)
+        if inside:
+            np.copyto(canvas, self._bg_template[: len(canvas)])
+        else:
+            canvas.fill(0)
+            self._fill(canvas, self._fixed(self._field.at(z), M1), self.bg_color)
+        if ix1 < ix0 or iy1 < iy0:
+            return
+        block = self._grass_at(z)[ix0 : ix1 + 1, iy0 : iy1 + 1].reshape(-1, 4, 2)
         self._fill(canvas, self._fixed(block, M1), self.grass_color)
+
+    @staticmethod
+    def _fill(canvas: np.ndarray, pts: np.ndarray, color: tuple) -> None:
+        cv2.fillPoly(canvas, pts, color, _LINE, _SHIFT)
 
     def _draw_scene(self, canvas, M, M1, z) -> None:
         if len(self._key) == 0:
@@ -784,6 +820,7 @@ class FrameRenderer:
             "hull_fixtures": base["hull_fixtures"],
             "hull_local": hulls,
             "wheel": [complex(x, y) for x, y in wheel.tolist()],
+            "wheel_local": np.ascontiguousarray(wheel, dtype=np.float64),
             "stripe_x": _WHEEL_W * _SIZE - d_m,
             "stripe_d": d_m,
             "same_color": all(c == colors[0] for c in colors),
@@ -792,8 +829,10 @@ class FrameRenderer:
         self._car_cache = (car, z, geo, base)
         return geo
 
-    def _draw_car(self, canvas, car, M1, z) -> None:
-        geo = self._car_geometry(car, z)
+    def _car_world(self, car, geo: dict) -> tuple:
+        """World vertices ``(P, 2)`` of the wheels (``n_wheel`` first, in wheel order) and of
+        the white bands of the tyres that show one (``n_stripe``, quads), as stock draws them:
+        ``(world, n_wheel, n_stripe)``."""
         wheels = car.wheels
         wheel = geo["wheel"]
         verts = []
@@ -826,19 +865,13 @@ class FrameRenderer:
                 pc + rc * complex(-sx, yb),
             ]
         n_wheel = len(verts)
-        n_stripe = len(stripes)
         verts += stripes
-        world = np.array(verts, dtype=np.complex128).view(np.float64).reshape(-1, 1, 2)
-        pts = cv2.transform(world, M1).astype(np.int32).reshape(-1, 2)
-        nw = len(wheels)
-        wpts = pts[:n_wheel].reshape(nw, -1, 2)
-        if geo["same_color"]:
-            self._fill(canvas, wpts, geo["wheel_colors"][0])
-        else:
-            for i in range(nw):
-                self._fill(canvas, wpts[i : i + 1], geo["wheel_colors"][i])
-        if n_stripe:
-            self._fill(canvas, pts[n_wheel:].reshape(-1, 4, 2), _WHEEL_WHITE)
+        world = np.array(verts, dtype=np.complex128).view(np.float64).reshape(-1, 2)
+        return world, n_wheel, len(stripes)
+
+    def _hull_pts(self, car, geo: dict, M1, z) -> list:
+        """The hull's fixed-point polygons to fill, or ``[]`` when it is composited from a
+        sprite after the downscale (``self._sprite``)."""
         hull = car.hull
         hc = hull.color
         if hc is not self._hull_color_src:
@@ -852,7 +885,7 @@ class FrameRenderer:
                 cached = geo["sprite"] = (
                     self._hull_color, self._hull_sprite(geo["hull_fixtures"], z))
             self._sprite = cached[1]
-            return
+            return []
         # the view is centred on the hull and turns with it: for a given zoom the hull always
         # lands on the same canvas pixels, so transform it once
         hull_pts = geo.get("hull_pts")
@@ -860,8 +893,60 @@ class FrameRenderer:
             hull_pts = geo["hull_pts"] = [
                 self._fixed(_body_to_world(hull, h)[None], M1) for h in geo["hull_local"]
             ]
-        for p in hull_pts:
+        return hull_pts
+
+    def _draw_car(self, canvas, car, M1, z) -> None:
+        geo = self._car_geometry(car, z)
+        world, n_wheel, n_stripe = self._car_world(car, geo)
+        pts = cv2.transform(world.reshape(-1, 1, 2), M1).astype(np.int32).reshape(-1, 2)
+        nw = len(car.wheels)
+        wpts = pts[:n_wheel].reshape(nw, -1, 2)
+        if geo["same_color"]:
+            self._fill(canvas, wpts, geo["wheel_colors"][0])
+        else:
+            for i in range(nw):
+                self._fill(canvas, wpts[i : i + 1], geo["wheel_colors"][i])
+        if n_stripe:
+            self._fill(canvas, pts[n_wheel:].reshape(-1, 4, 2), _WHEEL_WHITE)
+        for p in self._hull_pts(car, geo, M1, z):
             self._fill(canvas, p, self._hull_color)
+
+    def _car_calls(self, car, M1, z) -> tuple:
+        """The car for :func:`draw_view`: ``(world, world_calls, fixed, fixed_calls)``, the
+        same fills as ``_draw_car``."""
+        geo = self._car_geometry(car, z)
+        wheels = car.wheels
+        nw = len(wheels)
+        per = len(geo["wheel"])
+        poses = []
+        for w in wheels:
+            p = position(w)
+            poses.append((vec_x(p), vec_y(p), body_angle(w), w.phase))
+        world = np.empty((nw * (per + 4), 2))
+        n_wheel = nw * per
+        n_stripe = car_world(np.array(poses, np.float64).reshape(nw, 4), geo["wheel_local"],
+                             geo["stripe_x"], geo["stripe_d"], _WHEEL_R * _SIZE, world)
+        world = world[: n_wheel + n_stripe]
+        colors = geo["wheel_colors"]
+        if geo["same_color"]:
+            calls = [(0, nw, per, self._color_id(colors[0]))] if nw else []
+        else:
+            calls = [(i * per, 1, per, self._color_id(colors[i])) for i in range(nw)]
+        if n_stripe:
+            calls.append((n_wheel, n_stripe // 4, 4, self._color_id(_WHEEL_WHITE)))
+        hull = self._hull_pts(car, geo, M1, z)
+        if hull:
+            fixed = np.concatenate([h.reshape(-1, 2) for h in hull])
+            hid = self._color_id(self._hull_color)
+            fixed_calls, start = [], 0
+            for h in hull:
+                fixed_calls.append((start, 1, h.shape[1], hid))
+                start += h.shape[1]
+            fixed_calls = np.array(fixed_calls, np.int64)
+        else:
+            fixed, fixed_calls = _NO_FIXED, _NO_CALLS
+        calls = np.array(calls, np.int64) if calls else _NO_CALLS
+        return world, calls, fixed, fixed_calls
 
     def _hull_sprite(self, hulls: list, z: float) -> tuple:
         """``(r0, r1, c0, c1, 1 - alpha, colour image)`` of the hull at the output resolution.
