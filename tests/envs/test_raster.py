@@ -89,7 +89,18 @@ def test_frames_match_opencv_raster(size, supersample):
         for r in renderers:
             r.set_scene(u.scene_polygons, u.scene_colors)
         driver = TrackFollower(u, speed=45.0, lateral=0.6 * seed)
+        rng = np.random.default_rng(seed)
         for step in range(160):
+            if step % 10 == 5:  # a tile repainted (stock: a wheel touches it), new colours
+                centres = np.asarray(u.scene_polygons).mean(axis=1)
+                near = np.argsort(((centres - u.car.hull.position) ** 2).sum(1))[:8]
+                tile = int(rng.choice(near))
+                color = tuple(rng.integers(0, 256, 3).tolist())
+                for r in renderers:
+                    r.set_color(tile, color)
+            if step == 100:
+                for r in renderers:
+                    r.set_background((90, 180, 90), (110, 240, 100))
             if step % 3 == 0:
                 a, b = (r.render(u.car, u.t, score=float(step)) for r in renderers)
                 np.testing.assert_array_equal(a, b, err_msg=f"seed {seed} step {step}")

@@ -35,9 +35,7 @@ from numba.extending import intrinsic
 
 from bocurriculum.envs.kernels import _compiled
 
-__all__ = [
-    "car_world", "downscale_palette", "draw_calls", "draw_frame", "draw_view", "transform_points",
-]
+__all__ = ["car_world", "downscale_palette", "draw_calls", "draw_view", "transform_points"]
 
 _XY_SHIFT = 16
 _XY_ONE = 1 << _XY_SHIFT
@@ -334,90 +332,6 @@ def downscale_palette(img, palette, out):
             o[c, 2] = np.uint8((t >> 22) & 255)
 
 
-@_compiled(f"void({_IMG}, int64, {_PTS}, {_CALLS}, {_IMG}, {_RGB})")
-def draw_frame(img, background, pts, calls, palette, out):
-    """A whole frame: ``img`` cleared to ``background``, the fill ``calls`` drawn on it (see
-    :func:`draw_calls`), and the result box-filtered into ``out`` (see
-    :func:`downscale_palette`)."""
-    img[:, :] = np.uint8(background)
-    draw_calls(img, pts, calls)
-    downscale_palette(img, palette, out)
-
-
-@_compiled(
-    "void(uint8[:, ::1], float64[:, ::1], boolean, int64, boolean, float64[:, ::1], int64, "
-    "float64[:, :, :, ::1], int64, int64, int64, int64, int64, "
-    "float64[:, :, ::1], int64[::1], float64[:, ::1], float64[:, ::1], float64[:, ::1], "
-    "int64[::1], int64[::1], float64[:, ::1], int64[:, ::1], int32[:, ::1], int64[:, ::1])"
-)
-def draw_view(img, m1, fused, background, draw_field, field, field_id,
-              grass, gx0, gx1, gy0, gy1, grass_id,
-              scene, order, centres, lim, m_cull, group_starts, group_ids,
-              world, world_calls, fixed, fixed_calls):
-    """The renderer's whole view on the palette canvas ``img``, in stock's drawing order.
-
-    * ``img`` is cleared to ``background``; the playfield square ``field`` (world ``(4, 2)``)
-      is filled with ``field_id`` if ``draw_field``;
-    * the grass patches ``grass[gx0:gx1 + 1, gy0:gy1 + 1]`` (a grid of world quads) in one call;
-    * the scene: polygon ``order[r]`` of ``scene`` (world quads) for each rank ``r``, grouped by
-      ``group_starts`` (a call per group, value ``group_ids[g]``), skipping polygons whose
-      centre, mapped by ``m_cull``, lies outside ``[-lim, lim]``;
-    * ``world_calls`` on the world points ``world`` and ``fixed_calls`` on the already
-      transformed ``fixed`` points (rows as :func:`draw_calls`).
-
-    World points are mapped by ``m1`` (the view transform times ``2**8``) as ``cv2.transform``
-    does (``fused``: with a fused multiply-add) and truncated, as the OpenCV path does.
-    """
-    nv = max(4 * grass.shape[0] * grass.shape[1], 4 * scene.shape[0], world.shape[0],
-             fixed.shape[0], 4)
-    buf = np.empty((nv, 2), np.int32)
-    ey0 = np.empty(nv, np.int64)
-    ey1 = np.empty(nv, np.int64)
-    ex = np.empty(nv, np.int64)
-    edx = np.empty(nv, np.int64)
-    eorder = np.empty(nv, np.int64)
-    ax = np.empty(nv, np.int64)
-    adx = np.empty(nv, np.int64)
-    ay1 = np.empty(nv, np.int64)
-    img[:, :] = np.uint8(background)
-    if draw_field:
-        for j in range(4):
-            _put_fixed(buf, j, m1, fused, field[j, 0], field[j, 1])
-        _fill_call(img, buf, 0, 1, 4, np.uint8(field_id), ey0, ey1, ex, edx, eorder, ax, adx,
-                   ay1)
-    k = 0
-    for ix in range(gx0, gx1 + 1):
-        for iy in range(gy0, gy1 + 1):
-            for j in range(4):
-                _put_fixed(buf, 4 * k + j, m1, fused, grass[ix, iy, j, 0], grass[ix, iy, j, 1])
-            k += 1
-    if k:
-        _fill_call(img, buf, 0, k, 4, np.uint8(grass_id), ey0, ey1, ex, edx, eorder, ax, adx,
-                   ay1)
-    m = scene.shape[0]
-    for g in range(group_starts.shape[0]):
-        r1 = group_starts[g + 1] if g + 1 < group_starts.shape[0] else m
-        k = 0
-        for r in range(group_starts[g], r1):
-            i = order[r]
-            u, v = _affine(m_cull, fused, centres[i, 0], centres[i, 1])
-            if abs(u) <= lim[i, 0] and abs(v) <= lim[i, 1]:
-                for j in range(4):
-                    _put_fixed(buf, 4 * k + j, m1, fused, scene[i, j, 0], scene[i, j, 1])
-                k += 1
-        if k:
-            _fill_call(img, buf, 0, k, 4, np.uint8(group_ids[g]), ey0, ey1, ex, edx, eorder, ax,
-                       adx, ay1)
-    for j in range(world.shape[0]):
-        _put_fixed(buf, j, m1, fused, world[j, 0], world[j, 1])
-    for c in range(world_calls.shape[0]):
-        _fill_call(img, buf, world_calls[c, 0], world_calls[c, 1], world_calls[c, 2],
-                   np.uint8(world_calls[c, 3]), ey0, ey1, ex, edx, eorder, ax, adx, ay1)
-    for c in range(fixed_calls.shape[0]):
-        _fill_call(img, fixed, fixed_calls[c, 0], fixed_calls[c, 1], fixed_calls[c, 2],
-                   np.uint8(fixed_calls[c, 3]), ey0, ey1, ex, edx, eorder, ax, adx, ay1)
-
-
 @_compiled("int64(float64[:, ::1], float64[:, ::1], float64, float64, float64, float64[:, ::1])")
 def car_world(wheels, local, stripe_x, stripe_d, wheel_r, out):
     """World vertices of the wheels and of their tyres' white bands, as
@@ -461,3 +375,127 @@ def car_world(wheels, local, stripe_x, stripe_d, wheel_r, out):
             out[j, 1] = py + (ca * vy + sa * vx)
             j += 1
     return j - wheels.shape[0] * nv
+
+
+#: ``draw_view``'s scalar parameters: indices into its ``f`` (float) and ``i`` (int) arrays
+F_CAR_X, F_CAR_Y, F_ANGLE, F_ZOOM, F_VIEW_RADIUS, F_PLAYFIELD, F_GRASS_DIM = range(7)
+F_STRIPE_X, F_STRIPE_D, F_WHEEL_R = range(7, 10)
+N_F = 10
+I_FUSED, I_DOWNSCALE, I_BACKGROUND, I_BLACK, I_GRASS, I_WHITE = range(6)
+N_I = 6
+
+
+@_compiled()
+def _background_plan(f):
+    # FrameRenderer._background_plan, the same float operations
+    z = f[F_ZOOM]
+    r = f[F_VIEW_RADIUS] / z
+    cx = f[F_CAR_X] - math.sin(f[F_ANGLE]) * 200.0 / z  # WINDOW_H / 4
+    cy = f[F_CAR_Y] + math.cos(f[F_ANGLE]) * 200.0 / z
+    ax, ay = abs(cx), abs(cy)
+    inside = (max(ax, ay)) + r <= f[F_PLAYFIELD]
+    return inside, cx, cy, r
+
+
+@_compiled(
+    "void(uint8[:, ::1], uint8[:, :, ::1], float64[::1], int64[::1], float64[:, ::1], "
+    "float64[:, ::1], float64[:, ::1], float64[:, :, :, ::1], float64[:, :, ::1], int64[::1], "
+    "float64[:, ::1], float64[:, ::1], int64[::1], int64[::1], float64[:, ::1], "
+    "float64[:, ::1], int64[::1], int32[:, ::1], int64[:, ::1], uint8[:, ::1])"
+)
+def draw_view(img, out, f, i, m1, m_cull, field, grass, scene, order, centres, lim,
+              group_starts, group_ids, wheels, wheel_local, wheel_ids, hull, hull_calls,
+              palette):
+    """The renderer's whole view on the palette canvas ``img``, in stock's drawing order, and
+    (``i[I_DOWNSCALE]``) its 2x box filter into ``out``.
+
+    * ``img`` is cleared to the playfield colour, or, where the view reaches past the
+      playfield, to black with the playfield square ``field`` (world ``(4, 2)``) on it;
+    * the grass patches of the grid ``grass`` whose cell meets the view's bounding box, one
+      call;
+    * the scene: polygon ``order[r]`` of ``scene`` (world quads) for each rank ``r``, a call per
+      group of ranks (``group_starts``, value ``group_ids[g]``), skipping polygons whose
+      centre, mapped by ``m_cull``, lies outside ``[-lim, lim]``;
+    * the wheels (``wheels``: rows ``(x, y, angle, phase)``; ``wheel_local``: the wheel
+      polygon), one call per distinct value of ``wheel_ids`` run, then the white bands of the
+      tyres (see :func:`car_world`);
+    * ``hull_calls`` on the already transformed points ``hull`` (rows as :func:`draw_calls`).
+
+    ``f`` and ``i`` hold the scalars (``F_*`` and ``I_*`` indices). World points are mapped by
+    ``m1`` (the view transform times ``2**8``) as ``cv2.transform`` does (``i[I_FUSED]``:
+    with a fused multiply-add) and truncated to int32, as the OpenCV path does.
+    """
+    fused = i[I_FUSED] != 0
+    n_grass = grass.shape[0]
+    nw = wheels.shape[0]
+    nl = wheel_local.shape[0]
+    nv = max(4 * n_grass * n_grass, 4 * scene.shape[0], nw * (nl + 4), hull.shape[0], 4)
+    buf = np.empty((nv, 2), np.int32)
+    ey0 = np.empty(nv, np.int64)
+    ey1 = np.empty(nv, np.int64)
+    ex = np.empty(nv, np.int64)
+    edx = np.empty(nv, np.int64)
+    eorder = np.empty(nv, np.int64)
+    ax = np.empty(nv, np.int64)
+    adx = np.empty(nv, np.int64)
+    ay1 = np.empty(nv, np.int64)
+    inside, cx, cy, r = _background_plan(f)
+    if inside:
+        img[:, :] = np.uint8(i[I_BACKGROUND])
+    else:
+        img[:, :] = np.uint8(i[I_BLACK])
+        for j in range(4):
+            _put_fixed(buf, j, m1, fused, field[j, 0], field[j, 1])
+        _fill_call(img, buf, 0, 1, 4, np.uint8(i[I_BACKGROUND]), ey0, ey1, ex, edx, eorder, ax,
+                   adx, ay1)
+    # grass patches whose cell meets the view's bounding box (FrameRenderer._background_plan)
+    g = f[F_GRASS_DIM]
+    gx0 = max(0, math.ceil(((cx - r) / g - 1 + 20) / 2))
+    gx1 = min(n_grass - 1, math.floor(((cx + r) / g + 20) / 2))
+    gy0 = max(0, math.ceil(((cy - r) / g - 1 + 20) / 2))
+    gy1 = min(n_grass - 1, math.floor(((cy + r) / g + 20) / 2))
+    k = 0
+    if gx1 >= gx0 and gy1 >= gy0:
+        for gx in range(gx0, gx1 + 1):
+            for gy in range(gy0, gy1 + 1):
+                for j in range(4):
+                    _put_fixed(buf, 4 * k + j, m1, fused, grass[gx, gy, j, 0],
+                               grass[gx, gy, j, 1])
+                k += 1
+    if k:
+        _fill_call(img, buf, 0, k, 4, np.uint8(i[I_GRASS]), ey0, ey1, ex, edx, eorder, ax, adx,
+                   ay1)
+    m = scene.shape[0]
+    for grp in range(group_starts.shape[0]):
+        r1 = group_starts[grp + 1] if grp + 1 < group_starts.shape[0] else m
+        k = 0
+        for rank in range(group_starts[grp], r1):
+            p = order[rank]
+            u, v = _affine(m_cull, fused, centres[p, 0], centres[p, 1])
+            if abs(u) <= lim[p, 0] and abs(v) <= lim[p, 1]:
+                for j in range(4):
+                    _put_fixed(buf, 4 * k + j, m1, fused, scene[p, j, 0], scene[p, j, 1])
+                k += 1
+        if k:
+            _fill_call(img, buf, 0, k, 4, np.uint8(group_ids[grp]), ey0, ey1, ex, edx, eorder,
+                       ax, adx, ay1)
+    if nw:
+        world = np.empty((nw * (nl + 4), 2))
+        n_band = car_world(wheels, wheel_local, f[F_STRIPE_X], f[F_STRIPE_D], f[F_WHEEL_R],
+                           world)
+        for j in range(nw * nl + n_band):
+            _put_fixed(buf, j, m1, fused, world[j, 0], world[j, 1])
+        w0 = 0
+        for w in range(1, nw + 1):  # runs of wheels of one colour, one call each
+            if w == nw or wheel_ids[w] != wheel_ids[w0]:
+                _fill_call(img, buf, w0 * nl, w - w0, nl, np.uint8(wheel_ids[w0]), ey0, ey1,
+                           ex, edx, eorder, ax, adx, ay1)
+                w0 = w
+        if n_band:
+            _fill_call(img, buf, nw * nl, n_band // 4, 4, np.uint8(i[I_WHITE]), ey0, ey1, ex,
+                       edx, eorder, ax, adx, ay1)
+    for c in range(hull_calls.shape[0]):
+        _fill_call(img, hull, hull_calls[c, 0], hull_calls[c, 1], hull_calls[c, 2],
+                   np.uint8(hull_calls[c, 3]), ey0, ey1, ex, edx, eorder, ax, adx, ay1)
+    if i[I_DOWNSCALE]:
+        downscale_palette(img, palette, out)

@@ -53,6 +53,7 @@ from collections.abc import Sequence
 import cv2
 import numpy as np
 
+from bocurriculum.envs import raster as _raster
 from bocurriculum.envs.car_physics import (
     angular_velocity,
     body_angle,
@@ -62,7 +63,6 @@ from bocurriculum.envs.car_physics import (
     vec_x,
     vec_y,
 )
-from bocurriculum.envs.raster import car_world, downscale_palette, draw_view, transform_points
 
 __all__ = [
     "BG_COLOR",
@@ -345,7 +345,7 @@ def _transform_arithmetic() -> bool | None:
                 m = rng.uniform(-60, 60, (2, 3))
                 ref = cv2.transform(pts.reshape(-1, 1, 2), m).reshape(-1, 2)
                 got = np.empty_like(pts)
-                transform_points(pts, m, fused, got)
+                _raster.transform_points(pts, m, fused, got)
                 ok = ok and bool(np.array_equal(got, ref))
             if ok:
                 found = fused
@@ -421,6 +421,9 @@ class FrameRenderer:
         self._palette = np.zeros((256, 3), dtype=np.uint8)
         self._palette_ids: dict = {}
         self._group_ids = None  # palette index of each (layer, colour) group of the scene
+        self._car_ids = None  # (car geometry, palette index of each wheel)
+        self._frame_ids = np.zeros(_raster.N_I, np.int64)
+        self._frame_f = np.zeros(_raster.N_F)
         # the compiled path maps points as cv2.transform does here, or is not used
         self._fused = _transform_arithmetic() if self._compiled else None
         if self._fused is None:
@@ -435,6 +438,13 @@ class FrameRenderer:
         if not self.edge_compensation:
             self._shrink_free = self._shrink_shared = 0.0
         self._init_grass()
+        f = self._frame_f  # draw_view's constant parameters
+        f[_raster.F_VIEW_RADIUS] = self._view_radius
+        f[_raster.F_PLAYFIELD] = self.playfield
+        f[_raster.F_GRASS_DIM] = self._grass_dim
+        f[_raster.F_WHEEL_R] = _WHEEL_R * _SIZE
+        self._frame_ids[_raster.I_FUSED] = bool(self._fused)
+        self._frame_ids[_raster.I_DOWNSCALE] = self.supersample == 2
         self._init_indicators()
         self._font = None
         self._car_cache = None
@@ -451,6 +461,7 @@ class FrameRenderer:
         """Set the playfield and grass-patch colours (stock ``domain_randomize`` varies them)."""
         self.bg_color = _as_color(bg_color)
         self.grass_color = _as_color(grass_color)
+        self._car_ids = None  # the compiled path's palette indices of these colours
         self._bg_template[...] = np.array(self.bg_color, np.uint8)
 
     def set_scene(self, polygons: np.ndarray, colors: np.ndarray) -> None:
@@ -638,30 +649,63 @@ class FrameRenderer:
         if len(self._palette_ids) > _PALETTE_RESET:
             self._palette_ids.clear()  # start the palette afresh (between frames only)
             self._group_ids = None
+            self._car_ids = None
         index = self._index[: rows * self.supersample]
         crows = len(index)
-        inside, grass_range = self._background_plan(x, y, angle, z)
-        bg_id = self._color_id(self.bg_color)
-        background = bg_id if inside else self._color_id((0, 0, 0))
-        grass = self._grass_at(z)
         if self._group_ids is None:
             self._group_ids = np.array([self._color_id(c) for c in self._group_colors], np.int64)
         off = self._centre_offsets.get(crows)
         if off is None:
             off = self._centre_offsets[crows] = np.array(
                 [[0.0, 0.0, 0.5 * self._cw - 0.5], [0.0, 0.0, 0.5 * crows - 0.5]])
-        world, calls, fixed, fixed_calls = self._car_calls(car, M1, z)
-        draw_view(
-            index, M1, self._fused, background, not inside, self._field.at(z)[0], bg_id,
-            grass, *grass_range, self._color_id(self.grass_color),
+        geo = self._car_geometry(car, z)
+        wheels = car.wheels
+        poses = []
+        for w in wheels:
+            p = position(w)
+            poses.append((vec_x(p), vec_y(p), body_angle(w), w.phase))
+        hull_pts = self._hull_pts(car, geo, M1, z)
+        hull, hull_calls = self._hull_calls(geo, hull_pts) if hull_pts else (_NO_FIXED, _NO_CALLS)
+        ids = self._frame_ids
+        if self._car_ids is None or self._car_ids[0] is not geo:
+            self._car_ids = (geo, np.array([self._color_id(c) for c in geo["wheel_colors"]],
+                                           np.int64))
+            ids[_raster.I_BACKGROUND] = self._color_id(self.bg_color)
+            ids[_raster.I_BLACK] = self._color_id((0, 0, 0))
+            ids[_raster.I_GRASS] = self._color_id(self.grass_color)
+            ids[_raster.I_WHITE] = self._color_id(_WHEEL_WHITE)
+        f = self._frame_f
+        f[_raster.F_CAR_X] = x
+        f[_raster.F_CAR_Y] = y
+        f[_raster.F_ANGLE] = angle
+        f[_raster.F_ZOOM] = z
+        f[_raster.F_STRIPE_X] = geo["stripe_x"]
+        f[_raster.F_STRIPE_D] = geo["stripe_d"]
+        out = np.empty((self.height, self.width, 3), np.uint8)
+        _raster.draw_view(
+            index, out[:rows], f, ids, M1, M - off, self._field.at(z)[0], self._grass_at(z),
             self._scene.at(z), self._order, self._centres2, self._scene_lim(z, crows)[:, 0],
-            M - off, self._group_starts, self._group_ids, world, calls, fixed, fixed_calls,
+            self._group_starts, self._group_ids,
+            np.array(poses, np.float64).reshape(len(wheels), 4), geo["wheel_local"],
+            self._car_ids[1], hull, hull_calls, self._palette,
         )
         if self.supersample == 2:
-            out = np.empty((self.height, self.width, 3), np.uint8)
-            downscale_palette(index, self._palette, out[:rows])
             return out
         return self._downsample(self._palette[index], rows)
+
+    def _hull_calls(self, geo: dict, hull_pts: list) -> tuple:
+        """The hull's fixed-point polygons as one point array and its fill calls (cached with
+        them)."""
+        hid = self._color_id(self._hull_color)
+        cached = geo.get("hull_calls")
+        if cached is None or cached[0] is not hull_pts or cached[1] != hid:
+            pts = np.concatenate([h.reshape(-1, 2) for h in hull_pts])
+            calls, start = [], 0
+            for h in hull_pts:
+                calls.append((start, 1, h.shape[1], hid))
+                start += h.shape[1]
+            cached = geo["hull_calls"] = (hull_pts, hid, pts, np.array(calls, np.int64))
+        return cached[2], cached[3]
 
     def _color_id(self, color: tuple) -> int:
         """Palette index of ``color`` (a new one if needed)."""
@@ -910,43 +954,6 @@ class FrameRenderer:
             self._fill(canvas, pts[n_wheel:].reshape(-1, 4, 2), _WHEEL_WHITE)
         for p in self._hull_pts(car, geo, M1, z):
             self._fill(canvas, p, self._hull_color)
-
-    def _car_calls(self, car, M1, z) -> tuple:
-        """The car for :func:`draw_view`: ``(world, world_calls, fixed, fixed_calls)``, the
-        same fills as ``_draw_car``."""
-        geo = self._car_geometry(car, z)
-        wheels = car.wheels
-        nw = len(wheels)
-        per = len(geo["wheel"])
-        poses = []
-        for w in wheels:
-            p = position(w)
-            poses.append((vec_x(p), vec_y(p), body_angle(w), w.phase))
-        world = np.empty((nw * (per + 4), 2))
-        n_wheel = nw * per
-        n_stripe = car_world(np.array(poses, np.float64).reshape(nw, 4), geo["wheel_local"],
-                             geo["stripe_x"], geo["stripe_d"], _WHEEL_R * _SIZE, world)
-        world = world[: n_wheel + n_stripe]
-        colors = geo["wheel_colors"]
-        if geo["same_color"]:
-            calls = [(0, nw, per, self._color_id(colors[0]))] if nw else []
-        else:
-            calls = [(i * per, 1, per, self._color_id(colors[i])) for i in range(nw)]
-        if n_stripe:
-            calls.append((n_wheel, n_stripe // 4, 4, self._color_id(_WHEEL_WHITE)))
-        hull = self._hull_pts(car, geo, M1, z)
-        if hull:
-            fixed = np.concatenate([h.reshape(-1, 2) for h in hull])
-            hid = self._color_id(self._hull_color)
-            fixed_calls, start = [], 0
-            for h in hull:
-                fixed_calls.append((start, 1, h.shape[1], hid))
-                start += h.shape[1]
-            fixed_calls = np.array(fixed_calls, np.int64)
-        else:
-            fixed, fixed_calls = _NO_FIXED, _NO_CALLS
-        calls = np.array(calls, np.int64) if calls else _NO_CALLS
-        return world, calls, fixed, fixed_calls
 
     def _hull_sprite(self, hulls: list, z: float) -> tuple:
         """``(r0, r1, c0, c1, 1 - alpha, colour image)`` of the hull at the output resolution.
