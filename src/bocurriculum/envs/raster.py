@@ -35,7 +35,9 @@ from numba.extending import intrinsic
 
 from bocurriculum.envs.kernels import _compiled
 
-__all__ = ["car_world", "downscale_palette", "draw_calls", "draw_view", "transform_points"]
+__all__ = [
+    "car_world", "downscale_palette", "draw_calls", "draw_view", "stack_layers", "transform_points",
+]
 
 _XY_SHIFT = 16
 _XY_ONE = 1 << _XY_SHIFT
@@ -499,3 +501,20 @@ def draw_view(img, out, f, i, m1, m_cull, field, grass, scene, order, centres, l
                    np.uint8(hull_calls[c, 3]), ey0, ey1, ex, edx, eorder, ax, adx, ay1)
     if i[I_DOWNSCALE]:
         downscale_palette(img, palette, out)
+
+
+@_compiled("void(int64[:, ::1], int64[::1])")
+def stack_layers(pairs, layer):
+    """Painter's layers from overlapping pairs ``(i, j)``, ``i < j``, sorted by ``j``:
+    ``layer[j] = 1 + max(layer[i])`` over the pairs of ``j`` (``layer`` starts at zeros)."""
+    n = pairs.shape[0]
+    s = 0
+    while s < n:
+        j = pairs[s, 1]
+        top = layer[pairs[s, 0]]
+        e = s + 1
+        while e < n and pairs[e, 1] == j:
+            top = max(top, layer[pairs[e, 0]])
+            e += 1
+        layer[j] = top + 1
+        s = e

@@ -161,21 +161,23 @@ def _overlapping_pairs(polys: np.ndarray, eps: float) -> np.ndarray:
         return np.zeros((0, 2), dtype=np.int64)
     lo = polys.min(axis=1)
     hi = polys.max(axis=1)
-    found = []
-    chunk = max(1, 2_000_000 // m)
-    for s in range(0, m, chunk):
-        e = min(m, s + chunk)
-        ov = (
-            (lo[s:e, None, 0] < hi[None, :, 0] - eps)
-            & (lo[None, :, 0] < hi[s:e, None, 0] - eps)
-            & (lo[s:e, None, 1] < hi[None, :, 1] - eps)
-            & (lo[None, :, 1] < hi[s:e, None, 1] - eps)
-        )
-        i, j = np.nonzero(ov)
-        i = i + s
-        keep = i < j
-        found.append(np.stack([i[keep], j[keep]], axis=1))
-    cand = np.concatenate(found)
+    # sweep along x: with the boxes sorted by their left side, a box can only overlap the
+    # ones after it that start before it ends
+    by_lo = np.argsort(lo[:, 0], kind="stable")
+    end = np.searchsorted(lo[by_lo, 0], hi[by_lo, 0] - eps, side="left")
+    pos = np.arange(m)
+    count = np.maximum(end - pos - 1, 0)
+    first = np.repeat(pos, count)
+    second = np.arange(len(first)) - np.repeat(np.cumsum(count) - count, count) + first + 1
+    i, j = by_lo[first], by_lo[second]
+    i, j = np.minimum(i, j), np.maximum(i, j)
+    ov = (
+        (lo[i, 0] < hi[j, 0] - eps)
+        & (lo[j, 0] < hi[i, 0] - eps)
+        & (lo[i, 1] < hi[j, 1] - eps)
+        & (lo[j, 1] < hi[i, 1] - eps)
+    )
+    cand = np.stack([i[ov], j[ov]], axis=1)
     if len(cand) == 0:
         return cand
     a = polys[cand[:, 0]]
@@ -198,12 +200,8 @@ def _layers(polys: np.ndarray, eps: float) -> np.ndarray:
     pairs = _overlapping_pairs(polys, eps)
     if len(pairs) == 0:
         return layer
-    pairs = pairs[np.lexsort((pairs[:, 0], pairs[:, 1]))]
-    js = pairs[:, 1]
-    starts = np.flatnonzero(np.r_[True, js[1:] != js[:-1]])
-    ends = np.r_[starts[1:], len(js)]
-    for s, e in zip(starts.tolist(), ends.tolist()):
-        layer[js[s]] = layer[pairs[s:e, 0]].max() + 1
+    pairs = np.ascontiguousarray(pairs[np.lexsort((pairs[:, 0], pairs[:, 1]))], np.int64)
+    _raster.stack_layers(pairs, layer)
     return layer
 
 
@@ -223,21 +221,26 @@ def _shared_edges(polys: np.ndarray, eps: float) -> np.ndarray:
     owner = np.repeat(np.arange(m), 4)
     lo = polys.min(axis=1) - eps
     hi = polys.max(axis=1) + eps
-    hits = []
-    chunk = max(1, 2_000_000 // m)
-    for s in range(0, len(probes), chunk):
-        p = probes[s : s + chunk]
-        inside = (
-            (p[:, None, 0] >= lo[None, :, 0])
-            & (p[:, None, 0] <= hi[None, :, 0])
-            & (p[:, None, 1] >= lo[None, :, 1])
-            & (p[:, None, 1] <= hi[None, :, 1])
-        )
-        pi, pj = np.nonzero(inside)
-        pi = pi + s
-        keep = owner[pi] != pj
-        hits.append(np.stack([pi[keep], pj[keep]], 1))
-    cand = np.concatenate(hits)
+    # the boxes a probe may lie in: sorted by their left side, those starting at most one box
+    # width (plus a margin) left of the probe and not right of it
+    by_lo = np.argsort(lo[:, 0], kind="stable")
+    left = lo[by_lo, 0]
+    reach = float((hi[:, 0] - lo[:, 0]).max()) + 1.0 + 4 * eps
+    a = np.searchsorted(left, probes[:, 0] - reach, side="left")
+    b = np.searchsorted(left, probes[:, 0], side="right")
+    count = np.maximum(b - a, 0)
+    pi = np.repeat(np.arange(len(probes)), count)
+    pj = by_lo[np.arange(len(pi)) - np.repeat(np.cumsum(count) - count, count)
+               + np.repeat(a, count)]
+    p = probes[pi]
+    inside = (
+        (p[:, 0] >= lo[pj, 0])
+        & (p[:, 0] <= hi[pj, 0])
+        & (p[:, 1] >= lo[pj, 1])
+        & (p[:, 1] <= hi[pj, 1])
+        & (owner[pi] != pj)
+    )
+    cand = np.stack([pi[inside], pj[inside]], 1)
     if len(cand) == 0:
         return shared
     pt = probes[cand[:, 0]]  # (C, 2)
