@@ -36,7 +36,8 @@ from numba.extending import intrinsic
 from bocurriculum.envs.kernels import _compiled
 
 __all__ = [
-    "car_world", "downscale_palette", "draw_calls", "draw_view", "stack_layers", "transform_points",
+    "car_world", "downscale_palette", "draw_calls", "draw_view", "indicator_bars", "stack_layers",
+    "transform_points",
 ]
 
 _XY_SHIFT = 16
@@ -518,3 +519,39 @@ def stack_layers(pairs, layer):
             e += 1
         layer[j] = top + 1
         s = e
+
+
+@_compiled()
+def _hbar(out, r0, r1, val, place, k, sx, full, ends):
+    # one horizontal indicator bar (FrameRenderer._draw_indicators, the same operations)
+    if abs(val) > 1e-4:
+        w = out.shape[1]
+        xa, xb = place * 25.0, (place + k * val) * 25.0  # s = WINDOW_W / 40
+        if xb < xa:
+            xa, xb = xb, xa
+        u0 = min(max(math.floor(xa), 0), 1000) * sx
+        u1 = min(max(math.floor(xb) + 1, 0), 1000) * sx
+        cl, cr = math.floor(u0), min(math.ceil(u1), w) - 1
+        if cr < cl:
+            return
+        if cl == cr:
+            out[r0:r1, cl : cl + 1] = ends[round((u1 - u0) * 256)]
+            return
+        out[r0:r1, cl : cl + 1] = ends[round((cl + 1 - u0) * 256)]
+        out[r0:r1, cr : cr + 1] = ends[round((u1 - cr) * 256)]
+        if cr > cl + 1:
+            out[r0:r1, cl + 1 : cr] = full[:, cl + 1 : cr]
+
+
+@_compiled(
+    "void(uint8[:, :, ::1], int64, uint8[:, :, ::1], int64, float64, float64, int64, int64, "
+    "float64, uint8[:, :, ::1], uint8[:, :, :, ::1], uint8[:, :, ::1], uint8[:, :, :, ::1])"
+)
+def indicator_bars(out, top, block, b0, steer, spin, r0, r1, sx, full0, ends0, full1, ends1):
+    """The indicator bar of ``FrameRenderer._draw_indicators`` (its usual case): rows ``top:``
+    of ``out`` black, the vertical bars' ``block`` from column ``b0``, and the steering
+    (``steer``, the front wheel's joint angle) and angular-velocity (``spin``) bars."""
+    out[top:] = 0
+    out[top:, b0 : b0 + block.shape[1]] = block
+    _hbar(out, r0, r1, steer, 20, -10.0, sx, full0, ends0)
+    _hbar(out, r0, r1, spin, 30, -0.8, sx, full1, ends1)

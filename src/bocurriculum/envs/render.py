@@ -106,6 +106,7 @@ _HULL_UNION = (
 _SHIFT = 8  # fixed-point fractional bits for cv2.fillPoly
 _PALETTE_RESET = 192  # colours the compiled rasteriser's palette keeps between frames
 _NO_FIXED = np.zeros((0, 2), np.int32)
+_ZERO_INDEX = np.zeros(1, np.int64)
 _NO_CALLS = np.zeros((0, 4), np.int64)
 
 
@@ -535,7 +536,8 @@ class FrameRenderer:
         self._rank = np.empty_like(order)
         self._rank[order] = np.arange(len(order))
         ks = key[order]
-        starts = np.flatnonzero(np.r_[True, ks[1:] != ks[:-1]]) if len(ks) else np.zeros(0, int)
+        starts = np.flatnonzero(ks[1:] != ks[:-1]) + 1
+        starts = np.concatenate([_ZERO_INDEX, starts]) if len(ks) else starts
         self._group_starts = starts
         self._group_colors = [
             ((k >> 16) & 255, (k >> 8) & 255, k & 255) for k in ks[starts].tolist()
@@ -1115,6 +1117,10 @@ class FrameRenderer:
         return rects
 
     def _draw_indicators(self, out: np.ndarray, car, score) -> None:
+        if self._compiled and self._bar_exact and self._draw_indicators_compiled(out, car):
+            if score is not None:
+                self._draw_score(out, score)
+            return
         h = WINDOW_H / 40.0
         s = WINDOW_W / 40.0
         hull = car.hull
@@ -1188,6 +1194,45 @@ class FrameRenderer:
                         out[r0:r1, cl + 1 : cr] = full[:, cl + 1 : cr]
         if score is not None:
             self._draw_score(out, score)
+
+    def _draw_indicators_compiled(self, out: np.ndarray, car) -> bool:
+        """``_draw_indicators``' usual case (the bar covers whole rows, no bar reaches above
+        it) with the bar's writes compiled; ``False`` (nothing drawn) in the other cases."""
+        h = WINDOW_H / 40.0
+        hull = car.hull
+        wheels = car.wheels
+        v = linear_velocity(hull)  # hull.linearVelocity
+        vx, vy = vec_x(v), vec_y(v)
+        speed = math.sqrt(vx * vx + vy * vy)
+        floor = math.floor
+        idx = []
+        for val, (_, _, k, _) in zip(
+            (speed, wheels[0].omega, wheels[1].omega, wheels[2].omega, wheels[3].omega),
+            self._vbars,
+        ):
+            if val > 1e-4:  # stock's render_if_min
+                i = floor(WINDOW_H - (h + h * k * val)) - 700
+                if i < 0:  # reaches above the black bar: the general case
+                    return False
+                idx.append(i)
+            elif val < -1e-4:
+                bottom = min(floor(WINDOW_H - (h + h * k * val)) + 1, WINDOW_H)
+                idx.append(bottom - 700)
+            else:
+                idx.append(101)
+        b0, b1 = self._vblock
+        key = tuple(idx)
+        block = self._vpaint.get(key)
+        if block is None:
+            if len(self._vpaint) >= 4096:
+                self._vpaint.clear()
+            block = self._vpaint[key] = cv2.convertScaleAbs(
+                self._vertical_paint(idx)).reshape(-1, b1 - b0, 3)
+        (_, full0, ends0), (_, full1, ends1) = self._hbars
+        _raster.indicator_bars(
+            out, self._bar_row0, block, b0, joint_angle(wheels[0].joint),
+            angular_velocity(hull), self._hr0, self._hr1, self._sx, full0, ends0, full1, ends1)
+        return True
 
     def _vertical_paint(self, idx: list) -> np.ndarray:
         """``(bar rows, block width * 3)`` float paint of the vertical bars for their row
