@@ -383,7 +383,9 @@ def car_world(wheels, local, stripe_x, stripe_d, wheel_r, out):
 #: ``draw_view``'s scalar parameters: indices into its ``f`` (float) and ``i`` (int) arrays
 F_CAR_X, F_CAR_Y, F_ANGLE, F_ZOOM, F_VIEW_RADIUS, F_PLAYFIELD, F_GRASS_DIM = range(7)
 F_STRIPE_X, F_STRIPE_D, F_WHEEL_R = range(7, 10)
-N_F = 10
+F_M = 10  # the view transform's 6 terms, row by row, from here
+F_CULL_X, F_CULL_Y = 16, 17  # the canvas centre the culling measures from
+N_F = 18
 I_FUSED, I_DOWNSCALE, I_BACKGROUND, I_BLACK, I_GRASS, I_WHITE = range(6)
 N_I = 6
 
@@ -401,12 +403,12 @@ def _background_plan(f):
 
 
 @_compiled(
-    "void(uint8[:, ::1], uint8[:, :, ::1], float64[::1], int64[::1], float64[:, ::1], "
-    "float64[:, ::1], float64[:, ::1], float64[:, :, :, ::1], float64[:, :, ::1], int64[::1], "
+    "void(uint8[:, ::1], uint8[:, :, ::1], float64[::1], int64[::1], "
+    "float64[:, ::1], float64[:, :, :, ::1], float64[:, :, ::1], int64[::1], "
     "float64[:, ::1], float64[:, ::1], int64[::1], int64[::1], float64[:, ::1], "
     "float64[:, ::1], int64[::1], int32[:, ::1], int64[:, ::1], uint8[:, ::1])"
 )
-def draw_view(img, out, f, i, m1, m_cull, field, grass, scene, order, centres, lim,
+def draw_view(img, out, f, i, field, grass, scene, order, centres, lim,
               group_starts, group_ids, wheels, wheel_local, wheel_ids, hull, hull_calls,
               palette):
     """The renderer's whole view on the palette canvas ``img``, in stock's drawing order, and
@@ -418,17 +420,26 @@ def draw_view(img, out, f, i, m1, m_cull, field, grass, scene, order, centres, l
       call;
     * the scene: polygon ``order[r]`` of ``scene`` (world quads) for each rank ``r``, a call per
       group of ranks (``group_starts``, value ``group_ids[g]``), skipping polygons whose
-      centre, mapped by ``m_cull``, lies outside ``[-lim, lim]``;
+      centre, measured from the canvas centre ``f[F_CULL_X:]``, lies outside
+      ``[-lim, lim]``;
     * the wheels (``wheels``: rows ``(x, y, angle, phase)``; ``wheel_local``: the wheel
       polygon), one call per distinct value of ``wheel_ids`` run, then the white bands of the
       tyres (see :func:`car_world`);
     * ``hull_calls`` on the already transformed points ``hull`` (rows as :func:`draw_calls`).
 
     ``f`` and ``i`` hold the scalars (``F_*`` and ``I_*`` indices). World points are mapped by
-    ``m1`` (the view transform times ``2**8``) as ``cv2.transform`` does (``i[I_FUSED]``:
-    with a fused multiply-add) and truncated to int32, as the OpenCV path does.
+    the view transform ``f[F_M:F_M + 6]`` times ``2**8`` as ``cv2.transform`` does
+    (``i[I_FUSED]``: with a fused multiply-add) and truncated to int32, as the OpenCV path
+    does (``FrameRenderer._fixed``).
     """
     fused = i[I_FUSED] != 0
+    # the OpenCV path's M * 2**8 and M - offsets, elementwise: the same floats
+    m1 = np.empty((2, 3))
+    m_cull = np.empty((2, 3))
+    for r in range(2):
+        for c in range(3):
+            m1[r, c] = f[F_M + 3 * r + c] * 256.0
+            m_cull[r, c] = f[F_M + 3 * r + c] - (f[F_CULL_X + r] if c == 2 else 0.0)
     n_grass = grass.shape[0]
     nw = wheels.shape[0]
     nl = wheel_local.shape[0]

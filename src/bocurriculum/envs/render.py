@@ -447,6 +447,7 @@ class FrameRenderer:
         f[_raster.F_PLAYFIELD] = self.playfield
         f[_raster.F_GRASS_DIM] = self._grass_dim
         f[_raster.F_WHEEL_R] = _WHEEL_R * _SIZE
+        f[_raster.F_CULL_X] = 0.5 * self._cw - 0.5
         self._frame_ids[_raster.I_FUSED] = bool(self._fused)
         self._frame_ids[_raster.I_DOWNSCALE] = self.supersample == 2
         self._init_indicators()
@@ -558,6 +559,11 @@ class FrameRenderer:
         return M
 
     def _transform(self, x: float, y: float, angle: float, t: float, k: float = 1.0):
+        (a00, a01, bx), (a10, a11, by), z = self._transform_terms(x, y, angle, t, k)
+        return np.array([[a00, a01, bx], [a10, a11, by]]), z
+
+    def _transform_terms(self, x: float, y: float, angle: float, t: float, k: float = 1.0):
+        """The view transform's rows (Python floats) and the zoom, see ``_transform``."""
         z = self.zoom_at(t)
         c, s = math.cos(angle), math.sin(angle)
         kx, ky = self._kx * k, self._ky * k
@@ -568,7 +574,7 @@ class FrameRenderer:
         a10, a11 = ky * z * s, -ky * z * c
         bx = kx * (WINDOW_W / 2) - 0.5 - (a00 * x + a01 * y)
         by = ky * (WINDOW_H * 3 / 4) - 0.5 - (a10 * x + a11 * y)
-        return np.array([[a00, a01, bx], [a10, a11, by]]), z
+        return (a00, a01, bx), (a10, a11, by), z
 
     def _visible(self, centres: np.ndarray, lim: np.ndarray, M: np.ndarray, rows: int):
         """Sorted indices of the polygons whose centre ``(K, 1, 2)`` lies within ``lim``
@@ -620,18 +626,18 @@ class FrameRenderer:
         pos = position(hull)  # hull.position, hull.angle (see envs.car_physics)
         x, y = vec_x(pos), vec_y(pos)
         angle = body_angle(hull)
-        M, z = self._transform(x, y, angle, t)
-        M1 = M * _ONE
         # the indicator bar covers whole output rows: leave them out of the drawing
         rows = self._bar_row0 if indicators and self._bar_exact else self.height
         out = None
         self._sprite = None
         if self._compiled:
             try:
-                out = self._draw_compiled(car, x, y, angle, M, M1, z, rows)
+                out = self._draw_compiled(car, x, y, angle, t, rows)
             except _PaletteFull:  # more than 256 colours in one frame: draw it with OpenCV
                 self._palette_ids.clear()
         if out is None:
+            M, z = self._transform(x, y, angle, t)
+            M1 = M * _ONE
             canvas = self._canvas[: rows * self.supersample]
             self._draw_background(canvas, x, y, angle, M1, z)
             self._draw_scene(canvas, M, M1, z)
@@ -647,7 +653,7 @@ class FrameRenderer:
             cv2.subtract(out, (self._level_loss,) * 3 + (0,), dst=out)
         return out
 
-    def _draw_compiled(self, car, x, y, angle, M, M1, z, rows: int) -> np.ndarray:
+    def _draw_compiled(self, car, x, y, angle, t, rows: int) -> np.ndarray:
         """The view (background, scene, car) drawn by one compiled call on the palette canvas
         and box-filtered into a new output image (its first ``rows`` rows); the same pixels
         as the OpenCV path (``_draw_background``, ``_draw_scene``, ``_draw_car``)."""
@@ -659,17 +665,14 @@ class FrameRenderer:
         crows = len(index)
         if self._group_ids is None:
             self._group_ids = np.array([self._color_id(c) for c in self._group_colors], np.int64)
-        off = self._centre_offsets.get(crows)
-        if off is None:
-            off = self._centre_offsets[crows] = np.array(
-                [[0.0, 0.0, 0.5 * self._cw - 0.5], [0.0, 0.0, 0.5 * crows - 0.5]])
+        row0, row1, z = self._transform_terms(x, y, angle, t)
         geo = self._car_geometry(car, z)
         wheels = car.wheels
         poses = []
         for w in wheels:
             p = position(w)
             poses.append((vec_x(p), vec_y(p), body_angle(w), w.phase))
-        hull_pts = self._hull_pts(car, geo, M1, z)
+        hull_pts = self._hull_pts(car, geo, lambda: np.array([row0, row1]) * _ONE, z)
         hull, hull_calls = self._hull_calls(geo, hull_pts) if hull_pts else (_NO_FIXED, _NO_CALLS)
         ids = self._frame_ids
         if self._car_ids is None or self._car_ids[0] is not geo:
@@ -686,9 +689,11 @@ class FrameRenderer:
         f[_raster.F_ZOOM] = z
         f[_raster.F_STRIPE_X] = geo["stripe_x"]
         f[_raster.F_STRIPE_D] = geo["stripe_d"]
+        f[_raster.F_M : _raster.F_M + 6] = (*row0, *row1)
+        f[_raster.F_CULL_Y] = 0.5 * crows - 0.5
         out = np.empty((self.height, self.width, 3), np.uint8)
         _raster.draw_view(
-            index, out[:rows], f, ids, M1, M - off, self._field.at(z)[0], self._grass_at(z),
+            index, out[:rows], f, ids, self._field.at(z)[0], self._grass_at(z),
             self._scene.at(z), self._order, self._centres2, self._scene_lim(z, crows)[:, 0],
             self._group_starts, self._group_ids,
             np.array(poses, np.float64).reshape(len(wheels), 4), geo["wheel_local"],
@@ -920,7 +925,8 @@ class FrameRenderer:
 
     def _hull_pts(self, car, geo: dict, M1, z) -> list:
         """The hull's fixed-point polygons to fill, or ``[]`` when it is composited from a
-        sprite after the downscale (``self._sprite``)."""
+        sprite after the downscale (``self._sprite``). ``M1``: the fixed-point view transform,
+        or a function that makes it."""
         hull = car.hull
         hc = hull.color
         if hc is not self._hull_color_src:
@@ -939,6 +945,8 @@ class FrameRenderer:
         # lands on the same canvas pixels, so transform it once
         hull_pts = geo.get("hull_pts")
         if hull_pts is None:
+            if callable(M1):
+                M1 = M1()
             hull_pts = geo["hull_pts"] = [
                 self._fixed(_body_to_world(hull, h)[None], M1) for h in geo["hull_local"]
             ]
