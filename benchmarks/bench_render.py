@@ -2,7 +2,8 @@
 
 The measurements behind docs/renderer-notes.md: CPU time per frame for each ``supersample``
 along a drive of stock ``CarRacing-v3`` physics with its own drawing switched off, against the
-stock step; and the mean absolute difference to stock observations over scripted drives.
+stock step (and, at supersample 2, the OpenCV rasteriser the compiled one replaced, in the same
+run); and the mean absolute difference to stock observations over scripted drives.
 
     taskset -c 1 .venv/bin/python benchmarks/bench_render.py      # ~30 s on one core
 """
@@ -54,7 +55,8 @@ def _compare_with_stock(seeds, steps: int, supersample: int) -> np.ndarray:
     return np.array(diffs)
 
 
-def _time_renders(supersample: int, frames: int, size=(96, 96), score: bool = False, seed=0):
+def _time_renders(supersample: int, frames: int, size=(96, 96), score: bool = False, seed=0,
+                  raster: str = "compiled"):
     """CPU times (s) per frame of ``render`` and of the physics step, along a drive of the
     stock physics with its own rendering switched off (as an environment would use it)."""
     import time
@@ -65,7 +67,7 @@ def _time_renders(supersample: int, frames: int, size=(96, 96), score: bool = Fa
     env.reset(seed=seed)
     u = env.unwrapped
     blank = np.zeros((96, 96, 3), np.uint8)
-    r = FrameRenderer(size[0], size[1], supersample)
+    r = FrameRenderer(size[0], size[1], supersample, raster=raster)
 
     def new_episode():
         u._render = lambda mode: blank  # physics only
@@ -132,6 +134,7 @@ def _main(argv=None) -> None:
     times = {ss: t for ss, (t, _) in runs.items()}
     physics = np.concatenate([ph for _, ph in runs.values()])
     t_s = _time_renders(2, args.frames, score=True)[0]
+    t_cv = _time_renders(2, args.frames, raster="opencv")[0]  # the reference rasteriser
     t_v = _time_renders(2, 100, size=(600, 400))[0]
     st, ph = np.median(stock), np.median(physics)
     print(f"CPU time per step/frame, median / mean (us), {args.frames} frames:")
@@ -148,6 +151,11 @@ def _main(argv=None) -> None:
     print(
         f"  ... supersample 2 with the score text      {np.median(t_s) * us:6.0f} / {t_s.mean() * us:6.0f}"
     )
+    if 2 in times:
+        print(
+            f"  ... supersample 2, raster='opencv'         {np.median(t_cv) * us:6.0f} / {t_cv.mean() * us:6.0f}"
+            f"   -> the compiled raster is {np.median(t_cv) / np.median(times[2]):4.2f}x faster"
+        )
     print(
         f"  FrameRenderer 600x400, supersample 2       {np.median(t_v) * us:6.0f} / {t_v.mean() * us:6.0f}"
     )

@@ -4,6 +4,8 @@ frames of the renderer drawn both ways along drives."""
 
 from __future__ import annotations
 
+from fractions import Fraction
+
 import cv2
 import gymnasium as gym
 import numpy as np
@@ -11,8 +13,9 @@ import pytest
 
 import bocurriculum  # noqa: F401
 from bocurriculum.envs import ENV_ID
-from bocurriculum.envs.raster import downscale_palette, draw_calls
-from bocurriculum.envs.render import FrameRenderer
+from bocurriculum.envs import render as render_module
+from bocurriculum.envs.raster import downscale_palette, draw_calls, transform_points
+from bocurriculum.envs.render import FrameRenderer, _transform_arithmetic
 from bocurriculum.envs.scripted import TrackFollower
 
 
@@ -77,7 +80,9 @@ def test_downscale_matches_inter_area():
         np.testing.assert_array_equal(got, ref)
 
 
-@pytest.mark.parametrize(("size", "supersample"), [((96, 96), 2), ((96, 96), 1), ((64, 48), 3)])
+@pytest.mark.parametrize(
+    ("size", "supersample"), [((96, 96), 2), ((96, 96), 1), ((64, 48), 3), ((600, 400), 2)]
+)
 def test_frames_match_opencv_raster(size, supersample):
     """The renderer draws the same frames with either rasteriser, along a drive with obstacles,
     the zoom-in of the first second and a car leaving the track."""
@@ -130,3 +135,70 @@ def test_palette_overflow_falls_back_to_opencv():
 def test_raster_option_is_checked():
     with pytest.raises(ValueError, match="raster must be 'compiled' or 'opencv'"):
         FrameRenderer(raster="pygame")
+
+
+def _fma_exact(a: float, b: float, c: float) -> float:
+    return float(Fraction(a) * Fraction(b) + Fraction(c))  # rounded once
+
+
+def test_transform_arithmetic_both_ways():
+    """``transform_points`` computes ``fma(m00, x, m01 y) + m02`` (fused) or
+    ``m00 x + m01 y + m02`` (plain), each exactly, on any machine."""
+    rng = np.random.default_rng(5)
+    pts = rng.uniform(-400, 400, (200, 2))
+    m = rng.uniform(-60, 60, (2, 3))
+    fused, plain = np.empty_like(pts), np.empty_like(pts)
+    transform_points(pts, m, True, fused)
+    transform_points(pts, m, False, plain)
+    for (x, y), f, p in zip(pts.tolist(), fused.tolist(), plain.tolist()):
+        for k in range(2):
+            a, b, c = m[k].tolist()
+            assert f[k] == _fma_exact(a, x, b * y) + c
+            assert p[k] == a * x + b * y + c
+    assert (fused != plain).any()  # the two really differ somewhere
+
+
+def test_probe_matches_opencv():
+    """The renderer's probe names the arithmetic ``cv2.transform`` really does here."""
+    fused = _transform_arithmetic()
+    assert fused is not None  # OpenCV's x86 and ARM builds do one of the two
+    rng = np.random.default_rng(9)
+    pts = rng.uniform(-400, 400, (1000, 2))
+    m = rng.uniform(-60, 60, (2, 3))
+    got = np.empty_like(pts)
+    transform_points(pts, m, fused, got)
+    np.testing.assert_array_equal(got, cv2.transform(pts[:, None], m)[:, 0])
+
+
+def test_unknown_arithmetic_keeps_opencv(monkeypatch):
+    """Where neither arithmetic reproduces cv2.transform the renderer draws with OpenCV."""
+    monkeypatch.setattr(render_module, "_ARITHMETIC", [None])
+    r = FrameRenderer()
+    assert r.raster == "compiled" and not r._compiled
+    env = gym.make(ENV_ID, obs_type="state")
+    env.reset(seed=0)
+    u = env.unwrapped
+    r.set_scene(u.scene_polygons, u.scene_colors)
+    ref = FrameRenderer(raster="opencv")
+    ref.set_scene(u.scene_polygons, u.scene_colors)
+    np.testing.assert_array_equal(r.render(u.car, 2.0), ref.render(u.car, 2.0))
+
+
+def test_views_at_the_playfield_edge():
+    """Views that reach past the playfield (black, with the field square and clipped grass),
+    and far outside it, during and after the zoom-in."""
+    env = gym.make(ENV_ID, obs_type="state")
+    env.reset(seed=2)
+    u = env.unwrapped
+    renderers = [FrameRenderer(raster=r) for r in ("compiled", "opencv")]
+    for r in renderers:
+        r.set_scene(u.scene_polygons, u.scene_colors)
+    edge = renderers[0].playfield
+    rng = np.random.default_rng(0)
+    for _ in range(60):
+        x, y = rng.uniform(-1.3, 1.3, 2) * edge
+        u.car.hull.position = (float(x), float(y))
+        u.car.hull.angle = float(rng.uniform(-7, 7))
+        t = float(rng.choice([0.0, 0.3, 0.8, 5.0]))
+        a, b = (r.render(u.car, t) for r in renderers)
+        np.testing.assert_array_equal(a, b)

@@ -36,8 +36,8 @@ from numba.extending import intrinsic
 from bocurriculum.envs.kernels import _compiled
 
 __all__ = [
-    "car_world", "downscale_palette", "draw_calls", "draw_view", "indicator_bars", "stack_layers",
-    "transform_points",
+    "car_world", "downscale_palette", "draw_calls", "draw_view", "expand_palette",
+    "indicator_bars", "stack_layers", "transform_points",
 ]
 
 _XY_SHIFT = 16
@@ -333,6 +333,20 @@ def downscale_palette(img, palette, out):
             o[c, 0] = np.uint8((t >> 2) & 255)
             o[c, 1] = np.uint8((t >> 12) & 255)
             o[c, 2] = np.uint8((t >> 22) & 255)
+
+
+@_compiled(f"void({_IMG}, {_IMG}, {_RGB})")
+def expand_palette(img, palette, out):
+    """``out[...] = palette[img]``: the palette image's colours (``out``: ``img``'s shape
+    by 3)."""
+    for r in range(img.shape[0]):
+        a = img[r]
+        o = out[r]
+        for c in range(img.shape[1]):
+            p = a[c]
+            o[c, 0] = palette[p, 0]
+            o[c, 1] = palette[p, 1]
+            o[c, 2] = palette[p, 2]
 
 
 @_compiled("int64(float64[:, ::1], float64[:, ::1], float64, float64, float64, float64[:, ::1])")

@@ -701,7 +701,12 @@ class FrameRenderer:
         )
         if self.supersample == 2:
             return out
-        return self._downsample(self._palette[index], rows)
+        if self.supersample == 1:
+            _raster.expand_palette(index, self._palette, out[:rows])
+            return out
+        rgb = self._canvas[:crows]
+        _raster.expand_palette(index, self._palette, rgb)
+        return self._downsample(rgb, rows)
 
     def _hull_calls(self, geo: dict, hull_pts: list) -> tuple:
         """The hull's fixed-point polygons as one point array and its fill calls (cached with
