@@ -14,7 +14,7 @@ import pytest
 import bocurriculum  # noqa: F401
 from bocurriculum.envs import ENV_ID
 from bocurriculum.envs import render as render_module
-from bocurriculum.envs.raster import downscale_palette, draw_calls, transform_points
+from bocurriculum.envs.raster import downscale_palette, draw_calls, sort_groups, transform_points
 from bocurriculum.envs.render import FrameRenderer, _transform_arithmetic
 from bocurriculum.envs.scripted import TrackFollower
 
@@ -202,3 +202,17 @@ def test_views_at_the_playfield_edge():
         t = float(rng.choice([0.0, 0.3, 0.8, 5.0]))
         a, b = (r.render(u.car, t) for r in renderers)
         np.testing.assert_array_equal(a, b)
+
+
+def test_sort_groups_is_numpys_stable_sort():
+    rng = np.random.default_rng(4)
+    for n in (0, 1, 2, 7, 300, 2000):
+        key = rng.integers(0, 12, n).astype(np.int64) << 24 | rng.integers(0, 3, n)
+        order, rank, starts = (np.empty(n, np.int64) for _ in range(3))
+        g = sort_groups(key, order, rank, starts)
+        ref = np.argsort(key, kind="stable")
+        np.testing.assert_array_equal(order, ref)
+        np.testing.assert_array_equal(rank[ref], np.arange(n))
+        ks = key[ref]
+        runs = np.flatnonzero(np.r_[True, ks[1:] != ks[:-1]]) if n else []
+        np.testing.assert_array_equal(starts[:g], runs)

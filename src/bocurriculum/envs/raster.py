@@ -37,7 +37,7 @@ from bocurriculum.envs.kernels import _compiled
 
 __all__ = [
     "car_world", "downscale_palette", "draw_calls", "draw_view", "expand_palette",
-    "indicator_bars", "stack_layers", "transform_points",
+    "indicator_bars", "sort_groups", "stack_layers", "transform_points",
 ]
 
 _XY_SHIFT = 16
@@ -580,3 +580,20 @@ def indicator_bars(out, top, block, b0, steer, spin, r0, r1, sx, full0, ends0, f
     out[top:, b0 : b0 + block.shape[1]] = block
     _hbar(out, r0, r1, steer, 20, -10.0, sx, full0, ends0)
     _hbar(out, r0, r1, spin, 30, -0.8, sx, full1, ends1)
+
+
+@_compiled("int64(int64[::1], int64[::1], int64[::1], int64[::1])")
+def sort_groups(key, order, rank, starts):
+    """The scene's polygons in (layer, colour) order: ``order`` (a stable argsort of ``key``,
+    as NumPy's), ``rank`` (its inverse) and ``starts`` (where each run of equal keys begins),
+    all written in place; returns the number of runs."""
+    o = np.argsort(key, kind="mergesort")  # stable, so the one order NumPy's stable sort gives
+    g = 0
+    for r in range(key.shape[0]):
+        i = o[r]
+        order[r] = i
+        rank[i] = r
+        if r == 0 or key[i] != key[o[r - 1]]:
+            starts[g] = r
+            g += 1
+    return g

@@ -532,16 +532,14 @@ class FrameRenderer:
     def _regroup(self) -> None:
         """Order of the polygons by (layer, colour) and where each group starts in it."""
         key = self._key
-        order = np.argsort(key, kind="stable")
-        self._order = order
-        self._rank = np.empty_like(order)
-        self._rank[order] = np.arange(len(order))
-        ks = key[order]
-        starts = np.flatnonzero(ks[1:] != ks[:-1]) + 1
-        starts = np.concatenate([_ZERO_INDEX, starts]) if len(ks) else starts
-        self._group_starts = starts
+        m = len(key)
+        order = np.empty(m, np.int64)
+        rank = np.empty(m, np.int64)
+        starts = np.empty(m, np.int64)
+        g = _raster.sort_groups(key, order, rank, starts)
+        self._order, self._rank, self._group_starts = order, rank, starts[:g]
         self._group_colors = [
-            ((k >> 16) & 255, (k >> 8) & 255, k & 255) for k in ks[starts].tolist()
+            ((k >> 16) & 255, (k >> 8) & 255, k & 255) for k in key[order[starts[:g]]].tolist()
         ]
         self._group_ids = None
         self._dirty = False
