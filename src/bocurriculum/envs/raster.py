@@ -570,16 +570,25 @@ def _hbar(out, r0, r1, val, place, k, sx, full, ends):
 
 @_compiled(
     "void(uint8[:, :, ::1], int64, uint8[:, :, ::1], int64, float64, float64, int64, int64, "
-    "float64, uint8[:, :, ::1], uint8[:, :, :, ::1], uint8[:, :, ::1], uint8[:, :, :, ::1])"
+    "float64, uint8[:, :, ::1], uint8[:, :, :, ::1], uint8[:, :, ::1], uint8[:, :, :, ::1], "
+    "int64)"
 )
-def indicator_bars(out, top, block, b0, steer, spin, r0, r1, sx, full0, ends0, full1, ends1):
+def indicator_bars(out, top, block, b0, steer, spin, r0, r1, sx, full0, ends0, full1, ends1,
+                   loss):
     """The indicator bar of ``FrameRenderer._draw_indicators`` (its usual case): rows ``top:``
     of ``out`` black, the vertical bars' ``block`` from column ``b0``, and the steering
-    (``steer``, the front wheel's joint angle) and angular-velocity (``spin``) bars."""
+    (``steer``, the front wheel's joint angle) and angular-velocity (``spin``) bars; then
+    ``loss`` levels off every value of ``out``, saturating at 0 (``cv2.subtract``)."""
     out[top:] = 0
     out[top:, b0 : b0 + block.shape[1]] = block
     _hbar(out, r0, r1, steer, 20, -10.0, sx, full0, ends0)
     _hbar(out, r0, r1, spin, 30, -0.8, sx, full1, ends1)
+    if loss > 0:
+        flat = out.reshape(-1)
+        cut = np.uint8(loss)
+        for j in range(flat.shape[0]):
+            v = flat[j]
+            flat[j] = v - cut if v > cut else np.uint8(0)
 
 
 @_compiled("int64(int64[::1], int64[::1], int64[::1], int64[::1])")

@@ -645,9 +645,8 @@ class FrameRenderer:
             r0, r1, c0, c1, inv, alpha, color = self._sprite
             sub = out[r0:r1, c0:c1]
             sub[...] = cv2.blendLinear(sub, color, inv, alpha)
-        if indicators:
-            self._draw_indicators(out, car, score)
-        if self._level_loss:
+        leveled = indicators and self._draw_indicators(out, car, score)
+        if self._level_loss and not leveled:
             cv2.subtract(out, (self._level_loss,) * 3 + (0,), dst=out)
         return out
 
@@ -1127,11 +1126,15 @@ class FrameRenderer:
                 rects.append((x0, x1, y0, y1, color))
         return rects
 
-    def _draw_indicators(self, out: np.ndarray, car, score) -> None:
-        if self._compiled and self._bar_exact and self._draw_indicators_compiled(out, car):
-            if score is not None:
-                self._draw_score(out, score)
-            return
+    def _draw_indicators(self, out: np.ndarray, car, score) -> bool:
+        """Draw the indicator bar (and the score); ``True`` if the stock level loss was applied
+        to the whole image too (the compiled path does it in the same call)."""
+        if self._compiled and self._bar_exact:
+            loss = self._level_loss if score is None else 0
+            if self._draw_indicators_compiled(out, car, loss):
+                if score is not None:
+                    self._draw_score(out, score)
+                return loss > 0
         h = WINDOW_H / 40.0
         s = WINDOW_W / 40.0
         hull = car.hull
@@ -1205,10 +1208,12 @@ class FrameRenderer:
                         out[r0:r1, cl + 1 : cr] = full[:, cl + 1 : cr]
         if score is not None:
             self._draw_score(out, score)
+        return False
 
-    def _draw_indicators_compiled(self, out: np.ndarray, car) -> bool:
+    def _draw_indicators_compiled(self, out: np.ndarray, car, loss: int) -> bool:
         """``_draw_indicators``' usual case (the bar covers whole rows, no bar reaches above
-        it) with the bar's writes compiled; ``False`` (nothing drawn) in the other cases."""
+        it) with the bar's writes compiled, then ``loss`` levels off the whole image;
+        ``False`` (nothing drawn) in the other cases."""
         h = WINDOW_H / 40.0
         hull = car.hull
         wheels = car.wheels
@@ -1242,7 +1247,8 @@ class FrameRenderer:
         (_, full0, ends0), (_, full1, ends1) = self._hbars
         _raster.indicator_bars(
             out, self._bar_row0, block, b0, joint_angle(wheels[0].joint),
-            angular_velocity(hull), self._hr0, self._hr1, self._sx, full0, ends0, full1, ends1)
+            angular_velocity(hull), self._hr0, self._hr1, self._sx, full0, ends0, full1, ends1,
+            loss)
         return True
 
     def _vertical_paint(self, idx: list) -> np.ndarray:
