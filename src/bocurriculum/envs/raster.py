@@ -1,27 +1,35 @@
-"""Compiled polygon fills that reproduce ``cv2.fillPoly`` pixel for pixel, and the frame's 2x
-box-filter downscale, for :class:`bocurriculum.envs.render.FrameRenderer`.
+"""The pixel env's frame in compiled code: polygon fills that reproduce ``cv2.fillPoly`` pixel
+for pixel, ``cv2.transform``'s arithmetic, the 2x box-filter downscale and the indicator bar,
+for :class:`bocurriculum.envs.render.FrameRenderer` (its ``raster="compiled"``).
 
-The renderer used to issue about ten ``cv2.fillPoly`` calls and a ``cv2.resize`` per frame on a
-3-channel canvas; with their Python bindings' overhead that was a third of a pixel env step.
-Here one compiled call draws the whole frame on a one-channel canvas of *palette indices*
-(one byte per pixel instead of three) and box-filters it straight into the RGB output.
+The renderer used to make about ten ``cv2.fillPoly`` calls, a ``cv2.resize`` and several
+``cv2.transform`` calls per frame, with NumPy glue between them; with the bindings' overhead
+that was most of a pixel env step. Here one call (:func:`draw_view`) culls the scene, maps the
+polygons, fills them on a one-channel canvas of *palette indices* (one byte a pixel instead of
+three) and box-filters the result straight into the RGB output.
 
-The fill is ``cv2.fillPoly`` with ``LINE_8`` and a fractional ``shift``, written from the
-behaviour OpenCV documents and shows (``tests/envs/test_raster.py`` compares the two pixel for
-pixel on thousands of random polygons, on and off the canvas):
+The fill is ``cv2.fillPoly`` with ``LINE_8`` and a fractional ``shift`` as OpenCV 4.8 and later
+do it, written from its documented and observed behaviour (``tests/envs/test_raster.py``
+compares the two on thousands of random polygons, on, around and far off the canvas):
 
-* vertices are fixed-point: ``x`` is kept with 16 fractional bits, ``y`` is rounded to a pixel
+* vertices are fixed point: ``x`` is kept with 16 fractional bits, ``y`` is rounded to a pixel
   row (half up);
 * every edge of every contour is first drawn as an 8-connected Bresenham line between its
-  rounded end points, clipped to the image (integer clipping of the end points, then stepping
-  from the left end), which makes the fill "fat";
+  rounded end points, clipped to the image (Cohen-Sutherland with truncating integer
+  intersections, then stepping from the left end); this makes the fill "fat";
+* an edge whose outline was clipped enters the fill as the clipped outline does: its clipped
+  (pixel) end points, extended back to the edge's own top row (OpenCV changed this in 4.8 so
+  that fill and outline agree at the image border);
 * then the rows are filled by the even-odd rule over all contours of the call: on row ``y`` the
   edges with ``y0 <= y < y1`` cross at ``x = x_top + (y - y0) * dx`` (``dx`` the truncated
   per-row slope), sorted and paired, and each pair fills the pixels from ``ceil(xa)`` to
   ``floor(xb)``.
 
-The downscale is ``cv2.resize(..., INTER_AREA)`` at exactly half the size: each output value
-is ``(a + b + c + d + 2) >> 2`` of its 2x2 block.
+Points are mapped as ``cv2.transform`` maps them on this machine: ``fma(m00, x, m01 y) + m02``
+where OpenCV's code uses fused multiply-adds (its AVX2 build does), ``m00 x + m01 y + m02``
+otherwise; the renderer probes which once per process (``_fma`` is LLVM's exactly rounded
+``fma``). The downscale is ``cv2.resize(..., INTER_AREA)`` at exactly half the size: each output
+value is ``(a + b + c + d + 2) >> 2`` of its 2x2 block.
 """
 
 from __future__ import annotations

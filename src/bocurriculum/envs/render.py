@@ -1,4 +1,4 @@
-"""Fast NumPy/OpenCV renderer for CarRacing's car-centred view.
+"""Fast renderer for CarRacing's car-centred view (compiled, with OpenCV as its reference).
 
 Gymnasium's ``CarRacing`` draws every frame on a 1000x800 pygame surface (anti-aliased polygons,
 one Python call per polygon), flips it, draws the indicator bar and smooth-scales the result to
@@ -12,6 +12,15 @@ one Python call per polygon), flips it, draws the indicator bar and smooth-scale
 * everything is drawn at ``supersample`` times the output size and reduced with
   ``cv2.INTER_AREA`` (a box filter, as pygame's ``smoothscale``);
 * the indicator bar is composited at the output resolution with exact (analytic) pixel coverage.
+
+Two rasterisers draw the same pixels. ``raster="opencv"`` makes the OpenCV calls named here
+(about ten ``cv2.fillPoly``, a ``cv2.resize`` and the transforms per frame); it is the
+reference. ``raster="compiled"`` (the default) does the whole view, from the culling to the 2x
+downscale, in one Numba-compiled call (:mod:`bocurriculum.envs.raster`) on a one-byte canvas
+of palette indices, reproducing ``cv2.fillPoly``'s rasterisation and ``cv2.transform``'s
+arithmetic exactly; a frame with more than 256 colours falls back to OpenCV, and so does the
+renderer on a machine where ``cv2.transform``'s arithmetic is neither of the two known ones
+(probed once per process). ``tests/envs/test_raster.py`` compares them pixel for pixel.
 
 A few details keep the picture faithful to stock:
 
