@@ -8,8 +8,9 @@ that was most of a pixel env step. Here one call (:func:`draw_view`) culls the s
 polygons, fills them on a one-channel canvas of *palette indices* (one byte a pixel instead of
 three) and box-filters the result straight into the RGB output.
 
-The fill is ``cv2.fillPoly`` with ``LINE_8`` and a fractional ``shift`` as OpenCV 4.8 and later
-do it, written from its documented and observed behaviour (``tests/envs/test_raster.py``
+The fill is ``cv2.fillPoly`` with ``LINE_8`` and a fractional ``shift`` as OpenCV 4.11 and later
+do it (the project requires 4.11; 4.10's differs at the image border and at fractional
+vertices), written from its documented and observed behaviour (``tests/envs/test_raster.py``
 compares the two on thousands of random polygons, on, around and far off the canvas):
 
 * vertices are fixed point: ``x`` is kept with 16 fractional bits, ``y`` is rounded to a pixel
@@ -18,8 +19,8 @@ compares the two on thousands of random polygons, on, around and far off the can
   rounded end points, clipped to the image (Cohen-Sutherland with truncating integer
   intersections, then stepping from the left end); this makes the fill "fat";
 * an edge whose outline was clipped enters the fill as the clipped outline does: its clipped
-  (pixel) end points, extended back to the edge's own top row (OpenCV changed this in 4.8 so
-  that fill and outline agree at the image border);
+  (pixel) end points, extended back to the edge's own top row (so that fill and outline agree
+  at the image border); other edges keep their fractional end points;
 * then the rows are filled by the even-odd rule over all contours of the call: on row ``y`` the
   edges with ``y0 <= y < y1`` cross at ``x = x_top + (y - y0) * dx`` (``dx`` the truncated
   per-row slope), sorted and paired, and each pair fills the pixels from ``ceil(xa)`` to
