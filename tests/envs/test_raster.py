@@ -161,7 +161,8 @@ def test_transform_arithmetic_both_ways():
 def test_probe_matches_opencv():
     """The renderer's probe names the arithmetic ``cv2.transform`` really does here."""
     fused = _transform_arithmetic()
-    assert fused is not None  # OpenCV's x86 and ARM builds do one of the two
+    if fused is None:  # then the renderer keeps OpenCV (test_unknown_arithmetic_keeps_opencv)
+        pytest.skip("cv2.transform's arithmetic is neither of the two known ones here")
     rng = np.random.default_rng(9)
     pts = rng.uniform(-400, 400, (1000, 2))
     m = rng.uniform(-60, 60, (2, 3))
