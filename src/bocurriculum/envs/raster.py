@@ -287,7 +287,7 @@ _CALLS = "int64[:, ::1]"
 _RGB = "uint8[:, :, ::1]"
 
 
-@_compiled(f"void({_IMG}, {_PTS}, {_CALLS})")
+@_compiled()  # compiled on first use (tests and the OpenCV comparison; the renderer uses draw_view)
 def draw_calls(img, pts, calls):
     """Draw fill calls on the one-channel ``img`` (rows, width) uint8, in order.
 
@@ -556,6 +556,14 @@ def stack_layers(pairs, layer):
 
 
 @_compiled()
+def _column(out, r0, r1, c, paint):
+    # out[r0:r1, c : c + 1] = paint, a (r1 - r0, 1, 3) block (explicit loops compile faster)
+    for r in range(r0, r1):
+        for ch in range(3):
+            out[r, c, ch] = paint[r - r0, 0, ch]
+
+
+@_compiled()
 def _hbar(out, r0, r1, val, place, k, sx, full, ends):
     # one horizontal indicator bar (FrameRenderer._draw_indicators, the same operations)
     if abs(val) > 1e-4:
@@ -569,12 +577,14 @@ def _hbar(out, r0, r1, val, place, k, sx, full, ends):
         if cr < cl:
             return
         if cl == cr:
-            out[r0:r1, cl : cl + 1] = ends[round((u1 - u0) * 256)]
+            _column(out, r0, r1, cl, ends[round((u1 - u0) * 256)])
             return
-        out[r0:r1, cl : cl + 1] = ends[round((cl + 1 - u0) * 256)]
-        out[r0:r1, cr : cr + 1] = ends[round((u1 - cr) * 256)]
-        if cr > cl + 1:
-            out[r0:r1, cl + 1 : cr] = full[:, cl + 1 : cr]
+        _column(out, r0, r1, cl, ends[round((cl + 1 - u0) * 256)])
+        _column(out, r0, r1, cr, ends[round((u1 - cr) * 256)])
+        for r in range(r0, r1):
+            for c in range(cl + 1, cr):
+                for ch in range(3):
+                    out[r, c, ch] = full[r - r0, c, ch]
 
 
 @_compiled(
@@ -589,7 +599,10 @@ def indicator_bars(out, top, block, b0, steer, spin, r0, r1, sx, full0, ends0, f
     (``steer``, the front wheel's joint angle) and angular-velocity (``spin``) bars; then
     ``loss`` levels off every value of ``out``, saturating at 0 (``cv2.subtract``)."""
     out[top:] = 0
-    out[top:, b0 : b0 + block.shape[1]] = block
+    for r in range(block.shape[0]):
+        for c in range(block.shape[1]):
+            for ch in range(3):
+                out[top + r, b0 + c, ch] = block[r, c, ch]
     _hbar(out, r0, r1, steer, 20, -10.0, sx, full0, ends0)
     _hbar(out, r0, r1, spin, 30, -0.8, sx, full1, ends1)
     if loss > 0:
