@@ -217,3 +217,97 @@ def test_sort_groups_is_numpys_stable_sort():
         ks = key[ref]
         runs = np.flatnonzero(np.r_[True, ks[1:] != ks[:-1]]) if n else []
         np.testing.assert_array_equal(starts[:g], runs)
+
+
+def _pair(**kwargs):
+    return [FrameRenderer(**kwargs, raster=r) for r in ("compiled", "opencv")]
+
+
+def _on_track(seed=0, steps=60):
+    env = gym.make(ENV_ID, obs_type="state")
+    env.reset(seed=seed)
+    u = env.unwrapped
+    driver = TrackFollower(u, speed=40.0)
+    for _ in range(steps):
+        env.step(driver())
+    return env, u
+
+
+def _same(renderers, car, t, **kwargs):
+    a, b = (r.render(car, t, **kwargs) for r in renderers)
+    np.testing.assert_array_equal(a, b)
+
+
+def test_frames_after_a_palette_overflow_and_palette_resets():
+    """After a frame that needed OpenCV, and across palette restarts (more than 192 colours
+    seen over several frames), the compiled frames stay the OpenCV ones."""
+    _env, u = _on_track()
+    polys = np.asarray(u.scene_polygons)
+    renderers = _pair()
+    for r in renderers:
+        r.set_scene(polys, np.stack([np.arange(len(polys)) % 254, np.full(len(polys), 7),
+                                     np.full(len(polys), 7)], 1))
+    for t in (0.0, 0.0, 0.2, 3.0, 3.0):  # t = 0 shows the whole track: > 256 colours
+        _same(renderers, u.car, t)
+    rng = np.random.default_rng(1)
+    centres = polys.mean(axis=1)
+    near = np.argsort(((centres - u.car.hull.position) ** 2).sum(1))[:12]
+    for frame in range(40):  # ~10 new colours a frame: the palette restarts every ~19 frames
+        for tile in rng.choice(near, 10):
+            color = tuple(rng.integers(0, 256, 3).tolist())
+            for r in renderers:
+                r.set_color(int(tile), color)
+        _same(renderers, u.car, 3.0)
+
+
+def test_indicator_variants():
+    """No bar; a bar that does not cover whole output rows (90 rows); a speed bar reaching
+    above the black bar; with and without the score."""
+    _env, u = _on_track()
+    for size in ((96, 96), (96, 90)):
+        renderers = _pair(width=size[0], height=size[1])
+        for r in renderers:
+            r.set_scene(u.scene_polygons, u.scene_colors)
+        _same(renderers, u.car, 3.0, indicators=False)
+        _same(renderers, u.car, 3.0, score=12.0)
+        _same(renderers, u.car, 3.0)
+        u.car.hull.linearVelocity = (260.0, 40.0)  # speed above ~200
+        _same(renderers, u.car, 3.0)
+        _same(renderers, u.car, 3.0, score=7.0)
+        u.car.hull.linearVelocity = (10.0, 0.0)
+
+
+def test_mixed_wheel_colours_and_supersample_4():
+    """Wheels of two colours (one fill each, as the OpenCV path does, even where two of one
+    colour overlap), and the 4x supersampled view."""
+    _env, u = _on_track()
+    wheels = u.car.wheels
+    for w, c in zip(wheels, [(0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.2, 0.2, 0.8), (0.2, 0.2, 0.8)]):
+        w.color = c
+    for size, ss in (((600, 400), 2), ((96, 96), 4)):
+        renderers = _pair(width=size[0], height=size[1], supersample=ss)
+        for r in renderers:
+            r.set_scene(u.scene_polygons, u.scene_colors)
+        _same(renderers, u.car, 0.5)
+        _same(renderers, u.car, 5.0)
+        wheels[1].position = wheels[0].position + (0.3, 0.2)  # two black wheels overlap
+        _same(renderers, u.car, 0.5)
+        _same(renderers, u.car, 5.0)
+
+
+@pytest.mark.filterwarnings("ignore:invalid value encountered in cast")  # NumPy, OpenCV path
+def test_far_out_coordinates_and_bad_poses():
+    """Vertices beyond int32 in fixed point are cast as NumPy casts them; a NaN pose raises as
+    on the OpenCV path."""
+    _env, u = _on_track()
+    for playfield in (1e7, 1e8):
+        renderers = _pair(playfield=playfield)
+        for r in renderers:
+            r.set_scene(u.scene_polygons, u.scene_colors)
+        u.car.hull.position = (playfield - 20.0, 3.0)
+        for t in (0.0, 5.0):
+            _same(renderers, u.car, t)
+    u.car.hull.position = (float("nan"), 0.0)
+    for r in _pair():
+        with pytest.raises(ValueError):
+            r.render(u.car, 2.0)

@@ -86,11 +86,24 @@ def transform_points(pts, m, fused, out):
 
 
 @_compiled()
-def _put_fixed(buf, j, m, fused, x, y):
-    # one vertex, transformed and truncated to int32 as NumPy's astype (in range)
+def _to_int32(u, cast):
+    # NumPy's astype(int32): truncation in range; out of range and NaN what ``cast`` says
+    # (too large, too small, NaN; measured from NumPy on this machine)
+    if math.isnan(u):
+        return np.int32(cast[2])
+    if u >= 2147483648.0:
+        return np.int32(cast[0])
+    if u <= -2147483649.0:
+        return np.int32(cast[1])
+    return np.int32(np.int64(u))
+
+
+@_compiled()
+def _put_fixed(buf, j, m, fused, x, y, cast):
+    # one vertex, transformed and truncated to int32 as the OpenCV path does
     u, v = _affine(m, fused, x, y)
-    buf[j, 0] = np.int32(np.int64(u))
-    buf[j, 1] = np.int32(np.int64(v))
+    buf[j, 0] = _to_int32(u, cast)
+    buf[j, 1] = _to_int32(v, cast)
 
 
 @_compiled()
@@ -175,6 +188,8 @@ def _line(img, x1, y1, x2, y2, v):
 def _fill_call(img, pts, start, k, n, v, ey0, ey1, ex, edx, order, ax, adx, ay1):
     """One ``cv2.fillPoly(img, pts[start:start + k * n].reshape(k, n, 2), v, LINE_8, 8)``."""
     h, w = img.shape
+    if h == 0 or w == 0:
+        return
     ne = 0
     for c in range(k):
         base = start + c * n
@@ -410,7 +425,9 @@ F_M = 10  # the view transform's 6 terms, row by row, from here
 F_CULL_X, F_CULL_Y = 16, 17  # the canvas centre the culling measures from
 N_F = 18
 I_FUSED, I_DOWNSCALE, I_BACKGROUND, I_BLACK, I_GRASS, I_WHITE = range(6)
-N_I = 6
+I_WHEELS_ONE_CALL = 6  # all wheels one colour: one fill call (else one per wheel)
+I_CAST_HIGH, I_CAST_LOW, I_CAST_NAN = 7, 8, 9  # NumPy's int32 of too large, too small, NaN
+N_I = 10
 
 
 @_compiled()
@@ -446,8 +463,8 @@ def draw_view(img, out, f, i, field, grass, scene, order, centres, lim,
       centre, measured from the canvas centre ``f[F_CULL_X:]``, lies outside
       ``[-lim, lim]``;
     * the wheels (``wheels``: rows ``(x, y, angle, phase)``; ``wheel_local``: the wheel
-      polygon), one call per distinct value of ``wheel_ids`` run, then the white bands of the
-      tyres (see :func:`car_world`);
+      polygon), one call if ``i[I_WHEELS_ONE_CALL]`` (all of one colour) else one per wheel
+      (values ``wheel_ids``), then the white bands of the tyres (see :func:`car_world`);
     * ``hull_calls`` on the already transformed points ``hull`` (rows as :func:`draw_calls`).
 
     ``f`` and ``i`` hold the scalars (``F_*`` and ``I_*`` indices). World points are mapped by
@@ -456,6 +473,7 @@ def draw_view(img, out, f, i, field, grass, scene, order, centres, lim,
     does (``FrameRenderer._fixed``).
     """
     fused = i[I_FUSED] != 0
+    cast = i[I_CAST_HIGH : I_CAST_NAN + 1]
     # the OpenCV path's M * 2**8 and M - offsets, elementwise: the same floats
     m1 = np.empty((2, 3))
     m_cull = np.empty((2, 3))
@@ -482,7 +500,7 @@ def draw_view(img, out, f, i, field, grass, scene, order, centres, lim,
     else:
         img[:, :] = np.uint8(i[I_BLACK])
         for j in range(4):
-            _put_fixed(buf, j, m1, fused, field[j, 0], field[j, 1])
+            _put_fixed(buf, j, m1, fused, field[j, 0], field[j, 1], cast)
         _fill_call(img, buf, 0, 1, 4, np.uint8(i[I_BACKGROUND]), ey0, ey1, ex, edx, eorder, ax,
                    adx, ay1)
     # grass patches whose cell meets the view's bounding box (FrameRenderer._background_plan)
@@ -497,7 +515,7 @@ def draw_view(img, out, f, i, field, grass, scene, order, centres, lim,
             for gy in range(gy0, gy1 + 1):
                 for j in range(4):
                     _put_fixed(buf, 4 * k + j, m1, fused, grass[gx, gy, j, 0],
-                               grass[gx, gy, j, 1])
+                               grass[gx, gy, j, 1], cast)
                 k += 1
     if k:
         _fill_call(img, buf, 0, k, 4, np.uint8(i[I_GRASS]), ey0, ey1, ex, edx, eorder, ax, adx,
@@ -511,7 +529,7 @@ def draw_view(img, out, f, i, field, grass, scene, order, centres, lim,
             u, v = _affine(m_cull, fused, centres[p, 0], centres[p, 1])
             if abs(u) <= lim[p, 0] and abs(v) <= lim[p, 1]:
                 for j in range(4):
-                    _put_fixed(buf, 4 * k + j, m1, fused, scene[p, j, 0], scene[p, j, 1])
+                    _put_fixed(buf, 4 * k + j, m1, fused, scene[p, j, 0], scene[p, j, 1], cast)
                 k += 1
         if k:
             _fill_call(img, buf, 0, k, 4, np.uint8(group_ids[grp]), ey0, ey1, ex, edx, eorder,
@@ -521,13 +539,14 @@ def draw_view(img, out, f, i, field, grass, scene, order, centres, lim,
         n_band = car_world(wheels, wheel_local, f[F_STRIPE_X], f[F_STRIPE_D], f[F_WHEEL_R],
                            world)
         for j in range(nw * nl + n_band):
-            _put_fixed(buf, j, m1, fused, world[j, 0], world[j, 1])
-        w0 = 0
-        for w in range(1, nw + 1):  # runs of wheels of one colour, one call each
-            if w == nw or wheel_ids[w] != wheel_ids[w0]:
-                _fill_call(img, buf, w0 * nl, w - w0, nl, np.uint8(wheel_ids[w0]), ey0, ey1,
-                           ex, edx, eorder, ax, adx, ay1)
-                w0 = w
+            _put_fixed(buf, j, m1, fused, world[j, 0], world[j, 1], cast)
+        if i[I_WHEELS_ONE_CALL]:
+            _fill_call(img, buf, 0, nw, nl, np.uint8(wheel_ids[0]), ey0, ey1, ex, edx, eorder,
+                       ax, adx, ay1)
+        else:
+            for w in range(nw):
+                _fill_call(img, buf, w * nl, 1, nl, np.uint8(wheel_ids[w]), ey0, ey1, ex, edx,
+                           eorder, ax, adx, ay1)
         if n_band:
             _fill_call(img, buf, nw * nl, n_band // 4, 4, np.uint8(i[I_WHITE]), ey0, ey1, ex,
                        edx, eorder, ax, adx, ay1)

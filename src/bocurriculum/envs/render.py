@@ -458,6 +458,10 @@ class FrameRenderer:
         f[_raster.F_WHEEL_R] = _WHEEL_R * _SIZE
         f[_raster.F_CULL_X] = 0.5 * self._cw - 0.5
         self._frame_ids[_raster.I_FUSED] = bool(self._fused)
+        # what NumPy's float -> int32 cast gives out of range here (x86: INT_MIN)
+        with np.errstate(invalid="ignore"):
+            big = np.array([3e9, -3e9, np.nan]).astype(np.int32).tolist()
+        self._frame_ids[_raster.I_CAST_HIGH : _raster.I_CAST_NAN + 1] = big
         self._frame_ids[_raster.I_DOWNSCALE] = self.supersample == 2
         self._init_indicators()
         self._font = None
@@ -637,11 +641,11 @@ class FrameRenderer:
         rows = self._bar_row0 if indicators and self._bar_exact else self.height
         out = None
         self._sprite = None
-        if self._compiled:
+        if self._compiled and math.isfinite(x + y + angle):  # else OpenCV's path says why
             try:
                 out = self._draw_compiled(car, x, y, angle, t, rows)
             except _PaletteFull:  # more than 256 colours in one frame: draw it with OpenCV
-                self._palette_ids.clear()
+                self._reset_palette()
         if out is None:
             M, z = self._transform(x, y, angle, t)
             M1 = M * _ONE
@@ -664,9 +668,7 @@ class FrameRenderer:
         and box-filtered into a new output image (its first ``rows`` rows); the same pixels
         as the OpenCV path (``_draw_background``, ``_draw_scene``, ``_draw_car``)."""
         if len(self._palette_ids) > _PALETTE_RESET:
-            self._palette_ids.clear()  # start the palette afresh (between frames only)
-            self._group_ids = None
-            self._car_ids = None
+            self._reset_palette()  # start the palette afresh (between frames only)
         index = self._index[: rows * self.supersample]
         crows = len(index)
         if self._group_ids is None:
@@ -682,12 +684,13 @@ class FrameRenderer:
         hull, hull_calls = self._hull_calls(geo, hull_pts) if hull_pts else (_NO_FIXED, _NO_CALLS)
         ids = self._frame_ids
         if self._car_ids is None or self._car_ids[0] is not geo:
-            self._car_ids = (geo, np.array([self._color_id(c) for c in geo["wheel_colors"]],
-                                           np.int64))
+            wheel_ids = np.array([self._color_id(c) for c in geo["wheel_colors"]], np.int64)
             ids[_raster.I_BACKGROUND] = self._color_id(self.bg_color)
             ids[_raster.I_BLACK] = self._color_id((0, 0, 0))
             ids[_raster.I_GRASS] = self._color_id(self.grass_color)
             ids[_raster.I_WHITE] = self._color_id(_WHEEL_WHITE)
+            ids[_raster.I_WHEELS_ONE_CALL] = geo["same_color"]
+            self._car_ids = (geo, wheel_ids)  # only once all of them are in the palette
         f = self._frame_f
         f[_raster.F_CAR_X] = x
         f[_raster.F_CAR_Y] = y
@@ -727,6 +730,12 @@ class FrameRenderer:
                 start += h.shape[1]
             cached = geo["hull_calls"] = (hull_pts, hid, pts, np.array(calls, np.int64))
         return cached[2], cached[3]
+
+    def _reset_palette(self) -> None:
+        """Forget the palette and every index taken from it."""
+        self._palette_ids.clear()
+        self._group_ids = None
+        self._car_ids = None
 
     def _color_id(self, color: tuple) -> int:
         """Palette index of ``color`` (a new one if needed)."""
@@ -884,7 +893,6 @@ class FrameRenderer:
         geo = {
             "hull_fixtures": base["hull_fixtures"],
             "hull_local": hulls,
-            "wheel": [complex(x, y) for x, y in wheel.tolist()],
             "wheel_local": np.ascontiguousarray(wheel, dtype=np.float64),
             "stripe_x": _WHEEL_W * _SIZE - d_m,
             "stripe_d": d_m,
@@ -897,9 +905,11 @@ class FrameRenderer:
     def _car_world(self, car, geo: dict) -> tuple:
         """World vertices ``(P, 2)`` of the wheels (``n_wheel`` first, in wheel order) and of
         the white bands of the tyres that show one (``n_stripe``, quads), as stock draws them:
-        ``(world, n_wheel, n_stripe)``."""
+        ``(world, n_wheel, n_stripe)``. Each vertex is ``p + R(angle) v`` written out in
+        floats (as ``raster.car_world`` does; a C compiler could fuse a complex product's
+        multiply-adds)."""
         wheels = car.wheels
-        wheel = geo["wheel"]
+        local = geo["wheel_local"].tolist()
         verts = []
         stripes = []
         sx = geo["stripe_x"]
@@ -909,9 +919,9 @@ class FrameRenderer:
         for w in wheels:
             p = position(w)
             a = body_angle(w)
-            pc = complex(vec_x(p), vec_y(p))
-            rc = complex(cos(a), sin(a))
-            verts += [pc + rc * v for v in wheel]
+            px, py = vec_x(p), vec_y(p)
+            ca, sa = cos(a), sin(a)
+            verts += [(px + (ca * vx - sa * vy), py + (ca * vy + sa * vx)) for vx, vy in local]
             # the white band of the rotating tyre (stock Car.draw)
             ph = w.phase
             s1, s2 = sin(ph), sin(ph + 1.2)
@@ -924,14 +934,12 @@ class FrameRenderer:
             ya += dy
             yb -= dy
             stripes += [
-                pc + rc * complex(-sx, ya),
-                pc + rc * complex(sx, ya),
-                pc + rc * complex(sx, yb),
-                pc + rc * complex(-sx, yb),
+                (px + (ca * vx - sa * vy), py + (ca * vy + sa * vx))
+                for vx, vy in ((-sx, ya), (sx, ya), (sx, yb), (-sx, yb))
             ]
         n_wheel = len(verts)
         verts += stripes
-        world = np.array(verts, dtype=np.complex128).view(np.float64).reshape(-1, 2)
+        world = np.array(verts, dtype=np.float64).reshape(-1, 2)
         return world, n_wheel, len(stripes)
 
     def _hull_pts(self, car, geo: dict, M1, z) -> list:
