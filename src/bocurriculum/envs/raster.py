@@ -185,8 +185,17 @@ def _line(img, x1, y1, x2, y2, v):
 
 
 @_compiled()
-def _fill_call(img, pts, start, k, n, v, ey0, ey1, ex, edx, order, ax, adx, ay1):
-    """One ``cv2.fillPoly(img, pts[start:start + k * n].reshape(k, n, 2), v, LINE_8, 8)``."""
+def _edge_scratch(n):
+    # _fill_call's work array for calls of up to n vertices
+    return np.empty((8, max(n, 1)), np.int64)
+
+
+@_compiled()
+def _fill_call(img, pts, start, k, n, v, scratch):
+    """One ``cv2.fillPoly(img, pts[start:start + k * n].reshape(k, n, 2), v, LINE_8, 8)``;
+    ``scratch``: an ``(8, >= k * n)`` int64 work array (:func:`_edge_scratch`)."""
+    ey0, ey1, ex, edx = scratch[0], scratch[1], scratch[2], scratch[3]  # the edges
+    order, ax, adx, ay1 = scratch[4], scratch[5], scratch[6], scratch[7]  # the active ones
     h, w = img.shape
     if h == 0 or w == 0:
         return
@@ -313,20 +322,13 @@ def draw_calls(img, pts, calls):
             ``g`` is ``cv2.fillPoly(img, pts[start:start + k * n].reshape(k, n, 2), value,
             cv2.LINE_8, 8)``.
     """
-    cap = 1
+    cap = 0
     for g in range(calls.shape[0]):
         cap = max(cap, calls[g, 1] * calls[g, 2])
-    ey0 = np.empty(cap, np.int64)
-    ey1 = np.empty(cap, np.int64)
-    ex = np.empty(cap, np.int64)
-    edx = np.empty(cap, np.int64)
-    order = np.empty(cap, np.int64)
-    ax = np.empty(cap, np.int64)
-    adx = np.empty(cap, np.int64)
-    ay1 = np.empty(cap, np.int64)
+    scratch = _edge_scratch(cap)
     for g in range(calls.shape[0]):
         _fill_call(img, pts, calls[g, 0], calls[g, 1], calls[g, 2], np.uint8(calls[g, 3]),
-                   ey0, ey1, ex, edx, order, ax, adx, ay1)
+                   scratch)
 
 
 @_compiled(f"void({_IMG}, {_IMG}, {_RGB})")
@@ -486,14 +488,7 @@ def draw_view(img, out, f, i, field, grass, scene, order, centres, lim,
     nl = wheel_local.shape[0]
     nv = max(4 * n_grass * n_grass, 4 * scene.shape[0], nw * (nl + 4), hull.shape[0], 4)
     buf = np.empty((nv, 2), np.int32)
-    ey0 = np.empty(nv, np.int64)
-    ey1 = np.empty(nv, np.int64)
-    ex = np.empty(nv, np.int64)
-    edx = np.empty(nv, np.int64)
-    eorder = np.empty(nv, np.int64)
-    ax = np.empty(nv, np.int64)
-    adx = np.empty(nv, np.int64)
-    ay1 = np.empty(nv, np.int64)
+    scratch = _edge_scratch(nv)
     inside, cx, cy, r = _background_plan(f)
     if inside:
         img[:, :] = np.uint8(i[I_BACKGROUND])
@@ -501,8 +496,7 @@ def draw_view(img, out, f, i, field, grass, scene, order, centres, lim,
         img[:, :] = np.uint8(i[I_BLACK])
         for j in range(4):
             _put_fixed(buf, j, m1, fused, field[j, 0], field[j, 1], cast)
-        _fill_call(img, buf, 0, 1, 4, np.uint8(i[I_BACKGROUND]), ey0, ey1, ex, edx, eorder, ax,
-                   adx, ay1)
+        _fill_call(img, buf, 0, 1, 4, np.uint8(i[I_BACKGROUND]), scratch)
     # grass patches whose cell meets the view's bounding box (FrameRenderer._background_plan)
     g = f[F_GRASS_DIM]
     gx0 = max(0, math.ceil(((cx - r) / g - 1 + 20) / 2))
@@ -518,8 +512,7 @@ def draw_view(img, out, f, i, field, grass, scene, order, centres, lim,
                                grass[gx, gy, j, 1], cast)
                 k += 1
     if k:
-        _fill_call(img, buf, 0, k, 4, np.uint8(i[I_GRASS]), ey0, ey1, ex, edx, eorder, ax, adx,
-                   ay1)
+        _fill_call(img, buf, 0, k, 4, np.uint8(i[I_GRASS]), scratch)
     m = scene.shape[0]
     for grp in range(group_starts.shape[0]):
         r1 = group_starts[grp + 1] if grp + 1 < group_starts.shape[0] else m
@@ -532,8 +525,7 @@ def draw_view(img, out, f, i, field, grass, scene, order, centres, lim,
                     _put_fixed(buf, 4 * k + j, m1, fused, scene[p, j, 0], scene[p, j, 1], cast)
                 k += 1
         if k:
-            _fill_call(img, buf, 0, k, 4, np.uint8(group_ids[grp]), ey0, ey1, ex, edx, eorder,
-                       ax, adx, ay1)
+            _fill_call(img, buf, 0, k, 4, np.uint8(group_ids[grp]), scratch)
     if nw:
         world = np.empty((nw * (nl + 4), 2))
         n_band = car_world(wheels, wheel_local, f[F_STRIPE_X], f[F_STRIPE_D], f[F_WHEEL_R],
@@ -541,18 +533,15 @@ def draw_view(img, out, f, i, field, grass, scene, order, centres, lim,
         for j in range(nw * nl + n_band):
             _put_fixed(buf, j, m1, fused, world[j, 0], world[j, 1], cast)
         if i[I_WHEELS_ONE_CALL]:
-            _fill_call(img, buf, 0, nw, nl, np.uint8(wheel_ids[0]), ey0, ey1, ex, edx, eorder,
-                       ax, adx, ay1)
+            _fill_call(img, buf, 0, nw, nl, np.uint8(wheel_ids[0]), scratch)
         else:
             for w in range(nw):
-                _fill_call(img, buf, w * nl, 1, nl, np.uint8(wheel_ids[w]), ey0, ey1, ex, edx,
-                           eorder, ax, adx, ay1)
+                _fill_call(img, buf, w * nl, 1, nl, np.uint8(wheel_ids[w]), scratch)
         if n_band:
-            _fill_call(img, buf, nw * nl, n_band // 4, 4, np.uint8(i[I_WHITE]), ey0, ey1, ex,
-                       edx, eorder, ax, adx, ay1)
+            _fill_call(img, buf, nw * nl, n_band // 4, 4, np.uint8(i[I_WHITE]), scratch)
     for c in range(hull_calls.shape[0]):
         _fill_call(img, hull, hull_calls[c, 0], hull_calls[c, 1], hull_calls[c, 2],
-                   np.uint8(hull_calls[c, 3]), ey0, ey1, ex, edx, eorder, ax, adx, ay1)
+                   np.uint8(hull_calls[c, 3]), scratch)
     if i[I_DOWNSCALE]:
         downscale_palette(img, palette, out)
 

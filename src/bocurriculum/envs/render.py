@@ -115,7 +115,6 @@ _HULL_UNION = (
 _SHIFT = 8  # fixed-point fractional bits for cv2.fillPoly
 _PALETTE_RESET = 192  # colours the compiled rasteriser's palette keeps between frames
 _NO_FIXED = np.zeros((0, 2), np.int32)
-_ZERO_INDEX = np.zeros(1, np.int64)
 _NO_CALLS = np.zeros((0, 4), np.int64)
 
 
@@ -942,10 +941,10 @@ class FrameRenderer:
         world = np.array(verts, dtype=np.float64).reshape(-1, 2)
         return world, n_wheel, len(stripes)
 
-    def _hull_pts(self, car, geo: dict, M1, z) -> list:
+    def _hull_pts(self, car, geo: dict, make_m1, z) -> list:
         """The hull's fixed-point polygons to fill, or ``[]`` when it is composited from a
-        sprite after the downscale (``self._sprite``). ``M1``: the fixed-point view transform,
-        or a function that makes it."""
+        sprite after the downscale (``self._sprite``). ``make_m1()`` gives the fixed-point
+        view transform (needed once per zoom)."""
         hull = car.hull
         hc = hull.color
         if hc is not self._hull_color_src:
@@ -964,8 +963,7 @@ class FrameRenderer:
         # lands on the same canvas pixels, so transform it once
         hull_pts = geo.get("hull_pts")
         if hull_pts is None:
-            if callable(M1):
-                M1 = M1()
+            M1 = make_m1()
             hull_pts = geo["hull_pts"] = [
                 self._fixed(_body_to_world(hull, h)[None], M1) for h in geo["hull_local"]
             ]
@@ -984,7 +982,7 @@ class FrameRenderer:
                 self._fill(canvas, wpts[i : i + 1], geo["wheel_colors"][i])
         if n_stripe:
             self._fill(canvas, pts[n_wheel:].reshape(-1, 4, 2), _WHEEL_WHITE)
-        for p in self._hull_pts(car, geo, M1, z):
+        for p in self._hull_pts(car, geo, lambda: M1, z):
             self._fill(canvas, p, self._hull_color)
 
     def _hull_sprite(self, hulls: list, z: float) -> tuple:
@@ -1146,53 +1144,33 @@ class FrameRenderer:
     def _draw_indicators(self, out: np.ndarray, car, score) -> bool:
         """Draw the indicator bar (and the score); ``True`` if the stock level loss was applied
         to the whole image too (the compiled path does it in the same call)."""
-        if self._compiled and self._bar_exact:
-            loss = self._level_loss if score is None else 0
-            if self._draw_indicators_compiled(out, car, loss):
-                if score is not None:
-                    self._draw_score(out, score)
-                return loss > 0
-        h = WINDOW_H / 40.0
-        s = WINDOW_W / 40.0
         hull = car.hull
         wheels = car.wheels
-        v = linear_velocity(hull)  # hull.linearVelocity
-        vx, vy = vec_x(v), vec_y(v)
-        speed = math.sqrt(vx * vx + vy * vy)
+        idx = self._vertical_rows(car)
+        if self._compiled and self._bar_exact and idx is not None:
+            # the bar's writes compiled, and the level loss with them when no score follows
+            loss = self._level_loss if score is None else 0
+            (_, full0, ends0), (_, full1, ends1) = self._hbars
+            _raster.indicator_bars(
+                out, self._bar_row0, self._vertical_block(idx), self._vblock[0],
+                joint_angle(wheels[0].joint), angular_velocity(hull), self._hr0, self._hr1,
+                self._sx, full0, ends0, full1, ends1, loss)
+            if score is not None:
+                self._draw_score(out, score)
+            return loss > 0
+        s = WINDOW_W / 40.0
         floor = math.floor
         top = self._bar_row0
         if self._bar_exact:
             out[top:] = 0
         else:
             out[top:] = np.rint(out[top:] * self._bar_keep).astype(np.uint8)
-        # vertical bars: (all but) disjoint, so their paint adds up: rows.T @ columns
-        idx = []
-        for val, (_, _, k, _) in zip(
-            (speed, wheels[0].omega, wheels[1].omega, wheels[2].omega, wheels[3].omega),
-            self._vbars,
-        ):
-            if val > 1e-4:  # stock's render_if_min
-                i = floor(WINDOW_H - (h + h * k * val)) - 700
-                if i < 0:  # reaches above the black bar (speed above ~200)
-                    self._draw_indicators_slow(out, self._indicator_rects(car))
-                    break
-                idx.append(i)
-            elif val < -1e-4:
-                bottom = min(floor(WINDOW_H - (h + h * k * val)) + 1, WINDOW_H)
-                idx.append(bottom - 700)
-            else:
-                idx.append(101)
+        if idx is None:  # a bar reaches above the black bar (speed above ~200)
+            self._draw_indicators_slow(out, self._indicator_rects(car))
         else:
             b0, b1 = self._vblock
             if self._bar_exact:
-                key = tuple(idx)
-                block = self._vpaint.get(key)
-                if block is None:
-                    if len(self._vpaint) >= 4096:
-                        self._vpaint.clear()
-                    block = self._vpaint[key] = cv2.convertScaleAbs(
-                        self._vertical_paint(idx)).reshape(-1, b1 - b0, 3)
-                out[top:, b0:b1] = block
+                out[top:, b0:b1] = self._vertical_block(idx)
             else:  # the top row keeps part of the view
                 paint = self._vertical_paint(idx)
                 paint += out[top:, b0:b1].reshape(paint.shape)
@@ -1227,14 +1205,12 @@ class FrameRenderer:
             self._draw_score(out, score)
         return False
 
-    def _draw_indicators_compiled(self, out: np.ndarray, car, loss: int) -> bool:
-        """``_draw_indicators``' usual case (the bar covers whole rows, no bar reaches above
-        it) with the bar's writes compiled, then ``loss`` levels off the whole image;
-        ``False`` (nothing drawn) in the other cases."""
+    def _vertical_rows(self, car) -> list | None:
+        """The row indices of the five vertical bars (speed, wheel spins) into ``_vrows``, or
+        ``None`` if one reaches above the black bar."""
         h = WINDOW_H / 40.0
-        hull = car.hull
         wheels = car.wheels
-        v = linear_velocity(hull)  # hull.linearVelocity
+        v = linear_velocity(car.hull)  # hull.linearVelocity
         vx, vy = vec_x(v), vec_y(v)
         speed = math.sqrt(vx * vx + vy * vy)
         floor = math.floor
@@ -1245,28 +1221,28 @@ class FrameRenderer:
         ):
             if val > 1e-4:  # stock's render_if_min
                 i = floor(WINDOW_H - (h + h * k * val)) - 700
-                if i < 0:  # reaches above the black bar: the general case
-                    return False
+                if i < 0:
+                    return None
                 idx.append(i)
             elif val < -1e-4:
                 bottom = min(floor(WINDOW_H - (h + h * k * val)) + 1, WINDOW_H)
                 idx.append(bottom - 700)
             else:
                 idx.append(101)
-        b0, b1 = self._vblock
+        return idx
+
+    def _vertical_block(self, idx: list) -> np.ndarray:
+        """The vertical bars' uint8 paint for row indices ``idx`` (bar covering whole rows),
+        kept per index tuple: while the speed and the wheels' spin change little, it repeats."""
         key = tuple(idx)
         block = self._vpaint.get(key)
         if block is None:
             if len(self._vpaint) >= 4096:
                 self._vpaint.clear()
+            b0, b1 = self._vblock
             block = self._vpaint[key] = cv2.convertScaleAbs(
                 self._vertical_paint(idx)).reshape(-1, b1 - b0, 3)
-        (_, full0, ends0), (_, full1, ends1) = self._hbars
-        _raster.indicator_bars(
-            out, self._bar_row0, block, b0, joint_angle(wheels[0].joint),
-            angular_velocity(hull), self._hr0, self._hr1, self._sx, full0, ends0, full1, ends1,
-            loss)
-        return True
+        return block
 
     def _vertical_paint(self, idx: list) -> np.ndarray:
         """``(bar rows, block width * 3)`` float paint of the vertical bars for their row
