@@ -1,3 +1,4 @@
+import bocurriculum  # noqa: F401  (first: it pins the numerics before NumPy and torch load)
 import os
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")

@@ -32,6 +32,10 @@ def _common(p: argparse.ArgumentParser, out_required: bool = False) -> None:
                    help="output directory; rerunning with the same one resumes")
     p.add_argument("--seed", type=int, help="training seed (default: the preset's, 0)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.add_argument("--allow-mixed-fingerprints", action="store_true",
+                   help="resume even where earlier results were computed under another "
+                        "numerics fingerprint (other library versions, CPU code paths or "
+                        "numerics mode), mixing their numbers")
 
 
 def _debug_arg(p: argparse.ArgumentParser, top: bool = False) -> None:
@@ -116,7 +120,32 @@ def _load(args) -> object:
     schemes = getattr(args, "schemes", None)
     if schemes is not None:
         overrides["study"] = {"schemes": [x.strip() for x in schemes.split(",") if x.strip()]}
-    return load_config(args.preset, args.config, overrides)
+    if getattr(args, "reference", None) is not None:
+        overrides.setdefault("study", {})["reference"] = args.reference
+    cfg = load_config(args.preset, args.config, overrides)
+    _numerics_mode(cfg, args)
+    return cfg
+
+
+def _numerics_mode(cfg, args) -> None:
+    """The process's numerics as the config asks (bocurriculum.numerics): where this process
+    started in the other mode, the command restarts itself in the config's (the pins must
+    precede NumPy's and torch's import); called with ``main(argv)`` from Python, the mode
+    is set for the workers only."""
+    import os
+
+    from bocurriculum import numerics
+
+    if getattr(args, "allow_mixed_fingerprints", False):
+        os.environ[numerics.ALLOW_VAR] = "1"
+    mode = cfg.train.numerics
+    if mode == numerics.current_mode():
+        return
+    numerics.apply(mode)
+    if getattr(args, "_argv", None) is None:  # the console script: restart in the new mode
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os.execv(sys.executable, [sys.executable, "-m", "bocurriculum", *sys.argv[1:]])
 
 
 def cmd_run(args) -> int:
@@ -251,7 +280,7 @@ def cmd_report(args) -> int:
         raise BocurriculumError(f"{str(d)!r} is neither a study directory (no study.json) nor "
                                 "a training run (no episodes.csv)")
     check_writable_dir(d, "run directory" if is_run else "study directory")
-    paths = build_run_figures(d) if is_run else build_report(d)
+    paths = build_run_figures(d) if is_run else build_report(d, reference=args.reference)
     for name, path in paths.items():
         print(f"{name}: {path}")
     return 0
@@ -291,7 +320,11 @@ def build_parser() -> argparse.ArgumentParser:
     _executor_args(p)
     p.add_argument("--schemes", metavar="A,B,...",
                    help="schemes to compare, comma-separated, from " + ",".join(SCHEME_NAMES)
-                        + " (default: the preset's; quick: default,manual,bo)")
+                        + " (default: the preset's; quick: default,manual,bo); without bo no "
+                          "search runs")
+    p.add_argument("--reference", metavar="SCHEME",
+                   help="the scheme the report compares every other one with (default: bo "
+                        "when searched, else the first)")
     p.add_argument("--dry-run", action="store_true",
                    help="print the plan and the measured time estimate, then exit without "
                         "training")
@@ -344,6 +377,9 @@ def build_parser() -> argparse.ArgumentParser:
                                    "curves to DIR/figures/.")
     p.add_argument("dir", metavar="DIR", help="a study directory written by `bocurriculum run`, "
                                               "or a run directory of `bocurriculum train`")
+    p.add_argument("--reference", metavar="SCHEME",
+                   help="compare every scheme with this one (default: the study's "
+                        "study.reference, else bo, else the first scheme)")
     p.set_defaults(func=cmd_report)
 
     p = sub.add_parser("presets", help="list or show the shipped presets",
@@ -377,6 +413,7 @@ def main(argv: list[str] | None = None) -> int:
     ``error:`` line and exit 2; ``--debug`` adds their traceback. Anything else is a bug: its
     traceback is shown, with where to report it, and the exit status is 1."""
     args = build_parser().parse_args(argv)
+    args._argv = argv
     try:
         return args.func(args)
     except BocurriculumError as err:

@@ -23,7 +23,7 @@ else:  # pragma: no cover
 
 from bocurriculum.errors import ConfigError
 
-PRESETS = ("smoke", "quick", "benchmark", "pixels", "paper")
+PRESETS = ("smoke", "quick", "benchmark", "gate", "pixels", "paper")
 
 
 # The seed layout that the bounds below protect. Training run ``seed`` draws its tracks from
@@ -130,6 +130,10 @@ class TrainConfig:
     """Checkpoint (model, optimiser, curriculum position) every this many episodes."""
     torch_threads: int = 1
     device: str = "cpu"
+    numerics: str = "portable"
+    """``portable``: CPU code paths pinned so that any x86-64 CPU with AVX2 computes the same
+    numbers (bocurriculum.numerics); ``native``: each library picks its fastest path for this
+    CPU, and the numbers may differ between CPU models."""
 
     def __post_init__(self):
         _positive("train.episodes", self.episodes, 2)
@@ -145,6 +149,12 @@ class TrainConfig:
                  "more would reach the validation episodes kept for search.final_eval_episodes")
         _positive("train.checkpoint_every", self.checkpoint_every)
         _positive("train.torch_threads", self.torch_threads)
+        _choice("train.numerics", self.numerics, ("portable", "native"))
+        if self.numerics == "portable" and self.torch_threads != 1:
+            raise ConfigError(
+                f"train.torch_threads must be 1 with train.numerics = 'portable' (more threads "
+                f"split torch's reductions by the machine's cores); got {self.torch_threads!r}: "
+                "set train.numerics = 'native' to use more threads")
 
 
 @dataclass(frozen=True)
@@ -258,6 +268,7 @@ class EvalConfig:
 SCHEME_LABELS = {
     "default": "PPO-Default",
     "manual": "Manual curriculum",
+    "paper-bo": "Paper's BO curriculum",
     "bo": "BO curriculum",
     "random": "Random search",
     "uniform": "Domain randomization (stages)",
@@ -277,7 +288,11 @@ class StudySection:
 
     schemes: tuple[str, ...] = DEFAULT_SCHEMES
     """The schemes trained and tested with the final seeds; stored in the report's order.
-    Not part of a study's identity: adding schemes to a finished study reuses its work."""
+    Not part of a study's identity: adding schemes to a finished study reuses its work.
+    Without ``bo`` no search runs: the study trains and tests the listed fixed schemes."""
+    reference: str = ""
+    """The scheme every other one is compared with in the report (empty: ``bo`` when it is
+    searched, else the first scheme in report order). Not part of a study's identity."""
 
     def __post_init__(self):
         schemes = tuple(self.schemes)
@@ -294,6 +309,17 @@ class StudySection:
                               "'bo'; add 'bo' to the schemes")
         object.__setattr__(self, "schemes",
                            tuple(n for n in SCHEME_NAMES if n in schemes))
+        if self.reference and self.reference not in self.schemes:
+            raise ConfigError(f"study.reference must be one of study.schemes "
+                              f"{list(self.schemes)}; got {self.reference!r}")
+
+    @property
+    def compared_with(self) -> str:
+        """The reference scheme of the report (``reference``, else ``bo`` if searched, else
+        the first scheme)."""
+        if self.reference:
+            return self.reference
+        return "bo" if "bo" in self.schemes else self.schemes[0]
 
 
 @dataclass(frozen=True)

@@ -97,3 +97,10 @@ if __name__ == "__main__":
     import sys
 
     orphan_driver(sys.argv[1])
+
+
+def env_value(name):
+    """The worker's value of one environment variable."""
+    import os
+
+    return os.environ.get(name)

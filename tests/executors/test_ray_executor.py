@@ -86,3 +86,17 @@ def test_missing_ray_names_the_extra(monkeypatch):
 
     with pytest.raises(ImportError, match=r"pip install bocurriculum\[ray\]"):
         RayExecutor(1)
+
+
+def test_workers_start_with_the_env_vars_and_every_node_is_probed(ray_executor):
+    from bocurriculum import numerics
+
+    with make_executor("ray", 1, env_vars={"BOCURRICULUM_TEST_MARK": "pinned"}) as ex:
+        ex.submit("env", tasks.env_value, "BOCURRICULUM_TEST_MARK")
+        (outcome,) = ex.wait(120)
+        assert outcome.ok and outcome.value == "pinned"
+    import ray
+
+    prints = ray_executor.probe_all(numerics.probe, "portable")
+    assert len(prints) == len([n for n in ray.nodes() if n["Alive"]]) >= 1
+    assert all(p["numerics"] == "portable" and p["mkldnn"] is False for p in prints)

@@ -74,9 +74,9 @@ def run_batch(
 
 
 def _run_chunks(chunks, factory, env_kwargs):
-    import torch
+    from bocurriculum import numerics
 
-    torch.set_num_threads(1)
+    numerics.configure_torch(numerics.current_mode())  # one thread; oneDNN off if portable
     out = []
     for chunk in chunks:
         out.extend(run_batch(chunk, factory, env_kwargs))

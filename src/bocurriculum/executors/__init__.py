@@ -10,7 +10,8 @@ EXECUTORS = ("local", "ray")
 __all__ = ["EXECUTORS", "Executor", "LocalExecutor", "Outcome", "make_executor", "validate_parallel"]
 
 
-def make_executor(name: str, parallel: int, ray_address: str | None = None) -> Executor:
+def make_executor(name: str, parallel: int, ray_address: str | None = None,
+                  env_vars: dict[str, str] | None = None) -> Executor:
     """Builds an executor by name.
 
     Args:
@@ -18,6 +19,8 @@ def make_executor(name: str, parallel: int, ray_address: str | None = None) -> E
         parallel: calls to run at once (>= 1).
         ray_address: for ``"ray"`` only: a cluster address (``"auto"`` joins the cluster
             started on this node); None starts a local Ray.
+        env_vars: for ``"ray"``: variables every worker starts with (local workers inherit
+            the driver's environment instead).
 
     Returns:
         The executor; use it as a context manager to shut it down.
@@ -39,4 +42,4 @@ def make_executor(name: str, parallel: int, ray_address: str | None = None) -> E
         return LocalExecutor(parallel)
     from bocurriculum.executors.ray import RayExecutor  # imports ray only when asked for
 
-    return RayExecutor(parallel, address=ray_address)
+    return RayExecutor(parallel, address=ray_address, env_vars=env_vars)

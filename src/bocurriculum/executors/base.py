@@ -77,6 +77,23 @@ class Executor(ABC):
     def shutdown(self) -> None:
         """Stops running calls, drops queued ones, frees the workers (idempotent)."""
 
+    def probe_all(self, fn: Callable[..., Any], *args: Any) -> list[Any]:
+        """``fn(*args)`` once on every kind of place this executor runs calls (here: one
+        worker, since all are alike), before any other call; its return values. Used to
+        compare the workers' numerics fingerprints before a study trains anything.
+
+        Raises:
+            RuntimeError: if a probe fails.
+        """
+        key = ("probe", id(fn))
+        self.submit(key, fn, *args)
+        while True:
+            for outcome in self.wait(timeout=None):
+                if outcome.key == key:
+                    if not outcome.ok:
+                        raise RuntimeError(f"probing the workers failed:\n{outcome.value}")
+                    return [outcome.value]
+
     def __enter__(self) -> Self:
         return self
 

@@ -86,6 +86,8 @@ class RayExecutor(Executor):
         address: Ray cluster address, or None for a local Ray.
         num_cpus_per_trial: CPUs Ray reserves for each task (> 0).
         num_gpus_per_trial: GPUs Ray reserves for each task (>= 0).
+        env_vars: environment variables every task's worker process starts with (the
+            numerics pins of :func:`bocurriculum.numerics.environment`), on every node.
 
     Raises:
         ImportError: if Ray is not installed.
@@ -98,6 +100,7 @@ class RayExecutor(Executor):
         address: str | None = None,
         num_cpus_per_trial: float = 1.0,
         num_gpus_per_trial: float = 0.0,
+        env_vars: dict[str, str] | None = None,
     ) -> None:
         self.parallel = validate_parallel(parallel)
         if address is not None and (not isinstance(address, str) or not address):
@@ -118,7 +121,9 @@ class RayExecutor(Executor):
                 # "local": always a new local Ray, even when a cluster runs on this machine
                 ray.init(address="local", num_cpus=math.ceil(self.parallel * cpus),
                          include_dashboard=False)
-        self._task = ray.remote(num_cpus=cpus, num_gpus=gpus, max_retries=0, max_calls=1)(_call)
+        options = {"runtime_env": {"env_vars": dict(env_vars)}} if env_vars else {}
+        self._task = ray.remote(num_cpus=cpus, num_gpus=gpus, max_retries=0, max_calls=1,
+                                **options)(_call)
         self._queue: list[tuple[Hashable, Callable[..., Any], tuple]] = []
         self._running: dict[Any, Hashable] = {}  # ObjectRef -> key
 
@@ -156,6 +161,20 @@ class RayExecutor(Executor):
                 outcomes.append(Outcome(key, False, f"{type(exc).__name__}: {exc}"))
         self._start_queued()
         return outcomes
+
+    def probe_all(self, fn: Callable[..., Any], *args: Any) -> list[Any]:
+        """``fn(*args)`` once on every alive node of the cluster (pinned to it), so that a
+        node whose numbers would differ is found before anything trains."""
+        ray = self._ray
+        from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
+
+        nodes = [n["NodeID"] for n in ray.nodes() if n.get("Alive")]
+        refs = [self._task.options(scheduling_strategy=NodeAffinitySchedulingStrategy(
+            node_id=node, soft=False)).remote(fn, *args) for node in nodes]
+        try:
+            return ray.get(refs)
+        except ray.exceptions.RayError as exc:
+            raise RuntimeError(f"probing the cluster's nodes failed: {exc}") from exc
 
     def shutdown(self) -> None:
         self._queue.clear()

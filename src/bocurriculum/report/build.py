@@ -215,19 +215,22 @@ def validation_curves(study: Study) -> dict[str, tuple[np.ndarray, np.ndarray]]:
 
 
 def _run_level_blocks(study: Study, n_boot: int, seed: int,
-                      add: Callable[[str, str, str, Callable[[Path], Path]], None]
-                      ) -> list[Block]:
+                      add: Callable[[str, str, str, Callable[[Path], Path]], None],
+                      reference: str | None = None) -> list[Block]:
     """The comparison of curricula over training seeds (rliable)."""
     hard = next((n for n, r in set_roles(study.setting).items() if r == "hard"
                  and any((sc, "hard") in study.eval_runs for sc in SCHEME_ORDER)), "hard")
     data = run_matrices(study, "hard")
     blocks: list[Block] = [_Heading(2, "Schemes compared over training seeds")]
-    if len(data) < 2 or "bo" not in data:
-        blocks.append(_Para("Not enough per-seed test results yet (eval/{scheme}/seed_*/hard.csv "
-                            "for the BO curriculum and at least one other scheme)."))
+    ref = reference or study.reference or ("bo" if "bo" in data else next(iter(data), "bo"))
+    name = SCHEME_LABELS.get(ref, ref)
+    short = "BO" if ref == "bo" else name
+    if len(data) < 2 or ref not in data:
+        blocks.append(_Para(f"Not enough per-seed test results yet (eval/{{scheme}}/seed_*/"
+                            f"hard.csv for the {name} and at least one other scheme)."))
         return blocks
     boot = min(n_boot, RUN_BOOT_MAX)
-    rows = runstats.comparison_rows(data, reference="bo", n_boot=boot, seed=seed)
+    rows = runstats.comparison_rows(data, reference=ref, n_boot=boot, seed=seed)
     n_eps = next(iter(data.values())).shape[1]
     cells = []
     for r in rows:
@@ -239,12 +242,13 @@ def _run_level_blocks(study: Study, n_boot: int, seed: int,
             "" if r["verdict"] is None else r["verdict"],
         ))
     blocks.append(tables.Table(
-        ("Scheme", "Seeds", "Mean return [95% CI]", "IQM [95% CI]", "P(BO > scheme) [95% CI]",
-         "BO − scheme [95% CI]", "Verdict"),
+        ("Scheme", "Seeds", "Mean return [95% CI]", "IQM [95% CI]",
+         f"P({short} > scheme) [95% CI]", f"{short} − scheme [95% CI]", "Verdict"),
         tuple(cells),
         f"Run score = mean test return of one training seed's agent over the same {n_eps} "
         f"{hard} test episodes. Mean and IQM over seeds with rliable's stratified-bootstrap "
-        f"95% CIs ({boot} resamples); P(BO > scheme) is rliable's probability of improvement; "
+        f"95% CIs ({boot} resamples); P({short} > scheme) is rliable's probability of "
+        "improvement; "
         "the difference resamples seeds and paired episodes together. A verdict says higher "
         "or lower only when its interval excludes 0.",
     ))
@@ -252,8 +256,8 @@ def _run_level_blocks(study: Study, n_boot: int, seed: int,
     for r in rows:
         if r["difference"] is None:
             continue
-        lines.append(f"BO curriculum vs {SCHEME_LABELS.get(r['scheme'], r['scheme'])}: "
-                     f"{r['verdict']}; P(BO > it) = {r['p_improvement'].formatted(2)}, "
+        lines.append(f"{name} vs {SCHEME_LABELS.get(r['scheme'], r['scheme'])}: "
+                     f"{r['verdict']}; P({short} > it) = {r['p_improvement'].formatted(2)}, "
                      f"{r['verdict_probability']}.")
     blocks.append(_List(tuple(lines)))
     labels = {k: SCHEME_LABELS.get(k, k) for k in data}
@@ -309,7 +313,8 @@ def build_run_figures(run_dir: str | Path) -> dict[str, Path]:
 
 
 def build_report(study_dir: str | Path, *, n_boot: int = 10_000, seed: int = 0,
-                 track_seeds: Sequence[int] = TRACK_SEEDS) -> dict[str, Path]:
+                 track_seeds: Sequence[int] = TRACK_SEEDS, reference: str | None = None
+                 ) -> dict[str, Path]:
     """Writes ``report.md``, ``report.html`` and the figures of a study.
 
     Missing pieces (no BO search yet, no evaluation, ...) are skipped with a note in the
@@ -320,6 +325,8 @@ def build_report(study_dir: str | Path, *, n_boot: int = 10_000, seed: int = 0,
         n_boot: bootstrap resamples of every confidence interval.
         seed: base seed of the bootstrap (the same seed gives the same report).
         track_seeds: seeds of the sample tracks of Figure 1 (empty: no Figure 1).
+        reference: the scheme the run-level comparison is against (default: the study's
+            ``study.reference``, else ``bo``, else the first scheme).
 
     Returns:
         The files of the report, keyed by their path relative to ``study_dir``:
@@ -363,7 +370,7 @@ def build_report(study_dir: str | Path, *, n_boot: int = 10_000, seed: int = 0,
         if path is not None:
             run_figs.append(_Image(path, f"figures/{path.name}", caption, what))
 
-    blocks += _run_level_blocks(study, n_boot, seed, add_run)
+    blocks += _run_level_blocks(study, n_boot, seed, add_run, reference)
     blocks += run_figs
 
     # ----------------------------------------------------------------- Table I

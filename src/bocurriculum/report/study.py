@@ -126,6 +126,8 @@ class Study:
     """``search/random_best.json`` (the random-search baseline's pick), or None."""
     busy: Mapping[str, tuple[float, float]] = field(default_factory=dict)
     beside: Mapping[str, str] = field(default_factory=dict)
+    reference: str = ""
+    """The scheme the others are compared with (``study.json``'s ``reference``), or empty."""
     """``{step: step it ran beside}`` from ``study.json`` (e.g. the baselines trained on the
     slots the search left free)."""
 
@@ -335,6 +337,7 @@ def load_study(study_dir: str | Path) -> Study:
         )
     return Study(
         root=root,
+        reference=str(meta.get("reference") or ""),
         config=config,
         setting=setting,
         timings=timings,

@@ -18,16 +18,16 @@ def _measure(cfg: StudyConfig, barrier=None) -> dict[str, float]:
     """One process's rates: a real PPO rollout and update of this configuration, then the
     trained policy stepping its envs (as validation and testing do). With ``barrier``, the
     timing starts once every process of the measurement is ready."""
-    import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecMonitor
 
+    from bocurriculum import numerics
     from bocurriculum.curriculum import CurriculumSchedule
     from bocurriculum.training.policy import unchecked_distributions
     from bocurriculum.training.run import make_env
     from bocurriculum.training.vec_env import LockstepVecEnv
 
-    torch.set_num_threads(cfg.train.torch_threads)
+    numerics.configure_torch(cfg.train.numerics, cfg.train.torch_threads)
     schedule = CurriculumSchedule(default_curriculum(cfg))
     venv = VecMonitor(LockstepVecEnv([lambda: make_env(cfg, schedule)] * cfg.train.n_envs))
     venv.seed(cfg.train.seed)

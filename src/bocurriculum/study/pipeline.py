@@ -78,7 +78,7 @@ def _train_scheme(config: dict, scheme: str, seed: int, run_dir: str,
     files = shipped_files(Path(run_dir), Path(root)) if root is not None else {}
     # busy_seconds: this call's time in the worker (wall_seconds adds earlier sessions')
     return {"run_dir": res.run_dir, "wall_seconds": res.wall_seconds, "files": files,
-            "busy_seconds": time.perf_counter() - t0}
+            "busy_seconds": time.perf_counter() - t0, "fingerprint": res.fingerprint}
 
 
 def _evaluate_agent(config: dict, model_name: str, model: bytes,
@@ -89,11 +89,11 @@ def _evaluate_agent(config: dict, model_name: str, model: bytes,
     ``{label: [EpisodeResult, ...]}``."""
     import tempfile
 
-    import torch
+    from bocurriculum import numerics
 
     t0 = time.perf_counter()
-    torch.set_num_threads(1)  # as evaluation workers always ran
     cfg = from_dict(config)
+    numerics.configure_torch(cfg.train.numerics)  # one thread, as evaluation workers ran
     e = cfg.eval
     out = {}
     with tempfile.TemporaryDirectory(prefix="bocurriculum-eval-") as tmp:
@@ -169,8 +169,41 @@ class Study:
                 "use another --out directory, or the same preset and --config as before"
             )
         if not meta:
-            write_json_atomic(self.dir / "study.json",
-                        {"config": config, "setting": self.cfg.setting, "timings": {}})
+            meta = {"config": config, "setting": self.cfg.setting, "timings": {}}
+        if meta.get("reference") != self.cfg.study.compared_with:  # the report's reference
+            meta["reference"] = self.cfg.study.compared_with
+            write_json_atomic(self.dir / "study.json", meta)
+        self.check_numerics()
+
+    def check_numerics(self) -> dict:
+        """Every place work runs (each Ray node, or one local worker) reports its numerics
+        fingerprint before anything trains: they must agree with each other and with the one
+        this study was started under (``study.json``), else a one-line ResumeError (unless
+        mixing is allowed: ``--allow-mixed-fingerprints``). Returns the fingerprint."""
+        from bocurriculum import numerics
+
+        t = self.cfg.train
+        numerics.apply(t.numerics)  # before the executor starts: its workers inherit it
+        with self._executor() as ex:
+            prints = ex.probe_all(numerics.probe, t.numerics, t.torch_threads, t.device)
+        fp = prints[0]
+        for other in prints[1:]:
+            diffs = numerics.differences(fp, other)
+            if diffs and not numerics.mixing_allowed():
+                raise numerics.mixed_error("work on another node of the Ray cluster", diffs)
+        for line in numerics.warnings_for(fp):
+            self.say(f"warning: {line}")
+        with self._lock:
+            meta = self._meta()
+            stored = meta.get("fingerprint")
+            if stored is not None:
+                diffs = numerics.differences(stored, fp)
+                if diffs and not numerics.mixing_allowed():
+                    raise numerics.mixed_error(f"the study in {self.dir}", diffs)
+            else:
+                meta["fingerprint"] = fp
+                write_json_atomic(self.dir / "study.json", meta)
+        return fp
 
     def _timing(self, step: str, seconds: float, busy: float | None = None,
                 beside: str | None = None, slots: float | None = None) -> None:
@@ -207,9 +240,11 @@ class Study:
 
     def _executor(self, parallel: int | None = None):
         from bocurriculum.executors import make_executor
+        from bocurriculum.numerics import environment
 
         s = self.cfg.search
-        return make_executor(s.executor, parallel or self.width, s.ray_address or None)
+        return make_executor(s.executor, parallel or self.width, s.ray_address or None,
+                             env_vars=environment(self.cfg.train.numerics))
 
     # ------------------------------------------------------------------ steps
     def run_dir(self, scheme: str, seed: int) -> Path:

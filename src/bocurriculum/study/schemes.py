@@ -8,6 +8,7 @@ name            report label                          trains on
 =============== ==================================== ===============================================
 default         PPO-Default                           the default environment (kappa 0.31, p 0.05)
 manual          Manual curriculum                     the setting's stages at the authors' changepoints
+paper-bo        Paper's BO curriculum                 the stages at the changepoints the paper's BO published
 bo              BO curriculum                         the stages at the changepoints the BO search chose
 random          Random search                         the stages at the changepoints random search chose
 uniform         Domain randomization (stages)         a uniformly drawn stage every episode
@@ -89,6 +90,8 @@ def scheme_curriculum(cfg: StudyConfig, scheme: str, point: list[int] | None = N
         return default_curriculum(cfg), cfg.ppo.learning_rate
     if scheme == "manual":
         curriculum = setting.manual_curriculum(budget)
+    elif scheme == "paper-bo":  # the paper's published pick, scaled like the manual one
+        curriculum = setting.curriculum(setting.paper_bo).scaled(budget)
     elif scheme in ("bo", "random"):
         curriculum = setting.curriculum(point, budget=budget)
     elif scheme == "hard":

@@ -110,6 +110,7 @@ class CurriculumTrial:
             "objective": value,
             "validation": result.validation_means(),
             "wall_seconds": result.wall_seconds,
+            "fingerprint": result.fingerprint,
             # Paths relative to the search directory: valid on the driver and on workers.
             "artefacts": {"run_dir": str(run), "model": str(run / model_file(cfg))},
             # The results themselves travel back, for drivers on another machine.

@@ -41,6 +41,7 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 
+from bocurriculum import numerics
 from bocurriculum.config import TRACK_SEED_STRIDE, StudyConfig
 from bocurriculum.curriculum import Curriculum, CurriculumSchedule, CurriculumWrapper
 from bocurriculum.envs import ENV_ID
@@ -89,6 +90,9 @@ class TrainResult:
     evaluations: list[dict] = field(default_factory=list)
     switches: list[dict] = field(default_factory=list)
     resumed: int = 0
+    fingerprint: dict = field(default_factory=dict)
+    """What the numbers depend on (bocurriculum.numerics.fingerprint); empty in runs from
+    before fingerprints."""
 
     def validation_means(self) -> list[float]:
         return [e["return_mean"] for e in self.evaluations]
@@ -175,7 +179,7 @@ def strip_not_results(data: dict) -> dict:
 
 NOT_RESULTS = (("search", "parallel"), ("search", "executor"), ("search", "ray_address"),
                ("eval", "workers"), ("eval", "batch_size"), ("train", "device"),
-               ("train", "torch_threads"), ("study", "schemes"))
+               ("train", "torch_threads"), ("study", "schemes"), ("study", "reference"))
 
 
 def track_seed_base(seed: int, resumed: int, n_envs: int) -> int:
@@ -551,7 +555,6 @@ def train(
         progress: show a progress bar.
     """
     require_syllabus(curriculum.sampling)  # a missing extra fails before anything is written
-    import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecMonitor
 
@@ -585,7 +588,12 @@ def train(
         return TrainResult.load(run_dir)
 
     check_run_dir(run_dir)  # damaged logs fail here, before anything is rewritten
-    torch.set_num_threads(config.train.torch_threads)
+    numerics.apply(config.train.numerics)
+    numerics.configure_torch(config.train.numerics, config.train.torch_threads)
+    fp = numerics.fingerprint(config.train.device)
+    for line in numerics.warnings_for(fp):
+        print(f"warning: {line}", file=sys.stderr)
+    numerics.check_same(run_dir / "fingerprint.json", fp, f"the training run in {run_dir}")
     run = _Run(config, curriculum, run_dir, scheme, progress, seed)
     resuming = run.restore()
     # Syllabus's samplings: its curriculum, built before the envs (its thread starts at their
@@ -658,6 +666,7 @@ def train(
         final_model=str(run_dir / "model_final.zip"), best_model=str(run_dir / "model_best.zip"),
         best_validation=float(run.best_validation), evaluations=run.evaluations,
         switches=[asdict(s) for s in run.schedule.switches], resumed=run.resumed,
+        fingerprint=fp,
     )
     write_json_atomic(run_dir / "summary.json", asdict(result))
     return result

@@ -1,0 +1,7 @@
+"""``python -m bocurriculum``: the command line."""
+
+import sys
+
+from bocurriculum.cli import main
+
+sys.exit(main())
