@@ -71,9 +71,14 @@ def test_valid_curricula_round_trip_through_dict_json_and_toml(spec):
 @given(curricula(), st.integers(1, 10**6))
 def test_scaling_gives_a_valid_curriculum_or_names_the_changepoints(spec, budget):
     c = build(*spec)
+    # Where the scaled starts are valid (0 first, strictly increasing, inside the budget),
+    # scaling must succeed; computed here independently of Curriculum.
+    starts = [0] + [round(t * budget / c.budget) for t in c.changepoints]
+    valid = all(b > a for a, b in zip(starts, starts[1:])) and starts[-1] < budget
     try:
         s = c.scaled(budget)
     except ConfigError as err:
+        assert not valid, f"scaling to {budget} should give starts {starts}: {err}"
         assert "changepoints must be strictly increasing" in str(err)
         return
     assert s.budget == budget and len(s.stages) == len(c.stages)

@@ -69,20 +69,21 @@ def test_obstacle_prob_never_changes_the_track_and_zero_means_none():
     assert all(np.array_equal(tracks[0], t) for t in tracks[1:])
 
 
-def _drive_into_first_obstacle(solid=False):
+def _drive_into_first_obstacle(solid=False, speeds=False):
     env = make(obstacle_prob=0.2, solid_obstacles=solid)
     env.reset(seed=2)
     u = env.unwrapped
     first = u.obstacles[0]
     # Keep the car's centre in the middle of the obstacle's half of the road.
     driver = TrackFollower(env, speed=20.0, lateral=first.side * 3.3)
-    rows = []
+    rows, speed = [], []
     while True:
         _obs, r, term, trunc, info = env.step(driver())
         rows.append((r, info))
+        speed.append(float(np.hypot(*u.car.hull.linearVelocity)))
         idx = u._sensors.idx
         if idx > first.tile + 3 or term or trunc:
-            return u, rows
+            return (u, rows, speed) if speeds else (u, rows)
 
 
 def test_driving_into_an_obstacle_is_exactly_one_collision_and_minus_50():
@@ -95,8 +96,14 @@ def test_driving_into_an_obstacle_is_exactly_one_collision_and_minus_50():
 
 
 def test_solid_obstacle_is_bumped_into():
-    _u, rows = _drive_into_first_obstacle(solid=True)
+    u, rows, speeds = _drive_into_first_obstacle(solid=True, speeds=True)
     assert rows[-1][1]["collisions"] == 1
+    hit = next(k for k, (_, info) in enumerate(rows) if info["collisions"] == 1)
+    # The body stops the car (a pass-through obstacle, below, leaves its speed as it was).
+    assert max(speeds[hit + 1:hit + 4]) < 0.5 * speeds[hit - 1]
+    _u, rows, free = _drive_into_first_obstacle(solid=False, speeds=True)
+    hit = next(k for k, (_, info) in enumerate(rows) if info["collisions"] == 1)
+    assert min(free[hit + 1:hit + 4]) > 0.9 * free[hit - 1]
 
 
 def test_episode_return_is_the_sum_of_its_parts():

@@ -119,3 +119,38 @@ def test_stochastic_results_do_not_depend_on_batching(tmp_path):
     b = evaluate(specs, ModelPolicy(path=tmp_path / "m.zip", mode="stochastic"), small,
                  batch_size=1)
     assert a == b
+
+
+def test_stochastic_mode_samples_the_clipped_gaussian_and_mean_mode_is_its_expectation():
+    import gymnasium as gym
+    import torch
+    from stable_baselines3 import PPO
+
+    from bocurriculum.envs import ENV_ID
+    from bocurriculum.training import ModelPolicy
+    from bocurriculum.training.policy import expected_clipped
+
+    env = gym.make(ENV_ID, **ENV)
+    model = PPO("MlpPolicy", env, policy_kwargs={"net_arch": [8], "log_std_init": -0.7},
+                seed=0, device="cpu")
+    obs, _ = env.reset(seed=0)
+    n = 4000
+    batch = np.repeat(obs[None], n, axis=0)
+    active = np.ones(n, dtype=bool)
+    with torch.no_grad():
+        dist = model.policy.get_distribution(model.policy.obs_to_tensor(obs[None])[0])
+        mu = dist.distribution.mean.numpy()[0].astype(np.float64)
+        sigma = dist.distribution.stddev.numpy()[0].astype(np.float64)
+    low, high = env.action_space.low, env.action_space.high
+    samples = ModelPolicy(model=model, mode="stochastic")([], list(range(n)))(batch, active)
+    clipped = np.clip(mu + sigma * np.random.default_rng(1).standard_normal((n, 3)), low, high)
+    # The samples have the spread of clip(N(mu, sigma)), not the single action clip(mu)...
+    assert np.allclose(samples.std(axis=0), clipped.std(axis=0), rtol=0.1)
+    assert samples.std(axis=0).min() > 0.1
+    # ... and their mean is E[clip(X)], the "mean" mode's action.
+    expected = expected_clipped(mu[None], sigma[None], low, high)[0]
+    assert np.allclose(samples.mean(axis=0), expected, atol=4 * sigma / math.sqrt(n))
+    mean_mode = ModelPolicy(model=model, mode="mean")([], [0])(obs[None], active[:1])[0]
+    assert np.allclose(mean_mode, expected)
+    again = ModelPolicy(model=model, mode="stochastic")([], list(range(n)))(batch, active)
+    assert np.array_equal(samples, again)  # seeded per episode

@@ -83,3 +83,22 @@ def test_run_level_figures_from_the_study(study_dir, tmp_path):
                                              labels=SCHEME_LABELS))
     _check(runstats.plot_sample_efficiency(validation_curves(study), tmp_path / "eff.png",
                                            n_boot=50, labels=SCHEME_LABELS))
+
+
+def test_bucket_bars_stand_at_each_schemes_mean_with_its_interval(tmp_path, monkeypatch):
+    drawn = []
+    save = figures._save
+    monkeypatch.setattr(figures, "_save", lambda fig, path: drawn.append(fig) or save(fig, path))
+    rows = {"default": [("bucket1", 120.0, 100.0, 150.0, 8), ("bucket2", -30.0, -60.0, 5.0, 8)],
+            "manual": [("bucket1", 300.0, 250.0, 320.0, 8)]}
+    figures.plot_buckets(rows, tmp_path / "b.png")
+    (ax,) = drawn[0].axes
+    bars = [(p.get_facecolor(), round(p.get_height(), 6)) for p in ax.patches]
+    heights = {}
+    for color, h in bars:
+        heights.setdefault(color, []).append(h)
+    assert sorted(heights.values()) == [[120.0, -30.0], [300.0]]
+    # error bars from lo to hi around each mean
+    segments = sorted(tuple(np.round(seg[:, 1], 6)) for c in ax.collections
+                      for seg in c.get_segments())
+    assert segments == [(-60.0, 5.0), (100.0, 150.0), (250.0, 320.0)]

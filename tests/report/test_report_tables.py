@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import zlib
+
 import numpy as np
 import pytest
 
@@ -69,13 +71,19 @@ def _episodes(returns, seeds=None):
 def test_paired_differences_pair_by_seed_not_position():
     a = _episodes([10, 20, 30], seeds=[1, 2, 3])
     b = _episodes([3, 2, 1], seeds=[3, 2, 1])  # same episodes, other order: diff 9, 18, 27
-    c = _episodes([0, 0, 0, 0], seeds=[1, 2, 3, 4])
+    c = _episodes([100, 0, 0, 0], seeds=[4, 1, 2, 3])  # episode 4 first, and unmatched
     diffs = paired_differences({("bo", "hard"): a, ("manual", "hard"): b,
                                 ("default", "hard"): c}, n_boot=200)
     by = {(d.first, d.second): d for d in diffs}
     assert by[("bo", "manual")].mean_diff == pytest.approx(18.0)
     assert by[("bo", "manual")].n == 3
     assert by[("manual", "default")].n == 3  # episode 4 has no partner
+    assert by[("manual", "default")].mean_diff == pytest.approx(2.0)  # b - 0 on seeds 1-3
+    # The interval is the paired bootstrap of the seed-matched differences (9, 18, 27), not
+    # of the episodes in list order (7, 18, 29 would have another spread).
+    rng = np.random.default_rng([0, zlib.crc32(b"hard/bo-manual/episode_return")])
+    matched = paired_bootstrap(np.array([10.0, 20, 30]), np.array([1.0, 2, 3]), 200, rng)
+    assert (by[("bo", "manual")].lo, by[("bo", "manual")].hi) == matched[1:]
     again = paired_differences({("bo", "hard"): a, ("manual", "hard"): b}, n_boot=200)
     assert again[0] == by[("bo", "manual")]  # independent of the other comparisons
 
@@ -244,3 +252,31 @@ def test_timings_table_shows_how_full_the_training_slots_were():
                          {"baselines (beside the search)": "search"})
     assert [r[0] for r in side.rows] == ["baselines (beside the search)", "search", "total"]
     assert side.rows[-1] == ("total", "300", "0:05:00", "86%")  # 600 of 700 slot-seconds
+
+
+def test_bootstrap_mean_interval_is_95_percent_wide():
+    # Independent reference: for n = 400 normal values the percentile-bootstrap interval of
+    # the mean is about mean +- 1.96 s / sqrt(n) (s with ddof 0); 80% would be 0.65x as wide.
+    x = np.random.default_rng(5).normal(0.0, 10.0, size=400)
+    mean, lo, hi = bootstrap_mean(x, n_boot=20_000, seed=0)
+    half = 1.959964 * x.std() / np.sqrt(x.size)
+    assert (hi - lo) / 2 == pytest.approx(half, rel=0.05)
+    assert mean == pytest.approx(x.mean())
+
+
+def test_bucket_rows_give_each_schemes_mean_per_level_easiest_first():
+    from bocurriculum.report.tables import bucket_rows
+
+    eps = {("manual", "bucket3"): _episodes([30, 50], seeds=[1, 2]),
+           ("manual", "bucket1"): _episodes([10, 20, 30], seeds=[1, 2, 3]),
+           ("default", "bucket1"): _episodes([-5, 5], seeds=[1, 2]),
+           ("default", "hard"): _episodes([1000])}
+    rows = bucket_rows(eps, n_boot=500)
+    assert list(rows) == ["default", "manual"]  # the paper's order; no bucket sets: left out
+    assert [(r[0], r[1], r[4]) for r in rows["manual"]] == [("bucket1", 20.0, 3),
+                                                            ("bucket3", 40.0, 2)]
+    assert [(r[0], r[1], r[4]) for r in rows["default"]] == [("bucket1", 0.0, 2)]
+    for name, mean, lo, hi, _ in rows["manual"]:
+        values = [r.episode_return for r in eps[("manual", name)]]
+        assert (lo, hi) == bootstrap_mean(values, 500, np.random.default_rng(
+            [0, zlib.crc32(f"{name}/manual".encode())]))[1:]

@@ -353,3 +353,23 @@ def test_plot_sample_efficiency_writes_png(tmp_path):
     out = rs.plot_sample_efficiency(curves, tmp_path / "eff.png", n_boot=200, seed=0,
                                     labels={"bo": "BO"})
     _check_png(out)
+
+
+def test_interval_levels_are_95_percent_against_a_normal_reference():
+    """Each interval's half-width against the normal theory's 1.96 standard errors, on large
+    samples where the bootstrap matches it within a few percent (a 90% interval would be
+    0.84x as wide, a 50% one 0.34x)."""
+    from bocurriculum.report.runstats import aggregate, paired_run_difference
+
+    rng = np.random.default_rng(11)
+    z = 1.959964
+    scores = rng.normal(100.0, 20.0, size=(400, 1))
+    mean = aggregate({"x": scores}, n_boot=20_000, seed=0)["x"]["mean"]
+    assert (mean.high - mean.low) / 2 == pytest.approx(z * scores.std() / 20.0, rel=0.05)
+    # Rows differ, episodes do not: resampling the episodes adds nothing, so the difference's
+    # standard error is that of two independent means of the row effects.
+    a = np.repeat(rng.normal(50.0, 10.0, size=(300, 1)), 4, axis=1)
+    b = np.repeat(rng.normal(40.0, 10.0, size=(200, 1)), 4, axis=1)
+    diff = paired_run_difference(a, b, n_boot=20_000, seed=0)
+    se = np.sqrt(a[:, 0].var() / 300 + b[:, 0].var() / 200)
+    assert (diff.high - diff.low) / 2 == pytest.approx(z * se, rel=0.05)

@@ -563,3 +563,30 @@ def test_select_confirmed_takes_the_best_mean_and_the_earlier_on_ties(tmp_path):
     assert select_confirmed(trials).id == 1  # means 2, 2, 0.5: the tie goes to the earlier
     assert select_confirmed(trials[1:]).id == 2
     assert select_confirmed([]) is None
+
+
+def test_a_random_search_trial_that_fails_for_good_is_replaced_by_the_next_draw(tmp_path):
+    from bocurriculum.search.loop import run_random_search
+    from bocurriculum.search.space import random_points
+
+    bounds = [[150, 250], [330, 450], [730, 830]]
+
+    def draw(n):
+        return random_points(bounds, n, 0)
+
+    with Journal(tmp_path / "j.sqlite") as journal:
+        # trials 1 and 3 fail on every attempt
+        trials = run_random_search(FlakyObjective(fail_trials=(1, 3), n_fail=99), journal,
+                                   InlineExecutor(1), draw, 3, [0], max_retries=0,
+                                   progress=False)
+        assert [(t.id, t.status) for t in trials] == [(1, "failed"), (2, "done"),
+                                                      (3, "failed"), (4, "done"), (5, "done")]
+        assert [list(t.point) for t in trials] == draw(5)  # the same sequence, extended
+        again = run_random_search(FlakyObjective(fail_trials=(1, 3), n_fail=99), journal,
+                                  InlineExecutor(1), draw, 3, [0], max_retries=0,
+                                  progress=False)
+        assert [t.id for t in again] == [1, 2, 3, 4, 5]  # a resume adds nothing
+        capped = run_random_search(FlakyObjective(fail_trials=tuple(range(1, 99)), n_fail=99),
+                                   Journal(tmp_path / "k.sqlite"), InlineExecutor(1), draw, 2,
+                                   [0], max_retries=0, progress=False)
+        assert len(capped) == 4 and all(t.status == "failed" for t in capped)

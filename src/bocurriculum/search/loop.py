@@ -430,8 +430,8 @@ def run_confirmation(
 ) -> list[TrialRecord]:
     """Trains a fixed list of points with ``seeds`` as trials of ``phase`` (``"confirm"``:
     retraining candidates with fresh seeds; also ``"random"`` and ``"random-confirm"``). The
-    trials are added once; a resume reuses them and checks they are the same. Returns them in
-    the order of ``points``.
+    trials are added once; a resume reuses them and checks they are the same (``points`` may
+    extend the earlier list: the new ones are added). Returns them in the order of ``points``.
 
     Raises:
         ValueError: on invalid arguments, or if the journal holds trials of ``phase`` for other
@@ -443,16 +443,16 @@ def run_confirmation(
     wanted = [[int(v) for v in p] for p in points]
     have = journal.trials(phase=phase)
     if have:
-        if [list(t.point) for t in have] != wanted or any(list(t.seeds) != seeds for t in have):
+        if ([list(t.point) for t in have] != wanted[:len(have)]
+                or any(list(t.seeds) != seeds for t in have)):
             what = {"confirm": "confirmation", "random": "random-search",
                     "random-confirm": "random-search confirmation"}.get(phase, phase)
             raise ValueError(
                 f"journal {journal.path} holds {what} trials of other points or seeds "
                 f"({[list(t.point) for t in have]}); use a new output directory"
             )
-    else:
-        for p in wanted:
-            journal.add_trial(phase, p, seeds)
+    for p in wanted[len(have):]:  # new trials; a longer list extends the earlier one
+        journal.add_trial(phase, p, seeds)
     journal.requeue_running()
     ids = [t.id for t in journal.trials(phase=phase)]
     ended = sum(r.status in ("done", "failed") for r in journal.runs() if r.trial in ids)
@@ -483,3 +483,29 @@ def select_confirmed(confirmed: Sequence[TrialRecord]) -> TrialRecord | None:
     if not done:
         return None
     return max(done, key=lambda t: (t.objective, -t.id))
+
+
+def run_random_search(
+    objective: Objective,
+    journal: Journal,
+    executor: Executor,
+    draw: Callable[[int], Sequence[Sequence[int]]],
+    n_trials: int,
+    seeds: Sequence[int],
+    **common: Any,
+) -> list[TrialRecord]:
+    """Random search's trials (phase ``"random"``): the first ``n_trials`` points of
+    ``draw(n)`` (the first ``n`` of a fixed random sequence: a longer draw extends a shorter
+    one), each trained with ``seeds``. A trial that fails for good is replaced by the next
+    point of the sequence, as :func:`run_search` replaces a failed BO trial, so that random
+    search ends with ``n_trials`` done trials when it can (at most ``n_trials``
+    replacements). ``common``: the keyword arguments of :func:`run_confirmation`. Returns
+    every random trial, failed ones included, in order."""
+    extra = max(0, len(journal.trials(phase="random")) - n_trials)  # a resume's replacements
+    while True:
+        trials = run_confirmation(objective, journal, executor, draw(n_trials + extra), seeds,
+                                  phase="random", **common)
+        failed = sum(t.status == "failed" for t in trials)
+        if failed <= extra or extra >= n_trials:
+            return trials
+        extra = min(failed, n_trials)

@@ -402,14 +402,19 @@ class Study:
     def random_search(self) -> dict | None:
         """The random-search baseline, on the search's journal: the BO search's warm-up
         trials, then ``n_trials`` feasible points drawn uniformly (as many as BO's; seeded by
-        ``train.seed``), each with the search's seeds. Its top ``confirm_top`` by observed
+        ``train.seed``), each with the search's seeds, a trial that fails for good replaced by
+        the next point drawn (as BO replaces its own). Its top ``confirm_top`` by observed
         mean are confirmed with the confirmation seeds (a point the BO confirmation already
         trained with them is reused, not retrained), and the best confirmed mean wins.
         Writes ``search/random_best.json``."""
         if "random" not in self.cfg.study.schemes:
             return None
         from bocurriculum.search.journal import Journal
-        from bocurriculum.search.loop import rank_by_observed, run_confirmation
+        from bocurriculum.search.loop import (
+            rank_by_observed,
+            run_confirmation,
+            run_random_search,
+        )
         from bocurriculum.search.space import random_points
 
         cfg, s = self.cfg, self.cfg.search
@@ -423,14 +428,17 @@ class Study:
         warm = warmup_design(setting, cfg.train.episodes, s.n_warmup)
         plan = cfg.seed_plan()
         objective = CurriculumTrial(cfg.to_dict(), str(sdir))
-        points = random_points(bounds, s.n_trials, cfg.train.seed, exclude=warm)
+
+        def draw(n: int) -> list[list[int]]:
+            return random_points(bounds, n, cfg.train.seed, exclude=warm)
+
         t0, since = time.perf_counter(), time.time()
         common = {"parallel": self.width, "max_retries": s.max_retries,
                   "progress": self.progress, "status": self._trial_status(objective),
                   "files_root": sdir}
         with Journal(sdir / "journal.sqlite") as journal, self._executor() as ex:
-            trials = run_confirmation(objective, journal, ex, points, plan.search,
-                                      phase="random", **common)
+            trials = run_random_search(objective, journal, ex, draw, s.n_trials,
+                                       plan.search, **common)
             pool = journal.completed("warmup") + [t for t in trials if t.status == "done"]
             ranked = rank_by_observed(pool)
             if not ranked:
