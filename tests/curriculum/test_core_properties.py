@@ -1,6 +1,7 @@
 """Property tests of ``Curriculum`` over its whole input range: valid curricula round-trip
 through dicts, JSON and TOML; invalid ones raise ``ConfigError`` naming the field."""
 
+import itertools
 import json
 import math
 import re
@@ -74,7 +75,7 @@ def test_scaling_gives_a_valid_curriculum_or_names_the_changepoints(spec, budget
     # Where the scaled starts are valid (0 first, strictly increasing, inside the budget),
     # scaling must succeed; computed here independently of Curriculum.
     starts = [0] + [round(t * budget / c.budget) for t in c.changepoints]
-    valid = all(b > a for a, b in zip(starts, starts[1:])) and starts[-1] < budget
+    valid = all(b > a for a, b in itertools.pairwise(starts)) and starts[-1] < budget
     try:
         s = c.scaled(budget)
     except ConfigError as err:

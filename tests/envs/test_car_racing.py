@@ -96,7 +96,7 @@ def test_driving_into_an_obstacle_is_exactly_one_collision_and_minus_50():
 
 
 def test_solid_obstacle_is_bumped_into():
-    u, rows, speeds = _drive_into_first_obstacle(solid=True, speeds=True)
+    _u, rows, speeds = _drive_into_first_obstacle(solid=True, speeds=True)
     assert rows[-1][1]["collisions"] == 1
     hit = next(k for k, (_, info) in enumerate(rows) if info["collisions"] == 1)
     # The body stops the car (a pass-through obstacle, below, leaves its speed as it was).

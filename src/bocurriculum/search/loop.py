@@ -442,15 +442,14 @@ def run_confirmation(
     seeds = _validate_seeds("seeds", seeds)
     wanted = [[int(v) for v in p] for p in points]
     have = journal.trials(phase=phase)
-    if have:
-        if ([list(t.point) for t in have] != wanted[:len(have)]
-                or any(list(t.seeds) != seeds for t in have)):
-            what = {"confirm": "confirmation", "random": "random-search",
-                    "random-confirm": "random-search confirmation"}.get(phase, phase)
-            raise ValueError(
-                f"journal {journal.path} holds {what} trials of other points or seeds "
-                f"({[list(t.point) for t in have]}); use a new output directory"
-            )
+    if have and ([list(t.point) for t in have] != wanted[:len(have)]
+            or any(list(t.seeds) != seeds for t in have)):
+        what = {"confirm": "confirmation", "random": "random-search",
+                "random-confirm": "random-search confirmation"}.get(phase, phase)
+        raise ValueError(
+            f"journal {journal.path} holds {what} trials of other points or seeds "
+            f"({[list(t.point) for t in have]}); use a new output directory"
+        )
     for p in wanted[len(have):]:  # new trials; a longer list extends the earlier one
         journal.add_trial(phase, p, seeds)
     journal.requeue_running()
