@@ -34,9 +34,11 @@ def _section(md: str, heading: str) -> str:
     return md[start:] if end < 0 else md[start:end]
 
 
-def _row(section: str, label: str) -> list[str]:
-    """The cells of the table row that starts with ``label``."""
-    lines = [ln for ln in section.splitlines() if ln.startswith(f"| {label} |")]
+def _row(section: str, label: str, table: int = 0) -> list[str]:
+    """The cells of the row that starts with ``label`` in the section's ``table``-th table."""
+    tables = [[ln for ln in block.splitlines() if ln.startswith("|")]
+              for block in section.split("\n\n") if block.lstrip().startswith("|")]
+    lines = [ln for ln in tables[table] if ln.startswith(f"| {label} |")]
     assert len(lines) == 1, (label, lines)
     return [c.strip() for c in lines[0].strip("|").split("|")]
 
@@ -88,8 +90,9 @@ def test_run_level_table_says_higher_when_bo_seeds_beat_the_others(built):
         diff = re.fullmatch(r"(-?[\d.]+) \[(-?[\d.]+), (-?[\d.]+)\]", cells[5])
         assert diff and 0 < float(diff[2]) < float(diff[1]) < float(diff[3])
         assert cells[6] == "higher (over training seeds: a claim about curricula)"
-        assert (f"BO curriculum vs {label}: higher (over training seeds: a claim about "
-                "curricula); P(BO > it) = 1.00 [1.00, 1.00], higher.") in section
+        assert f"BO curriculum vs {label}, paired by seed: higher (BO − it = " in section
+        paired = _row(section, label, table=1)  # paired by seed
+        assert paired[1] == str(len(FINAL)) and paired[-1] == "higher"
     bo = _row(section, "BO curriculum")
     assert bo[1] == str(len(FINAL)) and bo[4:] == ["", "", ""]  # the reference row
     assert "![Performance profile](figures/profile.png)" in section
@@ -106,7 +109,7 @@ def test_run_level_table_is_not_resolved_when_the_seeds_overlap(tmp_path):
         assert cells[6].startswith("not resolved (the 95% interval holds 0; over training seeds")
         lo, hi = (float(v) for v in re.search(r"\[(-?[\d.]+), (-?[\d.]+)\]", cells[5]).groups())
         assert lo < 0 < hi
-        assert f"BO curriculum vs {label}: not resolved" in section
+        assert f"BO curriculum vs {label}, paired by seed: not resolved" in section
     assert "higher (over training seeds" not in md
     # The first seed's networks are still ordered: the two claims differ, and both are said.
     assert "BO ≥ manual > default holds for these networks" in md

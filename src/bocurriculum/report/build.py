@@ -214,6 +214,54 @@ def validation_curves(study: Study) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     return out
 
 
+def seed_scores(study: Study, label: str) -> dict[str, dict[int, float]]:
+    """``{scheme: {seed: run score}}``: each (scheme, seed) agent's mean test return over the
+    ``label`` episodes every agent met (the columns of :func:`run_matrices`)."""
+    data = run_matrices(study, label)
+    return {sc: {int(sd): float(row.mean()) for sd, row in
+                 zip(sorted(study.eval_runs[(sc, label)]), data[sc], strict=True)}
+            for sc in data}
+
+
+def _paired_blocks(study: Study, label: str, ref: str, name: str, short: str) -> list[Block]:
+    """The reference against every other scheme, paired by training seed
+    (:func:`bocurriculum.stats.compare`), and the per-seed run scores behind it."""
+    from bocurriculum.stats import compare
+
+    scores = seed_scores(study, label)
+    if ref not in scores or len(scores) < 2:
+        return []
+    cells, lines = [], []
+    for sc, by_seed in scores.items():
+        if sc == ref:
+            continue
+        c = compare(scores[ref], by_seed)
+        corr = "" if c.correlation is None else f"{c.correlation:.2f}"
+        other = SCHEME_LABELS.get(sc, sc)
+        half = (c.high - c.low) / 2
+        cells.append((other, str(c.n), c.formatted(1), f"{half:.1f}", f"{c.p_improvement:.2f}",
+                      corr, c.verdict))
+        lines.append(f"{name} vs {other}, paired by seed: {c.verdict} "
+                     f"({short} − it = {c.formatted(1)} over {c.n} seeds).")
+    blocks: list[Block] = [tables.Table(
+        ("Scheme", "Paired seeds", f"{short} − scheme [95% CI]", "Half-width",
+         f"Share of seeds {short} won", "Seed correlation", "Verdict (paired by seed)"),
+        tuple(cells),
+        "Paired by training seed: every scheme trained with the same seeds and was tested on "
+        "the same tracks, so each seed's difference removes the luck the two share; Student's "
+        "t interval of the mean per-seed difference (bocurriculum.stats.compare). The "
+        "half-width is about the smallest difference these seeds resolve. This is the "
+        "comparison the verdicts rest on.",
+    ), _List(tuple(lines))]
+    seeds = sorted(set().union(*(set(v) for v in scores.values())))
+    rows = tuple((SCHEME_LABELS.get(sc, sc),
+                  *(f"{by[s]:.1f}" if s in by else "–" for s in seeds))
+                 for sc, by in scores.items())
+    blocks.append(tables.Table(("Scheme", *(f"seed {s}" for s in seeds)), rows,
+                               f"Run scores (mean {label} test return) per training seed."))
+    return blocks
+
+
 def _run_level_blocks(study: Study, n_boot: int, seed: int,
                       add: Callable[[str, str, str, Callable[[Path], Path]], None],
                       reference: str | None = None) -> list[Block]:
@@ -222,7 +270,8 @@ def _run_level_blocks(study: Study, n_boot: int, seed: int,
                  and any((sc, "hard") in study.eval_runs for sc in SCHEME_ORDER)), "hard")
     data = run_matrices(study, "hard")
     blocks: list[Block] = [_Heading(2, "Schemes compared over training seeds")]
-    ref = reference or study.reference or ("bo" if "bo" in data else next(iter(data), "bo"))
+    # Studies from before study.reference (no "reference" in study.json) all compared BO.
+    ref = reference or study.reference or "bo"
     name = SCHEME_LABELS.get(ref, ref)
     short = "BO" if ref == "bo" else name
     if len(data) < 2 or ref not in data:
@@ -252,14 +301,7 @@ def _run_level_blocks(study: Study, n_boot: int, seed: int,
         "the difference resamples seeds and paired episodes together. A verdict says higher "
         "or lower only when its interval excludes 0.",
     ))
-    lines = []
-    for r in rows:
-        if r["difference"] is None:
-            continue
-        lines.append(f"{name} vs {SCHEME_LABELS.get(r['scheme'], r['scheme'])}: "
-                     f"{r['verdict']}; P({short} > it) = {r['p_improvement'].formatted(2)}, "
-                     f"{r['verdict_probability']}.")
-    blocks.append(_List(tuple(lines)))
+    blocks += _paired_blocks(study, hard, ref, name, short)
     labels = {k: SCHEME_LABELS.get(k, k) for k in data}
     add("profile", "Performance profile",
         "Performance profile: fraction of training seeds whose run score exceeds τ, with "
