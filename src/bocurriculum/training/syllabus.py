@@ -58,7 +58,27 @@ write the same ``episodes.csv`` (tested).
 
 Checkpoints: Syllabus's curriculum state (its moving averages, PLR's scores, the queues) is
 not saved. A resumed run continues with its model, counters and logs, but on fresh tracks and
-with a fresh curriculum state, so it does not match an uninterrupted run.
+with a fresh curriculum state, so it does not match an uninterrupted run. Why, precisely:
+
+1. An exact resume (``training.run.restore_rollout``) replays each env's episode in progress
+   from its reset seed and recorded actions. Under Syllabus a reset takes its task from the
+   curriculum's queue (``GymnasiumSyncWrapper``), so a replay would draw tasks and send
+   episode updates that the uninterrupted run never did, moving the curriculum's generator
+   and averages; the replay would have to reset the ``StageTaskWrapper`` directly with the
+   recorded task, bypassing the sync wrapper, and restore the sync wrapper's per-env
+   bookkeeping (its current task, the episode return and length it accumulates for the
+   update it sends).
+2. The curriculum's own state lives in Syllabus's objects: learning progress's success sums,
+   counts, fast and slow averages and generator; PLR's task sampler (scores, staleness,
+   seen counts) and its swapped ``RandomState``. These pickle apart from the lock, so they
+   could be checkpointed beside the replay state (``vars()`` without the lock and the task
+   space), and restored before the thread starts.
+3. The thread answers requests asynchronously; at a checkpoint (a rollout's start) every
+   env has taken its task and every update has been handled (a reset waits for the draw its
+   episode end requested), so the state is quiescent there, which is what 1 and 2 need.
+
+Until 1 and 2 are built and tested (a run killed mid-run against an uninterrupted one, for
+both samplings), the resume warns and is inexact; the fixed schemes' resumes are exact.
 """
 
 from __future__ import annotations
