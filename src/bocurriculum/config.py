@@ -279,6 +279,22 @@ SCHEME_LABELS = {
     "syllabus-plr": "Syllabus: PLR",
 }
 SCHEME_NAMES = tuple(SCHEME_LABELS)
+#: Each scheme's colour and marker in every figure (the report's one style): the paper's three
+#: keep its colours; every other scheme has its own (colour-blind-safe where possible).
+SCHEME_STYLE = {
+    "default": ("#7f7f7f", "o"),
+    "manual": ("#1f77b4", "s"),
+    "paper-bo": ("#17becf", "P"),
+    "bo": ("#d62728", "^"),
+    "random": ("#ff7f0e", "v"),
+    "uniform": ("#2ca02c", "D"),
+    "uniform-box": ("#bcbd22", "d"),
+    "hard": ("#9467bd", "X"),
+    "reverse": ("#8c564b", "<"),
+    "syllabus-lp": ("#e377c2", ">"),
+    "syllabus-plr": ("#000000", "*"),
+}
+assert set(SCHEME_STYLE) == set(SCHEME_NAMES)
 DEFAULT_SCHEMES = ("default", "manual", "bo")
 
 

@@ -16,17 +16,18 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from bocurriculum.config import SCHEME_STYLE
 from bocurriculum.errors import ConfigError
 from bocurriculum.report.labels import SCHEME_LABELS, SCHEME_ORDER, bucket_names, set_label
 from bocurriculum.report.study import PosteriorPair, RunData
 
-COLORS = {"default": "#7f7f7f", "manual": "#1f77b4", "bo": "#d62728"}
-MARKERS = {"default": "o", "manual": "s", "bo": "^"}  # tell overlapping curves apart
+COLORS = {name: color for name, (color, _) in SCHEME_STYLE.items()}
+MARKERS = {name: marker for name, (_, marker) in SCHEME_STYLE.items()}  # overlapping curves
 DPI = 110
 
 
 def _color(scheme: str) -> str:
-    return COLORS.get(scheme, "#2ca02c")
+    return COLORS.get(scheme, "#333333")
 
 
 def _label(scheme: str) -> str:
@@ -286,7 +287,7 @@ def plot_buckets(rows: Mapping[str, Sequence[tuple[str, float, float, float, int
     ax.set_ylabel("mean test return (95% CI)")
     ax.set_title("Test return per difficulty level ψ = [κ, p]")
     ax.grid(axis="y", alpha=0.3)
-    fig.legend(loc="outside lower center", ncols=len(schemes), fontsize=8, frameon=False)
+    fig.legend(loc="outside lower center", ncols=min(len(schemes), 4), fontsize=8, frameon=False)
     return _save(fig, out_path)
 
 

@@ -45,8 +45,7 @@ KINDS = {
 """What an interval resamples, by ``kind`` of :func:`verdict`, as the verdict words it."""
 
 DPI = 120
-_COLORS = {"default": "#7f7f7f", "manual": "#1f77b4", "bo": "#d62728"}
-_OTHER_COLORS = ("#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#bcbd22", "#17becf", "#ff7f0e")
+_OTHER_COLORS = ("#393b79", "#637939", "#8c6d31", "#843c39", "#7b4173")  # unknown schemes
 
 
 # --------------------------------------------------------------------------- validation
@@ -501,7 +500,9 @@ def sample_efficiency(curves: Mapping[str, tuple[np.ndarray, np.ndarray]],
 
 def _colors(schemes: list[str]) -> dict[str, str]:
     others = iter(_OTHER_COLORS * (1 + len(schemes) // len(_OTHER_COLORS)))
-    return {s: _COLORS[s] if s in _COLORS else next(others) for s in schemes}
+    from bocurriculum.config import SCHEME_STYLE
+
+    return {s: SCHEME_STYLE[s][0] if s in SCHEME_STYLE else next(others) for s in schemes}
 
 
 def _new_axes(figsize: tuple[float, float] = (7.0, 4.5)) -> tuple[Figure, Any]:
