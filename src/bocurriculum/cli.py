@@ -286,6 +286,13 @@ def cmd_report(args) -> int:
     return 0
 
 
+def cmd_status(args) -> int:
+    from bocurriculum.study.status import format_status, study_status
+
+    print(format_status(study_status(args.dir)))
+    return 0
+
+
 def cmd_presets(args) -> int:
     from bocurriculum.config import PRESETS, preset_text
 
@@ -381,6 +388,15 @@ def build_parser() -> argparse.ArgumentParser:
                    help="compare every scheme with this one (default: the study's "
                         "study.reference, else bo, else the first scheme)")
     p.set_defaults(func=cmd_report)
+
+    p = sub.add_parser("status", help="where a study stands: steps and runs done, running "
+                                      "or left, the best trial so far, time left",
+                       description="Read a study directory (and its search journal) without "
+                                   "changing anything, also while the study runs, and say "
+                                   "which runs are done, running or left, the best search "
+                                   "trial so far and an estimate of the training time left.")
+    p.add_argument("dir", metavar="DIR", help="a study directory written by `bocurriculum run`")
+    p.set_defaults(func=cmd_status)
 
     p = sub.add_parser("presets", help="list or show the shipped presets",
                        description="The presets are TOML files shipped in the package; `show` "

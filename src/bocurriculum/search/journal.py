@@ -212,13 +212,25 @@ class Journal:
 
     Args:
         path: file to open or create (its parent directory is created).
+        read_only: open an existing journal for reading only (it must exist; nothing is
+            written, so this works beside the search that writes it).
 
     Use as a context manager or call :meth:`close`.
     """
 
-    def __init__(self, path: str | Path) -> None:
+    def __init__(self, path: str | Path, read_only: bool = False) -> None:
         self.path = Path(path)
         fix = "move it away or use a new output directory"
+        if read_only:  # a look at a running or finished search that changes nothing
+            try:
+                self._conn = sqlite3.connect(f"{self.path.resolve().as_uri()}?mode=ro",
+                                             uri=True, isolation_level=None, timeout=30.0)
+                self._conn.row_factory = sqlite3.Row
+                self._conn.execute("SELECT count(*) FROM trials").fetchone()
+            except sqlite3.Error as err:
+                raise ResumeError(f"cannot read the search journal {self.path} ({err})"
+                                  ) from err
+            return
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             # isolation_level=None: no implicit transactions; every write below is explicit.

@@ -170,8 +170,11 @@ class Study:
             )
         if not meta:
             meta = {"config": config, "setting": self.cfg.setting, "timings": {}}
-        if meta.get("reference") != self.cfg.study.compared_with:  # the report's reference
-            meta["reference"] = self.cfg.study.compared_with
+        said = {"reference": self.cfg.study.compared_with,  # the report's reference
+                "schemes": list(self.cfg.study.schemes),  # for `bocurriculum status`
+                "parallel": self.cfg.search.parallel}
+        if any(meta.get(k) != v for k, v in said.items()):
+            meta.update(said)
             write_json_atomic(self.dir / "study.json", meta)
         self.check_numerics()
 
