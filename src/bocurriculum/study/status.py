@@ -128,8 +128,8 @@ def study_status(root: str | Path) -> StudyStatus:
 
 def format_status(st: StudyStatus) -> str:
     """The status as the command prints it."""
-    lines = [f"study {st.root}: preset {st.preset}, setting {st.setting}, "
-             f"{st.episodes} episodes per run, {st.parallel} at once"]
+    lines = [(f"study {st.root}: preset {st.preset}, setting {st.setting}, "
+             f"{st.episodes} episodes per run, {st.parallel} at once")]
     if st.schemes:
         ref = f" (compared with {SCHEME_LABELS.get(st.reference, st.reference)})" \
             if st.reference else ""
