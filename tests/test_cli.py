@@ -1,3 +1,4 @@
+import re
 import subprocess
 import sys
 import time
@@ -5,6 +6,7 @@ import time
 import pytest
 
 from bocurriculum.cli import build_parser, main
+from bocurriculum.errors import ConfigError
 
 COMMANDS = ["run", "train", "evaluate", "search", "report", "presets", "tracks"]
 
@@ -58,3 +60,22 @@ def test_report_on_a_training_run_plots_its_curves(tmp_path, capsys):
         png = run / "figures" / f"{name}.png"
         assert f"figures/{name}.png: {png}" in out
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_set_overrides_config_fields_after_the_config_file_and_validates_them(tmp_path):
+    from bocurriculum.cli import _load, build_parser
+
+    cfg_file = tmp_path / "c.toml"
+    cfg_file.write_text("[train]\nepisodes = 30\n")
+    args = build_parser().parse_args([
+        "run", "--preset", "smoke", "--config", str(cfg_file), "--set", "train.episodes=40",
+        "--set", "search.executor=ray", "--set", 'study.schemes=["default", "hard"]',
+        "--set", "setting=turn_rate"])
+    cfg = _load(args)
+    assert (cfg.train.episodes, cfg.search.executor, cfg.setting) == (40, "ray", "turn_rate")
+    assert cfg.study.schemes == ("default", "hard")
+    for bad, match in (("train.episodez=3", "unknown config key train.'episodez'"),
+                       ("train.episodes=x", "train.episodes must be an integer; got 'x'"),
+                       ("episodes", "--set expects SECTION.KEY=VALUE")):
+        with pytest.raises(ConfigError, match=re.escape(match)):
+            _load(build_parser().parse_args(["run", "--preset", "smoke", "--set", bad]))

@@ -31,6 +31,11 @@ def _common(p: argparse.ArgumentParser, out_required: bool = False) -> None:
     p.add_argument("--out", metavar="DIR", required=out_required,
                    help="output directory; rerunning with the same one resumes")
     p.add_argument("--seed", type=int, help="training seed (default: the preset's, 0)")
+    p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                   dest="settings",
+                   help="override one config field, validated like the config file "
+                        "(repeatable; the value is TOML: --set train.episodes=600 --set "
+                        "'study.schemes=[\"default\",\"hard\"]'); applied after --config")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.add_argument("--allow-mixed-fingerprints", action="store_true",
                    help="resume even where earlier results were computed under another "
@@ -122,9 +127,33 @@ def _load(args) -> object:
         overrides["study"] = {"schemes": [x.strip() for x in schemes.split(",") if x.strip()]}
     if getattr(args, "reference", None) is not None:
         overrides.setdefault("study", {})["reference"] = args.reference
+    for item in getattr(args, "settings", None) or []:
+        _merge_set(overrides, item)
     cfg = load_config(args.preset, args.config, overrides)
     _numerics_mode(cfg, args)
     return cfg
+
+
+def _merge_set(overrides: dict, item: str) -> None:
+    """One ``--set section.key=value`` into ``overrides`` (the value read as TOML, else as a
+    string); the config's own validation checks the key and the value."""
+    import tomllib
+
+    key, sep, raw = item.partition("=")
+    parts = key.strip().split(".")
+    if not sep or not all(parts) or len(parts) > 2:
+        raise ConfigError(f"--set expects SECTION.KEY=VALUE (or KEY=VALUE for a top-level "
+                          f"field such as setting), e.g. train.episodes=600; got {item!r}")
+    try:
+        value = tomllib.loads(f"v = {raw.strip()}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw.strip()  # a bare word: a string (--set search.executor=ray)
+    node = overrides
+    for part in parts[:-1]:
+        node = node.setdefault(part, {})
+        if not isinstance(node, dict):
+            raise ConfigError(f"--set {item!r}: {part!r} is not a config section")
+    node[parts[-1]] = value
 
 
 def _numerics_mode(cfg, args) -> None:
