@@ -134,6 +134,8 @@ def test_ray_with_parallel_2_gives_what_local_with_parallel_1_gives(studies):
     outs = studies["outs"]
     if "ray_p2" not in outs:
         pytest.skip("ray is not installed")
+    log = (studies["root"] / "ray_p2.log").read_text()
+    assert "Started a local Ray instance" in log, "the ray study did not start Ray"
     _compare(study_snapshot(outs["ray_p2"]), study_snapshot(outs["local_p1"]),
              ("ray_p2", "local_p1"))
 

@@ -74,6 +74,13 @@ def _stamps(out: Path) -> dict[str, float]:
     return {str(p.relative_to(out)): os.path.getmtime(p) for p in paths}
 
 
+def _checkpointed_in_flight(out: Path) -> set[Path]:
+    """Search runs that have written a checkpoint and not finished."""
+    return {p.parent.parent for p in (out / "search" / "trials").glob("*/seed_*/checkpoint/"
+                                                                       "state.json")
+            if not (p.parent.parent / "summary.json").exists()}
+
+
 @pytest.fixture(scope="module")
 def study_dir(tmp_path_factory):
     """A smoke study killed during its search (after its first finished run), then resumed
@@ -84,9 +91,11 @@ def study_dir(tmp_path_factory):
     proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)
     deadline = time.time() + 300
-    while time.time() < deadline and _done_runs(out / "search" / "journal.sqlite") < 1:
+    # Kill once a run has finished and another is in flight past its first checkpoint.
+    while time.time() < deadline and (_done_runs(out / "search" / "journal.sqlite") < 1
+                                      or not _checkpointed_in_flight(out)):
         assert proc.poll() is None, "the study subprocess stopped before its first trial run"
-        time.sleep(0.3)
+        time.sleep(0.05)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     time.sleep(1.5)  # its orphaned worker notices the dead driver within 0.5 s and exits
@@ -94,7 +103,8 @@ def study_dir(tmp_path_factory):
     before = {"baselines": {(sc, sd): os.path.getmtime(out / "runs" / sc / f"seed_{sd:02d}" /
                                                        "summary.json")
                             for sc in ("default", "manual") for sd in PLAN.final},
-              "runs": {k: r for k, r in _runs(out).items() if r.status == "done"}}
+              "runs": {k: r for k, r in _runs(out).items() if r.status == "done"},
+              "in_flight": _checkpointed_in_flight(out)}
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr("bocurriculum.study.pipeline.CurriculumTrial", RecordingTrial)
         run_study(CFG, out, progress=False)
@@ -315,6 +325,17 @@ def test_resume_after_a_kill_reused_finished_work_and_ran_no_run_twice(study_dir
                              .read_text())
         if not interrupted:  # trained in one go, never resumed from a checkpoint
             assert summary["resumed"] == 0, key
+
+
+def test_the_run_killed_in_flight_resumed_from_its_checkpoint(study_dir):
+    out, before = study_dir
+    assert before["in_flight"], "the kill came when no run was past a checkpoint"
+    for run_dir in before["in_flight"]:
+        summary = json.loads((run_dir / "summary.json").read_text())
+        assert summary["resumed"] >= 1, run_dir  # continued from its checkpoint, not redone
+    runs = _runs(out)
+    interrupted = [r for r in runs.values() if (r.error or "").startswith("interrupted")]
+    assert interrupted and all(r.attempts == 2 for r in interrupted)
 
 
 def test_rerun_of_a_finished_study_retrains_and_reevaluates_nothing(study_dir, capsys):
