@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -40,16 +42,34 @@ def write_bytes_atomic(path: str | Path, data: bytes) -> None:
     Raises:
         OutputError: if the file cannot be written (naming it and the reason).
     """
-    path = Path(path)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    try:
+    with atomic_path(path) as tmp:
         tmp.write_bytes(data)
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | Path) -> Iterator[Path]:
+    """The package's one way to write a file atomically: yields a temporary path beside
+    ``path`` (``NAME.tmp.EXT``, so writers that go by the extension, such as a model's
+    ``.zip`` or an image's ``.gif``, still see it) for the caller to write, then renames it
+    over ``path``. A kill at any moment leaves the old file or the new one, never half of one;
+    if the body raises, the temporary file is removed and ``path`` is untouched.
+
+    Raises:
+        OutputError: if the file cannot be written (naming it and the reason).
+    """
+    path = Path(path)
+    tmp = path.with_name(f"{path.stem}.tmp{path.suffix}")
+    try:
+        yield tmp
         os.replace(tmp, path)
     except OSError as err:
         raise OutputError(
             f"cannot write {path} ({_reason(err)}); make its directory writable and check "
             "that the disk is not full, then rerun"
         ) from err
+    finally:
+        if tmp.exists():
+            tmp.unlink()
 
 
 def ensure_dir(path: str | Path, what: str = "output directory") -> Path:

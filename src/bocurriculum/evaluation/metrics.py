@@ -9,6 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
+from bocurriculum.utils import atomic_path
+
 
 @dataclass(frozen=True)
 class EpisodeResult:
@@ -70,13 +72,11 @@ def summarize(results: list[EpisodeResult]) -> dict[str, float]:
 def write_csv(results: list[EpisodeResult], path: str | Path) -> None:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    with tmp.open("w", newline="") as f:
+    with atomic_path(path) as tmp, tmp.open("w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=list(results[0].row()))
         writer.writeheader()
         for r in results:
             writer.writerow(r.row())
-    tmp.replace(path)
 
 
 def read_csv(path: str | Path) -> list[EpisodeResult]:

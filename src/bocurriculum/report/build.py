@@ -10,7 +10,6 @@ from __future__ import annotations
 import base64
 import html
 import json
-import os
 import re
 import sys
 from collections.abc import Callable, Sequence
@@ -24,6 +23,7 @@ from bocurriculum.evaluation.sets import EVAL_SETS
 from bocurriculum.report import figures, runstats, stats, tables
 from bocurriculum.report.labels import SCHEME_LABELS, SCHEME_ORDER, set_roles
 from bocurriculum.report.study import Study, load_run, load_study, posterior_pairs
+from bocurriculum.utils import write_text_atomic
 
 TRACK_SEEDS = (1, 2, 3)
 """Track seeds of Figure 1 (not training, validation or test seeds)."""
@@ -120,9 +120,7 @@ def render_html(blocks: Sequence[Block], title: str) -> str:
 
 
 def _write_text(path: Path, text: str) -> Path:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, path)
+    write_text_atomic(path, text)
     return path
 
 

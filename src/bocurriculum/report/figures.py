@@ -7,7 +7,6 @@ path and returns the path written.
 
 from __future__ import annotations
 
-import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -20,6 +19,7 @@ from bocurriculum.config import SCHEME_STYLE
 from bocurriculum.errors import ConfigError
 from bocurriculum.report.labels import SCHEME_LABELS, SCHEME_ORDER, bucket_names, set_label
 from bocurriculum.report.study import PosteriorPair, RunData
+from bocurriculum.utils import atomic_path
 
 COLORS = {name: color for name, (color, _) in SCHEME_STYLE.items()}
 MARKERS = {name: marker for name, (_, marker) in SCHEME_STYLE.items()}  # overlapping curves
@@ -43,9 +43,8 @@ def _save(fig: Figure, out_path: str | Path) -> Path:
     out = Path(out_path)
     out.parent.mkdir(parents=True, exist_ok=True)
     FigureCanvasAgg(fig)
-    tmp = out.with_name(out.name + ".tmp")
-    fig.savefig(tmp, format="png", dpi=DPI)
-    os.replace(tmp, out)
+    with atomic_path(out) as tmp:
+        fig.savefig(tmp, format="png", dpi=DPI)
     return out
 
 

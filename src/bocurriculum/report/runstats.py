@@ -20,7 +20,6 @@ so its calls run inside :func:`_seeded_global_rng`, which seeds the global gener
 from __future__ import annotations
 
 import math
-import os
 from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -33,6 +32,8 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from rliable import library as rly
 from rliable import metrics
+
+from bocurriculum.utils import atomic_path
 
 CONFIDENCE = 0.95
 """Coverage of every interval of this module (percentile bootstrap)."""
@@ -516,9 +517,8 @@ def _save(fig: Figure, out_path: str | Path) -> Path:
     out = Path(out_path)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()
-    tmp = out.with_name(out.name + ".tmp")
-    fig.savefig(tmp, format="png", dpi=DPI)
-    os.replace(tmp, out)
+    with atomic_path(out) as tmp:
+        fig.savefig(tmp, format="png", dpi=DPI)
     fig.clf()
     return out
 

@@ -31,7 +31,6 @@ from __future__ import annotations
 import logging
 import math
 import numbers
-import os
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -43,6 +42,7 @@ from bocurriculum.executors.base import Executor, validate_parallel
 from bocurriculum.search.journal import Journal, TrialRecord
 from bocurriculum.search.optimizer import CurriculumBO, pooled_variance
 from bocurriculum.search.space import is_feasible
+from bocurriculum.utils import write_bytes_atomic
 
 logger = logging.getLogger(__name__)
 
@@ -158,9 +158,7 @@ def write_files(root: str | Path | None, files: Mapping[str, bytes]) -> None:
         if path.exists() and path.stat().st_size == len(data) and path.read_bytes() == data:
             continue  # the worker shares this filesystem: already in place
         path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(path.name + ".part")
-        tmp.write_bytes(data)
-        os.replace(tmp, path)
+        write_bytes_atomic(path, data)
 
 
 def _validate_warmup(warmup: Sequence[Sequence[int]], optimizer: CurriculumBO) -> list[list[int]]:

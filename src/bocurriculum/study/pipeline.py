@@ -25,7 +25,6 @@ from __future__ import annotations
 import contextlib
 import json
 import math
-import os
 import threading
 import time
 from pathlib import Path
@@ -45,7 +44,7 @@ from bocurriculum.study.schemes import (  # noqa: F401 - default_curriculum: re-
 from bocurriculum.study.trial import CurriculumTrial, model_file, shipped_files
 from bocurriculum.training import ModelPolicy, TrainResult, train
 from bocurriculum.training.run import result_identity, strip_not_results
-from bocurriculum.utils import write_json_atomic
+from bocurriculum.utils import atomic_path, write_json_atomic
 
 
 def warmup_design(setting, budget: int, n: int) -> list[list[int]]:
@@ -720,9 +719,8 @@ class Study:
             if term or trunc:
                 break
         env.close()
-        tmp = path.with_name("bo_hard.tmp.gif")
-        iio.imwrite(tmp, np.stack(frames), duration=40, loop=0)
-        os.replace(tmp, path)  # a kill mid-write leaves no half GIF that looks finished
+        with atomic_path(path) as tmp:  # a kill mid-write leaves no half GIF looking finished
+            iio.imwrite(tmp, np.stack(frames), duration=40, loop=0)
         return path
 
     def report(self) -> dict:

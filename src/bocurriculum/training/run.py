@@ -29,7 +29,6 @@ import csv
 import hashlib
 import io
 import json
-import os
 import pickle
 import random
 import shutil
@@ -56,6 +55,7 @@ from bocurriculum.training.syllabus import (
     warn_resume,
 )
 from bocurriculum.utils import (
+    atomic_path,
     ensure_dir,
     read_json,
     write_bytes_atomic,
@@ -152,12 +152,10 @@ def _read_log(path: Path, fields: list[str], keep: int) -> list[dict]:
 def _truncate_csv(path: Path, fields: list[str], keep: int) -> None:
     """Keep the header and the first ``keep`` rows (drop rows written after the checkpoint)."""
     rows = _read_log(path, fields, keep)
-    tmp = path.with_suffix(".tmp")
-    with tmp.open("w", newline="") as f:
+    with atomic_path(path) as tmp, tmp.open("w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=fields)
         w.writeheader()
         w.writerows(rows)
-    os.replace(tmp, path)
 
 
 def result_identity(config: StudyConfig) -> dict:
@@ -340,9 +338,8 @@ class _Run:
 
     @staticmethod
     def _save_model(model, path: Path) -> None:
-        tmp = path.with_name(path.stem + ".tmp.zip")
-        model.save(tmp)
-        os.replace(tmp, path)
+        with atomic_path(path) as tmp:
+            model.save(tmp)
 
     def checkpoint(self, model, venv) -> None:
         """Model, optimiser, best model, counters and the replay state (random generators and
@@ -359,8 +356,8 @@ class _Run:
         else:
             write_bytes_atomic(ck / replay, pickle.dumps(rollout_state(model, venv)))
         if (self.dir / "model_best.zip").exists():
-            shutil.copyfile(self.dir / "model_best.zip", ck / "model_best.tmp.zip")
-            os.replace(ck / "model_best.tmp.zip", ck / f"best-{model.num_timesteps}.zip")
+            with atomic_path(ck / f"best-{model.num_timesteps}.zip") as tmp:
+                shutil.copyfile(self.dir / "model_best.zip", tmp)
         write_json_atomic(self.dir / "switches.json", [asdict(s) for s in self.schedule.switches])
         write_json_atomic(ck / "state.json", {
             "model": name,
