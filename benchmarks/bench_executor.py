@@ -8,7 +8,7 @@ optimiser, run one update-free forward pass), in rounds that alternate the two s
 methods:
 
 * ``forkserver``: the executor as it is (workers forked from a server that imported
-  ``executors.local.PRELOAD`` once; its own start is paid by the first call of a process
+  the modules registered with ``executors.local.preload`` (the study's stack) once; its own start is paid by the first call of a process
   and reported apart);
 * ``spawn``: the same executor with a ``spawn`` context (a fresh interpreter per call, as
   before).
@@ -24,6 +24,7 @@ import platform
 import statistics
 import time
 
+import bocurriculum.study.pipeline  # noqa: F401  (registers the fork server's preload)
 from bocurriculum.executors import LocalExecutor
 
 

@@ -8,6 +8,7 @@ from pathlib import Path
 import executor_tasks as tasks
 import pytest
 
+import bocurriculum.study.pipeline  # noqa: F401  (registers the fork server's preload at import)
 from bocurriculum.executors import LocalExecutor, make_executor
 
 
@@ -69,8 +70,10 @@ def test_wait_times_out_and_keys_must_be_unique():
 
 
 def test_workers_start_with_the_training_stack_imported_by_the_fork_server():
-    from bocurriculum.executors.local import PRELOAD
+    from bocurriculum.executors.local import preloaded
+    from bocurriculum.study.pipeline import PRELOAD
 
+    assert set(PRELOAD) <= set(preloaded())  # the study registered its stack at import
     names = [*PRELOAD, "torch", "stable_baselines3", "bocurriculum.training"]
     with LocalExecutor(2) as ex:
         for key in range(3):

@@ -7,7 +7,7 @@ flight. Each call also starts from a clean process, which suits long training ru
 Workers are forked by a ``forkserver`` (not ``fork``: the driver may hold threads, torch
 state and open files; the fork server is a fresh interpreter that has only imported modules,
 run no torch operation and started no thread of ours) that has imported the training stack
-once (torch, Stable-Baselines3, this package; ``PRELOAD``). A worker then starts in ~0.1 s
+once (torch, Stable-Baselines3, this package: what its users registered with ``preload``). A worker then starts in ~0.1 s
 instead of the 2-3 s a ``spawn`` interpreter takes to import it all again, which counts for
 every training run and test of a study. Where the fork server is not available the executor
 falls back to ``spawn``. The fork server keeps the environment the driver had when it started
@@ -40,14 +40,24 @@ _DRIVER_POLL_S = 0.5
 _EXIT_GRACE_S = 2.0  # how long a worker may take to exit after sending its result / SIGTERM
 
 
-#: Modules the fork server imports once, so that workers start with them loaded (``torch._dynamo``
-#: is what torch's optimisers import on first use, ~1.4 s; the env module brings Box2D and the
-#: compiled kernels of ``envs.kernels``, ~0.7 s from Numba's cache).
-PRELOAD = (
-    "bocurriculum.study.pipeline", "bocurriculum.search.loop", "bocurriculum.envs.car_racing",
-    "bocurriculum.envs.render",
-    "stable_baselines3", "torch._dynamo",
-)
+#: Modules the fork server imports once: the package (it pins the numerics first) and what its
+#: users registered with :func:`preload` (the study registers its training stack).
+_PRELOAD: list[str] = ["bocurriculum"]
+
+
+def preload(*modules: str) -> None:
+    """Ask the fork server to import ``modules`` once, so that workers start with them loaded.
+    Call it at import time: the fork server starts once per process, at the first call of any
+    local executor, with the modules registered by then (later ones are imported by each
+    worker as it needs them)."""
+    for name in modules:
+        if name not in _PRELOAD:
+            _PRELOAD.append(name)
+
+
+def preloaded() -> tuple[str, ...]:
+    """The modules registered for the fork server so far."""
+    return tuple(_PRELOAD)
 
 
 def _context():
@@ -56,7 +66,7 @@ def _context():
         ctx = mp.get_context("forkserver")
     except ValueError:  # pragma: no cover - platforms without fork (Windows)
         return mp.get_context("spawn")
-    ctx.set_forkserver_preload(list(PRELOAD))
+    ctx.set_forkserver_preload(list(_PRELOAD))
     return ctx
 
 

@@ -35,6 +35,7 @@ from bocurriculum.config import StudyConfig, from_dict
 from bocurriculum.curriculum import PAPER_EPISODES, get_setting
 from bocurriculum.errors import ConfigError, ResumeError
 from bocurriculum.evaluation import SETTING_SETS, episode_specs, evaluate, summarize, write_csv
+from bocurriculum.executors import local as _local_executor
 from bocurriculum.study.estimate import BESIDE_STEP, beside_search_width
 from bocurriculum.study.schemes import (  # noqa: F401 - default_curriculum: re-exported
     SCHEMES,
@@ -45,6 +46,16 @@ from bocurriculum.study.trial import CurriculumTrial, model_file, shipped_files
 from bocurriculum.training import ModelPolicy, TrainResult, train
 from bocurriculum.training.run import result_identity, strip_not_results
 from bocurriculum.utils import atomic_path, write_json_atomic
+
+#: Modules the local executor's fork server imports once, so that workers start with the
+#: training stack loaded (``torch._dynamo`` is what torch's optimisers import on first use,
+#: ~1.4 s; the env module brings Box2D and the compiled kernels of ``envs.kernels``, ~0.7 s
+#: from Numba's cache).
+PRELOAD = (
+    "bocurriculum.study.pipeline", "bocurriculum.search.loop", "bocurriculum.envs.car_racing",
+    "bocurriculum.envs.render", "stable_baselines3", "torch._dynamo",
+)
+_local_executor.preload(*PRELOAD)
 
 
 def warmup_design(setting, budget: int, n: int) -> list[list[int]]:
