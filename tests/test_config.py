@@ -9,6 +9,7 @@ TIMESTEPS = {
     "smoke": 12 * 200 // 4,  # 600
     "quick": 400 * 1000 // 4,  # 100 000 (README: "400 episodes (100k steps)")
     "benchmark": 400 * 1000 // 4,  # the quick budget, every scheme
+    "gate": 1000 * 1000 // 4,  # 250 000: the paper's 1000 episodes at action repeat 4
     "pixels": 400 * 1000 // 4,  # the quick budget on pixels
     "paper": 1000 * 1000 // 1,  # 1 000 000 (the paper's 1M steps)
 }
@@ -81,3 +82,21 @@ def test_missing_file_and_unknown_preset():
         load_config("quick", "/nonexistent.toml")
     with pytest.raises(ConfigError, match="preset must be one of"):
         preset_text("huge")
+
+
+def test_gate_preset_trains_fixed_schemes_at_the_papers_length_with_10_seeds():
+    cfg = load_config("gate")
+    assert cfg.train.episodes == 1000 and cfg.eval.seeds >= 10
+    assert "bo" not in cfg.study.schemes and cfg.study.compared_with == "default"
+    assert set(cfg.study.schemes) == {"default", "manual", "paper-bo", "hard", "reverse",
+                                      "uniform"}
+
+
+def test_reference_must_be_one_of_the_schemes():
+    from bocurriculum.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="study.reference must be one of study.schemes"):
+        load_config("smoke", overrides={"study": {"schemes": ["default", "hard"],
+                                                  "reference": "bo"}})
+    cfg = load_config("smoke", overrides={"study": {"schemes": ["hard", "default"]}})
+    assert cfg.study.compared_with == "default"  # the first in report order

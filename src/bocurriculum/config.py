@@ -26,12 +26,13 @@ from bocurriculum.errors import ConfigError
 PRESETS = ("smoke", "quick", "benchmark", "gate", "pixels", "paper")
 
 
-# The seed layout that the bounds below protect. Training run ``seed`` draws its tracks from
-# ``seed * TRACK_SEED_STRIDE + env index``; the final-evaluation objective scores validation
-# episodes from offset ``FINAL_EVAL_OFFSET``, above the periodic validation's (from 0).
-TRACK_SEED_STRIDE = 10_000
-FINAL_EVAL_OFFSET = 100_000
-SPLIT_EPISODES = 1_000_000  # seeds per evaluation split (evaluation.sets.SPLIT_SIZE)
+# The seed layout that the bounds below protect (bocurriculum.seeds documents it).
+from bocurriculum.seeds import (
+    FINAL_EVAL_OFFSET,
+    MAX_TRAINING_SEED,
+    TRACK_SEED_STRIDE,
+)
+from bocurriculum.seeds import SPLIT_SIZE as SPLIT_EPISODES
 
 
 def _at_most(name: str, value, maximum, why: str):
@@ -141,8 +142,9 @@ class TrainConfig:
         _at_most("train.n_envs", self.n_envs, TRACK_SEED_STRIDE,
                  "each training seed owns that many track seeds; more envs would share tracks "
                  "with the next seed")
-        if not 0 <= self.seed < 100:  # keeps training track seeds below the evaluation seeds
-            raise ConfigError(f"train.seed must be in [0, 100); got {self.seed!r}")
+        if not 0 <= self.seed < MAX_TRAINING_SEED:  # training tracks below the evaluation's
+            raise ConfigError(f"train.seed must be in [0, {MAX_TRAINING_SEED}); got "
+                              f"{self.seed!r}")
         _positive("train.eval_every", self.eval_every)
         _positive("train.eval_episodes", self.eval_episodes)
         _at_most("train.eval_episodes", self.eval_episodes, FINAL_EVAL_OFFSET,
@@ -370,9 +372,10 @@ class StudyConfig:
 
         _choice("setting", self.setting, sorted(SETTINGS))
         plan = self.seed_plan()
-        if plan.final[-1] >= 100:
+        if plan.final[-1] >= MAX_TRAINING_SEED:
             raise ConfigError(
-                f"training seeds must stay below 100 (training tracks stay below the "
+                f"training seeds must stay below {MAX_TRAINING_SEED} (training tracks stay "
+                "below the "
                 f"evaluation seeds); train.seed = {self.train.seed} plus the search's "
                 f"{len(plan.first)} (search.seeds = {self.search.seeds}, search.noise_seeds = "
                 f"{self.search.noise_seeds}), search.confirm_seeds = "

@@ -14,14 +14,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bocurriculum.config import SPLIT_EPISODES
 from bocurriculum.errors import ConfigError
+from bocurriculum.seeds import SPLIT_SIZE, TEST_SEED_BASE, VALIDATION_SEED_BASE
 
 H_KAPPA = (0.31, 0.41, 0.51, 0.61, 0.71)
 H_P = (0.05, 0.07, 0.09, 0.11, 0.13)
-TEST_SEED_BASE = 1_000_000
-VALIDATION_SEED_BASE = 2_000_000
-SPLIT_SIZE = SPLIT_EPISODES  # seeds per split: test in [1e6, 2e6), validation in [2e6, 3e6)
+
 SPLITS = {"test": TEST_SEED_BASE, "validation": VALIDATION_SEED_BASE}
 
 

@@ -41,11 +41,12 @@ import gymnasium as gym
 import numpy as np
 
 from bocurriculum import numerics
-from bocurriculum.config import TRACK_SEED_STRIDE, StudyConfig
+from bocurriculum.config import StudyConfig
 from bocurriculum.curriculum import Curriculum, CurriculumSchedule, CurriculumWrapper
 from bocurriculum.envs import ENV_ID
 from bocurriculum.errors import ModelError, ResumeError
 from bocurriculum.evaluation import SETTING_SETS, episode_specs, run_batch, summarize
+from bocurriculum.seeds import TRACK_SEED_STRIDE, TRAINING_TRACKS_END
 from bocurriculum.training.policy import ModelPolicy, check_model_file, unchecked_distributions
 from bocurriculum.training.syllabus import (
     SyllabusCurriculum,
@@ -187,12 +188,13 @@ def track_seed_base(seed: int, resumed: int, n_envs: int) -> int:
     A first run uses ``seed * TRACK_SEED_STRIDE`` (10,000), as always. Each resume draws a new base from
     ``SeedSequence([seed, resumed])``, so the tracks never repeat a previous segment's (the
     old ``resumed % 10`` scheme repeated after 10 resumes). Every base stays below
-    1,000,000 - ``n_envs``, so training tracks never reach the test and validation seeds.
+    ``TRAINING_TRACKS_END - n_envs`` (bocurriculum.seeds), so training tracks never reach the
+    test and validation seeds.
     """
     if resumed == 0:
         return seed * TRACK_SEED_STRIDE
     state = np.random.SeedSequence([seed, resumed]).generate_state(1, np.uint64)[0]
-    return int(state % np.uint64(1_000_000 - n_envs))
+    return int(state % np.uint64(TRAINING_TRACKS_END - n_envs))
 
 
 def make_env(config: StudyConfig, schedule: CurriculumSchedule,
