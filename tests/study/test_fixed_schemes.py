@@ -1,0 +1,34 @@
+"""Studies without a search: fixed schemes only, compared with a reference scheme."""
+
+import json
+
+from bocurriculum.cli import main
+from bocurriculum.config import load_config
+from bocurriculum.study import run_study
+
+
+def test_a_study_without_bo_trains_the_fixed_schemes_and_compares_them_with_the_reference(
+        tmp_path):
+    cfg = load_config("smoke", overrides={
+        "study": {"schemes": ["default", "hard", "reverse", "paper-bo"]}})
+    report = run_study(cfg, tmp_path, progress=False).read_text()
+    assert not (tmp_path / "search").exists()  # no search ran
+    assert {d.name for d in (tmp_path / "runs").iterdir()} == {"default", "hard", "reverse",
+                                                              "paper-bo"}
+    meta = json.loads((tmp_path / "study.json").read_text())
+    assert meta["reference"] == "default" and meta["fingerprint"]["numerics"] == "portable"
+    paper = json.loads((tmp_path / "runs" / "paper-bo" / "seed_03" / "summary.json")
+                       .read_text())["curriculum"]
+    # the paper's BO changepoints (161, 418, 737 of 1000) scaled to the smoke budget of 12
+    assert [s["start"] for s in paper["stages"]] == [0, 2, 5, 9]
+    for label in ("Hard only", "Reversed curriculum", "Paper's BO curriculum"):
+        assert f"PPO-Default vs {label}, paired by seed:" in report
+    assert "P(PPO-Default > scheme)" in report
+
+
+def test_the_gate_presets_dry_run_prints_its_plan_and_trains_nothing(tmp_path, capsys):
+    out = tmp_path / "gate"
+    assert main(["run", "--preset", "gate", "--out", str(out), "--dry-run"]) == 0
+    said = capsys.readouterr().out
+    assert "250,000 timesteps (~1000 episodes)" in said and "10 seeds each" in said
+    assert "dry run: nothing was trained or written" in said and not out.exists()
