@@ -80,16 +80,20 @@ def test_a_study_resumed_under_another_fingerprint_is_refused_in_one_line(tmp_pa
                                                                           restore_env):
     from bocurriculum.study import Study
 
-    cfg = load_config("smoke")
-    Study(cfg, tmp_path, progress=False).open()
+    def study():
+        s = Study(load_config("smoke"), tmp_path, progress=False)
+        s.open()
+        return s
+
+    study().check_numerics()  # what the study's first executor does before any training
     stored = json.loads((tmp_path / "study.json").read_text())["fingerprint"]
     assert stored["numerics"] == "portable"
     _fake(tmp_path / "study.json")
     with pytest.raises(ResumeError) as err:
-        Study(cfg, tmp_path, progress=False).open()
+        study()._executor()
     assert "versions.torch: 0.0.1 != " in str(err.value) and "\n" not in str(err.value)
     os.environ[numerics.ALLOW_VAR] = "1"
-    Study(cfg, tmp_path, progress=False).open()  # told to go on
+    assert study().check_numerics()["numerics"] == "portable"  # told to go on
 
 
 def test_a_training_run_resumed_under_another_fingerprint_is_refused(tmp_path):

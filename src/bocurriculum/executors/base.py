@@ -47,6 +47,10 @@ class Executor(ABC):
     """
 
     parallel: int
+    #: Whether a study probes the workers' numerics fingerprints before any work
+    #: (:meth:`probe_all`); where starting a worker is dear (Ray: a fresh process per call),
+    #: the study compares the fingerprints its results carry instead.
+    probe_before_work: bool = True
 
     @abstractmethod
     def submit(self, key: Hashable, fn: Callable[..., Any], *args: Any) -> None:

@@ -23,6 +23,10 @@ ADDRESS_TIMEOUT = 10.0
 """Seconds a ``host:port`` Ray address gets to accept a connection before it is refused."""
 
 
+#: Seconds the fingerprint probe of the cluster's nodes may take (a worker's start-up).
+PROBE_TIMEOUT = 300.0
+
+
 def _import_ray() -> Any:
     try:
         import ray
@@ -94,6 +98,8 @@ class RayExecutor(Executor):
         ValueError: on invalid arguments.
     """
 
+    probe_before_work = False  # a probe costs every node a worker start; results are checked
+
     def __init__(
         self,
         parallel: int,
@@ -121,6 +127,7 @@ class RayExecutor(Executor):
                 # "local": always a new local Ray, even when a cluster runs on this machine
                 ray.init(address="local", num_cpus=math.ceil(self.parallel * cpus),
                          include_dashboard=False)
+        self._cpus = cpus
         options = {"runtime_env": {"env_vars": dict(env_vars)}} if env_vars else {}
         self._task = ray.remote(num_cpus=cpus, num_gpus=gpus, max_retries=0, max_calls=1,
                                 **options)(_call)
@@ -163,18 +170,23 @@ class RayExecutor(Executor):
         return outcomes
 
     def probe_all(self, fn: Callable[..., Any], *args: Any) -> list[Any]:
-        """``fn(*args)`` once on every alive node of the cluster (pinned to it), so that a
-        node whose numbers would differ is found before anything trains."""
+        """``fn(*args)`` once on every alive node that can run a call (one with at least
+        ``num_cpus_per_trial`` CPUs: a head started with no CPUs trains nothing), pinned to
+        it and reserving nothing (so it never waits behind queued calls), so that a node
+        whose numbers would differ is found before anything trains."""
         ray = self._ray
         from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
 
-        nodes = [n["NodeID"] for n in ray.nodes() if n.get("Alive")]
-        refs = [self._task.options(scheduling_strategy=NodeAffinitySchedulingStrategy(
-            node_id=node, soft=False)).remote(fn, *args) for node in nodes]
+        nodes = [n["NodeID"] for n in ray.nodes() if n.get("Alive")
+                 and n.get("Resources", {}).get("CPU", 0) >= self._cpus]
+        refs = [self._task.options(
+                    num_cpus=0,
+                    scheduling_strategy=NodeAffinitySchedulingStrategy(node_id=node, soft=False),
+                ).remote(fn, *args) for node in nodes]
         try:
-            return ray.get(refs)
-        except ray.exceptions.RayError as exc:
-            raise RuntimeError(f"probing the cluster's nodes failed: {exc}") from exc
+            return ray.get(refs, timeout=PROBE_TIMEOUT)
+        except (ray.exceptions.RayError, TimeoutError) as exc:
+            raise RuntimeError(f"probing the cluster's nodes failed: {exc!r}") from exc
 
     def shutdown(self) -> None:
         self._queue.clear()

@@ -136,6 +136,7 @@ class Study:
         #: slots the steps of this thread may use (fewer while the baselines train beside)
         self.width = cfg.search.parallel
         self._lock = threading.Lock()  # study.json: the baselines may write it from a thread
+        self._fingerprint: dict = {}  # the workers' numerics, once checked (check_numerics)
 
     # ------------------------------------------------------------------ bookkeeping
     def _meta(self) -> dict:
@@ -186,24 +187,37 @@ class Study:
         if any(meta.get(k) != v for k, v in said.items()):
             meta.update(said)
             write_json_atomic(self.dir / "study.json", meta)
-        self.check_numerics()
 
-    def check_numerics(self) -> dict:
+    def check_numerics(self, ex=None) -> dict:
         """Every place work runs (each Ray node, or one local worker) reports its numerics
         fingerprint before anything trains: they must agree with each other and with the one
         this study was started under (``study.json``), else a one-line ResumeError (unless
-        mixing is allowed: ``--allow-mixed-fingerprints``). Returns the fingerprint."""
+        mixing is allowed: ``--allow-mixed-fingerprints``). Returns the fingerprint. The
+        study's first executor does it (:meth:`_executor`, on that executor: no second Ray
+        is started for it); ``ex=None`` probes on an executor of its own."""
         from bocurriculum import numerics
 
         t = self.cfg.train
-        numerics.apply(t.numerics)  # before the executor starts: its workers inherit it
-        with self._executor() as ex:
-            prints = ex.probe_all(numerics.probe, t.numerics, t.torch_threads, t.device)
+        if ex is None:
+            with self._executor():  # the first executor checks (below)
+                return self._fingerprint
+        prints = ex.probe_all(numerics.probe, t.numerics, t.torch_threads, t.device)
+        return self._check_fingerprints(prints)
+
+    def _check_fingerprints(self, prints: list[dict], what: str = "work on another node of "
+                            "the Ray cluster") -> dict:
+        """``prints`` must agree with each other and with ``study.json``'s (stored there when
+        it has none); a one-line ResumeError otherwise (unless mixing is allowed)."""
+        from bocurriculum import numerics
+
+        prints = [p for p in prints if p]  # results from before fingerprints carry none
+        if not prints:
+            return self._fingerprint
         fp = prints[0]
         for other in prints[1:]:
             diffs = numerics.differences(fp, other)
             if diffs and not numerics.mixing_allowed():
-                raise numerics.mixed_error("work on another node of the Ray cluster", diffs)
+                raise numerics.mixed_error(what, diffs)
         for line in numerics.warnings_for(fp):
             self.say(f"warning: {line}")
         with self._lock:
@@ -216,6 +230,7 @@ class Study:
             else:
                 meta["fingerprint"] = fp
                 write_json_atomic(self.dir / "study.json", meta)
+        self._fingerprint = fp
         return fp
 
     def _timing(self, step: str, seconds: float, busy: float | None = None,
@@ -239,6 +254,14 @@ class Study:
                 meta.setdefault("beside", {})[step] = beside
             write_json_atomic(self.dir / "study.json", meta)
 
+    def _check_journal(self, journal) -> None:
+        """The search runs' fingerprints (their journal metrics) against the study's: where
+        the executor does not probe before work (Ray), this is where a node that computes
+        other numbers is found."""
+        prints = [r.metrics.get("fingerprint") or {} for r in journal.runs()
+                  if r.status == "done"]
+        self._check_fingerprints(prints, "a search run in the journal")
+
     @staticmethod
     def _journal_busy(journal, since: float, until: float = math.inf) -> float:
         """Seconds of the journal's runs whose latest attempt started in ``[since, until)``
@@ -252,12 +275,20 @@ class Study:
             print(text, flush=True)
 
     def _executor(self, parallel: int | None = None):
+        from bocurriculum import numerics
         from bocurriculum.executors import make_executor
-        from bocurriculum.numerics import environment
 
         s = self.cfg.search
-        return make_executor(s.executor, parallel or self.width, s.ray_address or None,
-                             env_vars=environment(self.cfg.train.numerics))
+        numerics.apply(self.cfg.train.numerics)  # before the executor starts: workers inherit
+        ex = make_executor(s.executor, parallel or self.width, s.ray_address or None,
+                           env_vars=numerics.environment(self.cfg.train.numerics))
+        if not self._fingerprint and ex.probe_before_work:  # compare before any training
+            try:
+                self.check_numerics(ex)
+            except BaseException:
+                ex.shutdown()
+                raise
+        return ex
 
     # ------------------------------------------------------------------ steps
     def run_dir(self, scheme: str, seed: int) -> Path:
@@ -282,6 +313,8 @@ class Study:
 
         if not outcome.ok:
             raise RuntimeError(f"training {outcome.key} failed:\n{outcome.value}")
+        self._check_fingerprints([outcome.value.get("fingerprint") or {}],
+                                 f"the final-comparison run {outcome.key}")
         write_files(self.dir, outcome.value.get("files") or {})
         return float(outcome.value.get("busy_seconds") or 0.0)
 
@@ -473,6 +506,7 @@ class Study:
                 # the best confirmed mean; ties: the higher ranked by observed mean
                 chosen = max(done, key=lambda t: (t.objective, -top.index(list(t.point))))
             busy = self._journal_busy(journal, since)
+            self._check_journal(journal)
         self._timing("random search", time.perf_counter() - t0, busy)
         best = {"trial": chosen.id, "point": list(chosen.point), "objective": chosen.objective,
                 "stderr": chosen.stderr, "phase": chosen.phase,
@@ -544,6 +578,7 @@ class Study:
                 self._timing("confirmation", time.perf_counter() - t0,
                              self._journal_busy(journal, until))
             done = [t for t in journal.completed() if t.phase in ("warmup", "bo")]
+            self._check_journal(journal)
         self._save_posterior(bounds, setting, done, sdir)
         best = {"trial": chosen.id, "point": list(chosen.point), "objective": chosen.objective,
                 "stderr": chosen.stderr, "phase": chosen.phase,
