@@ -211,7 +211,8 @@ def test_report_compares_the_schemes_over_the_final_seeds(study_dir):
     out, _ = study_dir
     md = (out / "report.md").read_text()
     section = md[md.index("## Schemes compared over training seeds"):md.index("## Table I")]
-    rows = [line for line in section.splitlines() if line.startswith("| ")][1:]  # no header
+    table = next(b for b in section.split("\n\n") if b.lstrip().startswith("| "))  # rliable's
+    rows = [line for line in table.splitlines() if line.startswith("| ")][1:]  # no header
     assert [r.split(" | ")[0][2:] for r in rows] == [SCHEME_LABELS[n] for n in CFG.study.schemes]
     for row in rows:
         assert f" | {len(PLAN.final)} | " in row

@@ -59,7 +59,9 @@ def test_schemes_from_config_and_cli_in_the_report_order():
     assert cfg.study.schemes == ("default", "bo", "hard")
     args = build_parser().parse_args(["run", "--schemes", "random, bo,uniform", "--dry-run"])
     assert _load(args).study.schemes == ("bo", "random", "uniform")
-    assert load_config("benchmark").study.schemes == SCHEME_NAMES
+    # every scheme but the gate study's paper-bo (a fixed point the benchmark does not need)
+    assert load_config("benchmark").study.schemes == tuple(n for n in SCHEME_NAMES
+                                                          if n != "paper-bo")
     assert load_config("benchmark").train == load_config("quick").train  # the quick budget
 
 
