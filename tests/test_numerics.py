@@ -110,3 +110,19 @@ def test_a_training_run_resumed_under_another_fingerprint_is_refused(tmp_path):
     _fake(tmp_path / "run" / "fingerprint.json", "numpy")
     with pytest.raises(ResumeError, match="versions.numpy: 0.0.1"):
         train(cfg, cur, tmp_path / "run", progress=False)
+
+
+def test_libraries_imported_under_inherited_pins_are_not_late():
+    import subprocess
+    import sys
+
+    env = {**os.environ, **numerics.PORTABLE_ENV}
+    code = ("import numpy, torch, bocurriculum.numerics as n; n.configure_torch('portable'); "
+            "print(n.fingerprint()['numerics'])")
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                         check=True).stdout.split()
+    assert out[-1] == "portable"  # as a Ray worker started with the pins in its environment
+    bare = {k: v for k, v in os.environ.items() if k not in numerics.PORTABLE_ENV}
+    out = subprocess.run([sys.executable, "-c", code], env=bare, capture_output=True,
+                         text=True, check=True).stdout.split()
+    assert out[-1] == "portable-late"  # imported before the pins: reported as such

@@ -85,6 +85,10 @@ def apply(mode: str | None = None) -> str:
         from bocurriculum.errors import ConfigError
 
         raise ConfigError(f"train.numerics must be one of {list(MODES)}; got {mode!r}")
+    # Libraries imported under an environment that already held the pins (a worker started
+    # with them: the fork server's children, Ray tasks with their runtime_env) are pinned.
+    inherited = mode == "portable" and all(os.environ.get(k) == v
+                                           for k, v in PORTABLE_ENV.items())
     os.environ[ENV_VAR] = mode
     if mode == "portable":
         os.environ.update(PORTABLE_ENV)
@@ -94,7 +98,8 @@ def apply(mode: str | None = None) -> str:
                 del os.environ[key]
     if _state["mode"] != mode:
         _state["mode"] = mode
-        _state["late"] = tuple(m for m in _NUMERIC_MODULES if m in sys.modules)
+        _state["late"] = () if inherited else tuple(m for m in _NUMERIC_MODULES
+                                                    if m in sys.modules)
     return mode
 
 
