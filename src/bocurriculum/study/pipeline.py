@@ -218,8 +218,9 @@ class Study:
             diffs = numerics.differences(fp, other)
             if diffs and not numerics.mixing_allowed():
                 raise numerics.mixed_error(what, diffs)
-        for line in numerics.warnings_for(fp):
-            self.say(f"warning: {line}")
+        if not self._fingerprint:  # said once, not again with every result
+            for line in numerics.warnings_for(fp):
+                self.say(f"warning: {line}")
         with self._lock:
             meta = self._meta()
             stored = meta.get("fingerprint")
