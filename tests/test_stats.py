@@ -91,3 +91,34 @@ def test_bad_scores_are_refused_naming_the_argument(a, match):
         compare(a, {0: 1.0})
     with pytest.raises(ValueError, match="level"):
         compare({0: 1.0}, {0: 1.0}, level=95)
+
+
+def test_the_detectable_difference_is_resolved_with_80_percent_power():
+    from bocurriculum.stats import detectable_difference, seeds_to_detect
+
+    rng = np.random.default_rng(0)
+    for n, sd in ((5, 100.0), (10, 50.0)):
+        delta = detectable_difference(sd, n)
+        resolved = 0
+        for _ in range(4000):
+            d = delta + sd * rng.standard_normal(n)
+            resolved += compare(dict(enumerate(d)), dict(enumerate(np.zeros(n)))).low > 0
+        assert 0.76 <= resolved / 4000 <= 0.84, (n, resolved / 4000)
+    assert seeds_to_detect(detectable_difference(50.0, 10), 50.0) == 10
+    assert seeds_to_detect(detectable_difference(50.0, 10) + 1e-9, 50.0) == 10
+    assert math.isinf(detectable_difference(50.0, 1))
+    with pytest.raises(ValueError, match="difference must be a finite number > 0"):
+        seeds_to_detect(0.0, 50.0)
+    with pytest.raises(ValueError, match="needs more than 1000 seeds"):
+        seeds_to_detect(0.1, 500.0)
+
+
+def test_difference_sd_pools_the_paired_differences_against_the_reference():
+    from bocurriculum.stats import difference_sd
+
+    scores = {"ref": {1: 0.0, 2: 0.0, 3: 0.0}, "a": {1: 1.0, 2: 3.0, 3: 5.0},
+              "b": {1: 10.0, 2: 10.0, 9: 4.0}}
+    sd, dof = difference_sd(scores, "ref")
+    # a: d = 1, 3, 5 (SS 8, 2 dof); b: shared seeds 1, 2, d = 10, 10 (SS 0, 1 dof)
+    assert dof == 3 and sd == pytest.approx(math.sqrt(8 / 3))
+    assert difference_sd({"ref": {1: 0.0}, "a": {1: 2.0}}, "ref") is None

@@ -187,9 +187,16 @@ class SearchConfig:
     prior_mean: str = "mean"
     """GP prior mean: ``mean`` (of the observations) or ``zero`` (the paper's)."""
     fit_length_scales: bool = False
+    seed_model: bool = True
+    """The GP is told each seed's value with its seed label and models a per-seed offset
+    shared by all curricula (the common random numbers of the design), measuring the noise
+    net of it; ``false`` tells trial means (the paper's model)."""
     confirm_top: int = 3
     """Candidates (top by GP posterior mean) retrained with fresh seeds; 0 skips the
     confirmation and takes the GP's recommendation."""
+    confirm_spacing: float = 1.0
+    """Confirmation candidates are distinct: one within this many length scales of a better
+    ranked candidate in every coordinate is skipped (0: only exact repeats are)."""
     confirm_seeds: int = 2
     """Fresh training seeds of each confirmation candidate."""
     parallel: int = 1
@@ -226,6 +233,11 @@ class SearchConfig:
             )
         _choice("search.prior_mean", self.prior_mean, ("mean", "zero"))
         _positive("search.confirm_top", self.confirm_top, 0)
+        if isinstance(self.confirm_spacing, bool) or not isinstance(
+                self.confirm_spacing, (int, float)) or not 0 <= self.confirm_spacing < 1e6:
+            raise ConfigError(
+                f"search.confirm_spacing must be a number >= 0 (length scales; 0 keeps "
+                f"every distinct point); got {self.confirm_spacing!r}")
         _positive("search.confirm_seeds", self.confirm_seeds)
         _positive("search.parallel", self.parallel)
         _choice("search.executor", self.executor, ("local", "ray"))
@@ -311,8 +323,24 @@ class StudySection:
     reference: str = ""
     """The scheme every other one is compared with in the report (empty: ``bo`` when it is
     searched, else the first scheme in report order). Not part of a study's identity."""
+    detect: float = 0.0
+    """Plan the final seeds for this paired difference (objective units): > 0 sets
+    ``eval.seeds`` to the fewest seeds that resolve it at 80% power, for per-seed
+    differences of sd ``detect_sd`` (bocurriculum.stats.seeds_to_detect); 0 keeps
+    ``eval.seeds``."""
+    detect_sd: float = 100.0
+    """The sd of one seed's paired difference that ``detect`` plans for (the default is
+    between the spreads measured at the quick budget and at the gate's; docs/results.md)."""
 
     def __post_init__(self):
+        for name in ("detect", "detect_sd"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
+                    0 <= value < float("inf")):
+                raise ConfigError(f"study.{name} must be a finite number >= 0; got {value!r}")
+        if self.detect > 0 and self.detect_sd <= 0:
+            raise ConfigError(f"study.detect_sd must be > 0 to plan for study.detect = "
+                              f"{self.detect!r}; got {self.detect_sd!r}")
         schemes = tuple(self.schemes)
         if not schemes:
             raise ConfigError(f"study.schemes must name at least one of {list(SCHEME_NAMES)}")
@@ -371,6 +399,14 @@ class StudyConfig:
         from bocurriculum.curriculum.settings import SETTINGS
 
         _choice("setting", self.setting, sorted(SETTINGS))
+        if self.study.detect > 0:
+            from bocurriculum.stats import seeds_to_detect
+
+            try:
+                n = seeds_to_detect(self.study.detect, self.study.detect_sd)
+            except ValueError as err:
+                raise ConfigError(f"study.detect = {self.study.detect!r}: {err}") from None
+            object.__setattr__(self, "eval", dataclasses.replace(self.eval, seeds=n))
         plan = self.seed_plan()
         if plan.final[-1] >= MAX_TRAINING_SEED:
             raise ConfigError(

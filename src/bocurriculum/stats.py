@@ -136,3 +136,61 @@ def compare(a: Mapping[int, float | Sequence[float]], b: Mapping[int, float | Se
     df = (va + vb) ** 2 / (va ** 2 / (x.size - 1) + vb ** 2 / (y.size - 1))
     half = _t(level, df) * se
     return Comparison(mean, mean - half, mean + half, p, False, x.size + y.size, None, level)
+
+
+POWER = 0.8
+#: The sd of one seed's paired difference between two schemes that planning assumes when the
+#: output directory has no runs to measure it from (``study.detect_sd``). Measured on state
+#: observations: about 50 at the gate's 1000 episodes (PPO-Default - manual, 10 seeds) and
+#: about 120 at the quick budget's 400 (BO - PPO-Default, 5 seeds); docs/results.md.
+DEFAULT_DIFFERENCE_SD = 100.0
+
+
+def detectable_difference(sd: float, n: int, level: float = LEVEL, power: float = POWER
+                          ) -> float:
+    """The smallest true paired difference that ``n`` seeds resolve (the interval of
+    :func:`compare` excludes 0) with probability ``power``, for per-seed differences of
+    standard deviation ``sd``: ``(t(level, n-1) + t_power(n-1)) * sd / sqrt(n)`` (the
+    t-test's usual approximation). Infinite for ``n < 2``."""
+    if not (math.isfinite(sd) and sd >= 0):
+        raise ValueError(f"sd must be a finite number >= 0; got {sd!r}")
+    if not 0.0 < power < 1.0:
+        raise ValueError(f"power must be in (0, 1); got {power!r}")
+    if n < 2:
+        return math.inf
+    from scipy import stats
+
+    return (_t(level, n - 1) + float(stats.t.ppf(power, n - 1))) * sd / math.sqrt(n)
+
+
+def seeds_to_detect(difference: float, sd: float, level: float = LEVEL, power: float = POWER,
+                    max_seeds: int = 1000) -> int:
+    """The fewest seeds (>= 2) whose :func:`detectable_difference` is at most ``difference``.
+
+    Raises:
+        ValueError: if ``difference`` is not > 0, or more than ``max_seeds`` would be needed.
+    """
+    if not (math.isfinite(difference) and difference > 0):
+        raise ValueError(f"difference must be a finite number > 0; got {difference!r}")
+    for n in range(2, max_seeds + 1):
+        if detectable_difference(sd, n, level, power) <= difference:
+            return n
+    raise ValueError(f"resolving a difference of {difference:g} with a per-seed sd of {sd:g} "
+                     f"needs more than {max_seeds} seeds")
+
+
+def difference_sd(scores: Mapping[str, Mapping[int, float]], reference: str) -> tuple[float, int] | None:
+    """The pooled sd of per-seed paired differences between each scheme and ``reference``
+    (``scores``: scheme -> seed -> run score), and its degrees of freedom; ``None`` when no
+    scheme shares two seeds with the reference."""
+    ss, dof = 0.0, 0
+    ref = scores.get(reference, {})
+    for name, by_seed in scores.items():
+        if name == reference:
+            continue
+        shared = sorted(set(by_seed) & set(ref))
+        if len(shared) >= 2:
+            d = np.array([by_seed[s] - ref[s] for s in shared])
+            ss += float(((d - d.mean()) ** 2).sum())
+            dof += len(d) - 1
+    return None if dof == 0 else (math.sqrt(ss / dof), dof)

@@ -73,7 +73,7 @@ def assert_follows_the_batch_rule(trials, template, batch):
         n = t.id
         told = [s for s in search if s.id <= n - batch]
         opt = fit_optimizer(template, told)
-        assert opt.n_observations == sum(s.status == "done" for s in told)
+        assert opt.n_observations == sum(len(s.values) for s in told if s.status == "done")
         asked = opt.ask(1, pending=[list(s.point) for s in search if n - batch < s.id < n],
                         exclude=[list(s.point) for s in told if s.status == "failed"])
         assert asked == [list(t.point)], f"BO trial {n} does not follow the batch rule"
@@ -105,7 +105,7 @@ def test_each_bo_trial_sees_exactly_the_trials_the_batch_rule_allows(tmp_path, m
     ask = CurriculumBO.ask
 
     def spy(self, n=1, pending=None, exclude=None):
-        calls.append((self.n_observations, len(pending or [])))
+        calls.append((len({tuple(p) for p in self.X.tolist()}), len(pending or [])))  # trials told
         return ask(self, n, pending=pending, exclude=exclude)
 
     monkeypatch.setattr(CurriculumBO, "ask", spy)
@@ -489,8 +489,8 @@ def test_trial_noise_measures_the_seed_noise_within_a_factor_2(tmp_path):
     pooled, per_trial = trial_noise(trials)
     assert sd / 2 <= np.sqrt(pooled) <= 2 * sd
     np.testing.assert_allclose(per_trial, pooled / 3)  # the noise of a 3-seed mean
-    # the GP of the search uses it, as fixed noise
-    template = cheap()
+    # the GP of the search's trial-mean model (the paper's) uses it, as fixed noise
+    template = cheap(seed_model=False)
     opt = fit_optimizer(template, trials)
     assert template.n_observations == 0 and opt.n_observations == 8
     assert opt.noise_source == "given"
@@ -509,7 +509,8 @@ def test_trial_noise_pools_only_replicated_trials(tmp_path):
     single = journal_trials(tmp_path / "k.sqlite", [[160, 342, 740], [180, 366, 760]],
                             [(0,), (0,)], [[1.0], [2.0]])
     assert trial_noise(single) == (None, [None, None])
-    assert fit_optimizer(cheap(), single).noise_source == "fitted"  # no replicates at all
+    assert fit_optimizer(cheap(seed_model=False), single).noise_source == "fitted"  # no replicates
+    assert fit_optimizer(cheap(), single).noise_source == "fitted"  # nor with seed labels
     assert fit_optimizer(cheap(), []).n_observations == 0
 
 

@@ -51,3 +51,33 @@ def test_the_pixels_preset_is_the_quick_study_on_the_paper_s_observation():
     env = CarRacingObstacles(**pixels.env.kwargs())
     assert env.observation_space.shape == (96, 96, 3)
     env.close()
+
+
+def test_the_power_line_plans_seeds_from_the_directory_or_the_stated_sd(tmp_path):
+    import json
+
+    from bocurriculum.config import from_dict
+    from bocurriculum.errors import ConfigError
+    from bocurriculum.stats import detectable_difference
+    from bocurriculum.study.estimate import power_line
+
+    cfg = load_config(preset="smoke")
+    n = len(cfg.seed_plan().final)
+    line = power_line(cfg, tmp_path)
+    assert f"{n} final seeds resolve a paired difference of " \
+           f"{detectable_difference(100.0, n):.3g} at 80% power" in line
+    assert "study.detect_sd" in line
+    # tested runs in the directory: their paired spread is used
+    ref = cfg.study.compared_with
+    other = next(s for s in cfg.study.schemes if s != ref)
+    summary = {ref: {str(s): {"hard": {"return_mean": 500.0}} for s in (1, 2, 3)},
+               other: {str(s): {"hard": {"return_mean": 500.0 + 10.0 * s}} for s in (1, 2, 3)}}
+    (tmp_path / "eval").mkdir()
+    (tmp_path / "eval" / "summary.json").write_text(json.dumps(summary))
+    line = power_line(cfg, tmp_path)
+    assert f"sd of a seed's difference 10, measured in {tmp_path} (2 degrees" in line
+    # study.detect chooses the number of final seeds
+    planned = from_dict({**cfg.to_dict(), "study": {**cfg.to_dict()["study"], "detect": 60.0}})
+    assert len(planned.seed_plan().final) == 24
+    with pytest.raises(ConfigError, match="study.detect must be a finite number >= 0"):
+        from_dict({**cfg.to_dict(), "study": {**cfg.to_dict()["study"], "detect": -5}})

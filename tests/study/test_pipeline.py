@@ -222,6 +222,20 @@ def test_report_compares_the_schemes_over_the_final_seeds(study_dir):
         assert needle in md
 
 
+def test_report_says_whether_the_search_found_a_signal(study_dir):
+    out, _ = study_dir
+    best = json.loads((out / "search" / "best.json").read_text())
+    diag = best["diagnostics"]
+    assert {"signal_sd", "seed_sd", "noise_sd", "p_value", "flat", "at_bound"} <= set(diag)
+    md = (out / "report.md").read_text()
+    section = md[md.index("## Did the search find a signal?"):
+                 md.index("## Search and confirmation trials")]
+    verdict = ("No curriculum effect detected in this space at this budget" if diag["flat"]
+               else "The search found a signal")
+    assert verdict in section and f"{diag['p_value']:.3g}" in section
+    assert "| GP diagnostic | value |" in section
+
+
 # ---------------------------------------------------------------- test seeds stay out
 def test_check_validation_only_refuses_test_episodes():
     hard = SETTING_SETS[CFG.setting].hard

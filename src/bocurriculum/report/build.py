@@ -20,7 +20,7 @@ import numpy as np
 
 from bocurriculum.errors import BocurriculumError
 from bocurriculum.evaluation.sets import EVAL_SETS
-from bocurriculum.report import figures, runstats, stats, tables
+from bocurriculum.report import figures, runstats, signal, stats, tables
 from bocurriculum.report.labels import SCHEME_LABELS, SCHEME_ORDER, set_roles
 from bocurriculum.report.study import Study, load_run, load_study, posterior_pairs
 from bocurriculum.utils import write_text_atomic
@@ -442,6 +442,16 @@ def build_report(study_dir: str | Path, *, n_boot: int = 10_000, seed: int = 0,
         blocks.append(_Para("No paired per-episode results yet (eval/{scheme}_{set}.csv)."))
     blocks.append(_Heading(3, "Does the paper's ordering hold?"))
     blocks.append(_Para(stats.ordering_statement(diffs, hard_name)))
+
+    # ---------------------------------------------------------------- signal
+    if study.best:
+        blocks.append(_Heading(2, "Did the search find a signal?"))
+        baselines = {k: run.curriculum.changepoints for k, run in study.runs.items()
+                     if k != "bo" and run.curriculum is not None
+                     and run.curriculum.sampling == "sequence"}
+        blocks += [_Para(s) for s in signal.signal_sentences(study.best, baselines)]
+        if study.best.get("diagnostics"):
+            blocks.append(signal.diagnostics_table(study.best["diagnostics"]))
 
     # ---------------------------------------------------------------- trials
     blocks.append(_Heading(2, "Search and confirmation trials"))

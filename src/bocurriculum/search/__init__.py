@@ -6,6 +6,7 @@ Knows nothing of RL: points in, scores out.
 from bocurriculum.search.journal import Journal, JournalConfigError, RunRecord, TrialRecord
 from bocurriculum.search.loop import (
     SearchResult,
+    distinct_top,
     fit_optimizer,
     rank_trials,
     run_confirmation,
@@ -25,6 +26,7 @@ __all__ = [
     "RunRecord",
     "SearchResult",
     "TrialRecord",
+    "distinct_top",
     "fit_optimizer",
     "is_feasible",
     "posterior_grid",

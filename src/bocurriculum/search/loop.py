@@ -36,12 +36,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from tqdm.auto import tqdm
 
 from bocurriculum.executors.base import Executor, validate_parallel
 from bocurriculum.search.journal import Journal, TrialRecord
 from bocurriculum.search.optimizer import CurriculumBO, pooled_variance
-from bocurriculum.search.space import is_feasible
+from bocurriculum.search.space import is_feasible, is_integer
 from bocurriculum.utils import write_bytes_atomic
 
 logger = logging.getLogger(__name__)
@@ -59,11 +60,16 @@ class SearchResult:
             highest posterior mean (None if no trial is done).
         ranked: ``(trial, posterior mean)`` of every done warm-up and BO trial, highest first.
         trials: every trial in the journal, in id order.
+        diagnostics: :meth:`CurriculumBO.diagnostics` of the GP told every done warm-up
+            and BO trial (the one that ranks them); ``None`` if none is done.
+        length_scales: that GP's length scales.
     """
 
     best: TrialRecord | None
     ranked: tuple[tuple[TrialRecord, float], ...]
     trials: tuple[TrialRecord, ...]
+    diagnostics: Mapping[str, Any] | None = None
+    length_scales: tuple[float, ...] = ()
 
     @property
     def n_done(self) -> int:
@@ -81,6 +87,7 @@ class SearchResult:
             "best": None if self.best is None else self.best.to_dict(),
             "ranked": [[t.id, m] for t, m in self.ranked],
             "trials": [t.to_dict() for t in self.trials],
+            "diagnostics": None if self.diagnostics is None else dict(self.diagnostics),
         }
 
 
@@ -100,26 +107,79 @@ def trial_noise(trials: Sequence[TrialRecord]) -> tuple[float | None, list[float
 
 def fit_optimizer(template: CurriculumBO, trials: Sequence[TrialRecord]) -> CurriculumBO:
     """A fresh optimiser of ``template``'s configuration told the done ``trials`` (in the
-    order given) with their measured noise."""
+    order given).
+
+    With ``seed_model`` (the default) it is told every done run's value with its seed label,
+    so the GP has per-seed offsets and measures the noise net of them; without, each trial's
+    mean with its measured noise (:func:`trial_noise`)."""
     opt = CurriculumBO.from_config(template.config)
     done = [t for t in trials if t.status == "done"]
-    if done:
+    if not done:
+        return opt
+    if template.config.seed_model:
+        runs = [(t, r) for t in done for r in t.runs if r.status == "done" and r.value is not None]
+        opt.tell([list(t.point) for t, _ in runs], [float(r.value) for _, r in runs],  # type: ignore[arg-type]
+                 seed=[int(r.seed) for _, r in runs])
+    else:
         _, noise = trial_noise(done)
         opt.tell([list(t.point) for t in done], [float(t.objective) for t in done],  # type: ignore[arg-type]
                  noise_var=noise)
     return opt
 
 
+def distinct_top(ranked: Sequence[tuple[TrialRecord, float]], k: int, spacing: float,
+                 length_scales: Sequence[float]) -> list[tuple[TrialRecord, float]]:
+    """The first ``k`` of ``ranked`` (highest posterior mean first) that are distinct: a
+    point is skipped when it lies within ``spacing`` length scales of an already chosen one
+    in every coordinate (so two picks differ by at least that much in some coordinate);
+    ``spacing = 0`` keeps every distinct point. Fewer than ``k`` when the space holds fewer
+    such points."""
+    if not is_integer(k) or k < 0:
+        raise ValueError(f"k must be an integer >= 0; got {k!r}")
+    if not (isinstance(spacing, (int, float)) and math.isfinite(spacing) and spacing >= 0):
+        raise ValueError(f"spacing must be a finite number >= 0 (in length scales); got "
+                         f"{spacing!r}")
+    ls = np.asarray(length_scales, dtype=float)
+    chosen: list[tuple[TrialRecord, float]] = []
+    for trial, mean in ranked:
+        if len(chosen) == k:
+            break
+        p = np.asarray(trial.point, dtype=float)
+        if any(tuple(c.point) == tuple(trial.point) or (
+                spacing > 0 and np.all(np.abs(p - np.asarray(c.point)) < spacing * ls))
+               for c, _ in chosen):
+            continue
+        chosen.append((trial, mean))
+    return chosen
+
+
 def rank_trials(template: CurriculumBO, trials: Sequence[TrialRecord]
                 ) -> list[tuple[TrialRecord, float]]:
     """Done warm-up and BO trials by posterior mean (of a GP told all of them), highest
     first; ties keep id order."""
+    return _rank(template, trials)[0]
+
+
+def _rank(template: CurriculumBO, trials: Sequence[TrialRecord]
+          ) -> tuple[list[tuple[TrialRecord, float]], CurriculumBO | None]:
     search = [t for t in trials if t.status == "done" and t.phase in ("warmup", "bo")]
     if not search:
-        return []
+        return [], None
     opt = fit_optimizer(template, search)
     by_point = {tuple(t.point): t for t in search}
-    return [(by_point[tuple(p)], m) for p, m in opt.ranked()]
+    return [(by_point[tuple(p)], m) for p, m in opt.ranked()], opt
+
+
+def log_diagnostics(journal: Journal, key: str, opt: CurriculumBO) -> dict[str, Any]:
+    """Writes a fit's diagnostics to the journal (meta ``diagnostics:<key>``) and the log."""
+    diag = opt.diagnostics()
+    journal.set_meta(f"diagnostics:{key}", diag)
+    logger.info(
+        "GP fit %s: signal sd %.4g, seed sd %.4g, noise sd %.4g, p(no curriculum effect) %.3g"
+        "%s%s", key, diag["signal_sd"], diag["seed_sd"], diag["noise_sd"], diag["p_value"],
+        " (flat)" if diag["flat"] else "",
+        f", at a bound: {', '.join(diag['at_bound'])}" if diag["at_bound"] else "")
+    return diag
 
 
 def _is_finite_number(value: Any) -> bool:
@@ -379,6 +439,8 @@ def run_search(
                 return  # the GP of trial n is not complete yet
             window = [t for t in trials if t.id > n - batch]
             opt = fit_optimizer(optimizer, earlier)
+            if opt.n_observations:
+                log_diagnostics(journal, str(n), opt)
             try:
                 point = opt.ask(1, pending=[list(t.point) for t in window],
                                 exclude=[list(t.point) for t in trials
@@ -407,9 +469,12 @@ def run_search(
 
     _drive(driver, plan, bar, poll_s, show)
     trials = journal.trials()
-    ranked = rank_trials(optimizer, trials)
+    ranked, final = _rank(optimizer, trials)
+    diag = None if final is None else log_diagnostics(journal, "final", final)
     return SearchResult(best=ranked[0][0] if ranked else None, ranked=tuple(ranked),
-                        trials=tuple(trials))
+                        trials=tuple(trials), diagnostics=diag,
+                        length_scales=() if final is None else
+                        tuple(float(v) for v in final.length_scales))
 
 
 def run_confirmation(

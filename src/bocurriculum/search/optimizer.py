@@ -53,11 +53,13 @@ from typing import Any
 
 import numpy as np
 from scipy.optimize import minimize
+from scipy.stats import chi2
 from sklearn.exceptions import ConvergenceWarning
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import ConstantKernel, Matern, WhiteKernel
 from threadpoolctl import threadpool_limits
 
+from bocurriculum.search.kernels import NO_SEED, OnColumns, SeedOffset, find
 from bocurriculum.search.space import (
     Point,
     is_integer,
@@ -71,6 +73,9 @@ _LENGTH_SCALE_RANGE = 100.0  # fitted length scales may move this factor either 
 _JITTER = 1e-10  # added to the kernel diagonal for a stable Cholesky factor
 _FD_STEP = 1e-4  # central-difference step for the UCB gradient, in unit-box coordinates
 _NEIGHBOURHOOD_MAX = 20_000  # integer points scored around the continuous optimum at once
+_SEED_VARIANCE_BOUNDS = (1e-6, 1e4)  # for a seed offset's variance, units of y_scale**2
+_AT_BOUND = 0.01  # a fitted log-hyperparameter this close to a bound counts as at it
+FLAT_LEVEL = 0.05  # significance level of the test for a curriculum effect
 PRIOR_MEANS = ("mean", "zero")
 NOISE_SOURCES = ("given", "replicates", "fitted")
 
@@ -97,6 +102,11 @@ class BOConfig:
         gp_restarts: extra random restarts of the GP hyperparameter fit (>= 0).
         prior_mean: ``"mean"`` (constant = mean of the told values) or ``"zero"`` (the
             paper's).
+        seed_model: how a search tells this optimiser its trials
+            (:func:`bocurriculum.search.fit_optimizer`): one value per training seed with
+            its seed label, so the model has per-seed offsets (``True``), or each trial's
+            mean with its noise (``False``, the paper's model). The optimiser itself takes
+            whatever it is told.
     """
 
     bounds: tuple[tuple[int, int], ...]
@@ -111,6 +121,7 @@ class BOConfig:
     y_scale: float | None = None
     gp_restarts: int = 2
     prior_mean: str = "mean"
+    seed_model: bool = True
 
     def __post_init__(self) -> None:
         if self.prior_mean not in PRIOR_MEANS:
@@ -142,6 +153,9 @@ class BOConfig:
                 f"fit_length_scales must be True or False; got {self.fit_length_scales!r}"
             )
         object.__setattr__(self, "fit_length_scales", bool(self.fit_length_scales))
+        if self.seed_model not in (True, False):
+            raise ValueError(f"seed_model must be True or False; got {self.seed_model!r}")
+        object.__setattr__(self, "seed_model", bool(self.seed_model))
         for name, minimum in (("seed", 0), ("n_restarts", 1), ("n_candidates", 1),
                               ("gp_restarts", 0)):
             value = getattr(self, name)
@@ -191,15 +205,21 @@ class _Model:
     scale: float
     offset: float
     alpha: np.ndarray
+    seeded: bool = False
     noise: float = field(init=False)
 
     def __post_init__(self) -> None:
-        k = self.gp.kernel_
-        self.noise = float(k.k2.noise_level) if isinstance(k.k2, WhiteKernel) else 0.0
+        white = find(self.gp.kernel_, WhiteKernel)
+        self.noise = 0.0 if white is None else float(white.noise_level)  # type: ignore[attr-defined]
+
+    def inputs(self, X: np.ndarray) -> np.ndarray:
+        """``X`` as the GP's inputs: with the "no seed" label column when seeded."""
+        return np.column_stack([X, np.full(len(X), NO_SEED)]) if self.seeded else X
 
     def predict(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Latent posterior mean and std, in units of ``(y - offset) / scale``."""
-        mean, std = self.gp.predict(X, return_std=True)
+        """Latent posterior mean and std (no seed offset, no observation noise), in units of
+        ``(y - offset) / scale``."""
+        mean, std = self.gp.predict(self.inputs(X), return_std=True)
         # sklearn's std includes a White kernel's observation noise (not the per-sample
         # alpha); UCB wants the latent f.
         return mean, np.sqrt(np.maximum(std**2 - self.noise, 0.0))
@@ -237,6 +257,8 @@ class CurriculumBO:
         y_scale: positive divisor of the targets, or ``None`` for the largest ``|y|``.
         gp_restarts: extra random restarts of the GP hyperparameter fit.
         prior_mean: ``"mean"`` or ``"zero"`` (see the module docstring).
+        seed_model: a search tells it per-seed values with seed labels (see
+            :class:`BOConfig`).
 
     Raises:
         ValueError: on invalid settings (see :class:`BOConfig`).
@@ -256,6 +278,7 @@ class CurriculumBO:
         y_scale: float | None = None,
         gp_restarts: int = 2,
         prior_mean: str = "mean",
+        seed_model: bool = True,
     ) -> None:
         self.config = BOConfig(
             bounds=bounds,  # type: ignore[arg-type]  # normalised by BOConfig
@@ -270,12 +293,15 @@ class CurriculumBO:
             y_scale=y_scale,
             gp_restarts=gp_restarts,
             prior_mean=prior_mean,
+            seed_model=seed_model,
         )
         self._box = np.asarray(self.config.bounds, dtype=np.int64)
         self._X: list[np.ndarray] = []
         self._y: list[float] = []
         self._noise: list[float | None] = []
+        self._seeds: list[int | None] = []
         self._model: _Model | None = None
+        self._fit_warnings: list[str] = []
 
     @classmethod
     def from_config(cls, config: BOConfig) -> CurriculumBO:
@@ -305,13 +331,17 @@ class CurriculumBO:
         return np.array(self._y, dtype=float)
 
     @property
+    def seeds(self) -> list[int | None]:
+        """The seed label of each observation (``None``: told without one)."""
+        return list(self._seeds)
+
+    @property
     def length_scales(self) -> np.ndarray:
         """Length scales in use: the fitted ones after a fit, else the configured ones."""
         if self._model is None:
             return np.array(self.config.length_scales)
-        k = self._model.gp.kernel_
-        matern = k.k1.k2 if isinstance(k.k2, WhiteKernel) else k.k2
-        return np.atleast_1d(matern.length_scale).astype(float)
+        matern = find(self._model.gp.kernel_, Matern)
+        return np.atleast_1d(matern.length_scale).astype(float)  # type: ignore[union-attr]
 
     @property
     def kernel(self) -> Any:
@@ -338,11 +368,21 @@ class CurriculumBO:
         x: Sequence[float] | Sequence[Sequence[float]],
         y: float | Sequence[float],
         noise_var: float | Sequence[float | None] | None = None,
+        seed: int | Sequence[int | None] | None = None,
     ) -> None:
         """Adds observations and refits the GP hyperparameters (once per call).
 
         A point may be told more than once (replicates, e.g. one curriculum trained with
         several seeds); replicates measure the noise when ``noise_var`` is not given.
+
+        Seed labels. Told with ``seed``, each value is one training seed's, and the model
+        gains a per-seed offset shared by every point (see :mod:`bocurriculum.search.kernels`):
+        a seed that helps one curriculum helps them all, so that offset is not noise and
+        cancels between curricula. The noise is then measured net of the offsets (the
+        residual variance of an additive point + seed model of the replicates), and the
+        offsets' variance is fitted by marginal likelihood. Any mix of seeds works
+        (unbalanced designs, seeds told once); observations told without a seed have no
+        offset.
 
         Args:
             x: one point (``d`` numbers) or a batch (``m`` points; an empty batch is a no-op).
@@ -350,10 +390,13 @@ class CurriculumBO:
             noise_var: the observation noise variance of the value(s), in units of ``y**2``
                 (>= 0): one number for one point, a number or ``m`` numbers for a batch, or
                 ``None`` to estimate it from replicates.
+            seed: the training seed of the value(s) (an integer >= 0): one for one point,
+                one or ``m`` for a batch (``None`` entries: no seed), or ``None``.
 
         Raises:
             ValueError: if a point has the wrong length, lies outside the bounds, or a value
-                or noise variance is not finite (or negative), or the batch sizes differ.
+                or noise variance is not finite (or negative), a seed is not an integer
+                >= 0, or the batch sizes differ.
         """
         d = self.config.dim
         try:
@@ -366,6 +409,7 @@ class CurriculumBO:
             points = [validate_point(xs, self._box)]
             values: list[Any] = [y]
             noises: list[Any] = [noise_var]
+            seeds: list[Any] = [seed]
         elif xs.ndim == 2:
             points = [validate_point(p, self._box, f"x[{i}]") for i, p in enumerate(xs)]
             values = list(y) if isinstance(y, (Sequence, np.ndarray)) else [y]
@@ -381,6 +425,13 @@ class CurriculumBO:
                     f"noise_var must have one value per point of x; got {len(noises)} for "
                     f"{len(points)} points"
                 )
+            seeds = (list(seed) if isinstance(seed, (Sequence, np.ndarray))
+                     else [seed] * len(points))
+            if len(seeds) != len(points):
+                raise ValueError(
+                    f"seed must have one label per point of x; got {len(seeds)} for "
+                    f"{len(points)} points"
+                )
         else:
             raise ValueError(
                 f"x must be one point of {d} numbers or a list of such points; got {x!r}"
@@ -393,17 +444,31 @@ class CurriculumBO:
             if v is not None and (not _is_finite(v) or float(v) < 0):
                 name = "noise_var" if xs.ndim == 1 else f"noise_var[{i}]"
                 raise ValueError(f"{name} must be None or a finite number >= 0; got {v!r}")
+        for i, v in enumerate(seeds):
+            if v is not None and (not is_integer(v) or v < 0):
+                name = "seed" if xs.ndim == 1 else f"seed[{i}]"
+                raise ValueError(f"{name} must be None or an integer >= 0; got {v!r}")
         self._X.extend(points)
         self._y.extend(float(v) for v in values)
         self._noise.extend(None if v is None else float(v) for v in noises)
+        self._seeds.extend(None if v is None else int(v) for v in seeds)
         with threadpool_limits(1):  # GP matrices are tiny: BLAS threads only add contention
             self._model = self._fit()
 
+    @property
+    def _seeded(self) -> bool:
+        return any(s is not None for s in self._seeds)
+
     def _replicate_variance(self) -> float | None:
-        """Pooled within-point variance of the told values (``None`` without replicates)."""
+        """The noise variance measured from replicates (``None`` without enough of them):
+        the pooled within-point variance, or with seed labels the residual variance of the
+        additive point + seed model."""
+        keys = [tuple(np.rint(p).astype(int).tolist()) for p in self._X]
+        if self._seeded:
+            return additive_residual_variance(keys, self._seeds, self._y)
         groups: dict[tuple[int, ...], list[float]] = {}
-        for p, v in zip(self._X, self._y):
-            groups.setdefault(tuple(np.rint(p).astype(int).tolist()), []).append(v)
+        for k, v in zip(keys, self._y):
+            groups.setdefault(k, []).append(v)
         return pooled_variance(groups.values())
 
     def _fit(self) -> _Model:
@@ -430,9 +495,12 @@ class CurriculumBO:
             else:
                 self._source = "fitted"
         alpha = np.where(missing, 0.0, given) / scale**2 + _JITTER
-        kernel = ConstantKernel(1.0, _OUTPUT_SCALE_BOUNDS) * Matern(
-            length_scale=ls, length_scale_bounds=ls_bounds, nu=2.5
-        )
+        seeded = self._seeded
+        matern = Matern(length_scale=ls, length_scale_bounds=ls_bounds, nu=2.5)
+        kernel: Any = ConstantKernel(1.0, _OUTPUT_SCALE_BOUNDS) * (
+            OnColumns(matern, cfg.dim) if seeded else matern)
+        if seeded:
+            kernel = kernel + SeedOffset(0.1, _SEED_VARIANCE_BOUNDS)
         if self._source == "fitted":
             kernel = kernel + WhiteKernel(cfg.noise, cfg.noise_bounds)
         gp = GaussianProcessRegressor(
@@ -442,11 +510,108 @@ class CurriculumBO:
             n_restarts_optimizer=cfg.gp_restarts,
             random_state=cfg.seed,
         )
+        with warnings.catch_warnings(record=True) as caught:
+            # Hitting a bound (e.g. the noise floor on a noise-free objective, or the output
+            # scale's floor on a flat one) is expected; it is not hidden but reported, by
+            # diagnostics() (its "at_bound" and "warnings").
+            warnings.simplefilter("always", ConvergenceWarning)
+            gp.fit(self._design(), yc / scale)
+        self._fit_warnings = sorted({str(w.message) for w in caught
+                                     if issubclass(w.category, ConvergenceWarning)})
+        return _Model(gp, scale, offset, alpha, seeded)
+
+    def _design(self) -> np.ndarray:
+        """The GP's inputs: the points, and with seed labels a label column (-1: none)."""
+        if not self._seeded:
+            return self.X
+        labels = [NO_SEED if s is None else float(s) for s in self._seeds]
+        return np.column_stack([self.X, labels])
+
+    # ------------------------------------------------------------- diagnostics
+
+    def diagnostics(self) -> dict[str, Any]:
+        """What the fitted model says about the data, in the objective's units.
+
+        Keys: ``signal_sd`` (the curriculum function's prior sd, ``sqrt(C)``), ``noise_sd``
+        (one observation's noise sd; the root mean noise variance when they differ),
+        ``seed_sd`` (the sd of a seed's offset; 0 without seed labels), ``noise_source``,
+        ``n_observations``, ``posterior_range`` (max - min of the posterior mean over the
+        told points), ``at_bound`` (fitted hyperparameters within 1% in log of a bound, as
+        ``"name=lower"``/``"name=upper"``), ``warnings`` (scikit-learn's convergence
+        warnings of the fit, kept and reported rather than silenced), ``log_likelihood`` and
+        ``null_log_likelihood`` (log marginal likelihood of this model and of the same model
+        without the curriculum function), ``lr_statistic``, ``p_value`` and ``flat``.
+
+        The test for signal: a likelihood-ratio test of ``C = 0`` (no curriculum effect:
+        the prior mean plus seed offsets and noise explain the data). ``C`` lies on the
+        boundary under that null, so the statistic's reference distribution is the 50:50
+        mixture of chi-square with 0 and 1 degree of freedom (Self & Liang 1987): ``p =
+        0.5 * P(chi2_1 > LR)``. ``flat`` is ``p >= 0.05``: the data support no curriculum
+        effect in the space, and the recommended point is no better than any other.
+        With fitted length scales the test is approximate (they are undefined under the
+        null).
+
+        Raises:
+            RuntimeError: before any observation.
+        """
+        model = self._model
+        if model is None:
+            raise RuntimeError("no diagnostics before a fit: tell at least one observation")
+        gp, scale = model.gp, model.scale
+        kernel = gp.kernel_
+        signal = find(kernel, ConstantKernel)
+        offsets = find(kernel, SeedOffset)
+        signal_var = float(signal.constant_value) if signal is not None else 0.0  # type: ignore[attr-defined]
+        seed_var = float(offsets.variance) if offsets is not None else 0.0  # type: ignore[attr-defined]
+        at_bound = []
+        for h, value in zip((h for h in kernel.hyperparameters if not h.fixed), kernel.theta):
+            lo, hi = np.log(np.asarray(h.bounds, dtype=float)).reshape(-1, 2)[0]
+            name = h.name.replace("kernel__", "").replace("k1__", "").replace("k2__", "")
+            if value - lo < _AT_BOUND:
+                at_bound.append(f"{name}=lower")
+            elif hi - value < _AT_BOUND:
+                at_bound.append(f"{name}=upper")
+        null = self._null_log_likelihood(model)
+        full = float(gp.log_marginal_likelihood_value_)
+        lr = max(2.0 * (full - null), 0.0)
+        p = 1.0 if lr <= 0 else 0.5 * float(chi2.sf(lr, 1))
+        told = self.X
+        mean = self.posterior(told)[0] if len(told) else np.zeros(1)
+        return {
+            "signal_sd": math.sqrt(signal_var) * scale,
+            "noise_sd": math.sqrt(float(np.mean(self.noise_var))),
+            "seed_sd": math.sqrt(seed_var) * scale,
+            "noise_source": self._source,
+            "n_observations": self.n_observations,
+            "posterior_range": float(np.max(mean) - np.min(mean)),
+            "at_bound": at_bound,
+            "warnings": list(self._fit_warnings),
+            "log_likelihood": full,
+            "null_log_likelihood": null,
+            "lr_statistic": lr,
+            "p_value": p,
+            "flat": bool(p >= FLAT_LEVEL),
+        }
+
+    def _null_log_likelihood(self, model: _Model) -> float:
+        """Log marginal likelihood, maximised, of the model without the curriculum function
+        (seed offsets and noise only), on the same targets."""
+        cfg = self.config
+        parts: list[Any] = []
+        if model.seeded:
+            parts.append(SeedOffset(0.1, _SEED_VARIANCE_BOUNDS))
+        if self._source == "fitted":
+            parts.append(WhiteKernel(cfg.noise, cfg.noise_bounds))
+        kernel: Any = ConstantKernel(0.0, "fixed")
+        for part in parts:
+            kernel = kernel + part
+        gp = GaussianProcessRegressor(kernel=kernel, alpha=model.alpha, normalize_y=False,
+                                      n_restarts_optimizer=cfg.gp_restarts,
+                                      random_state=cfg.seed)
         with warnings.catch_warnings():
-            # Hitting a bound (e.g. the noise floor on a noise-free objective) is expected.
-            warnings.simplefilter("ignore", ConvergenceWarning)
-            gp.fit(self.X, yc / scale)
-        return _Model(gp, scale, offset, alpha)
+            warnings.simplefilter("ignore", ConvergenceWarning)  # its bounds are not reported
+            gp.fit(self._design(), model.gp.y_train_)
+        return float(gp.log_marginal_likelihood_value_)
 
     # --------------------------------------------------------------- recommend
 
@@ -589,8 +754,9 @@ class CurriculumBO:
         gp = GaussianProcessRegressor(
             kernel=base.gp.kernel_, alpha=alpha, normalize_y=False, optimizer=None
         )
-        gp.fit(np.vstack([self.X, F]), np.concatenate([base.gp.y_train_, base.gp.predict(F)]))
-        return _Model(gp, base.scale, base.offset, alpha)
+        gp.fit(np.vstack([self._design(), base.inputs(F)]),
+               np.concatenate([base.gp.y_train_, base.gp.predict(base.inputs(F))]))
+        return _Model(gp, base.scale, base.offset, alpha, base.seeded)
 
     def _maximise(self, model: _Model, used: set[tuple[int, ...]], rng: np.random.Generator
                   ) -> Point:
@@ -658,6 +824,31 @@ def pooled_variance(groups: Iterable[Sequence[float]]) -> float | None:
             ss += math.fsum((v - m) ** 2 for v in g)
             dof += len(g) - 1
     return ss / dof if dof else None
+
+
+def additive_residual_variance(groups: Sequence[Any], seeds: Sequence[int | None],
+                               values: Sequence[float]) -> float | None:
+    """The noise variance net of seed offsets: the residual mean square of the least-squares
+    fit ``value = a_group + b_seed`` (observations without a seed get no ``b``), over
+    ``n - rank`` degrees of freedom; ``None`` when no degree of freedom is left (e.g. every
+    group told once). Works for any unbalanced design."""
+    n = len(values)
+    if n == 0:
+        return None
+    gids = {g: i for i, g in enumerate(dict.fromkeys(groups))}
+    sids = {s: i for i, s in enumerate(dict.fromkeys(s for s in seeds if s is not None))}
+    A = np.zeros((n, len(gids) + len(sids)))
+    for row, (g, s) in enumerate(zip(groups, seeds)):
+        A[row, gids[g]] = 1.0
+        if s is not None:
+            A[row, len(gids) + sids[s]] = 1.0
+    y = np.asarray(values, dtype=float)
+    coef, _, rank, _ = np.linalg.lstsq(A, y, rcond=None)
+    dof = n - int(rank)
+    if dof <= 0:
+        return None
+    resid = y - A @ coef
+    return float(resid @ resid) / dof
 
 
 def _is_finite(value: Any) -> bool:

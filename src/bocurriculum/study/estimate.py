@@ -174,6 +174,51 @@ def _fmt(seconds: float) -> str:
     return f"{seconds / 60:.0f} min" if seconds >= 90 else f"{seconds:.0f} s"
 
 
+def measured_difference_sd(cfg: StudyConfig, out: Path) -> tuple[float, int] | None:
+    """The sd of a seed's paired difference (each scheme against the study's reference, on
+    the hard test set) measured from the tested runs already in ``out``, with its degrees
+    of freedom; ``None`` when ``out`` has none."""
+    import json
+
+    from bocurriculum.evaluation import SETTING_SETS
+    from bocurriculum.stats import difference_sd
+
+    path = Path(out) / "eval" / "summary.json"
+    try:
+        summary = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    hard = SETTING_SETS[cfg.setting].hard
+    scores: dict[str, dict[int, float]] = {}
+    for scheme, by_seed in summary.items() if isinstance(summary, dict) else ():
+        if not isinstance(by_seed, dict):
+            continue
+        for seed, sets in by_seed.items():
+            value = sets.get(hard, {}).get("return_mean") if isinstance(sets, dict) else None
+            if isinstance(value, (int, float)) and seed.isdigit():
+                scores.setdefault(scheme, {})[int(seed)] = float(value)
+    return difference_sd(scores, cfg.study.compared_with)
+
+
+def power_line(cfg: StudyConfig, out: Path) -> str:
+    """What the final seeds can resolve: the smallest paired difference at 80% power."""
+    from bocurriculum.stats import POWER, detectable_difference
+
+    n = len(cfg.seed_plan().final)
+    measured = measured_difference_sd(cfg, out)
+    if measured is not None:
+        sd, dof = measured
+        source = f"measured in {out} ({dof} degrees of freedom)"
+    else:
+        sd = cfg.study.detect_sd
+        source = "study.detect_sd, no tested runs in the output directory to measure it"
+    chosen = (f" (chosen by study.detect = {cfg.study.detect:g})" if cfg.study.detect > 0
+              else "; set study.detect to plan the seeds for a difference")
+    return (f"  power: {n} final seeds resolve a paired difference of "
+            f"{detectable_difference(sd, n, power=POWER):.3g} at {POWER:.0%} power{chosen}; "
+            f"sd of a seed's difference {sd:.3g}, {source}")
+
+
 def describe_plan(cfg: StudyConfig, out: Path, measure: bool = True) -> str:
     """A few lines saying what will run, and how long it should take on this machine."""
     setting = get_setting(cfg.setting)
@@ -223,6 +268,8 @@ def describe_plan(cfg: StudyConfig, out: Path, measure: bool = True) -> str:
         (f"  6. report: run-level statistics (rliable) over the {len(p.final)} seeds; "
          f"{total_runs} training runs in all, {s.parallel} at once ({s.executor})"),
     ]
+    if len(cfg.study.schemes) > 1:
+        lines.append(power_line(cfg, out))
     k = 0
     for i, line in enumerate(lines):  # number the steps this study has
         if line[:2] == "  " and line[2:3].isdigit() and line[3:5] == ". ":

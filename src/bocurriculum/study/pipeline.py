@@ -525,7 +525,12 @@ class Study:
         """The BO curriculum search and the confirmation of its pick; writes
         ``search/best.json`` and ``posterior.npz``."""
         from bocurriculum.search.journal import Journal
-        from bocurriculum.search.loop import run_confirmation, run_search, select_confirmed
+        from bocurriculum.search.loop import (
+            distinct_top,
+            run_confirmation,
+            run_search,
+            select_confirmed,
+        )
 
         cfg, s = self.cfg, self.cfg.search
         setting = get_setting(cfg.setting)
@@ -564,7 +569,8 @@ class Study:
             chosen = result.best
             confirmed: list[dict] = []
             if s.confirm_top:
-                top = [list(t.point) for t, _ in result.ranked[: s.confirm_top]]
+                top = [list(t.point) for t, _ in distinct_top(
+                    result.ranked, s.confirm_top, s.confirm_spacing, result.length_scales)]
                 trials = run_confirmation(
                     objective, journal, ex, top, plan.confirm, parallel=self.width,
                     max_retries=s.max_retries, progress=self.progress,
@@ -584,8 +590,11 @@ class Study:
         best = {"trial": chosen.id, "point": list(chosen.point), "objective": chosen.objective,
                 "stderr": chosen.stderr, "phase": chosen.phase,
                 "recommended": ranked[0], "ranked": ranked, "confirmed": confirmed,
+                "diagnostics": result.diagnostics,
+                "warmup": [list(p) for p in warm],
                 "rule": ("best confirmed mean among the top "
-                         f"{s.confirm_top} by GP posterior mean" if s.confirm_top else
+                         f"{s.confirm_top} distinct (spacing {s.confirm_spacing:g} length "
+                         "scales) by GP posterior mean" if s.confirm_top else
                          "highest GP posterior mean among the told points")}
         write_json_atomic(best_path, best)
         return best
@@ -611,6 +620,7 @@ class Study:
             bounds, setting.scaled_length_scales(self.cfg.train.episodes),
             ucb_lambda=lam, seed=self.cfg.train.seed,
             fit_length_scales=s.fit_length_scales, prior_mean=s.prior_mean,
+            seed_model=s.seed_model,
         )
 
     def _save_posterior(self, bounds, setting, done, sdir: Path, n: int = 40) -> None:

@@ -178,7 +178,8 @@ def strip_not_results(data: dict) -> dict:
 
 NOT_RESULTS = (("search", "parallel"), ("search", "executor"), ("search", "ray_address"),
                ("eval", "workers"), ("eval", "batch_size"), ("train", "device"),
-               ("train", "torch_threads"), ("study", "schemes"), ("study", "reference"))
+               ("train", "torch_threads"), ("study", "schemes"), ("study", "reference"),
+               ("study", "detect"), ("study", "detect_sd"))
 
 
 def track_seed_base(seed: int, resumed: int, n_envs: int) -> int:

@@ -1,0 +1,44 @@
+"""The search spaces of a setting: the paper's changepoint box and the fractions space."""
+
+import pytest
+
+from bocurriculum.curriculum import Curriculum, get_setting
+from bocurriculum.errors import ConfigError
+from bocurriculum.search import is_feasible, validate_bounds
+
+BOTH = get_setting("both")
+B = 400
+
+
+def test_fractions_points_round_trip_curricula_through_the_optimiser_s_box():
+    box = validate_bounds(BOTH.space_bounds("fractions", B))
+    manual = BOTH.manual_curriculum(B)
+    for ends, expected in (
+            (manual.changepoints, manual),
+            ([B, B, B], Curriculum.constant(BOTH.stages[0], B)),  # PPO-Default
+            ([0, 0, 0], Curriculum.constant(BOTH.stages[-1], B)),  # hard-only
+            ([0, 100, 100], Curriculum.from_changepoints(
+                [100], [BOTH.stages[1], BOTH.stages[3]], B))):  # empty stages dropped
+        u = BOTH.to_fractions(ends)
+        assert is_feasible(u, box), (ends, u)
+        got = BOTH.space_curriculum("fractions", u, B)
+        assert got == expected, ends
+        assert sum(BOTH.shares("fractions", u, B)) == pytest.approx(1.0)
+    # the paper's whole box lies inside the fractions space
+    corners = [[lo for lo, _ in BOTH.scaled_bounds(B)], [hi for _, hi in BOTH.scaled_bounds(B)]]
+    for c in corners:
+        assert is_feasible(BOTH.to_fractions(c), box)
+        assert (BOTH.space_curriculum("fractions", BOTH.to_fractions(c), B)
+                == BOTH.space_curriculum("changepoints", c, B))
+
+
+def test_the_changepoints_space_is_the_paper_s_box_and_bad_points_are_refused():
+    assert BOTH.space_bounds("changepoints", B) == BOTH.scaled_bounds(B)
+    assert BOTH.space_length_scales("changepoints", B) == BOTH.scaled_length_scales(B)
+    assert BOTH.space_length_scales("fractions", B) == [80.0] * 3
+    with pytest.raises(ConfigError, match="search.space must be one of"):
+        BOTH.space_bounds("simplex", B)
+    with pytest.raises(ConfigError, match="a fractions point of setting 'both'"):
+        BOTH.space_curriculum("fractions", [10, 5, 20], B)  # c decreases
+    with pytest.raises(ConfigError, match="a fractions point"):
+        BOTH.space_curriculum("fractions", [0, 1, B + 5], B)  # past the budget
