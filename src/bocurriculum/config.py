@@ -187,6 +187,11 @@ class SearchConfig:
     prior_mean: str = "mean"
     """GP prior mean: ``mean`` (of the observations) or ``zero`` (the paper's)."""
     fit_length_scales: bool = False
+    space: str = "changepoints"
+    """What the search searches: ``changepoints`` (the paper's box of changepoints around the
+    manual curriculum) or ``fractions`` (every schedule of the setting's stages: each stage's
+    share of the budget, any share 0; it contains PPO-Default, hard-only, the manual
+    curriculum and the paper's box)."""
     seed_model: bool = True
     """The GP is told each seed's value with its seed label and models a per-seed offset
     shared by all curricula (the common random numbers of the design), measuring the noise
@@ -232,6 +237,7 @@ class SearchConfig:
                 f"{self.ucb_lambda!r}"
             )
         _choice("search.prior_mean", self.prior_mean, ("mean", "zero"))
+        _choice("search.space", self.space, ("changepoints", "fractions"))
         _positive("search.confirm_top", self.confirm_top, 0)
         if isinstance(self.confirm_spacing, bool) or not isinstance(
                 self.confirm_spacing, (int, float)) or not 0 <= self.confirm_spacing < 1e6:

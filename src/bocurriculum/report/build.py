@@ -462,7 +462,10 @@ def build_report(study_dir: str | Path, *, n_boot: int = 10_000, seed: int = 0,
             for c in study.best["confirmed"])
         blocks.append(_Para(
             f"Selection: {study.best.get('rule', '')}. Confirmed (mean ± s.e. over fresh "
-            f"seeds, validation episodes): {conf}. Chosen: {list(study.best['point'])}."))
+            f"seeds, validation episodes): {conf}. Chosen: {list(study.best['point'])}"
+            + (f" in the {study.best['space']} space" if study.best.get("space") else "")
+            + (", schedule " + ", ".join(f"{r} {p}" for r, p in study.best["schedule"])
+               if study.best.get("schedule") else "") + "."))
     best_id = study.best.get("trial") if study.best else None
     if study.trials:
         blocks.append(tables.trials_table(study.trials, best_id))

@@ -58,14 +58,15 @@ PRELOAD = (
 _local_executor.preload(*PRELOAD)
 
 
-def warmup_design(setting, budget: int, n: int) -> list[list[int]]:
-    """The warm-up points: the authors' five (scaled to the budget) where the setting has them
-    and ``n == 5`` (they include the manual curriculum), else ``n`` points evenly spaced along
-    the diagonal of the bounds."""
+def warmup_design(setting, budget: int, n: int, space: str = "changepoints"
+                  ) -> list[list[int]]:
+    """The warm-up points: in the changepoints space the authors' five (scaled to the budget)
+    where the setting has them and ``n == 5`` (they include the manual curriculum), else
+    ``n`` points evenly spaced along the diagonal of the space's bounds."""
     from bocurriculum.search.space import is_feasible, validate_bounds, warmup_points
 
-    bounds = setting.scaled_bounds(budget)
-    if setting.warmup and n == len(setting.warmup):
+    bounds = setting.space_bounds(space, budget)
+    if space == "changepoints" and setting.warmup and n == len(setting.warmup):
         f = budget / PAPER_EPISODES
         points = [[round(v * f) for v in p] for p in setting.warmup]
         box = validate_bounds(bounds)
@@ -153,11 +154,11 @@ class Study:
             require_syllabus()  # the optional extra: fail now, with the install command
         setting = get_setting(self.cfg.setting)
         budget = self.cfg.train.episodes
-        bounds = setting.scaled_bounds(budget)
+        bounds = setting.space_bounds(self.cfg.search.space, budget)
         try:
             validate_bounds(bounds)
             setting.manual_curriculum(budget)
-            warmup_design(setting, budget, self.cfg.search.n_warmup)
+            warmup_design(setting, budget, self.cfg.search.n_warmup, self.cfg.search.space)
         except ValueError as err:
             raise ConfigError(
                 f"train.episodes = {budget} is too small for setting '{setting.name}' "
@@ -471,8 +472,8 @@ class Study:
             self.say("random search: done before, reused")
             return json.loads(path.read_text())
         setting = get_setting(cfg.setting)
-        bounds = setting.scaled_bounds(cfg.train.episodes)
-        warm = warmup_design(setting, cfg.train.episodes, s.n_warmup)
+        bounds = setting.space_bounds(s.space, cfg.train.episodes)
+        warm = warmup_design(setting, cfg.train.episodes, s.n_warmup, s.space)
         plan = cfg.seed_plan()
         objective = CurriculumTrial(cfg.to_dict(), str(sdir))
 
@@ -540,9 +541,9 @@ class Study:
         if best_path.exists():
             self.say("search: done before, reused")
             return json.loads(best_path.read_text())
-        bounds = setting.scaled_bounds(cfg.train.episodes)
+        bounds = setting.space_bounds(s.space, cfg.train.episodes)
         optimizer = self._optimizer(setting, bounds)
-        warm = warmup_design(setting, cfg.train.episodes, s.n_warmup)
+        warm = warmup_design(setting, cfg.train.episodes, s.n_warmup, s.space)
         plan = cfg.seed_plan()
         t0, since = time.perf_counter(), time.time()
         objective = CurriculumTrial(cfg.to_dict(), str(sdir))
@@ -592,6 +593,9 @@ class Study:
                 "recommended": ranked[0], "ranked": ranked, "confirmed": confirmed,
                 "diagnostics": result.diagnostics,
                 "warmup": [list(p) for p in warm],
+                "space": s.space,
+                "schedule": [list(r) for r in setting.space_curriculum(
+                    s.space, list(chosen.point), cfg.train.episodes).table()],
                 "rule": ("best confirmed mean among the top "
                          f"{s.confirm_top} distinct (spacing {s.confirm_spacing:g} length "
                          "scales) by GP posterior mean" if s.confirm_top else
@@ -617,7 +621,7 @@ class Study:
         s = self.cfg.search
         lam = setting.ucb_lambda if s.ucb_lambda is None else s.ucb_lambda
         return CurriculumBO(
-            bounds, setting.scaled_length_scales(self.cfg.train.episodes),
+            bounds, setting.space_length_scales(s.space, self.cfg.train.episodes),
             ucb_lambda=lam, seed=self.cfg.train.seed,
             fit_length_scales=s.fit_length_scales, prior_mean=s.prior_mean,
             seed_model=s.seed_model,

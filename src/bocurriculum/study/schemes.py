@@ -93,7 +93,7 @@ def scheme_curriculum(cfg: StudyConfig, scheme: str, point: list[int] | None = N
     elif scheme == "paper-bo":  # the paper's published pick, scaled like the manual one
         curriculum = setting.curriculum(setting.paper_bo).scaled(budget)
     elif scheme in ("bo", "random"):
-        curriculum = setting.curriculum(point, budget=budget)
+        curriculum = setting.space_curriculum(cfg.search.space, point, budget)
     elif scheme == "hard":
         curriculum = Curriculum.constant(stages[-1], budget)
     elif scheme == "reverse":

@@ -97,7 +97,8 @@ class CurriculumTrial:
 
     def __call__(self, point: list[int], trial_id: int, seed: int, attempt: int) -> dict:
         cfg = from_dict(self.config)
-        curriculum = get_setting(cfg.setting).curriculum(point, budget=cfg.train.episodes)
+        curriculum = get_setting(cfg.setting).space_curriculum(cfg.search.space, point,
+                                                               cfg.train.episodes)
         run_dir = self.run_dir(trial_id, seed)
         result = train(cfg, curriculum, run_dir, learning_rate=curriculum_lr(cfg),
                        scheme=f"bo-trial-{trial_id}", seed=seed, progress=False)
