@@ -32,3 +32,28 @@ def test_the_gate_presets_dry_run_prints_its_plan_and_trains_nothing(tmp_path, c
     said = capsys.readouterr().out
     assert "250,000 timesteps (~1000 episodes)" in said and "10 seeds each" in said
     assert "dry run: nothing was trained or written" in said and not out.exists()
+
+
+def test_every_test_records_its_fingerprint_and_a_mixed_one_is_refused(tmp_path):
+    import pytest
+
+    from bocurriculum.errors import ResumeError
+
+    cfg = load_config("smoke", overrides={"study": {"schemes": ["default"]}})
+    run_study(cfg, tmp_path, progress=False)
+    prints = json.loads((tmp_path / "eval" / "fingerprints.json").read_text())
+    study_fp = json.loads((tmp_path / "study.json").read_text())["fingerprint"]
+    seeds = sorted(prints["default"])
+    assert len(seeds) == len(cfg.seed_plan().final)
+    assert all(prints["default"][s]["numerics"] == study_fp["numerics"] == "portable"
+               for s in seeds)
+    # one agent's test is to be redone; another's was computed under another fingerprint
+    summary_path = tmp_path / "eval" / "summary.json"
+    summary = json.loads(summary_path.read_text())
+    del summary["default"][seeds[1]]
+    summary_path.write_text(json.dumps(summary))
+    prints["default"][seeds[0]] = {**prints["default"][seeds[0]], "torch": "0.0.0"}
+    (tmp_path / "eval" / "fingerprints.json").write_text(json.dumps(prints))
+    with pytest.raises(ResumeError, match=f"the test of default seed {seeds[1]} was computed "
+                                          "under another numerics fingerprint"):
+        run_study(cfg, tmp_path, progress=False)

@@ -97,7 +97,7 @@ def _evaluate_agent(config: dict, model_name: str, model: bytes,
     """Worker entry point: one agent's test episodes, ``jobs`` = ``(label, set name,
     episodes, policy mode)``, with ``eval.workers`` processes. The model comes as bytes
     (the worker may share no filesystem with the driver); the results go back as
-    ``{label: [EpisodeResult, ...]}``."""
+    ``{label: [EpisodeResult, ...]}``, with the worker's numerics fingerprint."""
     import tempfile
 
     from bocurriculum import numerics
@@ -115,7 +115,8 @@ def _evaluate_agent(config: dict, model_name: str, model: bytes,
             out[label] = evaluate(specs, ModelPolicy(path=str(path), mode=mode),
                                   cfg.env.kwargs(), workers=e.workers,
                                   batch_size=e.batch_size)
-    return {"results": out, "busy_seconds": time.perf_counter() - t0}
+    return {"results": out, "busy_seconds": time.perf_counter() - t0,
+            "fingerprint": numerics.fingerprint("cpu")}  # the tests run on the CPU
 
 
 def _count_rows(path: Path) -> int:
@@ -234,6 +235,20 @@ class Study:
                 write_json_atomic(self.dir / "study.json", meta)
         self._fingerprint = fp
         return fp
+
+    def _check_test_fingerprint(self, fp: dict | None, prints: dict, what: str) -> None:
+        """An agent's test must share the fingerprint of the tests before it and, when the
+        study trains on the CPU (as tests always run), the study's."""
+        from bocurriculum import numerics
+
+        if not fp:
+            return
+        if self.cfg.train.device == "cpu":
+            self._check_fingerprints([fp], what)
+        earlier = next((p for by_seed in prints.values() for p in by_seed.values() if p), None)
+        diffs = numerics.differences(earlier, fp) if earlier else []
+        if diffs and not numerics.mixing_allowed():
+            raise numerics.mixed_error(what, diffs)
 
     def _timing(self, step: str, seconds: float, busy: float | None = None,
                 beside: str | None = None, slots: float | None = None) -> None:
@@ -693,6 +708,8 @@ class Study:
         edir.mkdir(exist_ok=True)
         summary_path = edir / "summary.json"
         summary = json.loads(summary_path.read_text()) if summary_path.exists() else {}
+        prints_path = edir / "fingerprints.json"  # {scheme: {seed: the tester's fingerprint}}
+        prints = json.loads(prints_path.read_text()) if prints_path.exists() else {}
         e = self.cfg.eval
         todo: dict[tuple[str, int], list[tuple[str, str, int, str]]] = {}
         for scheme, seed, set_name, label, n in self.evaluation_jobs():
@@ -739,6 +756,8 @@ class Study:
                         continue
                     busy += float(outcome.value.get("busy_seconds") or 0.0)
                     scheme, seed = agent
+                    fp = outcome.value.get("fingerprint")
+                    self._check_test_fingerprint(fp, prints, f"the test of {scheme} seed {seed}")
                     out = edir / scheme / f"seed_{seed:02d}"
                     out.mkdir(parents=True, exist_ok=True)
                     for label, set_name, _n, mode in todo[agent]:
@@ -747,6 +766,8 @@ class Study:
                         summary.setdefault(scheme, {}).setdefault(str(seed), {})[label] = {
                             "set": set_name, "mode": mode, **summarize(results)}
                     # after each agent: a kill loses the agents in flight at most
+                    prints.setdefault(scheme, {})[str(seed)] = fp
+                    write_json_atomic(prints_path, prints)
                     write_json_atomic(summary_path, summary)
                     tested += sum(j[2] for j in todo[agent])
                 bar.n = tested + self._episodes_done(train_todo)
