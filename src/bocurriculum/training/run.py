@@ -34,8 +34,10 @@ import random
 import shutil
 import sys
 import time
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -541,6 +543,7 @@ def train(
     scheme: str = "curriculum",
     seed: int | None = None,
     progress: bool = True,
+    callbacks: Sequence[Any] | None = None,
 ) -> TrainResult:
     """Train PPO under ``curriculum`` (a single-stage one for a fixed ``psi``) into ``run_dir``.
 
@@ -553,9 +556,24 @@ def train(
         scheme: a label for logs (``default``, ``manual``, ``bo-trial-3`` ...).
         seed: defaults to ``config.train.seed``.
         progress: show a progress bar.
+        callbacks: your Stable-Baselines3 callbacks (``BaseCallback`` instances), called
+            after the package's own at every step (which switches the curriculum stages,
+            logs episodes, validates and checkpoints). They are not part of the run's
+            identity: a resumed run calls them from the resume on. One that stops training
+            early (``_on_step`` returning ``False``) ends the run short of its budget.
+
+    Raises:
+        TypeError: if a callback is not a Stable-Baselines3 ``BaseCallback``.
     """
     require_syllabus(curriculum.sampling)  # a missing extra fails before anything is written
     from stable_baselines3 import PPO
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    extra = list(callbacks or [])
+    for i, cb in enumerate(extra):
+        if not isinstance(cb, BaseCallback):
+            raise TypeError(f"callbacks[{i}] must be a stable_baselines3 BaseCallback; got "
+                            f"{type(cb).__name__}")
     from stable_baselines3.common.vec_env import VecMonitor
 
     from bocurriculum.training.vec_env import LockstepVecEnv
@@ -639,9 +657,11 @@ def train(
         venv.seed(track_seed_base(seed, run.resumed, config.train.n_envs))
     run.open_logs()
     run._t0 = time.perf_counter()
-    callback = _callback_class()(run)
+    callback: Any = _callback_class()(run)
     if syl is not None and curriculum.sampling == "plr":
         callback = [callback, plr_callback(syl)]  # PLR's scores come from PPO's rollouts
+    if extra:
+        callback = [*(callback if isinstance(callback, list) else [callback]), *extra]
     try:
         with unchecked_distributions():  # same values, less time per policy call
             model.learn(
