@@ -42,3 +42,18 @@ def test_the_changepoints_space_is_the_paper_s_box_and_bad_points_are_refused():
         BOTH.space_curriculum("fractions", [10, 5, 20], B)  # c decreases
     with pytest.raises(ConfigError, match="a fractions point"):
         BOTH.space_curriculum("fractions", [0, 1, B + 5], B)  # past the budget
+
+
+def test_the_fractions_warmup_spreads_over_the_simplex_not_along_a_diagonal():
+    box = validate_bounds(BOTH.space_bounds("fractions", B))
+    warm = BOTH.fractions_warmup(5, B)
+    assert len({tuple(p) for p in warm}) == 5 and all(is_feasible(p, box) for p in warm)
+    shares = [BOTH.shares("fractions", p, B) for p in warm]
+    assert shares[0] == [0.25] * 4  # the equal shares first
+    # each stage is the heavy one (5/8 of the budget) of one point: all four stages appear,
+    # where the box's diagonal would give only first-and-last-stage schedules
+    assert sorted(max(range(4), key=s.__getitem__) for s in shares[1:]) == [0, 1, 2, 3]
+    more = BOTH.fractions_warmup(9, B)
+    assert more[:5] == warm and len({tuple(p) for p in more}) == 9
+    assert all(is_feasible(p, box) for p in more)
+    assert BOTH.fractions_warmup(9, B) == more  # a fixed design

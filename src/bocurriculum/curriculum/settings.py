@@ -104,6 +104,38 @@ class Setting:
         manual changepoints, ``[budget] * k`` for PPO-Default, ``[0] * k`` for hard-only."""
         return [int(c) + i for i, c in enumerate(ends)]
 
+    def fractions_warmup(self, n: int, budget: int) -> list[list[int]]:
+        """``n`` warm-up points of the fractions space, spread over the simplex of shares:
+        the equal shares first, then for each stage (the last first) the schedule that gives
+        it 5/8 of the budget and the others 1/8 each, then (beyond ``1 + stages`` points)
+        scrambled Sobol points with a fixed seed, each sorted into stage ends (a uniform
+        point of the ordered region is a uniform schedule). The box's diagonal, the
+        changepoint space's design, would only give two-stage schedules here."""
+        k = len(self.stages)
+        shares = [[1.0 / k] * k]
+        for heavy in reversed(range(k)):
+            shares.append([5 / 8 if i == heavy else 3 / 8 / (k - 1) for i in range(k)])
+        points: list[list[int]] = []
+
+        def add(ends: list[float]) -> None:
+            p = self.to_fractions([min(max(round(c), 0), budget) for c in ends])
+            if p not in points and p == sorted(set(p)):
+                points.append(p)
+
+        for sh in shares:
+            if len(points) == n:
+                return points
+            cum = [sum(sh[: i + 1]) * budget for i in range(k - 1)]
+            add(cum)
+        from scipy.stats import qmc
+
+        sobol = qmc.Sobol(k - 1, scramble=True, seed=0)
+        while len(points) < n:
+            for u in sobol.random(8):
+                if len(points) < n:
+                    add(sorted(float(v) * budget for v in u))
+        return points
+
     def shares(self, space: str, point, budget: int) -> list[float]:
         """Each stage's share of the budget under ``point`` (empty stages 0)."""
         _check_space(space)
