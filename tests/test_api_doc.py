@@ -7,7 +7,7 @@ DOC = Path(__file__).resolve().parents[1] / "docs" / "api.md"
 
 
 def blocks() -> list[str]:
-    return re.findall(r"```python\n(.*?)```", DOC.read_text(), flags=re.S)
+    return re.findall(r"```python\n(.*?)```", DOC.read_text(), flags=re.DOTALL)
 
 
 def test_every_example_of_the_api_page_runs(tmp_path, monkeypatch, capsys):
@@ -17,7 +17,7 @@ def test_every_example_of_the_api_page_runs(tmp_path, monkeypatch, capsys):
     namespace: dict = {"__name__": "api_doc"}
     for i, block in enumerate(code):
         try:
-            exec(compile(block, f"docs/api.md block {i + 1}", "exec"), namespace)
+            exec(compile(block, f"docs/api.md block {i + 1}", "exec"), namespace)  # noqa: S102 - the page's own examples
         except Exception as err:  # pragma: no cover - the message is the point
             raise AssertionError(f"docs/api.md block {i + 1} fails: {err!r}\n{block}") from err
     said = capsys.readouterr().out

@@ -418,20 +418,8 @@ class CurriculumBO:
                     f"y must have one value per point of x; got {len(values)} values for "
                     f"{len(points)} points"
                 )
-            noises = (list(noise_var) if isinstance(noise_var, (Sequence, np.ndarray))
-                      else [noise_var] * len(points))
-            if len(noises) != len(points):
-                raise ValueError(
-                    f"noise_var must have one value per point of x; got {len(noises)} for "
-                    f"{len(points)} points"
-                )
-            seeds = (list(seed) if isinstance(seed, (Sequence, np.ndarray))
-                     else [seed] * len(points))
-            if len(seeds) != len(points):
-                raise ValueError(
-                    f"seed must have one label per point of x; got {len(seeds)} for "
-                    f"{len(points)} points"
-                )
+            noises = _per_point(noise_var, len(points), "noise_var", "value")
+            seeds = _per_point(seed, len(points), "seed", "label")
         else:
             raise ValueError(
                 f"x must be one point of {d} numbers or a list of such points; got {x!r}"
@@ -849,6 +837,15 @@ def additive_residual_variance(groups: Sequence[Any], seeds: Sequence[int | None
         return None
     resid = y - A @ coef
     return float(resid @ resid) / dof
+
+
+def _per_point(value: Any, n: int, name: str, what: str) -> list[Any]:
+    """``value`` for each of ``n`` points: a sequence of ``n``, or one value for all."""
+    out = list(value) if isinstance(value, (Sequence, np.ndarray)) else [value] * n
+    if len(out) != n:
+        raise ValueError(f"{name} must have one {what} per point of x; got {len(out)} for "
+                         f"{n} points")
+    return out
 
 
 def _is_finite(value: Any) -> bool:
