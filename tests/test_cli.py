@@ -62,6 +62,26 @@ def test_report_on_a_training_run_plots_its_curves(tmp_path, capsys):
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+def test_train_trains_any_fixed_scheme_as_the_study_does(tmp_path):
+    """``train --scheme hard`` writes the hard-only curriculum that the study trains."""
+    import json
+
+    from bocurriculum.config import load_config
+    from bocurriculum.study.schemes import scheme_curriculum
+
+    run = tmp_path / "hard"
+    assert main(["train", "--preset", "smoke", "--scheme", "hard", "--out", str(run),
+                 "--quiet"]) == 0
+    expected, _ = scheme_curriculum(load_config("smoke"), "hard")
+    assert json.loads((run / "curriculum.json").read_text()) == expected.to_dict()
+
+
+def test_train_refuses_changepoints_for_a_scheme_with_its_own(tmp_path, capsys):
+    assert main(["train", "--preset", "smoke", "--scheme", "manual", "--changepoints", "3",
+                 "--out", str(tmp_path / "r")]) == 2
+    assert "--changepoints is for --scheme curriculum" in capsys.readouterr().err
+
+
 def test_set_overrides_config_fields_after_the_config_file_and_validates_them(tmp_path):
     from bocurriculum.cli import _load, build_parser
 

@@ -12,7 +12,11 @@ from pathlib import Path
 
 from bocurriculum.config import PRESETS, SCHEME_NAMES
 from bocurriculum.errors import BocurriculumError, ConfigError, MissingExtraError
+from bocurriculum.schemes import SCHEMES
 from bocurriculum.utils import check_writable_dir, read_json
+
+#: The schemes ``bocurriculum train --scheme`` trains (the ones that need no search).
+FIXED_SCHEMES = tuple(n for n, s in SCHEMES.items() if not s.searched)
 
 SETTINGS_HELP = "curriculum setting: both (kappa and p rise together), turn_rate, obstacles"
 
@@ -199,19 +203,20 @@ def cmd_run(args) -> int:
 
 def cmd_train(args) -> int:
     from bocurriculum.curriculum import get_setting
-    from bocurriculum.study.schemes import curriculum_lr, default_curriculum
+    from bocurriculum.study.schemes import curriculum_lr, scheme_curriculum
     from bocurriculum.training import train
 
     cfg = _load(args)
-    setting = get_setting(cfg.setting)
-    if args.scheme == "default":
-        cur, lr = default_curriculum(cfg), None
-    elif args.scheme == "manual":
-        cur, lr = setting.manual_curriculum(cfg.train.episodes), curriculum_lr(cfg)
-    else:
+    if args.scheme == "curriculum":
         if not args.changepoints:
             raise BocurriculumError("--scheme curriculum needs --changepoints T1 T2 T3")
-        cur, lr = setting.curriculum(args.changepoints, cfg.train.episodes), curriculum_lr(cfg)
+        cur = get_setting(cfg.setting).curriculum(args.changepoints, cfg.train.episodes)
+        lr = curriculum_lr(cfg)
+    else:
+        if args.changepoints:
+            raise BocurriculumError(f"--changepoints is for --scheme curriculum; --scheme "
+                                    f"{args.scheme} has its own curriculum")
+        cur, lr = scheme_curriculum(cfg, args.scheme)
     out = args.out or f"runs/train-{args.scheme}-{cfg.setting}-{cfg.preset}"
     check_writable_dir(out, "--out directory")
     if Path(out).is_dir():
@@ -369,9 +374,10 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("train", help="one PPO training run",
                        description="Train PPO on the default environment, the setting's manual "
                                    "curriculum, or a curriculum with given changepoints.")
-    p.add_argument("--scheme", choices=["default", "manual", "curriculum"], default="default",
-                   help="default: fixed (0.31, 0.05); manual: the authors' changepoints scaled "
-                        "to the budget; curriculum: --changepoints")
+    p.add_argument("--scheme", choices=[*FIXED_SCHEMES, "curriculum"], default="default",
+                   help="a scheme of the final comparison that needs no search (default: "
+                        "fixed (0.31, 0.05); manual: the authors' changepoints scaled to the "
+                        "budget; ...), or curriculum: the setting's stages at --changepoints")
     p.add_argument("--changepoints", type=int, nargs="+", metavar="T",
                    help="changepoints in episodes for --scheme curriculum")
     _common(p)

@@ -22,6 +22,7 @@ else:  # pragma: no cover
     import tomli as tomllib
 
 from bocurriculum.errors import ConfigError
+from bocurriculum.schemes import DEFAULT_SCHEMES, SCHEME_NAMES, SCHEMES
 
 PRESETS = ("smoke", "quick", "benchmark", "gate", "pixels", "paper")
 
@@ -283,39 +284,8 @@ class EvalConfig:
         _choice("eval.policy_mode", self.policy_mode, ("mean", "mode", "stochastic"))
 
 
-# The schemes of the final comparison, in the report's order (bocurriculum.study.schemes says
-# what each trains). The default set is what the quick preset affords within its hour.
-SCHEME_LABELS = {
-    "default": "PPO-Default",
-    "manual": "Manual curriculum",
-    "paper-bo": "Paper's BO curriculum",
-    "bo": "BO curriculum",
-    "random": "Random search",
-    "uniform": "Domain randomization (stages)",
-    "uniform-box": "Domain randomization (box)",
-    "hard": "Hard only",
-    "reverse": "Reversed curriculum",
-    "syllabus-lp": "Syllabus: learning progress",
-    "syllabus-plr": "Syllabus: PLR",
-}
-SCHEME_NAMES = tuple(SCHEME_LABELS)
-#: Each scheme's colour and marker in every figure (the report's one style): the paper's three
-#: keep its colours; every other scheme has its own (colour-blind-safe where possible).
-SCHEME_STYLE = {
-    "default": ("#7f7f7f", "o"),
-    "manual": ("#1f77b4", "s"),
-    "paper-bo": ("#17becf", "P"),
-    "bo": ("#d62728", "^"),
-    "random": ("#ff7f0e", "v"),
-    "uniform": ("#2ca02c", "D"),
-    "uniform-box": ("#bcbd22", "d"),
-    "hard": ("#9467bd", "X"),
-    "reverse": ("#8c564b", "<"),
-    "syllabus-lp": ("#e377c2", ">"),
-    "syllabus-plr": ("#000000", "*"),
-}
-assert set(SCHEME_STYLE) == set(SCHEME_NAMES)
-DEFAULT_SCHEMES = ("default", "manual", "bo")
+# The schemes, their labels and styles: bocurriculum.schemes (the registry, declared once).
+SCHEME_LABELS = {name: spec.label for name, spec in SCHEMES.items()}
 
 
 @dataclass(frozen=True)
@@ -444,6 +414,16 @@ class StudyConfig:
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
 
+    def identity(self) -> dict[str, Any]:
+        """What this configuration's results depend on: :meth:`to_dict` minus the fields of
+        :data:`NOT_RESULTS`, which change where and how fast work runs but not its results
+        (executor, parallelism, workers, device, threads, which schemes the report
+        compares). A run or study may be resumed with other values of these; a different
+        identity is refused."""
+        import json
+
+        return strip_not_results(json.loads(json.dumps(self.to_dict())))
+
     def replace(self, **sections) -> StudyConfig:
         """A copy with some sections' fields replaced: ``cfg.replace(train={"seed": 1})``."""
         data = self.to_dict()
@@ -507,6 +487,24 @@ def _build(cls, data: dict[str, Any], prefix: str = ""):
             kwargs[name] = _coerce(f"{prefix}{name}", value, tp)
     return cls(**kwargs)
 
+
+
+#: ``(section, key)`` of the fields that are not part of a configuration's identity
+#: (:meth:`StudyConfig.identity`).
+NOT_RESULTS = (("search", "parallel"), ("search", "executor"), ("search", "ray_address"),
+               ("eval", "workers"), ("eval", "batch_size"), ("train", "device"),
+               ("train", "torch_threads"), ("study", "schemes"), ("study", "reference"),
+               ("study", "detect"), ("study", "detect_sd"))
+
+
+def strip_not_results(data: dict) -> dict:
+    """``data`` (a config as plain dicts) without the fields of :data:`NOT_RESULTS`."""
+    data = {k: dict(v) if isinstance(v, dict) else v for k, v in data.items()}
+    for section, key in NOT_RESULTS:
+        data.get(section, {}).pop(key, None)
+    if data.get("study") == {}:  # only what to compare: as configs written before [study]
+        del data["study"]
+    return data
 
 def from_dict(data: dict[str, Any]) -> StudyConfig:
     """Build and validate a :class:`StudyConfig` from nested dicts."""

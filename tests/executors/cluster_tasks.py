@@ -71,12 +71,12 @@ def main(address: str, node_root: str) -> None:
     import ray
 
     from bocurriculum.config import load_config
-    from bocurriculum.study import pipeline
+    from bocurriculum.study import pipeline, search_step
 
     # Workers cannot import this module: ship it by value.
     ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])
     cfg = load_config("smoke", overrides=overrides(address))
-    pipeline.CurriculumTrial = partial(NodeLocalTrial, node_root=node_root)
+    search_step.CurriculumTrial = partial(NodeLocalTrial, node_root=node_root)
     study = pipeline.Study(cfg, "study", progress=False)  # relative: the driver's cwd
     study.open()
     study.search()

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from fake_study import BEST_TRIAL
 
-from bocurriculum.report import figures, runstats
+from bocurriculum.report import figures, runstats, style
 from bocurriculum.report.build import run_matrices, validation_curves
 from bocurriculum.report.labels import SCHEME_LABELS
 from bocurriculum.report.study import load_study, posterior_arrays, posterior_pairs
@@ -87,8 +87,9 @@ def test_run_level_figures_from_the_study(study_dir, tmp_path):
 
 def test_bucket_bars_stand_at_each_schemes_mean_with_its_interval(tmp_path, monkeypatch):
     drawn = []
-    save = figures._save
-    monkeypatch.setattr(figures, "_save", lambda fig, path: drawn.append(fig) or save(fig, path))
+    save = style.save_figure
+    monkeypatch.setattr(style, "save_figure",
+                        lambda fig, path: drawn.append(fig) or save(fig, path))
     rows = {"default": [("bucket1", 120.0, 100.0, 150.0, 8), ("bucket2", -30.0, -60.0, 5.0, 8)],
             "manual": [("bucket1", 300.0, 250.0, 320.0, 8)]}
     figures.plot_buckets(rows, tmp_path / "b.png")

@@ -65,9 +65,9 @@ def main(out: str, schemes: list[str] | None = None) -> None:
     """The smoke study (with ``schemes``, default: the preset's) with :class:`RecordingTrial`
     as the search objective."""
     from bocurriculum.config import load_config
-    from bocurriculum.study import pipeline
+    from bocurriculum.study import pipeline, search_step
 
-    pipeline.CurriculumTrial = RecordingTrial
+    search_step.CurriculumTrial = RecordingTrial  # the search step's trials
     overrides = {"study": {"schemes": schemes}} if schemes else None
     pipeline.run_study(load_config("smoke", overrides=overrides), out, progress=False)
 

@@ -29,7 +29,7 @@ from bocurriculum.evaluation import SETTING_SETS, episode_specs, evaluate, read_
 from bocurriculum.evaluation.sets import SPLIT_SIZE, TEST_SEED_BASE, VALIDATION_SEED_BASE
 from bocurriculum.search.journal import Journal
 from bocurriculum.study import Study, run_study
-from bocurriculum.study.pipeline import scheme_curriculum
+from bocurriculum.study.schemes import scheme_curriculum
 from bocurriculum.study.trial import FINAL_EVAL_OFFSET, check_validation_only, validation_specs
 from bocurriculum.training import ModelPolicy
 
@@ -106,7 +106,7 @@ def study_dir(tmp_path_factory):
               "runs": {k: r for k, r in _runs(out).items() if r.status == "done"},
               "in_flight": _checkpointed_in_flight(out)}
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr("bocurriculum.study.pipeline.CurriculumTrial", RecordingTrial)
+        mp.setattr("bocurriculum.study.search_step.CurriculumTrial", RecordingTrial)
         run_study(CFG, out, progress=False)
     return out, before
 
@@ -359,7 +359,7 @@ def test_rerun_of_a_finished_study_retrains_and_reevaluates_nothing(study_dir, c
     runs = _runs(out)
     assert len(stamps) > 50
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr("bocurriculum.study.pipeline.CurriculumTrial", RecordingTrial)
+        mp.setattr("bocurriculum.study.search_step.CurriculumTrial", RecordingTrial)
         run_study(CFG, out, progress=True)
     said = capsys.readouterr().out
     # baselines, search, random search, bo and random runs and evaluation
@@ -384,8 +384,8 @@ def test_a_final_run_on_a_worker_without_the_driver_filesystem_comes_back_whole(
     """A final-comparison run trained in a worker's own directory returns its result files
     as bytes; written into the driver's study directory they make a finished, evaluable run
     there (what ``Study._train_final`` does on a multi-node cluster)."""
-    from bocurriculum.search.loop import write_files
-    from bocurriculum.study.pipeline import _train_scheme
+    from bocurriculum.executors.files import write_files
+    from bocurriculum.study.baselines import _train_scheme
     from bocurriculum.training import TrainResult
 
     cfg = CFG.replace(train={"episodes": 4, "eval_every": 4, "eval_episodes": 1})

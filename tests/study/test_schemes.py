@@ -27,7 +27,8 @@ def test_every_scheme_has_a_plain_report_name():
 
 def test_scheme_curricula():
     manual = SETTING.manual_curriculum(400)
-    cur = {n: scheme_curriculum(CFG, n, [70, 150, 300] if SCHEMES[n].searched else None)[0]
+    box = load_config("quick", overrides={"search": {"space": "changepoints"}})
+    cur = {n: scheme_curriculum(box, n, [70, 150, 300] if SCHEMES[n].searched else None)[0]
            for n in SCHEME_NAMES}
     assert [s.params for s in cur["hard"].stages] == [STAGES[-1]]
     assert cur["reverse"].changepoints == manual.changepoints
@@ -45,9 +46,9 @@ def test_scheme_curricula():
 
 
 def test_searched_schemes_need_a_point_and_the_others_refuse_one():
-    with pytest.raises(ValueError, match="needs the changepoints its search chose"):
+    with pytest.raises(ValueError, match="needs the point its search chose"):
         scheme_curriculum(CFG, "random")
-    with pytest.raises(ValueError, match="takes no changepoints"):
+    with pytest.raises(ValueError, match="takes no point"):
         scheme_curriculum(CFG, "hard", [70, 150, 300])
     with pytest.raises(ConfigError, match="scheme must be one of"):
         scheme_curriculum(CFG, "curriculum")
@@ -79,8 +80,7 @@ def test_bad_scheme_lists_name_the_key_the_rule_and_the_value(schemes, match):
 
 def test_schemes_are_not_part_of_a_study_s_identity():
     """Adding schemes to a finished study reuses its work: the stored identity is the same."""
-    from bocurriculum.training.run import result_identity
 
     more = load_config("quick", overrides={"study": {"schemes": list(SCHEME_NAMES)}})
-    assert result_identity(more) == result_identity(CFG)
-    assert "study" not in result_identity(CFG)  # as identities written before [study]
+    assert more.identity() == CFG.identity()
+    assert "study" not in CFG.identity()  # as identities written before [study]

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import gymnasium as gym
 import numpy as np
 
-from bocurriculum.curriculum.core import Curriculum
+from bocurriculum.curriculum.core import SAMPLINGS, Curriculum
 
 
 @dataclass
@@ -33,6 +33,62 @@ class StageSwitch:
 
 # Stream of the per-episode draws, apart from every other use of the training seed.
 _SAMPLING_STREAM = 0x5CED
+
+
+class Sampler:
+    """How a schedule picks the parameters of each episode (a curriculum's ``sampling``).
+
+    ``draw(curriculum, count, rng)`` returns ``(stage, params)`` for an episode that starts
+    after ``count`` episodes (or timesteps, by the curriculum's unit); ``stage`` is -1 for
+    parameters that are no stage. ``logs_changes``: a switch is logged whenever the stage
+    changes (a sequence); otherwise only the first episode is logged as one. Samplers hold
+    no state: the schedule's generator ``rng`` is the only randomness, saved with it.
+    """
+
+    name = ""
+    logs_changes = False
+
+    def draw(self, curriculum: Curriculum, count: int, rng: np.random.Generator
+             ) -> tuple[int, dict[str, float]]:
+        raise NotImplementedError
+
+
+class SequenceSampler(Sampler):
+    """The stage in force at the changepoints (a curriculum proper); draws nothing."""
+
+    name = "sequence"
+    logs_changes = True
+
+    def draw(self, curriculum, count, rng):
+        stage = curriculum.stage_index(count)
+        return stage, dict(curriculum.stages[stage].params)
+
+
+class UniformSampler(Sampler):
+    """A stage drawn uniformly every episode (domain randomization over the stages)."""
+
+    name = "uniform"
+
+    def draw(self, curriculum, count, rng):
+        stage = int(rng.integers(len(curriculum.stages)))
+        return stage, dict(curriculum.stages[stage].params)
+
+
+class BoxSampler(Sampler):
+    """Every parameter drawn uniformly between its smallest and largest value over the stages
+    (domain randomization over their box), in the box's parameter order."""
+
+    name = "box"
+
+    def draw(self, curriculum, count, rng):
+        return -1, {k: float(rng.uniform(lo, hi)) for k, (lo, hi) in curriculum.box().items()}
+
+
+#: The samplings a schedule draws itself; ``learning-progress`` and ``plr`` are Syllabus's
+#: (:mod:`bocurriculum.training.syllabus`), which picks the stages in its own wrapper.
+SAMPLERS: dict[str, Sampler] = {s.name: s for s in (SequenceSampler(), UniformSampler(),
+                                                    BoxSampler())}
+assert set(SAMPLERS) | {"learning-progress", "plr"} == set(SAMPLINGS)
 
 
 @dataclass
@@ -61,21 +117,15 @@ class CurriculumSchedule:
         """Parameters for an episode starting now; logs a switch when the stage changes (for
         per-episode sampling only the first episode is logged as one)."""
         sampling = self.curriculum.sampling
-        if sampling == "uniform":
-            stage = int(self._rng.integers(len(self.curriculum.stages)))
-        elif sampling == "box":
-            stage = -1
-            params = {k: float(self._rng.uniform(lo, hi))
-                      for k, (lo, hi) in self.curriculum.box().items()}
-        elif sampling == "sequence":
-            stage = self.curriculum.stage_index(self._count())
-        else:
+        if sampling not in SAMPLERS:
             raise ValueError(f"a {sampling!r} curriculum picks its stages itself (Syllabus); "
                              "it has no schedule of its own")
-        if not self.switches or (sampling == "sequence" and stage != self.stage):
+        sampler = SAMPLERS[sampling]
+        stage, params = sampler.draw(self.curriculum, self._count(), self._rng)
+        if not self.switches or (sampler.logs_changes and stage != self.stage):
             self.switches.append(StageSwitch(stage, self.episodes, self.timesteps))
         self.stage = stage
-        return params if sampling == "box" else dict(self.curriculum.stages[stage].params)
+        return params
 
     def state_dict(self) -> dict:
         return {

@@ -16,7 +16,7 @@ from bocurriculum.report.figures import (
     plot_training_rewards,
     plot_validation,
 )
-from bocurriculum.report.study import Study, load_study, posterior_arrays, posterior_pairs
+from bocurriculum.report.study import StudyResults, load_study, posterior_arrays, posterior_pairs
 from bocurriculum.report.tables import (
     PairedDifference,
     Table,
@@ -31,7 +31,7 @@ from bocurriculum.report.tables import (
 
 __all__ = [
     "PairedDifference",
-    "Study",
+    "StudyResults",
     "Table",
     "bootstrap_mean",
     "build_report",

@@ -22,7 +22,7 @@ from bocurriculum.errors import BocurriculumError
 from bocurriculum.evaluation.sets import EVAL_SETS
 from bocurriculum.report import figures, runstats, signal, stats, tables
 from bocurriculum.report.labels import SCHEME_LABELS, SCHEME_ORDER, set_roles
-from bocurriculum.report.study import Study, load_run, load_study, posterior_pairs
+from bocurriculum.report.study import StudyResults, load_run, load_study, posterior_pairs
 from bocurriculum.utils import write_text_atomic
 
 TRACK_SEEDS = (1, 2, 3)
@@ -132,7 +132,7 @@ def _track_params(setting: str) -> tuple[tuple[float, float], tuple[float, float
     return easy, hard
 
 
-def _summary_blocks(study: Study) -> list[Block]:
+def _summary_blocks(study: StudyResults) -> list[Block]:
     cfg = study.config
     train, search, ev, env = (study.section(k) for k in ("train", "search", "eval", "env"))
     facts = [f"setting: {study.setting}"]
@@ -175,7 +175,7 @@ RUN_BOOT_MAX = 2000
 """Resamples of the run-level statistics (rliable's probability of improvement is slow)."""
 
 
-def run_matrices(study: Study, label: str) -> dict[str, np.ndarray]:
+def run_matrices(study: StudyResults, label: str) -> dict[str, np.ndarray]:
     """``{scheme: (n_seeds, n_episodes)}`` test returns of ``label`` (e.g. ``"hard"``) over the
     episodes every (scheme, seed) agent met, in track-seed order (paired columns)."""
     per = {sc: study.eval_runs[(sc, label)] for sc in SCHEME_ORDER
@@ -198,7 +198,7 @@ def run_matrices(study: Study, label: str) -> dict[str, np.ndarray]:
     return out
 
 
-def validation_curves(study: Study) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+def validation_curves(study: StudyResults) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """``{scheme: (episode, (n_seeds, n_points) validation return)}`` of the final runs."""
     out = {}
     for sc in SCHEME_ORDER:
@@ -212,7 +212,7 @@ def validation_curves(study: Study) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     return out
 
 
-def seed_scores(study: Study, label: str) -> dict[str, dict[int, float]]:
+def seed_scores(study: StudyResults, label: str) -> dict[str, dict[int, float]]:
     """``{scheme: {seed: run score}}``: each (scheme, seed) agent's mean test return over the
     ``label`` episodes every agent met (the columns of :func:`run_matrices`)."""
     data = run_matrices(study, label)
@@ -221,7 +221,7 @@ def seed_scores(study: Study, label: str) -> dict[str, dict[int, float]]:
             for sc in data}
 
 
-def _paired_blocks(study: Study, label: str, ref: str, name: str, short: str) -> list[Block]:
+def _paired_blocks(study: StudyResults, label: str, ref: str, name: str, short: str) -> list[Block]:
     """The reference against every other scheme, paired by training seed
     (:func:`bocurriculum.stats.compare`), and the per-seed run scores behind it."""
     from bocurriculum.stats import compare
@@ -260,7 +260,7 @@ def _paired_blocks(study: Study, label: str, ref: str, name: str, short: str) ->
     return blocks
 
 
-def _run_level_blocks(study: Study, n_boot: int, seed: int,
+def _run_level_blocks(study: StudyResults, n_boot: int, seed: int,
                       add: Callable[[str, str, str, Callable[[Path], Path]], None],
                       reference: str | None = None) -> list[Block]:
     """The comparison of curricula over training seeds (rliable)."""

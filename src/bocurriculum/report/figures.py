@@ -12,40 +12,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
 
-from bocurriculum.config import SCHEME_STYLE
 from bocurriculum.errors import ConfigError
-from bocurriculum.report.labels import SCHEME_LABELS, SCHEME_ORDER, bucket_names, set_label
+from bocurriculum.report import style
+from bocurriculum.report.labels import SCHEME_LABELS, bucket_names, set_label
 from bocurriculum.report.study import PosteriorPair, RunData
-from bocurriculum.utils import atomic_path
-
-COLORS = {name: color for name, (color, _) in SCHEME_STYLE.items()}
-MARKERS = {name: marker for name, (_, marker) in SCHEME_STYLE.items()}  # overlapping curves
-DPI = 110
-
-
-def _color(scheme: str) -> str:
-    return COLORS.get(scheme, "#333333")
-
-
-def _label(scheme: str) -> str:
-    return SCHEME_LABELS.get(scheme, scheme)
-
-
-def _ordered(keys) -> list[str]:
-    return sorted(keys, key=lambda k: SCHEME_ORDER.index(k) if k in SCHEME_ORDER else 99)
-
-
-def _save(fig: Figure, out_path: str | Path) -> Path:
-    """Writes ``fig`` as PNG atomically (a temporary file, then ``os.replace``)."""
-    out = Path(out_path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    FigureCanvasAgg(fig)
-    with atomic_path(out) as tmp:
-        fig.savefig(tmp, format="png", dpi=DPI)
-    return out
 
 
 def smooth(y: Sequence[float] | np.ndarray, window: int) -> np.ndarray:
@@ -143,7 +114,7 @@ def plot_tracks(turn_rates: Sequence[float], obstacle_probs: Sequence[float],
         raise ConfigError("plot_tracks needs at least one ψ (turn rate, obstacle prob) and one "
                           "seed")
     rows, cols = len(turn_rates), len(seeds)
-    fig = Figure(figsize=(2.9 * cols, 3.1 * rows), layout="constrained")
+    fig = style.new_figure(figsize=(2.9 * cols, 3.1 * rows))
     axes = np.atleast_2d(fig.subplots(rows, cols, squeeze=False))
     for r, (k, p) in enumerate(zip(turn_rates, obstacle_probs)):
         for c, seed in enumerate(seeds):
@@ -154,7 +125,7 @@ def plot_tracks(turn_rates: Sequence[float], obstacle_probs: Sequence[float],
             ax.set_yticks([])
             ax.set_title(f"ψ = [{k:.2f}, {p:.2f}], seed {seed}\n"
                          f"{n_tiles} tiles, {int(is_obstacle.sum())} obstacles", fontsize=9)
-    return _save(fig, out_path)
+    return style.save_figure(fig, out_path)
 
 
 # ---------------------------------------------------------------------------- Figure 2
@@ -185,31 +156,31 @@ def plot_training_rewards(runs: Mapping[str, RunData], out_path: str | Path,
         raise ValueError("no training episodes to plot (episodes.csv empty or missing)")
     longest = max(len(r.episodes["return"]) for r in runs.values())
     window = window or max(1, longest // 25)
-    fig = Figure(figsize=(7.0, 4.2), layout="constrained")
+    fig = style.new_figure(figsize=(7.0, 4.2))
     ax = fig.subplots()
     xlabel = "training episode"
-    for scheme in _ordered(runs):
+    for scheme in style.ordered(runs):
         run = runs[scheme]
         x, xlabel = _x_axis(run, run.episodes)
         y = run.episodes["return"]
-        color = _color(scheme)
+        color = style.color(scheme)
         if window > 1:
             ax.plot(x, y, color=color, alpha=0.18, linewidth=0.7)
             ax.plot(x, smooth(y, window), color=color, linewidth=1.8,
-                    label=f"{_label(scheme)} ({window}-episode mean)")
+                    label=f"{style.label(scheme)} ({window}-episode mean)")
         else:
-            ax.plot(x, y, color=color, linewidth=1.4, marker=MARKERS.get(scheme, "o"),
-                    markersize=4, markerfacecolor="none", label=_label(scheme))
+            ax.plot(x, y, color=color, linewidth=1.4, marker=style.marker(scheme),
+                    markersize=4, markerfacecolor="none", label=style.label(scheme))
         if run.curriculum is not None:
             for i, cp in enumerate(run.curriculum.changepoints):
                 ax.axvline(cp, color=color, linestyle="--", linewidth=1.1, alpha=0.9,
-                           label=f"{_label(scheme)} changepoints" if i == 0 else None)
+                           label=f"{style.label(scheme)} changepoints" if i == 0 else None)
     ax.set_xlabel(xlabel)
     ax.set_ylabel("episode return")
     ax.set_title("Training return per episode")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="best")
-    return _save(fig, out_path)
+    style.legend(ax)
+    return style.save_figure(fig, out_path)
 
 
 def plot_validation(runs: Mapping[str, RunData], out_path: str | Path) -> Path:
@@ -222,24 +193,24 @@ def plot_validation(runs: Mapping[str, RunData], out_path: str | Path) -> Path:
     runs = {k: v for k, v in runs.items() if len(v.evaluations.get("return_mean", ())) > 0}
     if not runs:
         raise ValueError("no validations to plot (evaluations.csv empty or missing)")
-    fig = Figure(figsize=(7.0, 4.2), layout="constrained")
+    fig = style.new_figure(figsize=(7.0, 4.2))
     ax = fig.subplots()
     xlabel = "training episode"
-    for scheme in _ordered(runs):
+    for scheme in style.ordered(runs):
         run = runs[scheme]
         x, xlabel = _x_axis(run, run.evaluations)
         mean = run.evaluations["return_mean"]
         std = run.evaluations.get("return_std", np.zeros_like(mean))
-        color = _color(scheme)
+        color = style.color(scheme)
         ax.fill_between(x, mean - std, mean + std, color=color, alpha=0.15, linewidth=0)
-        ax.plot(x, mean, color=color, marker=MARKERS.get(scheme, "o"), markersize=5,
-                markerfacecolor="none", linewidth=1.6, label=_label(scheme))
+        ax.plot(x, mean, color=color, marker=style.marker(scheme), markersize=5,
+                markerfacecolor="none", linewidth=1.6, label=style.label(scheme))
     ax.set_xlabel(xlabel)
     ax.set_ylabel("validation return (mean ± std)")
     ax.set_title("Validation return during training (hard set, validation seeds)")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="best")
-    return _save(fig, out_path)
+    style.legend(ax)
+    return style.save_figure(fig, out_path)
 
 
 # ---------------------------------------------------------------------------- Figure 3
@@ -264,9 +235,9 @@ def plot_buckets(rows: Mapping[str, Sequence[tuple[str, float, float, float, int
             if r[0] not in names:
                 names.append(r[0])
     names = bucket_names(names, setting) or names
-    schemes = _ordered(rows)
+    schemes = style.ordered(rows)
     width = 0.8 / len(schemes)
-    fig = Figure(figsize=(7.0, 4.2), layout="constrained")
+    fig = style.new_figure(figsize=(7.0, 4.2))
     ax = fig.subplots()
     for s, scheme in enumerate(schemes):
         by_name = {r[0]: r for r in rows[scheme]}
@@ -278,7 +249,7 @@ def plot_buckets(rows: Mapping[str, Sequence[tuple[str, float, float, float, int
                 means.append(mean)
                 err[0].append(mean - lo)
                 err[1].append(hi - mean)
-        ax.bar(xs, means, width=width * 0.92, color=_color(scheme), label=_label(scheme),
+        ax.bar(xs, means, width=width * 0.92, color=style.color(scheme), label=style.label(scheme),
                yerr=np.array(err), capsize=3, error_kw={"elinewidth": 1.0})
     ax.set_xticks(range(len(names)))
     ax.set_xticklabels([set_label(n, setting).replace(" [", "\n[") for n in names], fontsize=8)
@@ -286,8 +257,9 @@ def plot_buckets(rows: Mapping[str, Sequence[tuple[str, float, float, float, int
     ax.set_ylabel("mean test return (95% CI)")
     ax.set_title("Test return per difficulty level ψ = [κ, p]")
     ax.grid(axis="y", alpha=0.3)
-    fig.legend(loc="outside lower center", ncols=min(len(schemes), 4), fontsize=8, frameon=False)
-    return _save(fig, out_path)
+    fig.legend(loc="outside lower center", ncols=min(len(schemes), 3), fontsize=style.FONT_SIZE,
+               frameon=False)
+    return style.save_figure(fig, out_path)
 
 
 # --------------------------------------------------------------------------- BO figures
@@ -328,7 +300,7 @@ def plot_search_comparison(trials: Sequence[Any], out_path: str | Path,
     curves = search_curves(trials)
     if set(curves) != {"bo", "random"}:
         raise ValueError("the journal needs both BO and random-search trials")
-    fig = Figure(figsize=(7.0, 4.2), layout="constrained")
+    fig = style.new_figure(figsize=(7.0, 4.2))
     ax = fig.subplots()
     colors = {"bo": "#d62728", "random": "#1f77b4"}
     for name, (n, best) in curves.items():
@@ -346,9 +318,9 @@ def plot_search_comparison(trials: Sequence[Any], out_path: str | Path,
     ax.set_xlabel("trial of the search")
     ax.set_ylabel("objective (validation return)")
     ax.set_title("BO against random search, same budget")
-    ax.legend(fontsize=8, loc="lower right")
+    style.legend(ax, loc="lower right")
     ax.grid(alpha=0.3)
-    return _save(fig, out_path)
+    return style.save_figure(fig, out_path)
 
 
 def plot_bo_progress(trials: Sequence[Any], out_path: str | Path,
@@ -369,7 +341,7 @@ def plot_bo_progress(trials: Sequence[Any], out_path: str | Path,
     if not done:
         raise ValueError("no finished BO trials to plot")
     done.sort(key=lambda t: t.id)
-    fig = Figure(figsize=(7.0, 4.2), layout="constrained")
+    fig = style.new_figure(figsize=(7.0, 4.2))
     ax = fig.subplots()
     ids = np.array([t.id for t in done])
     obj = np.array([t.objective for t in done], dtype=float)
@@ -406,8 +378,8 @@ def plot_bo_progress(trials: Sequence[Any], out_path: str | Path,
     ax.set_title("Curriculum search progress")
     ax.xaxis.get_major_locator().set_params(integer=True)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="best")
-    return _save(fig, out_path)
+    style.legend(ax)
+    return style.save_figure(fig, out_path)
 
 
 def plot_posterior(pairs: Sequence[PosteriorPair], out_path: str | Path,
@@ -425,7 +397,7 @@ def plot_posterior(pairs: Sequence[PosteriorPair], out_path: str | Path,
     """
     if not pairs:
         raise ValueError("no posterior slices to plot")
-    fig = Figure(figsize=(9.0, 3.4 * len(pairs)), layout="constrained")
+    fig = style.new_figure(figsize=(9.0, 3.4 * len(pairs)))
     axes = np.atleast_2d(fig.subplots(len(pairs), 2, squeeze=False))
     X = None if X is None or np.size(X) == 0 else np.atleast_2d(np.asarray(X, float))
     best = int(np.nanargmax(y)) if X is not None and y is not None and np.size(y) else None
@@ -451,4 +423,4 @@ def plot_posterior(pairs: Sequence[PosteriorPair], out_path: str | Path,
             ax.set_title(f"{title}: t{i + 1} × t{j + 1}", fontsize=10)
     if X is not None:
         fig.legend(loc="outside upper center", ncols=2, fontsize=8, frameon=False)
-    return _save(fig, out_path)
+    return style.save_figure(fig, out_path)

@@ -28,12 +28,10 @@ from typing import Any
 
 import numpy as np
 import scipy.stats
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
 from rliable import library as rly
 from rliable import metrics
 
-from bocurriculum.utils import atomic_path
+from bocurriculum.report import style
 
 CONFIDENCE = 0.95
 """Coverage of every interval of this module (percentile bootstrap)."""
@@ -45,8 +43,6 @@ KINDS = {
 }
 """What an interval resamples, by ``kind`` of :func:`verdict`, as the verdict words it."""
 
-DPI = 120
-_OTHER_COLORS = ("#393b79", "#637939", "#8c6d31", "#843c39", "#7b4173")  # unknown schemes
 
 
 # --------------------------------------------------------------------------- validation
@@ -499,30 +495,6 @@ def sample_efficiency(curves: Mapping[str, tuple[np.ndarray, np.ndarray]],
 # --------------------------------------------------------------------------- figures
 
 
-def _colors(schemes: list[str]) -> dict[str, str]:
-    others = iter(_OTHER_COLORS * (1 + len(schemes) // len(_OTHER_COLORS)))
-    from bocurriculum.config import SCHEME_STYLE
-
-    return {s: SCHEME_STYLE[s][0] if s in SCHEME_STYLE else next(others) for s in schemes}
-
-
-def _new_axes(figsize: tuple[float, float] = (7.0, 4.5)) -> tuple[Figure, Any]:
-    fig = Figure(figsize=figsize)
-    FigureCanvasAgg(fig)
-    return fig, fig.add_subplot(1, 1, 1)
-
-
-def _save(fig: Figure, out_path: str | Path) -> Path:
-    """Writes ``fig`` as PNG atomically (a temporary file, then ``os.replace``)."""
-    out = Path(out_path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.tight_layout()
-    with atomic_path(out) as tmp:
-        fig.savefig(tmp, format="png", dpi=DPI)
-    fig.clf()
-    return out
-
-
 _FONTS = {"labelsize": "medium", "ticklabelsize": "medium"}
 
 
@@ -547,16 +519,16 @@ def plot_performance_profile(returns_by_scheme: Mapping[str, np.ndarray],
 
     bands = performance_profiles(returns_by_scheme, n_boot=n_boot, seed=seed)
     names = _display_names(list(bands), labels)
-    colors = _colors(list(bands))
-    fig, ax = _new_axes()
+    colors = style.colors(list(bands))
+    fig, ax = style.new_axes((7.0, 4.5))
     plot_utils.plot_performance_profiles(
         {names[s]: b.point for s, b in bands.items()}, next(iter(bands.values())).x,
         performance_profile_cis={names[s]: (b.low, b.high) for s, b in bands.items()},
         ax=ax, colors={names[s]: colors[s] for s in bands},
         xlabel=r"run score $\tau$ (mean test return of a training seed)",
-        ylabel=r"fraction of runs with score $> \tau$", legend=True, legendsize="medium",
-        **_FONTS)
-    return _save(fig, out_path)
+        ylabel=r"fraction of runs with score $> \tau$", legend=False, **_FONTS)
+    style.legend(ax)
+    return style.save_figure(fig, out_path)
 
 
 def plot_sample_efficiency(curves: Mapping[str, tuple[np.ndarray, np.ndarray]],
@@ -584,13 +556,13 @@ def plot_sample_efficiency(curves: Mapping[str, tuple[np.ndarray, np.ndarray]],
 
     bands = sample_efficiency(curves, n_boot=n_boot, seed=seed)
     names = _display_names(list(bands), labels)
-    colors = _colors(list(bands))
-    fig, ax = _new_axes()
+    colors = style.colors(list(bands))
+    fig, ax = style.new_axes((7.0, 4.5))
     for scheme, band in bands.items():
         name = names[scheme]
         plot_utils.plot_sample_efficiency_curve(
             band.x, {name: band.point}, {name: (band.low, band.high)}, algorithms=[name],
             colors={name: colors[scheme]}, ax=ax, xlabel=xlabel, ylabel=ylabel,
             marker="o" if band.x.size <= 30 else "", linewidth=1.8, **_FONTS)
-    ax.legend(fontsize="medium")
-    return _save(fig, out_path)
+    style.legend(ax)
+    return style.save_figure(fig, out_path)

@@ -1,4 +1,4 @@
-"""Reading a study directory into one in-memory :class:`Study` (the only I/O of ``report/``
+"""Reading a study directory into one in-memory :class:`StudyResults` (the only I/O of ``report/``
 besides writing the report itself).
 
 Layout read (written by the pipeline)::
@@ -16,7 +16,7 @@ Layout read (written by the pipeline)::
       eval/bo_hard.gif           optional video of the BO agent
 
 Every piece is optional: what is missing or unreadable is left empty and described in
-:attr:`Study.notes`, so that a report can be built from a study that is still running.
+:attr:`StudyResults.notes`, so that a report can be built from a study that is still running.
 """
 
 from __future__ import annotations
@@ -80,7 +80,7 @@ class RunData:
 
 
 @dataclass(frozen=True)
-class Study:
+class StudyResults:
     """Everything the report needs from a study directory.
 
     Attributes:
@@ -275,14 +275,14 @@ def _load_eval(root: Path, notes: list[str]):
     return summary, episodes, by_seed
 
 
-def load_study(study_dir: str | Path) -> Study:
+def load_study(study_dir: str | Path) -> StudyResults:
     """Reads a study directory; every missing piece is left empty and noted.
 
     Args:
         study_dir: the directory a ``bocurriculum run`` wrote.
 
     Returns:
-        A :class:`Study`.
+        A :class:`StudyResults`.
 
     Raises:
         FileNotFoundError: if ``study_dir`` is not a directory.
@@ -335,7 +335,7 @@ def load_study(study_dir: str | Path) -> Study:
             f"{root} holds no study (no study.json, no training runs, no search journal, no "
             "evaluation); pass the directory that `bocurriculum run --out DIR` wrote"
         )
-    return Study(
+    return StudyResults(
         root=root,
         reference=str(meta.get("reference") or ""),
         config=config,

@@ -40,10 +40,10 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from bocurriculum.executors.base import Executor, validate_parallel
+from bocurriculum.executors.files import write_files
 from bocurriculum.search.journal import Journal, TrialRecord
 from bocurriculum.search.optimizer import CurriculumBO, pooled_variance
 from bocurriculum.search.space import is_feasible, is_integer
-from bocurriculum.utils import write_bytes_atomic
 
 logger = logging.getLogger(__name__)
 
@@ -200,25 +200,6 @@ def _split_result(result: Any) -> tuple[float, dict[str, Any], dict[str, Any]] |
         return f"the returned 'artefacts' must be a mapping of name to path; got {artefacts!r}"
     metrics = {k: v for k, v in result.items() if k not in ("objective", "artefacts")}
     return float(value), metrics, dict(artefacts)
-
-
-def write_files(root: str | Path | None, files: Mapping[str, bytes]) -> None:
-    """Write a run's returned files under ``root`` (each atomically, skipping identical ones;
-    ``summary.json`` files last, since they mark a run finished)."""
-    if not files:
-        return
-    if root is None:
-        logger.warning("a trial returned %d files but run_search has no files_root", len(files))
-        return
-    root = Path(root).resolve()
-    for rel, data in sorted(files.items(), key=lambda kv: Path(kv[0]).name == "summary.json"):
-        path = (root / rel).resolve()
-        if root not in path.parents or not isinstance(data, (bytes, bytearray)):
-            raise ValueError(f"returned file {rel!r} must be bytes at a path inside {root}")
-        if path.exists() and path.stat().st_size == len(data) and path.read_bytes() == data:
-            continue  # the worker shares this filesystem: already in place
-        path.parent.mkdir(parents=True, exist_ok=True)
-        write_bytes_atomic(path, data)
 
 
 def _validate_warmup(warmup: Sequence[Sequence[int]], optimizer: CurriculumBO) -> list[list[int]]:

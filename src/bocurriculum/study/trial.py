@@ -23,20 +23,9 @@ from bocurriculum.config import FINAL_EVAL_OFFSET, StudyConfig, from_dict
 from bocurriculum.curriculum import get_setting
 from bocurriculum.evaluation import SETTING_SETS, EpisodeSpec, episode_specs, evaluate, summarize
 from bocurriculum.evaluation.sets import SPLIT_SIZE, VALIDATION_SEED_BASE
+from bocurriculum.executors.files import shipped_files
 from bocurriculum.study.schemes import curriculum_lr
 from bocurriculum.training import ModelPolicy, TrainResult, train
-
-# What a run sends back to the driver: enough to evaluate it and to report on it.
-SHIPPED_FILES = ("model_best.zip", "model_final.zip", "summary.json", "config.json",
-                 "curriculum.json", "episodes.csv", "evaluations.csv", "switches.json")
-
-
-def shipped_files(run_dir: Path, root: Path) -> dict[str, bytes]:
-    """The :data:`SHIPPED_FILES` of a finished run, keyed by their path relative to ``root``:
-    what a worker returns so that a driver without a shared filesystem gets the results
-    (written there by :func:`bocurriculum.search.loop.write_files`)."""
-    return {str((run_dir / name).relative_to(root)): (run_dir / name).read_bytes()
-            for name in SHIPPED_FILES if (run_dir / name).exists()}
 
 
 def model_file(cfg: StudyConfig) -> str:

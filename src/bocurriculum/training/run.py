@@ -43,7 +43,7 @@ import gymnasium as gym
 import numpy as np
 
 from bocurriculum import numerics
-from bocurriculum.config import StudyConfig
+from bocurriculum.config import StudyConfig, strip_not_results
 from bocurriculum.curriculum import Curriculum, CurriculumSchedule, CurriculumWrapper
 from bocurriculum.envs import ENV_ID
 from bocurriculum.errors import ModelError, ResumeError
@@ -159,29 +159,6 @@ def _truncate_csv(path: Path, fields: list[str], keep: int) -> None:
         w = csv.DictWriter(f, fieldnames=fields)
         w.writeheader()
         w.writerows(rows)
-
-
-def result_identity(config: StudyConfig) -> dict:
-    """The configuration minus the fields that change where and how fast work runs but not
-    its results (executor, parallelism, workers, device, threads): a run or study may be
-    resumed with other values of these."""
-    return strip_not_results(json.loads(json.dumps(config.to_dict())))
-
-
-def strip_not_results(data: dict) -> dict:
-    """``data`` (a config as plain dicts) without the fields of ``NOT_RESULTS``."""
-    data = {k: dict(v) if isinstance(v, dict) else v for k, v in data.items()}
-    for section, key in NOT_RESULTS:
-        data.get(section, {}).pop(key, None)
-    if data.get("study") == {}:  # only what to compare: as configs written before [study]
-        del data["study"]
-    return data
-
-
-NOT_RESULTS = (("search", "parallel"), ("search", "executor"), ("search", "ray_address"),
-               ("eval", "workers"), ("eval", "batch_size"), ("train", "device"),
-               ("train", "torch_threads"), ("study", "schemes"), ("study", "reference"),
-               ("study", "detect"), ("study", "detect_sd"))
 
 
 def track_seed_base(seed: int, resumed: int, n_envs: int) -> int:
@@ -581,7 +558,7 @@ def train(
     run_dir = ensure_dir(run_dir, "run directory")
     lr = config.ppo.learning_rate if learning_rate is None else float(learning_rate)
     seed = config.train.seed if seed is None else int(seed)
-    resolved = {"study": result_identity(config), "curriculum": curriculum.to_dict(),
+    resolved = {"study": config.identity(), "curriculum": curriculum.to_dict(),
                 "learning_rate": lr, "seed": seed, "scheme": scheme}
     resolved = json.loads(json.dumps(resolved))  # tuples -> lists, as stored
     cfg_path = run_dir / "config.json"

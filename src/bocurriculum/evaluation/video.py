@@ -1,0 +1,41 @@
+"""A GIF of a trained agent driving one evaluation episode."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from bocurriculum.evaluation.sets import EpisodeSpec
+from bocurriculum.utils import atomic_path
+
+
+def record_video(policy, spec: EpisodeSpec, path: str | Path, env_kwargs: dict,
+                 max_frames: int = 250) -> Path:
+    """Drive ``policy`` (a policy factory, as :func:`~bocurriculum.evaluation.evaluate` takes:
+    ``policy(envs, seeds)`` returns ``act(obs, active)``; e.g.
+    :class:`~bocurriculum.training.ModelPolicy`) through the episode ``spec`` and write every
+    other frame, ``max_frames`` at most, to the GIF ``path`` (atomically: a kill mid-write
+    leaves no half GIF looking finished). Needs the fast renderer (an ImportError
+    otherwise)."""
+    import gymnasium as gym
+    import imageio.v3 as iio
+
+    from bocurriculum.envs import ENV_ID
+
+    path = Path(path)
+    env = gym.make(ENV_ID, **env_kwargs, render_mode="rgb_array")
+    obs, _ = env.reset(seed=spec.seed, options={"turn_rate": spec.turn_rate,
+                                                "obstacle_prob": spec.obstacle_prob})
+    act = policy([env], [spec.seed])
+    frames = []
+    for t in range(max_frames * 2):
+        obs, _, term, trunc, _ = env.step(act(obs[None], np.ones(1, bool))[0])
+        if t % 2 == 0:
+            frames.append(env.render())
+        if term or trunc:
+            break
+    env.close()
+    with atomic_path(path) as tmp:
+        iio.imwrite(tmp, np.stack(frames), duration=40, loop=0)
+    return path

@@ -1,0 +1,177 @@
+"""The final step: the curricula the searches chose trained with every final seed, and every
+(scheme, seed) agent tested on the same paired test episodes, as one batch of units on the
+executor (``eval/{scheme}/seed_SS/{set}.csv``, ``eval/summary.json``,
+``eval/fingerprints.json``); then the video of the BO agent.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+from bocurriculum.config import from_dict
+from bocurriculum.evaluation import episode_specs, evaluate, summarize, write_csv
+from bocurriculum.study.baselines import Baselines
+from bocurriculum.study.trial import model_file
+from bocurriculum.training import ModelPolicy, TrainResult
+from bocurriculum.utils import write_json_atomic
+
+
+def _evaluate_agent(config: dict, model_name: str, model: bytes,
+                    jobs: list[tuple[str, str, int, str]]) -> dict:
+    """Worker entry point: one agent's test episodes, ``jobs`` = ``(label, set name,
+    episodes, policy mode)``, with ``eval.workers`` processes. The model comes as bytes
+    (the worker may share no filesystem with the driver); the results go back as
+    ``{label: [EpisodeResult, ...]}``, with the worker's numerics fingerprint."""
+    import tempfile
+
+    from bocurriculum import numerics
+
+    t0 = time.perf_counter()
+    cfg = from_dict(config)
+    numerics.configure_torch(cfg.train.numerics)  # one thread, as evaluation workers ran
+    e = cfg.eval
+    out = {}
+    with tempfile.TemporaryDirectory(prefix="bocurriculum-eval-") as tmp:
+        path = Path(tmp) / model_name
+        path.write_bytes(model)
+        for label, set_name, n, mode in jobs:
+            specs = episode_specs(set_name, n, "test")
+            out[label] = evaluate(specs, ModelPolicy(path=str(path), mode=mode),
+                                  cfg.env.kwargs(), workers=e.workers,
+                                  batch_size=e.batch_size)
+    return {"results": out, "busy_seconds": time.perf_counter() - t0,
+            "fingerprint": numerics.fingerprint("cpu")}  # the tests run on the CPU
+
+
+class FinalStep(Baselines):
+    """The searched schemes' runs and every agent's test."""
+
+    def _model(self, scheme: str, seed: int) -> str:
+        run_dir = self.run_dir(scheme, seed)
+        TrainResult.load(run_dir)  # the run finished (raises if its summary is missing)
+        return str(run_dir / model_file(self.cfg))
+
+    def evaluation_jobs(self) -> list[tuple[str, int, str, str, int]]:
+        """``(scheme, seed, set name, file label, episodes)`` of the final evaluation."""
+        e, sets = self.cfg.eval, self.sets
+        jobs = []
+        for scheme in self.cfg.study.schemes:
+            for seed in self.cfg.seed_plan().final:
+                jobs.append((scheme, seed, sets.hard, "hard", e.test_episodes))
+                jobs.append((scheme, seed, sets.easy, "easy", e.test_episodes))
+                if e.compare_stochastic:
+                    jobs.append((scheme, seed, sets.hard, "hard_stochastic", e.test_episodes))
+                for i, b in enumerate(sets.buckets):
+                    jobs.append((scheme, seed, b, f"bucket{i + 1}", e.bucket_episodes))
+        return jobs
+
+    def _chosen_points(self) -> dict[str, list[int]]:
+        """The curricula the searches chose: ``{"bo": point, "random": point}`` (the searched
+        schemes of the study)."""
+        chosen = {}
+        for scheme, name in (("bo", "best.json"), ("random", "random_best.json")):
+            if scheme in self.cfg.study.schemes:
+                best = json.loads((self.dir / "search" / name).read_text())
+                chosen[scheme] = list(best["point"])
+        return chosen
+
+    def final(self) -> dict:
+        """Train the curricula the searches chose (BO, random search) with every final seed,
+        and test every (scheme, seed) agent on the same test episodes, as one batch of units
+        on the executor: an agent's test starts as soon as its training is done and a slot
+        is free, so no slot idles while any of this work waits (e.g. during an odd last
+        training run). Per-episode CSVs and ``eval/summary.json`` (``{scheme: {seed: {label:
+        summary}}}``) are written after each agent. The step is "bo runs and evaluation"
+        (or "bo and random runs and evaluation"; "evaluation" without a searched scheme)."""
+        from tqdm.auto import tqdm
+
+        chosen = self._chosen_points()
+        step = f"{' and '.join(chosen)} runs and evaluation" if chosen else "evaluation"
+        train_todo = self._untrained(chosen)
+        edir = self.dir / "eval"
+        edir.mkdir(exist_ok=True)
+        summary_path = edir / "summary.json"
+        summary = json.loads(summary_path.read_text()) if summary_path.exists() else {}
+        prints_path = edir / "fingerprints.json"  # {scheme: {seed: the tester's fingerprint}}
+        prints = json.loads(prints_path.read_text()) if prints_path.exists() else {}
+        e = self.cfg.eval
+        todo: dict[tuple[str, int], list[tuple[str, str, int, str]]] = {}
+        for scheme, seed, set_name, label, n in self.evaluation_jobs():
+            if label not in summary.get(scheme, {}).get(str(seed), {}):
+                mode = "stochastic" if label == "hard_stochastic" else e.policy_mode
+                todo.setdefault((scheme, seed), []).append((label, set_name, n, mode))
+        if not train_todo and not todo:
+            self.say(f"{step}: done before, reused")
+            return summary
+        eps = self.cfg.train.episodes
+        bar = tqdm(total=eps * len(train_todo) + sum(j[2] for v in todo.values() for j in v),
+                   desc=f"{step} ({len(train_todo)} runs, {len(todo)} agents)", unit="ep",
+                   disable=not self.progress, dynamic_ncols=True)
+        t0 = time.perf_counter()
+        busy = 0.0
+        config = self.cfg.to_dict()
+        tested = 0
+
+        def submit_test(ex, agent: tuple[str, int]) -> None:
+            model = Path(self._model(*agent))
+            ex.submit(("test", *agent), _evaluate_agent, config, model.name, model.read_bytes(),
+                      todo[agent])
+
+        with self._executor() as ex:
+            # FIFO: the trainings first, then the tests of the agents trained already
+            for scheme, seed in train_todo:
+                self._submit_run(ex, ("train", scheme, seed), scheme, seed, chosen[scheme])
+            for agent in todo:
+                if agent not in train_todo:
+                    submit_test(ex, agent)
+            left = {("train", *a) for a in train_todo} | {("test", *a) for a in todo}
+            while left:
+                for outcome in ex.wait(timeout=2.0):
+                    left.discard(outcome.key)
+                    kind, agent = outcome.key[0], outcome.key[1:]
+                    if not outcome.ok:
+                        bar.close()
+                        what = "training" if kind == "train" else "testing"
+                        raise RuntimeError(f"{what} {agent} failed:\n{outcome.value}")
+                    if kind == "train":
+                        busy += self._take_run(outcome)
+                        if agent in todo:
+                            submit_test(ex, agent)
+                        continue
+                    busy += float(outcome.value.get("busy_seconds") or 0.0)
+                    scheme, seed = agent
+                    fp = outcome.value.get("fingerprint")
+                    self._check_test_fingerprint(fp, prints, f"the test of {scheme} seed {seed}")
+                    out = edir / scheme / f"seed_{seed:02d}"
+                    out.mkdir(parents=True, exist_ok=True)
+                    for label, set_name, _n, mode in todo[agent]:
+                        results = outcome.value["results"][label]
+                        write_csv(results, out / f"{label}.csv")
+                        summary.setdefault(scheme, {}).setdefault(str(seed), {})[label] = {
+                            "set": set_name, "mode": mode, **summarize(results)}
+                    # after each agent: a kill loses the agents in flight at most
+                    prints.setdefault(scheme, {})[str(seed)] = fp
+                    write_json_atomic(prints_path, prints)
+                    write_json_atomic(summary_path, summary)
+                    tested += sum(j[2] for j in todo[agent])
+                bar.n = tested + self._episodes_done(train_todo)
+                bar.refresh()
+        bar.close()
+        self._timing(step, time.perf_counter() - t0, busy)
+        return summary
+
+    def video(self, max_frames: int = 250) -> Path | None:
+        """A GIF of the BO agent (the first final seed) on a hard test track
+        (:func:`~bocurriculum.evaluation.video.record_video`); None without a BO agent or
+        with ``eval.video`` off."""
+        path = self.dir / "eval" / "bo_hard.gif"
+        if path.exists() or not self.cfg.eval.video or "bo" not in self.cfg.study.schemes:
+            return path if path.exists() else None
+        from bocurriculum.evaluation.video import record_video
+
+        spec = episode_specs(self.sets.buckets[-1], 1, "test")[0]  # the hardest level
+        model = self._model("bo", self.cfg.seed_plan().final[0])
+        policy = ModelPolicy(path=model, mode=self.cfg.eval.policy_mode)
+        return record_video(policy, spec, path, self.cfg.env.kwargs(), max_frames=max_frames)

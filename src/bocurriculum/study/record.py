@@ -1,0 +1,214 @@
+"""The study's record: its directory, its configuration's identity, the numerics fingerprint
+of the machines it runs on, the timings of its steps, and the executors its steps use.
+
+:class:`StudyRecord` is the base every step of the study builds on (``baselines``,
+``search_step``, ``final``); it trains nothing itself. ``STUDY/study.json`` holds what it
+records: the configuration's identity (a different one is refused on resume), the schemes
+and the reference of the report, the fingerprint, and each step's wall and busy seconds.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import threading
+from pathlib import Path
+
+from bocurriculum.config import StudyConfig, strip_not_results
+from bocurriculum.curriculum import get_setting
+from bocurriculum.errors import ConfigError, ResumeError
+from bocurriculum.evaluation import SETTING_SETS
+from bocurriculum.study.warmup import warmup_design
+from bocurriculum.utils import write_json_atomic
+
+
+def count_rows(path: Path) -> int:
+    try:
+        with path.open() as f:
+            return max(sum(1 for _ in f) - 1, 0)
+    except FileNotFoundError:
+        return 0
+
+
+class StudyRecord:
+    """A study directory, what it records, and the executors of its steps."""
+
+    def __init__(self, cfg: StudyConfig, out: str | Path, progress: bool = True):
+        self.cfg = cfg
+        self.dir = Path(out)
+        self.progress = progress
+        self.sets = SETTING_SETS[cfg.setting]
+        #: slots the steps of this thread may use (fewer while the baselines train beside)
+        self.width = cfg.search.parallel
+        self._lock = threading.Lock()  # study.json: the baselines may write it from a thread
+        self._fingerprint: dict = {}  # the workers' numerics, once checked (check_numerics)
+
+    def _meta(self) -> dict:
+        path = self.dir / "study.json"
+        return json.loads(path.read_text()) if path.exists() else {}
+
+    def validate(self) -> None:
+        """Checks that need the setting and the budget together, before any work starts."""
+        from bocurriculum.search.space import validate_bounds
+
+        if any(n.startswith("syllabus") for n in self.cfg.study.schemes):
+            from bocurriculum.training.syllabus import require_syllabus
+
+            require_syllabus()  # the optional extra: fail now, with the install command
+        setting = get_setting(self.cfg.setting)
+        budget = self.cfg.train.episodes
+        bounds = setting.space_bounds(self.cfg.search.space, budget)
+        try:
+            validate_bounds(bounds)
+            setting.manual_curriculum(budget)
+            warmup_design(setting, budget, self.cfg.search.n_warmup, self.cfg.search.space)
+        except ValueError as err:
+            raise ConfigError(
+                f"train.episodes = {budget} is too small for setting '{setting.name}' "
+                f"(its BO bounds scale to {bounds}): {err}; use more episodes or fewer "
+                "search.n_warmup"
+            ) from err
+
+    def open(self, validate: bool = True) -> None:
+        """Create or reopen the study directory (``validate``: run :meth:`validate` first;
+        the CLI has already)."""
+        if validate:
+            self.validate()
+        self.dir.mkdir(parents=True, exist_ok=True)
+        meta = self._meta()
+        config = self.cfg.identity()
+        if meta and strip_not_results(meta["config"]) != config:
+            diff = sorted(k for k in config if meta["config"].get(k) != config[k])
+            raise ResumeError(
+                f"{self.dir} holds a study with another configuration (differs in {diff}); "
+                "use another --out directory, or the same preset and --config as before"
+            )
+        if not meta:
+            meta = {"config": config, "setting": self.cfg.setting, "timings": {}}
+        said = {"reference": self.cfg.study.compared_with,  # the report's reference
+                "schemes": list(self.cfg.study.schemes),  # for `bocurriculum status`
+                "parallel": self.cfg.search.parallel}
+        if any(meta.get(k) != v for k, v in said.items()):
+            meta.update(said)
+            write_json_atomic(self.dir / "study.json", meta)
+
+    def check_numerics(self, ex=None) -> dict:
+        """Every place work runs (each Ray node, or one local worker) reports its numerics
+        fingerprint before anything trains: they must agree with each other and with the one
+        this study was started under (``study.json``), else a one-line ResumeError (unless
+        mixing is allowed: ``--allow-mixed-fingerprints``). Returns the fingerprint. The
+        study's first executor does it (:meth:`_executor`, on that executor: no second Ray
+        is started for it); ``ex=None`` probes on an executor of its own."""
+        from bocurriculum import numerics
+
+        t = self.cfg.train
+        if ex is None:
+            with self._executor():  # the first executor checks (below)
+                return self._fingerprint
+        prints = ex.probe_all(numerics.probe, t.numerics, t.torch_threads, t.device)
+        return self._check_fingerprints(prints)
+
+    def _check_fingerprints(self, prints: list[dict], what: str = "work on another node of "
+                            "the Ray cluster") -> dict:
+        """``prints`` must agree with each other and with ``study.json``'s (stored there when
+        it has none); a one-line ResumeError otherwise (unless mixing is allowed)."""
+        from bocurriculum import numerics
+
+        prints = [p for p in prints if p]  # results from before fingerprints carry none
+        if not prints:
+            return self._fingerprint
+        fp = prints[0]
+        for other in prints[1:]:
+            diffs = numerics.differences(fp, other)
+            if diffs and not numerics.mixing_allowed():
+                raise numerics.mixed_error(what, diffs)
+        if not self._fingerprint:  # said once, not again with every result
+            for line in numerics.warnings_for(fp):
+                self.say(f"warning: {line}")
+        with self._lock:
+            meta = self._meta()
+            stored = meta.get("fingerprint")
+            if stored is not None:
+                diffs = numerics.differences(stored, fp)
+                if diffs and not numerics.mixing_allowed():
+                    raise numerics.mixed_error(f"the study in {self.dir}", diffs)
+            else:
+                meta["fingerprint"] = fp
+                write_json_atomic(self.dir / "study.json", meta)
+        self._fingerprint = fp
+        return fp
+
+    def _check_test_fingerprint(self, fp: dict | None, prints: dict, what: str) -> None:
+        """An agent's test must share the fingerprint of the tests before it and, when the
+        study trains on the CPU (as tests always run), the study's."""
+        from bocurriculum import numerics
+
+        if not fp:
+            return
+        if self.cfg.train.device == "cpu":
+            self._check_fingerprints([fp], what)
+        earlier = next((p for by_seed in prints.values() for p in by_seed.values() if p), None)
+        diffs = numerics.differences(earlier, fp) if earlier else []
+        if diffs and not numerics.mixing_allowed():
+            raise numerics.mixed_error(what, diffs)
+
+    def _timing(self, step: str, seconds: float, busy: float | None = None,
+                beside: str | None = None, slots: float | None = None) -> None:
+        """Add ``seconds`` of wall-clock time to ``step``, and ``busy`` seconds its training
+        runs were in flight out of ``self.width`` (the step's slots) x ``seconds``
+        slot-seconds, so that the report can say how full the training slots were. ``busy`` is the workers' own time for the final-comparison runs and the
+        journal's submit-to-result time (start-up included) for search runs; a failed
+        attempt's time and a step that fails are not counted. ``beside``: the step this one
+        ran beside (its time overlaps that one's and is not added to the total); ``slots``:
+        its slot-seconds, where not ``self.width`` x ``seconds``."""
+        with self._lock:
+            meta = self._meta()
+            meta["timings"][step] = round(seconds + meta["timings"].get(step, 0.0), 1)
+            if busy is not None:
+                kept = meta.setdefault("busy", {})
+                used, kept_slots = kept.get(step, (0.0, 0.0))
+                had = self.width * seconds if slots is None else slots
+                kept[step] = [round(used + busy, 1), round(kept_slots + had, 1)]
+            if beside is not None:
+                meta.setdefault("beside", {})[step] = beside
+            write_json_atomic(self.dir / "study.json", meta)
+
+    def _check_journal(self, journal) -> None:
+        """The search runs' fingerprints (their journal metrics) against the study's: where
+        the executor does not probe before work (Ray), this is where a node that computes
+        other numbers is found."""
+        prints = [r.metrics.get("fingerprint") or {} for r in journal.runs()
+                  if r.status == "done"]
+        self._check_fingerprints(prints, "a search run in the journal")
+
+    @staticmethod
+    def _journal_busy(journal, since: float, until: float = math.inf) -> float:
+        """Seconds of the journal's runs whose latest attempt started in ``[since, until)``
+        (epoch seconds) and ended."""
+        return float(sum(r.duration for r in journal.runs()
+                         if r.duration is not None and r.started is not None
+                         and since <= r.started < until))
+
+    def say(self, text: str) -> None:
+        if self.progress:
+            print(text, flush=True)
+
+    def _executor(self, parallel: int | None = None):
+        from bocurriculum import numerics
+        from bocurriculum.executors import make_executor
+
+        s = self.cfg.search
+        numerics.apply(self.cfg.train.numerics)  # before the executor starts: workers inherit
+        ex = make_executor(s.executor, parallel or self.width, s.ray_address or None,
+                           env_vars=numerics.environment(self.cfg.train.numerics))
+        if not self._fingerprint and ex.probe_before_work:  # compare before any training
+            try:
+                self.check_numerics(ex)
+            except BaseException:
+                ex.shutdown()
+                raise
+        return ex
+
+    def run_dir(self, scheme: str, seed: int) -> Path:
+        """The final-comparison training run of one scheme and seed."""
+        return self.dir / "runs" / scheme / f"seed_{seed:02d}"

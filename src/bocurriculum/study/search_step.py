@@ -1,0 +1,223 @@
+"""The search step: the BO curriculum search and the confirmation of its pick
+(``search/best.json``, ``posterior.npz``), and the random-search baseline on the same journal
+(``search/random_best.json``). Every trial is a :class:`~bocurriculum.study.trial.CurriculumTrial`
+on the study's executor; the loop itself is :mod:`bocurriculum.search.loop`.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from bocurriculum.curriculum import get_setting
+from bocurriculum.study.record import StudyRecord, count_rows
+from bocurriculum.study.trial import CurriculumTrial
+from bocurriculum.study.warmup import warmup_design
+from bocurriculum.utils import write_json_atomic
+
+
+class SearchStep(StudyRecord):
+    """The BO search, its confirmation, and random search."""
+
+    def random_search(self) -> dict | None:
+        """The random-search baseline, on the search's journal: the BO search's warm-up
+        trials, then ``n_trials`` feasible points drawn uniformly (as many as BO's; seeded by
+        ``train.seed``), each with the search's seeds, a trial that fails for good replaced by
+        the next point drawn (as BO replaces its own). Its top ``confirm_top`` by observed
+        mean are confirmed with the confirmation seeds (a point the BO confirmation already
+        trained with them is reused, not retrained), and the best confirmed mean wins.
+        Writes ``search/random_best.json``."""
+        if "random" not in self.cfg.study.schemes:
+            return None
+        from bocurriculum.search.journal import Journal
+        from bocurriculum.search.loop import (
+            rank_by_observed,
+            run_confirmation,
+            run_random_search,
+        )
+        from bocurriculum.search.space import random_points
+
+        cfg, s = self.cfg, self.cfg.search
+        sdir = self.dir / "search"
+        path = sdir / "random_best.json"
+        if path.exists():
+            self.say("random search: done before, reused")
+            return json.loads(path.read_text())
+        setting = get_setting(cfg.setting)
+        bounds = setting.space_bounds(s.space, cfg.train.episodes)
+        warm = warmup_design(setting, cfg.train.episodes, s.n_warmup, s.space)
+        plan = cfg.seed_plan()
+        objective = CurriculumTrial(cfg.to_dict(), str(sdir))
+
+        def draw(n: int) -> list[list[int]]:
+            return random_points(bounds, n, cfg.train.seed, exclude=warm)
+
+        t0, since = time.perf_counter(), time.time()
+        common = {"parallel": self.width, "max_retries": s.max_retries,
+                  "progress": self.progress, "status": self._trial_status(objective),
+                  "files_root": sdir}
+        with Journal(sdir / "journal.sqlite") as journal, self._executor() as ex:
+            trials = run_random_search(objective, journal, ex, draw, s.n_trials,
+                                       plan.search, **common)
+            pool = journal.completed("warmup") + [t for t in trials if t.status == "done"]
+            ranked = rank_by_observed(pool)
+            if not ranked:
+                raise RuntimeError("random search finished without a successful trial")
+            chosen, confirmed = ranked[0], []
+            if s.confirm_top:
+                top = [list(t.point) for t in ranked[: s.confirm_top]]
+                bo_confirmed = {tuple(t.point): t for t in journal.trials(phase="confirm")
+                                if list(t.seeds) == list(plan.confirm)}
+                new = [p for p in top if tuple(p) not in bo_confirmed]
+                mine = run_confirmation(objective, journal, ex, new, plan.confirm,
+                                        phase="random-confirm", **common)
+                by_point = {**bo_confirmed, **{tuple(t.point): t for t in mine}}
+                confirmed = [by_point[tuple(p)] for p in top]
+                done = [t for t in confirmed if t.status == "done"]
+                if not done:
+                    raise RuntimeError("every random-search confirmation trial failed; see "
+                                       "the journal")
+                # the best confirmed mean; ties: the higher ranked by observed mean
+                chosen = max(done, key=lambda t: (t.objective, -top.index(list(t.point))))
+            busy = self._journal_busy(journal, since)
+            self._check_journal(journal)
+        self._timing("random search", time.perf_counter() - t0, busy)
+        best = {"trial": chosen.id, "point": list(chosen.point), "objective": chosen.objective,
+                "stderr": chosen.stderr, "phase": chosen.phase,
+                "ranked": [{"trial": t.id, "point": list(t.point), "mean": t.objective,
+                            "stderr": t.stderr} for t in ranked],
+                "confirmed": [{"trial": t.id, "point": list(t.point), "mean": t.objective,
+                               "stderr": t.stderr, "values": list(t.values),
+                               "status": t.status, "phase": t.phase} for t in confirmed],
+                "rule": (f"best confirmed mean among the top {s.confirm_top} by observed mean"
+                         if s.confirm_top else "highest observed mean")}
+        write_json_atomic(path, best)
+        return best
+
+    def search(self):
+        """The BO curriculum search and the confirmation of its pick; writes
+        ``search/best.json`` and ``posterior.npz``."""
+        from bocurriculum.search.journal import Journal
+        from bocurriculum.search.loop import (
+            distinct_top,
+            run_confirmation,
+            run_search,
+            select_confirmed,
+        )
+
+        cfg, s = self.cfg, self.cfg.search
+        setting = get_setting(cfg.setting)
+        sdir = self.dir / "search"
+        sdir.mkdir(parents=True, exist_ok=True)
+        best_path = sdir / "best.json"
+        if best_path.exists():
+            self.say("search: done before, reused")
+            return json.loads(best_path.read_text())
+        bounds = setting.space_bounds(s.space, cfg.train.episodes)
+        optimizer = self._optimizer(setting, bounds)
+        warm = warmup_design(setting, cfg.train.episodes, s.n_warmup, s.space)
+        plan = cfg.seed_plan()
+        t0, since = time.perf_counter(), time.time()
+        objective = CurriculumTrial(cfg.to_dict(), str(sdir))
+        d = cfg.to_dict()
+        with Journal(sdir / "journal.sqlite") as journal, self._executor() as ex:
+            result = run_search(
+                objective, optimizer, journal, ex, warm, s.n_trials, seeds=plan.search,
+                first_seeds=plan.first, batch=s.batch, parallel=self.width,
+                max_retries=s.max_retries, progress=self.progress,
+                config={"train": d["train"], "ppo": d["ppo"], "env": d["env"],
+                        "objective": s.objective, "objective_k": s.objective_k,
+                        "final_eval_episodes": s.final_eval_episodes, "model": cfg.eval.model,
+                        "policy_mode": cfg.eval.policy_mode},
+                status=self._trial_status(objective), files_root=sdir,
+            )
+            if result.best is None:
+                raise RuntimeError("the search finished without a single successful trial")
+            ranked = [{"trial": t.id, "point": list(t.point), "posterior_mean": m,
+                       "mean": t.objective, "stderr": t.stderr} for t, m in result.ranked]
+            until = time.time()
+            self._timing("search", time.perf_counter() - t0,
+                         self._journal_busy(journal, since, until))
+            t0 = time.perf_counter()
+            chosen = result.best
+            confirmed: list[dict] = []
+            if s.confirm_top:
+                top = [list(t.point) for t, _ in distinct_top(
+                    result.ranked, s.confirm_top, s.confirm_spacing, result.length_scales)]
+                trials = run_confirmation(
+                    objective, journal, ex, top, plan.confirm, parallel=self.width,
+                    max_retries=s.max_retries, progress=self.progress,
+                    status=self._trial_status(objective), files_root=sdir)
+                confirmed = [{"trial": t.id, "point": list(t.point), "mean": t.objective,
+                              "stderr": t.stderr, "values": list(t.values),
+                              "status": t.status} for t in trials]
+                pick = select_confirmed(trials)
+                if pick is None:
+                    raise RuntimeError("every confirmation trial failed; see the journal")
+                chosen = pick
+                self._timing("confirmation", time.perf_counter() - t0,
+                             self._journal_busy(journal, until))
+            done = [t for t in journal.completed() if t.phase in ("warmup", "bo")]
+            self._check_journal(journal)
+        self._save_posterior(bounds, setting, done, sdir)
+        best = {"trial": chosen.id, "point": list(chosen.point), "objective": chosen.objective,
+                "stderr": chosen.stderr, "phase": chosen.phase,
+                "recommended": ranked[0], "ranked": ranked, "confirmed": confirmed,
+                "diagnostics": result.diagnostics,
+                "warmup": [list(p) for p in warm],
+                "space": s.space,
+                "schedule": [list(r) for r in setting.space_curriculum(
+                    s.space, list(chosen.point), cfg.train.episodes).table()],
+                "rule": ("best confirmed mean among the top "
+                         f"{s.confirm_top} distinct (spacing {s.confirm_spacing:g} length "
+                         "scales) by GP posterior mean" if s.confirm_top else
+                         "highest GP posterior mean among the told points")}
+        write_json_atomic(best_path, best)
+        return best
+
+    def _trial_status(self, objective: CurriculumTrial):
+        """Episodes done by each running run, for the search's progress bar."""
+        budget = self.cfg.train.episodes
+
+        def status(keys: list[tuple[int, int]]) -> str:
+            return ", ".join(
+                f"#{i}/s{sd} {count_rows(objective.run_dir(i, sd) / 'episodes.csv')}/{budget}"
+                for i, sd in keys)
+
+        return status
+
+    def _optimizer(self, setting, bounds):
+        """The BO optimiser of this study's configuration (fresh, no observations)."""
+        from bocurriculum.search.optimizer import CurriculumBO
+
+        s = self.cfg.search
+        lam = setting.ucb_lambda if s.ucb_lambda is None else s.ucb_lambda
+        return CurriculumBO(
+            bounds, setting.space_length_scales(s.space, self.cfg.train.episodes),
+            ucb_lambda=lam, seed=self.cfg.train.seed,
+            fit_length_scales=s.fit_length_scales, prior_mean=s.prior_mean,
+            seed_model=s.seed_model,
+        )
+
+    def _save_posterior(self, bounds, setting, done, sdir: Path, n: int = 40) -> None:
+        """GP posterior over each pair of changepoints (the others at the best point)."""
+        from bocurriculum.search.loop import fit_optimizer
+        from bocurriculum.search.optimizer import posterior_grid
+
+        opt = fit_optimizer(self._optimizer(setting, bounds), done)
+        X = np.array([t.point for t in done], dtype=float)
+        y = np.array([t.objective for t in done], dtype=float)
+        arrays = {"X": X, "y": y, "bounds": np.array(bounds, dtype=float),
+                  "noise_var": opt.noise_var}
+        d = len(bounds)
+        for i in range(d):
+            for j in range(i + 1, d):
+                g = posterior_grid(opt, (i, j), n=n)  # others fixed at the recommended point
+                arrays[f"mean_{i}{j}"] = g.mean
+                arrays[f"std_{i}{j}"] = g.std
+                arrays[f"grid_{i}{j}_i"] = g.axis_i
+                arrays[f"grid_{i}{j}_j"] = g.axis_j
+        np.savez(sdir / "posterior.npz", **arrays)
