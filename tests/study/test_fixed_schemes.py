@@ -24,6 +24,10 @@ def test_a_study_without_bo_trains_the_fixed_schemes_and_compares_them_with_the_
     for label in ("Hard only", "Reversed curriculum", "Paper's BO curriculum"):
         assert f"PPO-Default vs {label}, paired by seed:" in report
     assert "P(PPO-Default > scheme)" in report
+    assert "search: none (fixed schemes only)" in report and "search planned" not in report
+    for absent in ("no bo training runs", "no BO search journal", "video skipped",
+                   "GP posterior figure skipped", "no manual training runs"):
+        assert absent not in report  # nothing of a search or of an unlisted scheme is missing
 
 
 def test_the_gate_presets_dry_run_prints_its_plan_and_trains_nothing(tmp_path, capsys):

@@ -143,9 +143,12 @@ def _summary_blocks(study: StudyResults) -> list[Block]:
                      + (f" ({train.get('n_envs')} parallel envs)" if train.get("n_envs") else ""))
     if env.get("obs_type"):
         facts.append(f"observations: {env['obs_type']}")
-    if search:
+    if search and (study.trials or "bo" in study.seed_runs):
         facts.append(f"search planned: {search.get('n_warmup')} warm-up + {search.get('n_trials')} "
-                     f"BO trials, objective {search.get('objective')}")
+                     f"BO trials in the {search.get('space', 'changepoints')} space, objective "
+                     f"{search.get('objective')}")
+    elif search:
+        facts.append("search: none (fixed schemes only)")
     if ev:
         facts.append(f"test episodes: {ev.get('test_episodes')} per set, "
                      f"{ev.get('bucket_episodes')} per difficulty level, policy "
@@ -505,10 +508,11 @@ def build_report(study_dir: str | Path, *, n_boot: int = 10_000, seed: int = 0,
         lambda p: figures.plot_buckets(buckets, p, setting))
     if buckets:
         fig_blocks.append(tables.bucket_table(buckets, setting))
-    add("bo_progress", "BO progress",
-        "Search progress: objective (mean ± s.e. over its seeds) of every finished trial, "
-        "warm-up, BO and confirmation trials marked apart, with the search's best mean so far.",
-        lambda p: figures.plot_bo_progress(study.trials, p, best_id))
+    if study.searched or study.trials:
+        add("bo_progress", "BO progress",
+            "Search progress: objective (mean ± s.e. over its seeds) of every finished trial, "
+            "warm-up, BO and confirmation trials marked apart, with the search's best mean so far.",
+            lambda p: figures.plot_bo_progress(study.trials, p, best_id))
     if any(t.phase == "random" for t in study.trials):
         picks = {name: float(b["objective"]) for name, b in (("bo", study.best),
                                                             ("random", study.random_best))
@@ -527,13 +531,13 @@ def build_report(study_dir: str | Path, *, n_boot: int = 10_000, seed: int = 0,
             "in white, the best as a star.",
             lambda p: figures.plot_posterior(pairs, p, study.posterior.get("X"),
                                              study.posterior.get("y")))
-    else:
+    elif study.searched:
         skipped.append("GP posterior figure skipped: no search/posterior.npz")
     if study.video is not None:
         written[study.video.relative_to(root).as_posix()] = study.video
         fig_blocks.append(_Image(study.video, study.video.relative_to(root).as_posix(),
                                  "The BO agent on a hard test track.", "video"))
-    else:
+    elif study.searched:
         skipped.append("video skipped: no eval/bo_hard.gif")
     blocks += fig_blocks
 

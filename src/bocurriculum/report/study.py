@@ -42,12 +42,14 @@ SCHEMES = DEFAULT_SCHEMES
 """The schemes every study has (a missing one is noted); others are read where present."""
 
 
-def study_schemes(root: Path) -> tuple[str, ...]:
-    """The schemes of a study directory in the report's order: the default ones, and every
-    other known scheme with training runs or evaluation results there."""
+def study_schemes(root: Path, listed: Sequence[str] | None = None) -> tuple[str, ...]:
+    """The schemes of a study directory in the report's order: the ones it lists
+    (``study.json``'s ``schemes``; without them the default ones), and every other known
+    scheme with training runs or evaluation results there."""
+    expected = set(listed) if listed else set(SCHEMES)
     found = {d.name for sub in ("runs", "eval") if (root / sub).is_dir()
              for d in (root / sub).iterdir() if d.is_dir()}
-    return tuple(n for n in SCHEME_NAMES if n in SCHEMES or n in found)
+    return tuple(n for n in SCHEME_NAMES if n in expected or n in found)
 
 _SEED_DIR = re.compile(r"^seed_(\d+)$")
 _PAIR_KEY = re.compile(r"^mean_(\d+)_?(\d+)$")
@@ -128,6 +130,9 @@ class StudyResults:
     beside: Mapping[str, str] = field(default_factory=dict)
     reference: str = ""
     """The scheme the others are compared with (``study.json``'s ``reference``), or empty."""
+    searched: bool = True
+    """Whether the study searched (``bo`` among its schemes); without a search no search
+    journal, posterior or BO video is missing."""
     """``{step: step it ran beside}`` from ``study.json`` (e.g. the baselines trained on the
     slots the search left free)."""
 
@@ -308,7 +313,9 @@ def load_study(study_dir: str | Path) -> StudyResults:
 
     runs: dict[str, RunData] = {}
     seed_runs: dict[str, dict[int, RunData]] = {}
-    for scheme in study_schemes(root):
+    listed = [n for n in meta.get("schemes") or () if n in SCHEME_NAMES] or None
+    searched = listed is None or "bo" in listed  # a study without bo ran no search
+    for scheme in study_schemes(root, listed):
         dirs = _seed_dirs(root / "runs" / scheme)
         if dirs:
             seed_runs[scheme] = {sd: load_run(d, notes) for sd, d in dirs.items()}
@@ -317,12 +324,14 @@ def load_study(study_dir: str | Path) -> StudyResults:
             notes.append(f"no {scheme} training runs (runs/{scheme}/seed_*)")
 
     search = root / "search"
-    trials = _load_trials(search, notes)
-    best = _read_json(search / "best.json", notes)
+    search_notes = notes if searched else []  # nothing of a search is missing without one
+    trials = _load_trials(search, search_notes)
+    best = _read_json(search / "best.json", search_notes)
     if best is None:
         best = _best_from_trials(trials)
         if best is not None:
-            notes.append("no search/best.json: the best done trial of the journal is shown")
+            search_notes.append("no search/best.json: the best done trial of the journal is "
+                                "shown")
 
     random_best = (_read_json(search / "random_best.json", notes)
                    if (search / "random_best.json").exists() else None)
@@ -338,6 +347,7 @@ def load_study(study_dir: str | Path) -> StudyResults:
     return StudyResults(
         root=root,
         reference=str(meta.get("reference") or ""),
+        searched=searched,
         config=config,
         setting=setting,
         timings=timings,
