@@ -23,6 +23,8 @@ from bocurriculum.utils import write_json_atomic
 
 
 def count_rows(path: Path) -> int:
+    """Data rows of a CSV file with a header (0 when it does not exist yet): the episodes a
+    run in progress has logged, for the progress bars."""
     try:
         with path.open() as f:
             return max(sum(1 for _ in f) - 1, 0)
@@ -49,11 +51,11 @@ class StudyRecord:
 
     def validate(self) -> None:
         """Checks that need the setting and the budget together, before any work starts."""
+        from bocurriculum.schemes import SCHEMES
         from bocurriculum.search.space import validate_bounds
+        from bocurriculum.training.syllabus import is_syllabus, require_syllabus
 
-        if any(n.startswith("syllabus") for n in self.cfg.study.schemes):
-            from bocurriculum.training.syllabus import require_syllabus
-
+        if any(is_syllabus(SCHEMES[n].sampling) for n in self.cfg.study.schemes):
             require_syllabus()  # the optional extra: fail now, with the install command
         setting = get_setting(self.cfg.setting)
         budget = self.cfg.train.episodes
