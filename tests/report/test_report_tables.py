@@ -215,6 +215,9 @@ def test_trials_table_lists_every_trial():
     assert t.rows[3][1:5] == ("confirm", "[24, 50, 90]", "2,3", "12.0 ± 1.0")
     assert t.rows[3][-1] == "chosen" and t.rows[2][-1] == ""
     assert t.rows[1][4] == "–" and "boom" in t.rows[1][-1]
+    assert t.headers[2] == "Changepoints"
+    fractions = trials_table([rec(1, "warmup", "done", {0: 8.0})], space="fractions")
+    assert fractions.headers[2].startswith("Point u (fractions space")
 
 
 def test_table_rejects_ragged_rows_and_escapes():

@@ -471,7 +471,8 @@ def build_report(study_dir: str | Path, *, n_boot: int = 10_000, seed: int = 0,
                if study.best.get("schedule") else "") + "."))
     best_id = study.best.get("trial") if study.best else None
     if study.trials:
-        blocks.append(tables.trials_table(study.trials, best_id))
+        blocks.append(tables.trials_table(study.trials, best_id,
+                                          study.section("search").get("space", "changepoints")))
     else:
         blocks.append(_Para("No BO trials yet."))
 

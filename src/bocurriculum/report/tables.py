@@ -291,9 +291,11 @@ def trial_rows(trials: Sequence[Any]) -> list[dict[str, Any]]:
     ]
 
 
-def trials_table(trials: Sequence[Any], best_id: int | None = None) -> Table:
+def trials_table(trials: Sequence[Any], best_id: int | None = None,
+                 space: str = "changepoints") -> Table:
     """All trials (warm-up, BO and confirmation) with the mean and standard error of their
-    seeds' objectives.
+    seeds' objectives. ``space``: the search space their points are in (in ``fractions`` a
+    point is ``u`` with changepoint ``i`` at ``u_i - i``, which the column's head says).
 
     Args:
         trials: ``TrialRecord``-like objects (``id, phase, point, objective, status,
@@ -312,8 +314,10 @@ def trials_table(trials: Sequence[Any], best_id: int | None = None) -> Table:
                      ",".join(str(v) for v in r["seeds"]),
                      _fmt(r["objective"], 1) + (se if r["objective"] is not None else ""),
                      r["status"], _fmt(r["duration"], 0), str(r["attempts"]), "; ".join(note)))
+    point = ("Point u (fractions space; changepoint i = u_i − i)" if space == "fractions"
+             else "Changepoints")
     return Table(
-        ("Trial", "Phase", "Changepoints", "Seeds", "Objective (mean ± s.e.)", "Status",
+        ("Trial", "Phase", point, "Seeds", "Objective (mean ± s.e.)", "Status",
          "Run time (s)", "Attempts", "Note"),
         tuple(rows),
         "Objective: the mean over the trial's training seeds of each run's score on "
