@@ -12,17 +12,19 @@ from pathlib import Path
 
 from bocurriculum.config import PRESETS, SCHEME_NAMES
 from bocurriculum.errors import BocurriculumError, ConfigError, MissingExtraError
+from bocurriculum.curriculum.settings import SETTINGS
 from bocurriculum.schemes import SCHEMES
 from bocurriculum.utils import check_writable_dir, read_json
 
 #: The schemes ``bocurriculum train --scheme`` trains (the ones that need no search).
 FIXED_SCHEMES = tuple(n for n, s in SCHEMES.items() if not s.searched)
 
-SETTINGS_HELP = "curriculum setting: both (kappa and p rise together), turn_rate, obstacles"
+SETTINGS_HELP = ("curriculum setting: both (kappa and p rise together), turn_rate, obstacles "
+                 "(the paper's), harder (both, extended to kappa 0.9 and p 0.2)")
 
 
 def _common(p: argparse.ArgumentParser, out_required: bool = False) -> None:
-    p.add_argument("--setting", choices=["both", "turn_rate", "obstacles"],
+    p.add_argument("--setting", choices=list(SETTINGS),
                    help=SETTINGS_HELP + " (default: the preset's or --config's, both)")
     p.add_argument("--preset", default="quick", choices=list(PRESETS),
                    help="configuration preset: smoke (seconds, for tests), quick (2-core laptop, "

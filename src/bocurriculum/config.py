@@ -375,6 +375,11 @@ class StudyConfig:
         from bocurriculum.curriculum.settings import SETTINGS
 
         _choice("setting", self.setting, sorted(SETTINGS))
+        if "paper-bo" in self.study.schemes and SETTINGS[self.setting].paper_bo is None:
+            raise ConfigError(
+                f"study.schemes: 'paper-bo' needs a published BO curriculum, and setting "
+                f"{self.setting!r} has none (the paper's settings: both, turn_rate, "
+                "obstacles); drop paper-bo from the schemes")
         if self.study.detect > 0:
             from bocurriculum.stats import seeds_to_detect
 

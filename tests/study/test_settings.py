@@ -18,6 +18,7 @@ from bocurriculum.study.pipeline import Study, default_curriculum, warmup_design
         ("both", {"turn_rate": 0.31, "obstacle_prob": 0.05}, "hard", None),
         ("turn_rate", {"turn_rate": 0.31, "obstacle_prob": 0.0}, "kappa_hard", {0.0}),
         ("obstacles", {"turn_rate": 0.31, "obstacle_prob": 0.05}, "p_hard", None),
+        ("harder", {"turn_rate": 0.31, "obstacle_prob": 0.05}, "x_hard", None),
     ],
 )
 def test_setting_wiring(tmp_path, setting, default, hard, p_values):
@@ -116,3 +117,21 @@ def test_a_budget_too_small_for_the_setting_fails_before_any_work(tmp_path):
     with pytest.raises(ConfigError, match="train.episodes = 3 is too small for setting"):
         Study(cfg, tmp_path / "study").open()
     assert not (tmp_path / "study").exists()
+
+
+def test_the_harder_setting_reaches_turn_rate_09_and_p_02_in_training_and_testing():
+    harder = get_setting("harder")
+    assert harder.stages[-1] == {"turn_rate": 0.9, "obstacle_prob": 0.2}
+    hard = get_set("x_hard").params
+    assert max(k for k, _ in hard) == 0.9 and max(p for _, p in hard) == 0.2
+    assert get_set("x_bucket5").params == ((0.9, 0.2),)
+
+
+def test_paper_bo_on_a_setting_without_a_published_curriculum_fails_at_config():
+    from bocurriculum.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="'paper-bo' needs a published BO curriculum.*harder"):
+        load_config("gate", overrides={"setting": "harder"})
+    cfg = load_config("gate", overrides={"setting": "harder",
+                                         "study": {"schemes": ["default", "manual", "hard"]}})
+    assert cfg.setting == "harder"

@@ -30,7 +30,7 @@ class Setting:
     name: str
     stages: tuple[dict, ...]
     manual: tuple[int, ...]
-    paper_bo: tuple[int, ...]
+    paper_bo: tuple[int, ...] | None
     bounds: tuple[tuple[int, int], ...]
     length_scales: tuple[float, ...]
     ucb_lambda: float
@@ -186,6 +186,19 @@ SETTINGS: dict[str, Setting] = {
         length_scales=(19.9, 26.5, 21.15),
         ucb_lambda=3.1,
         learning_rate=4.75e-4,
+    ),
+    # Not the paper's: the "both" setting with its stages extended to turn rate 0.9 and
+    # obstacle probability 0.2 (issue 20's harder target), the paper's manual changepoints,
+    # bounds and hyperparameters. The paper published no BO curriculum for it.
+    "harder": Setting(
+        name="harder",
+        stages=(_both(0.31, 0.05), _both(0.50, 0.10), _both(0.70, 0.15), _both(0.90, 0.20)),
+        manual=(198, 396, 775),
+        paper_bo=None,
+        bounds=((150, 250), (330, 450), (730, 830)),
+        length_scales=(19.9, 26.5, 21.15),
+        ucb_lambda=1.9,
+        learning_rate=2e-4,
     ),
 }
 

@@ -19,6 +19,9 @@ from bocurriculum.seeds import SPLIT_SIZE, TEST_SEED_BASE, VALIDATION_SEED_BASE
 
 H_KAPPA = (0.31, 0.41, 0.51, 0.61, 0.71)
 H_P = (0.05, 0.07, 0.09, 0.11, 0.13)
+#: The ``harder`` setting's levels (not the paper's): turn rate to 0.9, obstacles to 0.2.
+X_KAPPA = (0.31, 0.46, 0.60, 0.75, 0.90)
+X_P = (0.05, 0.09, 0.125, 0.16, 0.20)
 
 SPLITS = {"test": TEST_SEED_BASE, "validation": VALIDATION_SEED_BASE}
 
@@ -54,6 +57,13 @@ EVAL_SETS: dict[str, EvalSet] = {
         for i in range(5)
     },
     **{f"p_bucket{i + 1}": EvalSet(f"p_bucket{i + 1}", ((0.31, H_P[i]),)) for i in range(5)},
+    "x_easy": EvalSet("x_easy", ((0.31, 0.05),), "harder: the default environment"),
+    "x_hard": EvalSet("x_hard", _grid(X_KAPPA, X_P), "harder: kappa x p grid to (0.9, 0.2)"),
+    **{
+        f"x_bucket{i + 1}": EvalSet(
+            f"x_bucket{i + 1}", ((X_KAPPA[i], X_P[i]),), f"harder: difficulty level {i + 1}")
+        for i in range(5)
+    },
 }
 BUCKETS = tuple(f"bucket{i + 1}" for i in range(5))
 
@@ -73,6 +83,7 @@ SETTING_SETS = {
         "kappa_easy", "kappa_hard", tuple(f"kappa_bucket{i + 1}" for i in range(5))
     ),
     "obstacles": SettingSets("p_easy", "p_hard", tuple(f"p_bucket{i + 1}" for i in range(5))),
+    "harder": SettingSets("x_easy", "x_hard", tuple(f"x_bucket{i + 1}" for i in range(5))),
 }
 
 

@@ -209,7 +209,8 @@ def table2(curricula: Mapping[str, Curriculum | None], setting: str = "both") ->
     setting_obj = get_setting(setting)
     paper = {
         "manual": setting_obj.curriculum(setting_obj.manual, PAPER_EPISODES),
-        "bo": setting_obj.curriculum(setting_obj.paper_bo, PAPER_EPISODES),
+        "bo": (None if setting_obj.paper_bo is None
+               else setting_obj.curriculum(setting_obj.paper_bo, PAPER_EPISODES)),
     }
     ours = {k: curricula.get(k) for k in ("manual", "bo")}
     reference = ours["manual"] or ours["bo"] or paper["manual"]

@@ -41,6 +41,10 @@ def _manual(cfg: StudyConfig, setting, stages) -> Curriculum:
 
 def _paper_bo(cfg: StudyConfig, setting, stages) -> Curriculum:
     """The paper's published BO pick, scaled like the manual curriculum."""
+    if setting.paper_bo is None:
+        raise ConfigError(
+            f"scheme 'paper-bo': setting {setting.name!r} has no published BO curriculum; "
+            f"drop paper-bo from study.schemes or use a setting of the paper")
     return setting.curriculum(setting.paper_bo).scaled(cfg.train.episodes)
 
 
