@@ -11,8 +11,8 @@ import traceback
 from pathlib import Path
 
 from bocurriculum.config import PRESETS, SCHEME_NAMES
-from bocurriculum.errors import BocurriculumError, ConfigError, MissingExtraError
 from bocurriculum.curriculum.settings import SETTINGS
+from bocurriculum.errors import BocurriculumError, ConfigError, MissingExtraError
 from bocurriculum.schemes import SCHEMES
 from bocurriculum.utils import check_writable_dir, read_json
 
