@@ -11,7 +11,6 @@ import traceback
 from pathlib import Path
 
 from bocurriculum.config import PRESETS, SCHEME_NAMES
-from bocurriculum.curriculum.settings import SETTINGS
 from bocurriculum.errors import BocurriculumError, ConfigError, MissingExtraError
 from bocurriculum.schemes import SCHEMES
 from bocurriculum.utils import check_writable_dir, read_json
@@ -19,13 +18,18 @@ from bocurriculum.utils import check_writable_dir, read_json
 #: The schemes ``bocurriculum train --scheme`` trains (the ones that need no search).
 FIXED_SCHEMES = tuple(n for n, s in SCHEMES.items() if not s.searched)
 
-SETTINGS_HELP = ("curriculum setting: both (kappa and p rise together), turn_rate, obstacles "
-                 "(the paper's), harder (both, extended to kappa 0.9 and p 0.2)")
+SETTINGS_HELP = ("curriculum setting of the env family; CarRacing's: both (kappa and p rise "
+                 "together), turn_rate, obstacles (the paper's), harder (both, extended to "
+                 "kappa 0.9 and p 0.2)")
+FAMILY_HELP = ("env family: carracing (default), lunar-lander, or MODULE:ATTR, an EnvFamily in "
+               "an importable module (see docs/api.md); default: the preset's or --config's")
 
 
 def _common(p: argparse.ArgumentParser, out_required: bool = False) -> None:
-    p.add_argument("--setting", choices=list(SETTINGS),
-                   help=SETTINGS_HELP + " (default: the preset's or --config's, both)")
+    p.add_argument("--family", metavar="NAME", help=FAMILY_HELP)
+    p.add_argument("--setting",
+                   help=SETTINGS_HELP + " (default: the preset's or --config's, else the "
+                        "family's first)")
     p.add_argument("--preset", default="quick", choices=list(PRESETS),
                    help="configuration preset: smoke (seconds, for tests), quick (2-core laptop, "
                         "about an hour for the whole study), benchmark (every scheme at the quick "
@@ -118,6 +122,8 @@ def _load(args) -> object:
     from bocurriculum.config import load_config
 
     overrides: dict = {} if args.setting is None else {"setting": args.setting}
+    if getattr(args, "family", None) is not None:
+        overrides["env"] = {"family": args.family}
     if getattr(args, "seed", None) is not None:
         overrides["train"] = {"seed": args.seed}
     search = {}
@@ -204,7 +210,6 @@ def cmd_run(args) -> int:
 
 
 def cmd_train(args) -> int:
-    from bocurriculum.curriculum import get_setting
     from bocurriculum.study.schemes import curriculum_lr, scheme_curriculum
     from bocurriculum.training import train
 
@@ -212,7 +217,7 @@ def cmd_train(args) -> int:
     if args.scheme == "curriculum":
         if not args.changepoints:
             raise BocurriculumError("--scheme curriculum needs --changepoints T1 T2 T3")
-        cur = get_setting(cfg.setting).curriculum(args.changepoints, cfg.train.episodes)
+        cur = cfg.setting_obj.curriculum(args.changepoints, cfg.train.episodes)
         lr = curriculum_lr(cfg)
     else:
         if args.changepoints:
@@ -236,10 +241,7 @@ def cmd_train(args) -> int:
 
 
 def cmd_evaluate(args) -> int:
-    import gymnasium as gym
-
     from bocurriculum.config import EnvConfig, load_config
-    from bocurriculum.envs import ENV_ID
     from bocurriculum.evaluation import episode_specs, evaluate, summarize, write_csv
     from bocurriculum.training import ModelPolicy
     from bocurriculum.training.policy import check_observation_space, load_model
@@ -263,13 +265,15 @@ def cmd_evaluate(args) -> int:
                               f"{fix}") from err
         source = f"settings of {stored}"
     else:
-        env = load_config(args.preset).env
+        overrides = {"env": {"family": args.family}} if args.family else None
+        env = load_config(args.preset, overrides=overrides).env
         source = f"settings of --preset {args.preset}"
-    specs = episode_specs(args.set, args.episodes, args.split)
+    family = env.family_obj
+    specs = episode_specs(family.eval_set(args.set), args.episodes, args.split)
     if args.out:
         check_writable_dir(args.out, "--out directory")
     loaded = load_model(model)  # the model must be readable and fit the env before any episode
-    probe = gym.make(ENV_ID, **env.kwargs())
+    probe = family.make(family.defaults, env.kwargs())
     try:
         check_observation_space(loaded, probe.observation_space, str(model), source)
     finally:
@@ -280,8 +284,8 @@ def cmd_evaluate(args) -> int:
     with tqdm(total=len(specs), desc=f"evaluate {args.set}", unit="ep",
               disable=args.quiet) as bar:
         results = evaluate(specs, ModelPolicy(path=model, mode=args.mode), env.kwargs(),
-                           workers=args.workers, progress=bar.update)
-    summary = summarize(results)
+                           family, workers=args.workers, progress=bar.update)
+    summary = summarize(results, family)
     if args.out:
         out = ensure_dir(args.out, "--out directory")
         write_csv(results, out / f"{args.set}_{args.split}.csv")
@@ -390,8 +394,9 @@ def build_parser() -> argparse.ArgumentParser:
                                    "and print the paper's metrics.")
     p.add_argument("model", metavar="MODEL", help="an SB3 model .zip (e.g. RUN/model_best.zip); "
                    "the env settings come from RUN/config.json when present, else --preset")
-    p.add_argument("--set", default="hard", help="easy, hard, bucket1..bucket5, kappa_easy, "
-                   "kappa_hard, p_easy, p_hard (default: hard)")
+    p.add_argument("--set", default="hard", help="an evaluation set of the model's env family; "
+                   "CarRacing's: easy, hard, bucket1..bucket5, kappa_easy, kappa_hard, p_easy, "
+                   "p_hard, x_easy, x_hard (default: hard)")
     p.add_argument("--episodes", type=int, default=500, help="episodes (default: 500)")
     p.add_argument("--split", default="test", choices=["test", "validation"],
                    help="which seed range (default: test)")
@@ -401,6 +406,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, default=2, help="processes (default: 2)")
     p.add_argument("--preset", default="quick", choices=list(PRESETS),
                    help="env settings when MODEL has no config.json beside it")
+    p.add_argument("--family", metavar="NAME",
+                   help="env family when MODEL has no config.json beside it (default: carracing)")
     p.add_argument("--out", metavar="DIR", help="write per-episode CSV and summary JSON here")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_evaluate)

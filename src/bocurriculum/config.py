@@ -55,6 +55,9 @@ def _choice(name: str, value, choices):
 class EnvConfig:
     """Environment arguments shared by training and evaluation."""
 
+    family: str = "carracing"
+    """The env family: a built-in name (``carracing``, ``lunar-lander``) or ``module:ATTR``,
+    an :class:`bocurriculum.families.EnvFamily` in an importable module."""
     obs_type: str = "state"
     """``"pixels"`` (96x96 RGB, CNN policy) or ``"state"`` (float vector, MLP policy)."""
     frame_skip: int = 2
@@ -70,7 +73,14 @@ class EnvConfig:
         _positive("env.max_steps", self.max_steps)
 
     def kwargs(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
+        """The constructor arguments this section gives the family's env."""
+        return self.family_obj.kwargs(self)
+
+    @property
+    def family_obj(self):
+        from bocurriculum.families import get_family
+
+        return get_family(self.family)
 
 
 @dataclass(frozen=True)
@@ -363,7 +373,9 @@ class StudyConfig:
     """Everything one study (or one of its parts) needs."""
 
     preset: str = "quick"
-    setting: str = "both"
+    setting: str = ""
+    """The curriculum setting of the env family; empty takes the family's default (CarRacing:
+    ``both``)."""
     env: EnvConfig = field(default_factory=EnvConfig)
     ppo: PPOConfig = field(default_factory=PPOConfig)
     train: TrainConfig = field(default_factory=TrainConfig)
@@ -372,14 +384,18 @@ class StudyConfig:
     study: StudySection = field(default_factory=StudySection)
 
     def __post_init__(self):
-        from bocurriculum.curriculum.settings import SETTINGS
-
-        _choice("setting", self.setting, sorted(SETTINGS))
-        if "paper-bo" in self.study.schemes and SETTINGS[self.setting].paper_bo is None:
+        family = self.family
+        if not self.setting:
+            object.__setattr__(self, "setting",
+                               family.default_setting or next(iter(family.settings)))
+        _choice("setting", self.setting, sorted(family.settings))
+        _choice("env.obs_type", self.env.obs_type, family.obs_types)
+        if "paper-bo" in self.study.schemes and family.settings[self.setting].paper_bo is None:
+            with_bo = sorted(n for n, st in family.settings.items() if st.paper_bo is not None)
             raise ConfigError(
                 f"study.schemes: 'paper-bo' needs a published BO curriculum, and setting "
-                f"{self.setting!r} has none (the paper's settings: both, turn_rate, "
-                "obstacles); drop paper-bo from the schemes")
+                f"{self.setting!r} has none (settings with one: {', '.join(with_bo) or 'none'}"
+                "); drop paper-bo from the schemes")
         if self.study.detect > 0:
             from bocurriculum.stats import seeds_to_detect
 
@@ -399,6 +415,16 @@ class StudyConfig:
                 f"{self.search.confirm_seeds} and eval.seeds = {self.eval.seeds} reach "
                 f"{plan.final[-1]}: use fewer seeds or a smaller train.seed"
             )
+
+    @property
+    def family(self):
+        """The env family (:class:`bocurriculum.families.EnvFamily`) of ``env.family``."""
+        return self.env.family_obj
+
+    @property
+    def setting_obj(self):
+        """The curriculum setting (:class:`bocurriculum.curriculum.Setting`) in use."""
+        return self.family.setting(self.setting)
 
     def seed_plan(self) -> SeedPlan:
         """The disjoint training seeds of the search, the confirmation and the final
@@ -507,6 +533,9 @@ def strip_not_results(data: dict) -> dict:
     data = {k: dict(v) if isinstance(v, dict) else v for k, v in data.items()}
     for section, key in NOT_RESULTS:
         data.get(section, {}).pop(key, None)
+    env = data.get("env")
+    if isinstance(env, dict) and env.get("family") == "carracing":
+        del env["family"]  # the default family: as configs written before families
     if data.get("study") == {}:  # only what to compare: as configs written before [study]
         del data["study"]
     return data
@@ -546,9 +575,14 @@ def load_config(
     config_file: str | Path | None = None,
     overrides: dict[str, Any] | None = None,
 ) -> StudyConfig:
-    """Resolve a preset, then a user TOML file, then explicit overrides (CLI flags)."""
+    """Resolve a preset, then a user TOML file, then explicit overrides (CLI flags).
+
+    An env family other than CarRacing (``env.family`` in the file or the overrides) merges
+    its own changes to the preset first (``family.extra["presets"][preset]``); a preset the
+    family does not adapt is refused, naming those it does."""
     data = preset_data(preset)
     data["preset"] = preset
+    user: dict[str, Any] = {}
     if config_file is not None:
         path = Path(config_file)
         if not path.is_file():
@@ -557,7 +591,20 @@ def load_config(
             user = tomllib.loads(path.read_text())
         except tomllib.TOMLDecodeError as err:
             raise ConfigError(f"--config file {str(path)!r} is not valid TOML: {err}") from err
-        data = _merge(data, user)
+    spec = next((d["env"]["family"] for d in (overrides or {}, user, data)
+                 if isinstance(d.get("env"), dict) and "family" in d["env"]), None)
+    if spec is not None and spec != "carracing":
+        from bocurriculum.families import get_family
+
+        family = get_family(spec)
+        presets = family.extra.get("presets") or {}
+        if preset not in presets and not user:
+            raise ConfigError(
+                f"preset {preset!r} is CarRacing's and family {family.name!r} does not adapt "
+                f"it; its presets: {sorted(presets) or 'none'} (or pass --config FILE with "
+                "the whole configuration)")
+        data = _merge(data, presets.get(preset, {}))
+    data = _merge(data, user)
     if overrides:
         data = _merge(data, overrides)
     return from_dict(data)

@@ -25,7 +25,6 @@ else:  # pragma: no cover
 
 import itertools
 
-from bocurriculum.envs.params import PARAM_RANGES
 from bocurriculum.errors import ConfigError
 
 UNITS = ("episodes", "timesteps")
@@ -50,20 +49,18 @@ def _integer(value: Any, what: str) -> int:
 
 
 def check_params(params: Mapping[str, Any], where: str = "psi") -> dict[str, float]:
-    """Validate one set of environment parameters ``psi`` (names and ranges)."""
+    """Validate one set of environment parameters ``psi``: names, each a finite number. Which
+    names and ranges an env takes is its family's to check
+    (:meth:`bocurriculum.families.EnvFamily.check_params`)."""
     if not isinstance(params, Mapping) or not params:
         raise ConfigError(f"{where} must be a non-empty mapping of env parameters; got {params!r}")
     out = {}
     for name, value in params.items():
-        if name not in PARAM_RANGES:
-            raise ConfigError(
-                f"{where}: unknown env parameter {name!r}; known: {sorted(PARAM_RANGES)}"
-            )
-        low, high = PARAM_RANGES[name]
-        if isinstance(value, bool) or not isinstance(value, numbers.Real):
-            raise ConfigError(f"{where}.{name} must be a number in [{low}, {high}]; got {value!r}")
-        if not low <= value <= high:
-            raise ConfigError(f"{where}.{name} must be in [{low}, {high}]; got {value!r}")
+        if not isinstance(name, str) or not name:
+            raise ConfigError(f"{where}: parameter names must be strings; got {name!r}")
+        if (isinstance(value, bool) or not isinstance(value, numbers.Real)
+                or not math.isfinite(value)):
+            raise ConfigError(f"{where}.{name} must be a finite number; got {value!r}")
         out[name] = float(value)
     return out
 
@@ -83,7 +80,7 @@ class Curriculum:
     Attributes:
         stages: the stages; the first starts at 0, starts are whole numbers that strictly
             increase and stay below ``budget``; every stage sets the same env parameters, each
-            a number within its range in ``bocurriculum.envs.params.PARAM_RANGES``.
+            a finite number (its env family checks names and ranges).
         budget: the length of training in ``unit`` (for episodes: the nominal episode count),
             a positive whole number.
         unit: ``"episodes"`` (default) or ``"timesteps"``.

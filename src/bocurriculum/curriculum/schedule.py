@@ -157,36 +157,64 @@ def _set_rng_state(rng, state: dict | None) -> None:
 class CurriculumWrapper(gym.Wrapper):
     """Resets its env with the schedule's current parameters and reports episodes to it.
 
-    The parameters of the episode are added to ``info`` as ``stage``.
+    The parameters reach the env as ``reset(options=params)``, or, with ``rebuild`` (a
+    callable ``params -> env``, for an env family whose parameters are constructor
+    arguments), by a new env made with them whenever they change; the new env takes over the
+    old one's random generator, so a seeded run stays seeded. The episode's stage is added to
+    ``info`` as ``stage`` and, at its end, its parameters as ``psi``.
 
     It also records what its episode in progress needs to be replayed exactly: the env's
-    random-generator states before the reset, the reset's seed and parameters, and every
-    action since (:meth:`episode_record`). :meth:`replay` rebuilds that episode in a fresh env,
-    which is how an interrupted training run resumes as if it had never stopped. Replayed steps
-    are not counted by the schedule.
+    random-generator states before the reset (``np_random`` and the private generators named
+    by ``rng_attrs``), the reset's seed and parameters, and every action since
+    (:meth:`episode_record`). :meth:`replay` rebuilds that episode in a fresh env, which is
+    how an interrupted training run resumes as if it had never stopped. Replayed steps are
+    not counted by the schedule.
     """
 
-    def __init__(self, env: gym.Env, schedule: CurriculumSchedule):
+    def __init__(self, env: gym.Env, schedule: CurriculumSchedule, *,
+                 rebuild=None, rng_attrs: tuple[str, ...] = (), params: dict | None = None):
         super().__init__(env)
         self.schedule = schedule
         self._stage = 0
         self._record: dict | None = None
         self._actions: list[np.ndarray] = []
+        self._rebuild = rebuild
+        self._rng_attrs = tuple(rng_attrs)
+        self._built_with = dict(params) if params is not None else None
+        self._psi: dict = {}
 
     def _rng_states(self) -> dict:
         u = self.env.unwrapped
         # The private attributes: reading ``np_random`` would seed a generator that is unset.
         return {"np_random": _rng_state(getattr(u, "_np_random", None)),
-                "obstacle_rng": _rng_state(getattr(u, "_obstacle_rng", None))}
+                **{a.lstrip("_"): _rng_state(getattr(u, a, None)) for a in self._rng_attrs}}
+
+    def _apply(self, params: dict) -> dict | None:
+        """Rebuild the env for ``params`` if needed; the reset options to pass."""
+        if self._rebuild is None:
+            return params
+        if params != self._built_with:
+            old = self.env.unwrapped
+            new = self._rebuild(params)
+            if getattr(old, "_np_random", None) is not None:
+                new._np_random = old._np_random
+            old.close()
+            self.env = new
+            self._built_with = dict(params)
+        return None
 
     def reset(self, *, seed=None, options=None):
         params = self.schedule.current_params()
         self._stage = self.schedule.stage
+        self._psi = dict(params)
         opts = {**params, **(options or {})}
         self._record = {"seed": seed, "options": opts, "stage": self._stage,
-                        "rng": self._rng_states()}
+                        "rng": self._rng_states() if self._rebuild is None else None}
         self._actions = []
-        obs, info = self.env.reset(seed=seed, options=opts)
+        env_opts = self._apply(opts)
+        if self._rebuild is not None:
+            self._record["rng"] = self._rng_states()
+        obs, info = self.env.reset(seed=seed, options=env_opts)
         info["stage"] = self._stage
         return obs, info
 
@@ -196,6 +224,7 @@ class CurriculumWrapper(gym.Wrapper):
         self.schedule.timesteps += 1
         if terminated or truncated:
             self.schedule.episodes += 1
+            info["psi"] = self._psi
         info["stage"] = self._stage
         return obs, reward, terminated, truncated, info
 
@@ -211,6 +240,7 @@ class CurriculumWrapper(gym.Wrapper):
         """Rebuild the episode of ``record`` (from :meth:`episode_record`): the same reset,
         then the same actions. Returns the last observation and the rewards of the replayed
         steps; the schedule's counters are left alone (they were restored with it)."""
+        env_opts = self._apply(dict(record["options"]))
         u = self.env.unwrapped
         rng = record["rng"]
         if record["seed"] is None:
@@ -218,14 +248,16 @@ class CurriculumWrapper(gym.Wrapper):
                 raise ValueError("an episode record without seed needs the env's RNG state")
             u.np_random  # noqa: B018 - creates the generator, then its state is replaced
             _set_rng_state(u._np_random, rng["np_random"])
-            if hasattr(u, "_obstacle_rng"):  # None: the env derives it from np_random
-                u._obstacle_rng = None
-                if rng["obstacle_rng"] is not None:
-                    u._obstacle_rng = np.random.default_rng()
-                    _set_rng_state(u._obstacle_rng, rng["obstacle_rng"])
+            for attr in self._rng_attrs:  # None: the env derives it from np_random
+                state = rng.get(attr.lstrip("_"))
+                setattr(u, attr, None)
+                if state is not None:
+                    setattr(u, attr, np.random.default_rng())
+                    _set_rng_state(getattr(u, attr), state)
         self._stage = int(record["stage"])
+        self._psi = {k: v for k, v in record["options"].items()}
         self._record = {k: record[k] for k in ("seed", "options", "stage", "rng")}
-        obs, _ = self.env.reset(seed=record["seed"], options=dict(record["options"]))
+        obs, _ = self.env.reset(seed=record["seed"], options=env_opts)
         dtype = np.dtype(record.get("action_dtype", "float32"))
         self._actions = [np.asarray(a, dtype=dtype) for a in record["actions"]]
         rewards = []

@@ -1,8 +1,9 @@
-"""The paper's curriculum settings: which parameters change, their stages, the authors'
-manual and BO changepoints, the BO bounds and hyperparameters (``shared/notes``).
+"""Curriculum settings: which parameters change, their stages, the manual and published BO
+changepoints, the BO bounds and hyperparameters, and the search spaces over them. Each env
+family declares its own settings (CarRacing's are the paper's: ``bocurriculum.envs.family``).
 
-All changepoints here are for the paper's budget of 1000 episodes; presets with a smaller
-budget scale them (and the bounds and length scales) proportionally.
+All changepoints of a setting are for its reference budget of ``PAPER_EPISODES`` episodes;
+presets with a smaller budget scale them (and the bounds and length scales) proportionally.
 """
 
 from __future__ import annotations
@@ -13,7 +14,6 @@ from bocurriculum.curriculum.core import Curriculum
 from bocurriculum.errors import ConfigError
 
 PAPER_EPISODES = 1000
-DEFAULT_PARAMS = {"turn_rate": 0.31, "obstacle_prob": 0.05}
 #: The search spaces (``search.space``): the paper's box of changepoints, or every schedule of
 #: the setting's stages (each stage's share of the budget, on the simplex).
 SPACES = ("changepoints", "fractions")
@@ -25,7 +25,8 @@ FRACTIONS_LENGTH_SCALE = 0.2
 
 @dataclass(frozen=True)
 class Setting:
-    """One curriculum setting of the paper."""
+    """One curriculum setting: its stages (parameter points, easy to hard), the manual
+    changepoints (and the paper's BO ones, or None), the BO box and hyperparameters."""
 
     name: str
     stages: tuple[dict, ...]
@@ -148,62 +149,3 @@ class Setting:
 def _check_space(space: str) -> None:
     if space not in SPACES:
         raise ConfigError(f"search.space must be one of {list(SPACES)}; got {space!r}")
-
-
-def _both(k, p):
-    return {"turn_rate": k, "obstacle_prob": p}
-
-
-SETTINGS: dict[str, Setting] = {
-    "both": Setting(
-        name="both",
-        stages=(_both(0.31, 0.05), _both(0.41, 0.07), _both(0.51, 0.09), _both(0.61, 0.11)),
-        manual=(198, 396, 775),
-        paper_bo=(161, 418, 737),
-        bounds=((150, 250), (330, 450), (730, 830)),
-        length_scales=(19.9, 26.5, 21.15),
-        ucb_lambda=1.9,
-        learning_rate=2e-4,
-        warmup=((158, 334, 735), (178, 365, 748), (198, 396, 775), (218, 427, 795),
-                (238, 442, 820)),
-    ),
-    "turn_rate": Setting(
-        name="turn_rate",
-        stages=tuple(_both(k, 0.0) for k in (0.31, 0.41, 0.51, 0.61)),
-        manual=(230, 460, 756),
-        paper_bo=(239, 442, 711),
-        bounds=((150, 250), (360, 460), (660, 760)),
-        length_scales=(19.9, 26.5, 21.15),
-        ucb_lambda=2.0,
-        learning_rate=2.5e-4,
-    ),
-    "obstacles": Setting(
-        name="obstacles",
-        stages=tuple(_both(0.31, p) for p in (0.05, 0.07, 0.09, 0.11)),
-        manual=(120, 240, 660),
-        paper_bo=(101, 238, 670),
-        bounds=((100, 150), (220, 260), (630, 700)),
-        length_scales=(19.9, 26.5, 21.15),
-        ucb_lambda=3.1,
-        learning_rate=4.75e-4,
-    ),
-    # Not the paper's: the "both" setting with its stages extended to turn rate 0.9 and
-    # obstacle probability 0.2 (issue 20's harder target), the paper's manual changepoints,
-    # bounds and hyperparameters. The paper published no BO curriculum for it.
-    "harder": Setting(
-        name="harder",
-        stages=(_both(0.31, 0.05), _both(0.50, 0.10), _both(0.70, 0.15), _both(0.90, 0.20)),
-        manual=(198, 396, 775),
-        paper_bo=None,
-        bounds=((150, 250), (330, 450), (730, 830)),
-        length_scales=(19.9, 26.5, 21.15),
-        ucb_lambda=1.9,
-        learning_rate=2e-4,
-    ),
-}
-
-
-def get_setting(name: str) -> Setting:
-    if name not in SETTINGS:
-        raise ConfigError(f"setting must be one of {sorted(SETTINGS)}; got {name!r}")
-    return SETTINGS[name]

@@ -1,72 +1,66 @@
-"""Per-episode metrics and their aggregation (the columns of the paper's Table I)."""
+"""Per-episode results and their aggregation.
+
+An :class:`EpisodeResult` holds what every env gives (seed, parameters, return, length) and
+the metrics its family reads from the episode's last ``info`` (CarRacing's: tiles visited,
+collisions, grass, lap; ``bocurriculum.envs.family``). A metric or parameter reads as an
+attribute too (``result.collisions``).
+"""
 
 from __future__ import annotations
 
 import csv
-import math
-from dataclasses import asdict, dataclass, fields
+from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from bocurriculum.utils import atomic_path
 
+BASE_FIELDS = ("seed", "episode_return", "length")
+
 
 @dataclass(frozen=True)
 class EpisodeResult:
-    """Outcome of one episode, from its last ``info``.
-
-    ``grass_fraction`` is the fraction of physics steps with no wheel on a road tile (the
-    authors' code divided by the non-grass steps instead; we report the fraction).
-    ``collision_ratio`` is collisions / obstacles on the track (NaN without obstacles).
-    """
+    """Outcome of one episode: its seed, parameters ``psi`` (name, value pairs), return,
+    length in agent steps and its family's ``metrics`` (name, value pairs, in order)."""
 
     seed: int
-    turn_rate: float
-    obstacle_prob: float
+    psi: tuple[tuple[str, float], ...]
     episode_return: float
     length: int
-    steps: int
-    tiles_visited: int
-    tiles_total: int
-    obstacles: int
-    collisions: int
-    grass_steps: int
-    lap_complete: bool
+    metrics: tuple[tuple[str, Any], ...] = ()
 
     @property
-    def collision_ratio(self) -> float:
-        return self.collisions / self.obstacles if self.obstacles else math.nan
+    def params(self) -> dict[str, float]:
+        return dict(self.psi)
 
-    @property
-    def grass_fraction(self) -> float:
-        return self.grass_steps / self.steps if self.steps else 0.0
+    def __getattr__(self, name: str):
+        if name.startswith("_") or name in ("seed", "psi", "episode_return", "length",
+                                            "metrics"):
+            raise AttributeError(name)
+        for k, v in (*self.psi, *self.metrics):
+            if k == name:
+                return v
+        raise AttributeError(f"EpisodeResult has no parameter or metric {name!r}")
 
     def row(self) -> dict:
-        return {
-            **asdict(self),
-            "collision_ratio": self.collision_ratio,
-            "grass_fraction": self.grass_fraction,
-        }
+        return {"seed": self.seed, **dict(self.psi), "episode_return": self.episode_return,
+                "length": self.length, **dict(self.metrics)}
 
 
-def summarize(results: list[EpisodeResult]) -> dict[str, float]:
-    """Mean (and std of the return) over episodes; the collision ratio over episodes that
-    had obstacles."""
+def summarize(results: list[EpisodeResult], family=None) -> dict[str, float]:
+    """Mean and std of the return over episodes, then the family's metric summaries (each
+    metric's mean; a ratio over the episodes where it is defined)."""
     if not results:
         raise ValueError("no episode results to summarize")
     ret = np.array([r.episode_return for r in results])
-    ratios = [r.collision_ratio for r in results if r.obstacles]
-    return {
-        "episodes": len(results),
-        "return_mean": float(ret.mean()),
-        "return_std": float(ret.std()),
-        "collision_ratio": float(np.mean(ratios)) if ratios else math.nan,
-        "tiles_visited": float(np.mean([r.tiles_visited for r in results])),
-        "grass_fraction": float(np.mean([r.grass_fraction for r in results])),
-        "collisions": float(np.mean([r.collisions for r in results])),
-        "lap_rate": float(np.mean([r.lap_complete for r in results])),
-    }
+    out = {"episodes": len(results), "return_mean": float(ret.mean()),
+           "return_std": float(ret.std())}
+    if family is not None:
+        out.update(family.summarize_metrics([dict(r.metrics) for r in results]))
+    return out
 
 
 def write_csv(results: list[EpisodeResult], path: str | Path) -> None:
@@ -79,19 +73,30 @@ def write_csv(results: list[EpisodeResult], path: str | Path) -> None:
             writer.writerow(r.row())
 
 
-def read_csv(path: str | Path) -> list[EpisodeResult]:
-    names = {f.name: f.type for f in fields(EpisodeResult)}
+def _parse(value: str, kind: str):
+    if kind == "bool":
+        return value == "True"
+    if kind == "int":
+        return int(value)
+    return float(value)
+
+
+def read_csv(path: str | Path, family) -> list[EpisodeResult]:
+    """The results :func:`write_csv` wrote for an env of ``family``."""
+    names = family.param_names
+    kinds: Mapping[str, str] = family.metric_kinds()
     out = []
     with Path(path).open() as f:
-        for row in csv.DictReader(f):
-            kw = {}
-            for name in names:
-                v = row[name]
-                if name == "lap_complete":
-                    kw[name] = v == "True"
-                elif name in ("turn_rate", "obstacle_prob", "episode_return"):
-                    kw[name] = float(v)
-                else:
-                    kw[name] = int(v)
-            out.append(EpisodeResult(**kw))
+        reader = csv.DictReader(f)
+        missing = [c for c in (*BASE_FIELDS, *names, *kinds) if c not in (reader.fieldnames or ())]
+        if missing:
+            raise ValueError(f"{path}: not an evaluation of family {family.name!r}; its columns "
+                             f"lack {missing}")
+        for row in reader:
+            out.append(EpisodeResult(
+                seed=int(row["seed"]),
+                psi=tuple((n, float(row[n])) for n in names),
+                episode_return=float(row["episode_return"]),
+                length=int(row["length"]),
+                metrics=tuple((m, _parse(row[m], k)) for m, k in kinds.items())))
     return out

@@ -14,10 +14,8 @@ import multiprocessing as mp
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 
-import gymnasium as gym
 import numpy as np
 
-from bocurriculum.envs import ENV_ID
 from bocurriculum.evaluation.metrics import EpisodeResult
 from bocurriculum.evaluation.sets import EpisodeSpec
 
@@ -25,16 +23,14 @@ PolicyFactory = Callable[[list, list], Callable[[np.ndarray, np.ndarray], np.nda
 
 
 def run_batch(
-    specs: Sequence[EpisodeSpec], factory: PolicyFactory, env_kwargs: dict
+    specs: Sequence[EpisodeSpec], factory: PolicyFactory, env_kwargs: dict, family
 ) -> list[EpisodeResult]:
-    """Run ``specs`` at once, one env each, in this process."""
-    envs = [gym.make(ENV_ID, **env_kwargs).unwrapped for _ in specs]
+    """Run ``specs`` at once, one env of ``family`` each, in this process."""
+    rebuild = family.apply == "rebuild"
+    envs = [family.make(spec.params if rebuild else None, env_kwargs) for spec in specs]
     obs = []
     for env, spec in zip(envs, specs):
-        o, _ = env.reset(
-            seed=spec.seed,
-            options={"turn_rate": spec.turn_rate, "obstacle_prob": spec.obstacle_prob},
-        )
+        o, _ = env.reset(seed=spec.seed, options=None if rebuild else spec.params)
         obs.append(o)
     obs = np.stack(obs)
     policy = factory(envs, [spec.seed for spec in specs])
@@ -55,31 +51,20 @@ def run_batch(
     for env in envs:
         env.close()
     return [
-        EpisodeResult(
-            seed=spec.seed,
-            turn_rate=spec.turn_rate,
-            obstacle_prob=spec.obstacle_prob,
-            episode_return=float(returns[k]),
-            length=int(lengths[k]),
-            steps=infos[k]["steps"],
-            tiles_visited=infos[k]["tiles_visited"],
-            tiles_total=infos[k]["tiles_total"],
-            obstacles=infos[k]["obstacles"],
-            collisions=infos[k]["collisions"],
-            grass_steps=infos[k]["grass_steps"],
-            lap_complete=infos[k]["lap_complete"],
-        )
+        EpisodeResult(seed=spec.seed, psi=spec.psi, episode_return=float(returns[k]),
+                      length=int(lengths[k]),
+                      metrics=tuple(family.episode_metrics(infos[k]).items()))
         for k, spec in enumerate(specs)
     ]
 
 
-def _run_chunks(chunks, factory, env_kwargs):
+def _run_chunks(chunks, factory, env_kwargs, family):
     from bocurriculum import numerics
 
     numerics.configure_torch(numerics.current_mode())  # one thread; oneDNN off if portable
     out = []
     for chunk in chunks:
-        out.extend(run_batch(chunk, factory, env_kwargs))
+        out.extend(run_batch(chunk, factory, env_kwargs, family))
     return out
 
 
@@ -87,6 +72,7 @@ def evaluate(
     specs: Sequence[EpisodeSpec],
     factory: PolicyFactory,
     env_kwargs: dict | None = None,
+    family=None,
     workers: int = 1,
     batch_size: int = 16,
     progress: Callable[[int], None] | None = None,
@@ -96,18 +82,24 @@ def evaluate(
     Args:
         specs: the episodes (from :func:`bocurriculum.evaluation.sets.episode_specs`).
         factory: builds the policy in the process that runs the episodes.
-        env_kwargs: env arguments besides the parameters (``obs_type``, ``frame_skip``...).
+        env_kwargs: env arguments besides the parameters (``family.kwargs(cfg.env)``).
+        family: the env family (:class:`bocurriculum.families.EnvFamily`); default
+            CarRacing's.
         workers: processes; ``1`` runs here.
         batch_size: envs stepped in lockstep per batch.
         progress: called with the number of episodes just finished.
     """
     env_kwargs = dict(env_kwargs or {})
+    if family is None:
+        from bocurriculum.families import get_family
+
+        family = get_family()
     specs = list(specs)
     batches = [specs[i : i + batch_size] for i in range(0, len(specs), batch_size)]
     if workers <= 1 or len(batches) == 1:
         results = []
         for batch in batches:
-            results.extend(run_batch(batch, factory, env_kwargs))
+            results.extend(run_batch(batch, factory, env_kwargs, family))
             if progress:
                 progress(len(batch))
         return results
@@ -115,7 +107,7 @@ def evaluate(
     ctx = mp.get_context("spawn")
     with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
         futures = {
-            pool.submit(_run_chunks, [batch], factory, env_kwargs): i
+            pool.submit(_run_chunks, [batch], factory, env_kwargs, family): i
             for i, batch in enumerate(batches)
         }
         from concurrent.futures import as_completed

@@ -17,55 +17,26 @@ import numpy as np
 from bocurriculum.errors import ConfigError
 from bocurriculum.seeds import SPLIT_SIZE, TEST_SEED_BASE, VALIDATION_SEED_BASE
 
-H_KAPPA = (0.31, 0.41, 0.51, 0.61, 0.71)
-H_P = (0.05, 0.07, 0.09, 0.11, 0.13)
-#: The ``harder`` setting's levels (not the paper's): turn rate to 0.9, obstacles to 0.2.
-X_KAPPA = (0.31, 0.46, 0.60, 0.75, 0.90)
-X_P = (0.05, 0.09, 0.125, 0.16, 0.20)
-
 SPLITS = {"test": TEST_SEED_BASE, "validation": VALIDATION_SEED_BASE}
 
 
 @dataclass(frozen=True)
 class EvalSet:
-    """A discrete set of environment parameters, one drawn uniformly per episode."""
+    """A discrete set of environment parameter points (values of ``names``, in order), one
+    drawn uniformly per episode."""
 
     name: str
-    params: tuple[tuple[float, float], ...]  # (turn_rate, obstacle_prob)
+    names: tuple[str, ...]
+    params: tuple[tuple[float, ...], ...]
     description: str = ""
 
+    def __post_init__(self):
+        if not self.params or any(len(p) != len(self.names) for p in self.params):
+            raise ConfigError(f"evaluation set {self.name!r}: every point must give a value "
+                              f"for each of {list(self.names)}; got {list(self.params)}")
 
-def _grid(kappas, ps):
-    return tuple((k, p) for k in kappas for p in ps)
-
-
-EVAL_SETS: dict[str, EvalSet] = {
-    "easy": EvalSet("easy", ((0.31, 0.05),), "the default environment (0.31, 0.05)"),
-    "hard": EvalSet("hard", _grid(H_KAPPA, H_P), "kappa x p grid, 5 x 5, drawn per episode"),
-    **{
-        f"bucket{i + 1}": EvalSet(
-            f"bucket{i + 1}", ((H_KAPPA[i], H_P[i]),), f"difficulty level {i + 1} of 5"
-        )
-        for i in range(5)
-    },
-    "kappa_easy": EvalSet("kappa_easy", ((0.31, 0.0),), "appendix: kappa 0.31, no obstacles"),
-    "kappa_hard": EvalSet("kappa_hard", _grid(H_KAPPA, (0.0,)), "appendix: kappa alone, p = 0"),
-    "p_easy": EvalSet("p_easy", ((0.31, 0.05),), "appendix: p 0.05, kappa 0.31"),
-    "p_hard": EvalSet("p_hard", _grid((0.31,), H_P), "appendix: p alone, kappa = 0.31"),
-    **{
-        f"kappa_bucket{i + 1}": EvalSet(f"kappa_bucket{i + 1}", ((H_KAPPA[i], 0.0),))
-        for i in range(5)
-    },
-    **{f"p_bucket{i + 1}": EvalSet(f"p_bucket{i + 1}", ((0.31, H_P[i]),)) for i in range(5)},
-    "x_easy": EvalSet("x_easy", ((0.31, 0.05),), "harder: the default environment"),
-    "x_hard": EvalSet("x_hard", _grid(X_KAPPA, X_P), "harder: kappa x p grid to (0.9, 0.2)"),
-    **{
-        f"x_bucket{i + 1}": EvalSet(
-            f"x_bucket{i + 1}", ((X_KAPPA[i], X_P[i]),), f"harder: difficulty level {i + 1}")
-        for i in range(5)
-    },
-}
-BUCKETS = tuple(f"bucket{i + 1}" for i in range(5))
+    def point(self, i: int) -> dict[str, float]:
+        return dict(zip(self.names, self.params[i]))
 
 
 @dataclass(frozen=True)
@@ -77,33 +48,38 @@ class SettingSets:
     buckets: tuple[str, ...]
 
 
-SETTING_SETS = {
-    "both": SettingSets("easy", "hard", BUCKETS),
-    "turn_rate": SettingSets(
-        "kappa_easy", "kappa_hard", tuple(f"kappa_bucket{i + 1}" for i in range(5))
-    ),
-    "obstacles": SettingSets("p_easy", "p_hard", tuple(f"p_bucket{i + 1}" for i in range(5))),
-    "harder": SettingSets("x_easy", "x_hard", tuple(f"x_bucket{i + 1}" for i in range(5))),
-}
+def grid(*axes) -> tuple[tuple[float, ...], ...]:
+    """Every combination of the values of ``axes`` (one sequence per parameter)."""
+    import itertools
 
-
-def get_set(name: str) -> EvalSet:
-    if name not in EVAL_SETS:
-        raise ConfigError(f"evaluation set must be one of {sorted(EVAL_SETS)}; got {name!r}")
-    return EVAL_SETS[name]
+    return tuple(tuple(float(v) for v in point) for point in itertools.product(*axes))
 
 
 @dataclass(frozen=True)
 class EpisodeSpec:
-    """One evaluation episode: a track seed and its parameters."""
+    """One evaluation episode: a seed and its parameters ``psi`` (name, value pairs); a
+    parameter reads as an attribute too (``spec.gravity``)."""
 
     seed: int
-    turn_rate: float
-    obstacle_prob: float
+    psi: tuple[tuple[str, float], ...]
+
+    @property
+    def params(self) -> dict[str, float]:
+        return dict(self.psi)
+
+    def __getattr__(self, name: str):
+        if name.startswith("_") or name in ("seed", "psi"):
+            raise AttributeError(name)
+        for k, v in self.psi:
+            if k == name:
+                return v
+        raise AttributeError(f"EpisodeSpec has no parameter {name!r}; it has "
+                             f"{[k for k, _ in self.psi]}")
 
 
-def episode_specs(set_name: str, n: int, split: str = "test", offset: int = 0) -> list[EpisodeSpec]:
-    """The fixed list of ``n`` episodes of ``set_name`` on the ``split`` seeds.
+def episode_specs(eval_set: EvalSet, n: int, split: str = "test", offset: int = 0
+                  ) -> list[EpisodeSpec]:
+    """The fixed list of ``n`` episodes of ``eval_set`` on the ``split`` seeds.
 
     Episode ``i`` has seed ``base + offset + i``; ``psi`` is drawn from a generator seeded by
     the set's name and the split, so the same call always returns the same list.
@@ -114,8 +90,11 @@ def episode_specs(set_name: str, n: int, split: str = "test", offset: int = 0) -
         raise ConfigError(f"the number of episodes must be a positive integer; got {n!r}")
     if offset < 0 or offset + n > SPLIT_SIZE:
         raise ConfigError(f"episodes must fit in {SPLIT_SIZE} seeds; got offset={offset}, n={n}")
-    eval_set = get_set(set_name)
-    rng = np.random.default_rng([zlib.crc32(f"{set_name}/{split}".encode()), offset])
+    if not isinstance(eval_set, EvalSet):
+        raise ConfigError(f"episode_specs takes an EvalSet (family.eval_set(name)); got "
+                          f"{eval_set!r}")
+    rng = np.random.default_rng([zlib.crc32(f"{eval_set.name}/{split}".encode()), offset])
     picks = rng.integers(len(eval_set.params), size=n)
     base = SPLITS[split] + offset
-    return [EpisodeSpec(base + i, *eval_set.params[j]) for i, j in enumerate(picks)]
+    return [EpisodeSpec(base + i, tuple(zip(eval_set.names, eval_set.params[j])))
+            for i, j in enumerate(picks)]

@@ -10,23 +10,21 @@ from bocurriculum.evaluation.sets import EpisodeSpec
 from bocurriculum.utils import atomic_path
 
 
-def record_video(policy, spec: EpisodeSpec, path: str | Path, env_kwargs: dict,
+def record_video(policy, spec: EpisodeSpec, path: str | Path, env_kwargs: dict, family,
                  max_frames: int = 250) -> Path:
     """Drive ``policy`` (a policy factory, as :func:`~bocurriculum.evaluation.evaluate` takes:
     ``policy(envs, seeds)`` returns ``act(obs, active)``; e.g.
     :class:`~bocurriculum.training.ModelPolicy`) through the episode ``spec`` and write every
     other frame, ``max_frames`` at most, to the GIF ``path`` (atomically: a kill mid-write
-    leaves no half GIF looking finished). Needs the fast renderer (an ImportError
+    leaves no half GIF looking finished), in an env of ``family`` made with ``env_kwargs``
+    and ``render_mode="rgb_array"``. CarRacing needs its fast renderer (an ImportError
     otherwise)."""
-    import gymnasium as gym
     import imageio.v3 as iio
 
-    from bocurriculum.envs import ENV_ID
-
     path = Path(path)
-    env = gym.make(ENV_ID, **env_kwargs, render_mode="rgb_array")
-    obs, _ = env.reset(seed=spec.seed, options={"turn_rate": spec.turn_rate,
-                                                "obstacle_prob": spec.obstacle_prob})
+    rebuild = family.apply == "rebuild"
+    env = family.make(spec.params if rebuild else None, env_kwargs, render_mode="rgb_array")
+    obs, _ = env.reset(seed=spec.seed, options=None if rebuild else spec.params)
     act = policy([env], [spec.seed])
     frames = []
     for t in range(max_frames * 2):

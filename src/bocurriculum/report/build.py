@@ -19,9 +19,14 @@ from pathlib import Path
 import numpy as np
 
 from bocurriculum.errors import BocurriculumError
-from bocurriculum.evaluation.sets import EVAL_SETS
 from bocurriculum.report import figures, runstats, signal, stats, tables
-from bocurriculum.report.labels import SCHEME_LABELS, SCHEME_ORDER, set_roles
+from bocurriculum.report.labels import (
+    SCHEME_LABELS,
+    SCHEME_ORDER,
+    family_of_report,
+    report_family,
+    set_roles,
+)
 from bocurriculum.report.study import StudyResults, load_run, load_study, posterior_pairs
 from bocurriculum.utils import write_text_atomic
 
@@ -126,16 +131,21 @@ def _write_text(path: Path, text: str) -> Path:
 
 def _track_params(setting: str) -> tuple[tuple[float, float], tuple[float, float]]:
     """The easy ψ and the hardest bucket's ψ of a setting (Figure 1's two rows)."""
-    roles = {v: k for k, v in set_roles(setting).items() if k in EVAL_SETS}
-    easy = EVAL_SETS[roles.get("easy", "easy")].params[0]
-    hard = EVAL_SETS[roles.get("bucket5", "bucket5")].params[0]
+    sets = report_family().eval_sets
+    roles = {v: k for k, v in set_roles(setting).items() if k in sets}
+    easy = sets[roles.get("easy", "easy")].params[0]
+    hard = sets[roles.get("bucket5", "bucket5")].params[0]
     return easy, hard
 
 
 def _summary_blocks(study: StudyResults) -> list[Block]:
     cfg = study.config
     train, search, ev, env = (study.section(k) for k in ("train", "search", "eval", "env"))
-    facts = [f"setting: {study.setting}"]
+    family = study.family
+    facts = [f"env family: {family.name} ({family.description}); parameters ψ = "
+             f"[{', '.join(family.param_names)}]" if family.description else
+             f"env family: {family.name}; parameters ψ = [{', '.join(family.param_names)}]",
+             f"setting: {study.setting}"]
     if cfg.get("preset"):
         facts.append(f"preset: {cfg['preset']}")
     if train.get("episodes"):
@@ -382,6 +392,34 @@ def build_report(study_dir: str | Path, *, n_boot: int = 10_000, seed: int = 0,
         BocurriculumError: if it holds no study.
     """
     study = load_study(study_dir)
+    with family_of_report(study.family):
+        return _build(study, n_boot, seed, track_seeds, reference)
+
+
+def _results_table(eval_summary, setting: str, family) -> tables.Table:
+    """Test results per scheme and set: the return and the family's metric summaries (for a
+    family without the paper's Table I)."""
+    from bocurriculum.report.labels import set_label, set_rank
+
+    names = [m.summary_name for m in family.metrics if m.summary_name]
+    rows = []
+    for scheme in sorted(eval_summary, key=tables.scheme_rank):
+        for name in sorted(eval_summary[scheme], key=lambda n: set_rank(n, setting)):
+            s = eval_summary[scheme][name]
+            rows.append((SCHEME_LABELS.get(scheme, scheme), set_label(name, setting),
+                         f"{s.get('episodes', 0):.0f}",
+                         f"{s['return_mean']:.1f} ± {s['return_std']:.1f}",
+                         *(f"{s[n]:.3g}" if isinstance(s.get(n), (int, float)) else "–"
+                           for n in names)))
+    return tables.Table(("Training scheme", "Test set", "Episodes", "Return", *names),
+                        tuple(rows), f"Test results of family {family.name!r}: mean ± std "
+                        "of the return over the test episodes of every seed's agent, pooled; "
+                        "the family's metrics as means over the same episodes.")
+
+
+def _build(study, n_boot, seed, track_seeds, reference) -> dict[str, Path]:
+    family = study.family
+    paper = bool(family.extra.get("paper_tables"))
     root = study.root
     fig_dir = root / "figures"
     fig_dir.mkdir(exist_ok=True)
@@ -417,10 +455,11 @@ def build_report(study_dir: str | Path, *, n_boot: int = 10_000, seed: int = 0,
     blocks += run_figs
 
     # ----------------------------------------------------------------- Table I
-    blocks.append(_Heading(2, "Table I: test results"))
+    blocks.append(_Heading(2, "Table I: test results" if paper else "Test results"))
     blocks.append(_Para("Over the test episodes of every training seed's agent, pooled."))
     if study.eval_summary:
-        blocks.append(tables.table1(study.eval_summary, setting))
+        blocks.append(tables.table1(study.eval_summary, setting) if paper
+                      else _results_table(study.eval_summary, setting, family))
     else:
         blocks.append(_Para("No evaluation results yet (eval/summary.json missing)."))
 
@@ -485,7 +524,7 @@ def build_report(study_dir: str | Path, *, n_boot: int = 10_000, seed: int = 0,
         if path is not None:
             fig_blocks.append(_Image(path, f"figures/{path.name}", caption, what))
 
-    if track_seeds:
+    if track_seeds and paper:
         easy, hardest = _track_params(setting)
         add("tracks", "Figure 1 (sample tracks)",
             f"Figure 1: sample tracks for the easy ψ = [{easy[0]:.2f}, {easy[1]:.2f}] (top) "

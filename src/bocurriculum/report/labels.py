@@ -2,26 +2,44 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import contextlib
+from collections.abc import Iterator, Sequence
 
 from bocurriculum import config
-from bocurriculum.evaluation.sets import EVAL_SETS
+from bocurriculum.families import EnvFamily, get_family
 
 SCHEME_LABELS = config.SCHEME_LABELS
 """The report's name of every scheme (``bocurriculum.study.schemes`` says what each trains)."""
 SCHEME_ORDER = config.SCHEME_NAMES
 
 
+_FAMILY: list[EnvFamily] = []
+
+
+@contextlib.contextmanager
+def family_of_report(family: EnvFamily) -> Iterator[None]:
+    """Within this block the labels name ``family``'s sets (the report of a study sets its
+    family here once instead of passing it to every table and figure)."""
+    _FAMILY.append(family)
+    try:
+        yield
+    finally:
+        _FAMILY.pop()
+
+
+def report_family() -> EnvFamily:
+    """The family of the report being built (CarRacing outside :func:`family_of_report`)."""
+    return _FAMILY[-1] if _FAMILY else get_family()
+
+
 def set_roles(setting: str) -> dict[str, str]:
     """Names of the evaluation sets of a setting by role: ``easy``, ``hard``, ``bucket1..5``.
 
-    Uses :data:`bocurriculum.evaluation.sets.SETTING_SETS` (``kappa_hard`` for ``turn_rate``,
+    Uses the report family's ``setting_sets`` (CarRacing: ``kappa_hard`` for ``turn_rate``,
     ...); the generic names ``easy``, ``hard``, ``bucketN`` are accepted for every setting.
     """
-    from bocurriculum.evaluation import sets
-
     roles = {"easy": "easy", "hard": "hard", **{f"bucket{i}": f"bucket{i}" for i in range(1, 6)}}
-    known = getattr(sets, "SETTING_SETS", {}).get(setting)
+    known = report_family().setting_sets.get(setting)
     if known is not None:
         roles[known.easy] = "easy"
         roles[known.hard] = "hard"
@@ -46,8 +64,9 @@ def set_label(set_name: str, setting: str = "both") -> str:
     if role is not None and role.startswith("bucket"):
         # generic labels (bucket3) stand for the setting's own set (kappa_bucket3, ...)
         actual = {r: n for n, r in set_roles(setting).items()}.get(role, set_name)
-        params = EVAL_SETS[actual].params[0] if actual in EVAL_SETS else None
-        psi = f" [{params[0]:.2f}, {params[1]:.2f}]" if params else ""
+        sets = report_family().eval_sets
+        params = sets[actual].params[0] if actual in sets else None
+        psi = f" [{', '.join(f'{v:.2f}' for v in params)}]" if params else ""
         return f"Level {role[len('bucket'):]}{psi}"
     return set_name
 

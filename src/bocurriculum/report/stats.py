@@ -131,10 +131,10 @@ def pair_episodes(a: Sequence[EpisodeResult], b: Sequence[EpisodeResult]
                   ) -> tuple[list[EpisodeResult], list[EpisodeResult]]:
     """The episodes of ``a`` and ``b`` that are the same test episode, in ``a``'s order.
 
-    Episodes match on (seed, turn_rate, obstacle_prob).
+    Episodes match on their seed and parameters (each rounded to 6 decimals).
     """
-    def key(r: EpisodeResult) -> tuple[int, float, float]:
-        return (r.seed, round(r.turn_rate, 6), round(r.obstacle_prob, 6))
+    def key(r: EpisodeResult) -> tuple:
+        return (r.seed, *((k, round(v, 6)) for k, v in r.psi))
 
     by_key = {key(r): r for r in b}
     pairs = [(r, by_key[key(r)]) for r in a if key(r) in by_key]

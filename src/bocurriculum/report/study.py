@@ -128,6 +128,8 @@ class StudyResults:
     """``search/random_best.json`` (the random-search baseline's pick), or None."""
     busy: Mapping[str, tuple[float, float]] = field(default_factory=dict)
     beside: Mapping[str, str] = field(default_factory=dict)
+    family: Any = None
+    """The env family of the study (:class:`bocurriculum.families.EnvFamily`)."""
     reference: str = ""
     """The scheme the others are compared with (``study.json``'s ``reference``), or empty."""
     searched: bool = True
@@ -254,7 +256,7 @@ def _load_posterior(path: Path, notes: list[str]) -> dict[str, np.ndarray] | Non
         return None
 
 
-def _load_eval(root: Path, notes: list[str]):
+def _load_eval(root: Path, notes: list[str], family):
     eval_dir = root / "eval"
     summary: dict[str, dict[str, dict[str, float]]] = {}
     episodes: dict[tuple[str, str], list[EpisodeResult]] = {}
@@ -266,7 +268,7 @@ def _load_eval(root: Path, notes: list[str]):
         for seed, d in _seed_dirs(eval_dir / scheme).items():
             for path in sorted(d.glob("*.csv")):
                 try:
-                    results = read_csv(path)
+                    results = read_csv(path, family)
                 except (KeyError, ValueError, TypeError, OSError, csv.Error) as err:
                     notes.append(f"{path} could not be read ({err}); ignored")
                     continue
@@ -276,8 +278,22 @@ def _load_eval(root: Path, notes: list[str]):
         first = min(seeds)
         episodes[(scheme, label)] = seeds[first]
         pooled = [r for sd in sorted(seeds) for r in seeds[sd]]
-        summary.setdefault(scheme, {})[label] = summarize(pooled)
+        summary.setdefault(scheme, {})[label] = summarize(pooled, family)
     return summary, episodes, by_seed
+
+
+def _family(config: Mapping[str, Any], notes: list[str]):
+    from bocurriculum.errors import ConfigError
+    from bocurriculum.families import get_family
+
+    env = config.get("env") if isinstance(config.get("env"), dict) else {}
+    spec = env.get("family")
+    try:
+        return get_family(spec)
+    except ConfigError as err:
+        notes.append(f"the study's env family could not be loaded ({err}); CarRacing's "
+                     "labels are used")
+        return get_family()
 
 
 def load_study(study_dir: str | Path) -> StudyResults:
@@ -302,7 +318,8 @@ def load_study(study_dir: str | Path) -> StudyResults:
         notes.append("no study.json: configuration and timings unknown")
         meta = {}
     config = meta.get("config") or {}
-    setting = str(meta.get("setting") or config.get("setting") or "both")
+    family = _family(config, notes)
+    setting = str(meta.get("setting") or config.get("setting") or family.default_setting)
     timings = {str(k): float(v) for k, v in (meta.get("timings") or {}).items()
                if isinstance(v, (int, float)) and not isinstance(v, bool)}
     busy = {str(k): (float(v[0]), float(v[1])) for k, v in (meta.get("busy") or {}).items()
@@ -336,7 +353,7 @@ def load_study(study_dir: str | Path) -> StudyResults:
     random_best = (_read_json(search / "random_best.json", notes)
                    if (search / "random_best.json").exists() else None)
     posterior = _load_posterior(search / "posterior.npz", notes)
-    eval_summary, eval_episodes, eval_runs = _load_eval(root, notes)
+    eval_summary, eval_episodes, eval_runs = _load_eval(root, notes, family)
     video = root / "eval" / "bo_hard.gif"
 
     if not (meta or runs or trials or eval_summary):
@@ -353,6 +370,7 @@ def load_study(study_dir: str | Path) -> StudyResults:
         timings=timings,
         busy=busy,
         beside=beside,
+        family=family,
         runs=runs,
         seed_runs=seed_runs,
         trials=trials,

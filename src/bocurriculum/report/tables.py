@@ -15,7 +15,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from bocurriculum.curriculum import PAPER_EPISODES, Curriculum, get_setting
+from bocurriculum.curriculum import PAPER_EPISODES, Curriculum
 from bocurriculum.report.labels import (
     SCHEME_LABELS,
     SCHEME_ORDER,
@@ -206,7 +206,9 @@ def table2(curricula: Mapping[str, Curriculum | None], setting: str = "both") ->
         curricula: ``{"manual": ..., "bo": ...}``; missing or None entries give ``–`` cells.
         setting: the curriculum setting (gives the paper's ranges, for 1000 episodes).
     """
-    setting_obj = get_setting(setting)
+    from bocurriculum.report.labels import report_family
+
+    setting_obj = report_family().setting(setting)
     paper = {
         "manual": setting_obj.curriculum(setting_obj.manual, PAPER_EPISODES),
         "bo": (None if setting_obj.paper_bo is None

@@ -10,7 +10,6 @@ from pathlib import Path
 import numpy as np
 
 from bocurriculum.config import StudyConfig
-from bocurriculum.curriculum import get_setting
 from bocurriculum.study.schemes import SCHEMES, default_curriculum
 
 
@@ -180,7 +179,6 @@ def measured_difference_sd(cfg: StudyConfig, out: Path) -> tuple[float, int] | N
     of freedom; ``None`` when ``out`` has none."""
     import json
 
-    from bocurriculum.evaluation import SETTING_SETS
     from bocurriculum.stats import difference_sd
 
     path = Path(out) / "eval" / "summary.json"
@@ -188,7 +186,7 @@ def measured_difference_sd(cfg: StudyConfig, out: Path) -> tuple[float, int] | N
         summary = json.loads(path.read_text())
     except (OSError, ValueError):
         return None
-    hard = SETTING_SETS[cfg.setting].hard
+    hard = cfg.family.sets_of(cfg.setting).hard
     scores: dict[str, dict[int, float]] = {}
     for scheme, by_seed in summary.items() if isinstance(summary, dict) else ():
         if not isinstance(by_seed, dict):
@@ -221,17 +219,18 @@ def power_line(cfg: StudyConfig, out: Path) -> str:
 
 def describe_plan(cfg: StudyConfig, out: Path, measure: bool = True) -> str:
     """A few lines saying what will run, and how long it should take on this machine."""
-    setting = get_setting(cfg.setting)
+    setting = cfg.setting_obj
     s, e = cfg.search, cfg.eval
     p = cfg.seed_plan()
     n = plan_counts(cfg)
     fixed = [n for n in cfg.study.schemes if not SCHEMES[n].searched]
-    rules = {"default": "({turn_rate}, {obstacle_prob})".format(
-                 **default_curriculum(cfg).stages[0].params),
+    rules = {"default": "(" + ", ".join(
+                 f"{v:g}" for v in default_curriculum(cfg).stages[0].params.values()) + ")",
              "manual": f"changepoints {setting.manual_curriculum(cfg.train.episodes).changepoints}"}
     total_runs = sum(v for k, v in n.items() if k.endswith("_runs"))
     lines = [
-        f"study: setting '{cfg.setting}', preset '{cfg.preset}' -> {out}",
+        f"study: family '{cfg.family.name}', setting '{cfg.setting}', preset '{cfg.preset}' "
+        f"-> {out}",
         (f"  each training run: {cfg.total_timesteps:,} timesteps (~{cfg.train.episodes} "
          f"episodes), {cfg.env.obs_type} observations, {cfg.train.n_envs} envs, "
          f"validation every {cfg.train.eval_every} episodes"),

@@ -37,9 +37,9 @@ def _evaluate_agent(config: dict, model_name: str, model: bytes,
         path = Path(tmp) / model_name
         path.write_bytes(model)
         for label, set_name, n, mode in jobs:
-            specs = episode_specs(set_name, n, "test")
+            specs = episode_specs(cfg.family.eval_set(set_name), n, "test")
             out[label] = evaluate(specs, ModelPolicy(path=str(path), mode=mode),
-                                  cfg.env.kwargs(), workers=e.workers,
+                                  cfg.env.kwargs(), cfg.family, workers=e.workers,
                                   batch_size=e.batch_size)
     return {"results": out, "busy_seconds": time.perf_counter() - t0,
             "fingerprint": numerics.fingerprint("cpu")}  # the tests run on the CPU
@@ -150,7 +150,7 @@ class FinalStep(Baselines):
                         results = outcome.value["results"][label]
                         write_csv(results, out / f"{label}.csv")
                         summary.setdefault(scheme, {}).setdefault(str(seed), {})[label] = {
-                            "set": set_name, "mode": mode, **summarize(results)}
+                            "set": set_name, "mode": mode, **summarize(results, self.family)}
                     # after each agent: a kill loses the agents in flight at most
                     prints.setdefault(scheme, {})[str(seed)] = fp
                     write_json_atomic(prints_path, prints)
@@ -171,7 +171,8 @@ class FinalStep(Baselines):
             return path if path.exists() else None
         from bocurriculum.evaluation.video import record_video
 
-        spec = episode_specs(self.sets.buckets[-1], 1, "test")[0]  # the hardest level
+        spec = episode_specs(self.family.eval_set(self.sets.buckets[-1]), 1, "test")[0]
         model = self._model("bo", self.cfg.seed_plan().final[0])
         policy = ModelPolicy(path=model, mode=self.cfg.eval.policy_mode)
-        return record_video(policy, spec, path, self.cfg.env.kwargs(), max_frames=max_frames)
+        return record_video(policy, spec, path, self.cfg.env.kwargs(), self.family,
+                            max_frames=max_frames)

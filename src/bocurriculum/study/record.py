@@ -15,9 +15,7 @@ import threading
 from pathlib import Path
 
 from bocurriculum.config import StudyConfig, strip_not_results
-from bocurriculum.curriculum import get_setting
 from bocurriculum.errors import ConfigError, ResumeError
-from bocurriculum.evaluation import SETTING_SETS
 from bocurriculum.study.warmup import warmup_design
 from bocurriculum.utils import write_json_atomic
 
@@ -39,7 +37,8 @@ class StudyRecord:
         self.cfg = cfg
         self.dir = Path(out)
         self.progress = progress
-        self.sets = SETTING_SETS[cfg.setting]
+        self.family = cfg.family
+        self.sets = self.family.sets_of(cfg.setting)
         #: slots the steps of this thread may use (fewer while the baselines train beside)
         self.width = cfg.search.parallel
         self._lock = threading.Lock()  # study.json: the baselines may write it from a thread
@@ -57,7 +56,7 @@ class StudyRecord:
 
         if any(is_syllabus(SCHEMES[n].sampling) for n in self.cfg.study.schemes):
             require_syllabus()  # the optional extra: fail now, with the install command
-        setting = get_setting(self.cfg.setting)
+        setting = self.cfg.setting_obj
         budget = self.cfg.train.episodes
         bounds = setting.space_bounds(self.cfg.search.space, budget)
         try:

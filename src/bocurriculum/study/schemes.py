@@ -17,22 +17,19 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from bocurriculum.config import StudyConfig
-from bocurriculum.curriculum import DEFAULT_PARAMS, SAMPLINGS, Curriculum, get_setting
+from bocurriculum.curriculum import SAMPLINGS, Curriculum
 from bocurriculum.errors import ConfigError
 from bocurriculum.schemes import SCHEMES, scheme_label  # noqa: F401 - re-exported
 
 
 def default_curriculum(cfg: StudyConfig) -> Curriculum:
-    """PPO-Default trains on the default environment: kappa 0.31, p 0.05 (kappa 0.31 and p 0
-    in the turn-rate setting, whose environments have no obstacles)."""
-    params = dict(DEFAULT_PARAMS)
-    if cfg.setting == "turn_rate":
-        params["obstacle_prob"] = 0.0
-    return Curriculum.constant(params, cfg.train.episodes)
+    """PPO-Default trains on the default environment: the setting's first (easiest) stage
+    (CarRacing: kappa 0.31, p 0.05; p 0 in the turn-rate setting, which has no obstacles)."""
+    return Curriculum.constant(dict(cfg.setting_obj.stages[0]), cfg.train.episodes)
 
 
 def curriculum_lr(cfg: StudyConfig) -> float:
-    return cfg.ppo.curriculum_learning_rate or get_setting(cfg.setting).learning_rate
+    return cfg.ppo.curriculum_learning_rate or cfg.setting_obj.learning_rate
 
 
 def _manual(cfg: StudyConfig, setting, stages) -> Curriculum:
@@ -77,7 +74,7 @@ def scheme_curriculum(cfg: StudyConfig, scheme: str, point: list[int] | None = N
             "needs the point its search chose" if spec.searched else "takes no point"))
     if scheme == "default":
         return default_curriculum(cfg), cfg.ppo.learning_rate
-    setting = get_setting(cfg.setting)
+    setting = cfg.setting_obj
     budget = cfg.train.episodes
     stages = [dict(s) for s in setting.stages]
     if spec.searched:

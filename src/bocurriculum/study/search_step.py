@@ -12,7 +12,6 @@ from pathlib import Path
 
 import numpy as np
 
-from bocurriculum.curriculum import get_setting
 from bocurriculum.study.record import StudyRecord, count_rows
 from bocurriculum.study.trial import CurriculumTrial
 from bocurriculum.study.warmup import warmup_design
@@ -46,7 +45,7 @@ class SearchStep(StudyRecord):
         if path.exists():
             self.say("random search: done before, reused")
             return json.loads(path.read_text())
-        setting = get_setting(cfg.setting)
+        setting = cfg.setting_obj
         bounds = setting.space_bounds(s.space, cfg.train.episodes)
         warm = warmup_design(setting, cfg.train.episodes, s.n_warmup, s.space)
         plan = cfg.seed_plan()
@@ -109,7 +108,7 @@ class SearchStep(StudyRecord):
         )
 
         cfg, s = self.cfg, self.cfg.search
-        setting = get_setting(cfg.setting)
+        setting = cfg.setting_obj
         sdir = self.dir / "search"
         sdir.mkdir(parents=True, exist_ok=True)
         best_path = sdir / "best.json"

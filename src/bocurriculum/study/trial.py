@@ -20,8 +20,7 @@ import numpy as np
 # FINAL_EVAL_OFFSET: validation episodes of the final-evaluation objective, an offset that
 # never meets the periodic validation episodes (offset 0; config bounds eval_episodes).
 from bocurriculum.config import FINAL_EVAL_OFFSET, StudyConfig, from_dict
-from bocurriculum.curriculum import get_setting
-from bocurriculum.evaluation import SETTING_SETS, EpisodeSpec, episode_specs, evaluate, summarize
+from bocurriculum.evaluation import EpisodeSpec, EvalSet, episode_specs, evaluate, summarize
 from bocurriculum.evaluation.sets import SPLIT_SIZE, VALIDATION_SEED_BASE
 from bocurriculum.executors.files import shipped_files
 from bocurriculum.study.schemes import curriculum_lr
@@ -41,10 +40,10 @@ def objective_from(result: TrainResult, kind: str, k: int) -> float:
     return float(np.max(last) if kind == "max_last" else np.mean(last))
 
 
-def validation_specs(set_name: str, n: int, offset: int) -> list[EpisodeSpec]:
+def validation_specs(eval_set: EvalSet, n: int, offset: int) -> list[EpisodeSpec]:
     """Validation episodes for scoring, with a guard: a spec outside the validation seeds
     (a test seed, say) raises instead of reaching model selection."""
-    specs = episode_specs(set_name, n, "validation", offset)
+    specs = episode_specs(eval_set, n, "validation", offset)
     check_validation_only(specs)
     return specs
 
@@ -64,10 +63,11 @@ def score_run(cfg: StudyConfig, result: TrainResult, run_dir: Path) -> float:
     """The search objective of one finished training run (validation episodes only)."""
     s = cfg.search
     if s.objective == "final_eval":
-        specs = validation_specs(SETTING_SETS[cfg.setting].hard, s.final_eval_episodes,
-                                 FINAL_EVAL_OFFSET)
+        family = cfg.family
+        specs = validation_specs(family.eval_set(family.sets_of(cfg.setting).hard),
+                                 s.final_eval_episodes, FINAL_EVAL_OFFSET)
         policy = ModelPolicy(path=run_dir / model_file(cfg), mode=cfg.eval.policy_mode)
-        return float(summarize(evaluate(specs, policy, cfg.env.kwargs()))["return_mean"])
+        return float(summarize(evaluate(specs, policy, cfg.env.kwargs(), family))["return_mean"])
     return objective_from(result, s.objective, s.objective_k)
 
 
@@ -86,8 +86,8 @@ class CurriculumTrial:
 
     def __call__(self, point: list[int], trial_id: int, seed: int, attempt: int) -> dict:
         cfg = from_dict(self.config)
-        curriculum = get_setting(cfg.setting).space_curriculum(cfg.search.space, point,
-                                                               cfg.train.episodes)
+        curriculum = cfg.setting_obj.space_curriculum(cfg.search.space, point,
+                                                      cfg.train.episodes)
         run_dir = self.run_dir(trial_id, seed)
         result = train(cfg, curriculum, run_dir, learning_rate=curriculum_lr(cfg),
                        scheme=f"bo-trial-{trial_id}", seed=seed, progress=False)

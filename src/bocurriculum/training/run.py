@@ -39,15 +39,13 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 
 from bocurriculum import numerics
 from bocurriculum.config import StudyConfig, strip_not_results
 from bocurriculum.curriculum import Curriculum, CurriculumSchedule, CurriculumWrapper
-from bocurriculum.envs import ENV_ID
 from bocurriculum.errors import ModelError, ResumeError
-from bocurriculum.evaluation import SETTING_SETS, episode_specs, run_batch, summarize
+from bocurriculum.evaluation import episode_specs, run_batch, summarize
 from bocurriculum.seeds import TRACK_SEED_STRIDE, TRAINING_TRACKS_END
 from bocurriculum.training.policy import ModelPolicy, check_model_file, unchecked_distributions
 from bocurriculum.training.syllabus import (
@@ -66,13 +64,29 @@ from bocurriculum.utils import (
     write_text_atomic,
 )
 
-EPISODE_FIELDS = [
-    "episode", "timestep", "stage", "turn_rate", "obstacle_prob", "return", "length",
-    "tiles_visited", "tiles_total", "obstacles", "collisions", "grass_steps", "steps",
-    "lap_complete",
-]
-EVAL_FIELDS = ["evaluation", "episode", "timestep", "return_mean", "return_std", "tiles_visited",
-               "collisions", "lap_rate"]
+def episode_fields(family) -> list[str]:
+    """The columns of ``episodes.csv`` for an env of ``family``: counters, stage, the
+    episode's parameters, return, length, then the family's metrics read from ``info``."""
+    return ["episode", "timestep", "stage", *family.param_names, "return", "length",
+            *(m.name for m in family.metrics if m.derive is None)]
+
+
+def eval_fields(family) -> list[str]:
+    """The columns of ``evaluations.csv``: counters, the return's mean and std, then the
+    family's validation metrics."""
+    return ["evaluation", "episode", "timestep", "return_mean", "return_std",
+            *family.validation_metrics]
+
+
+def _default_family():
+    from bocurriculum.families import get_family
+
+    return get_family()
+
+
+#: The logs' columns for the default family (CarRacing).
+EPISODE_FIELDS = episode_fields(_default_family())
+EVAL_FIELDS = eval_fields(_default_family())
 
 
 @dataclass
@@ -179,22 +193,31 @@ def track_seed_base(seed: int, resumed: int, n_envs: int) -> int:
 
 def make_env(config: StudyConfig, schedule: CurriculumSchedule,
              syllabus: SyllabusCurriculum | None = None):
-    """The training env stack: the racing env, driven by the curriculum schedule (for the
+    """The training env stack: the family's env, driven by the curriculum schedule (for the
     Syllabus samplings by ``syllabus``, the run's Syllabus curriculum, which then picks every
     episode's stage: bocurriculum.training.syllabus)."""
+    family = config.family
     params = schedule.curriculum.params_at(0)
+    kwargs = config.env.kwargs()
     # The env itself, without the passive checker and order enforcer gym.make puts around
-    # it (the registration adds no time limit): the env checks its own actions and
+    # it (the registration adds no time limit): CarRacing checks its own actions and
     # refuses a step before reset, and the two layers cost ~1% of training
     # (disable_env_checker also skips the checker's one-time checks at creation).
-    env = gym.make(ENV_ID, disable_env_checker=True, **config.env.kwargs(),
-                   **params).unwrapped
+    if family.apply == "rebuild":
+        env = family.make(params, kwargs)
+        rebuild = lambda p: family.make(p, kwargs)  # noqa: E731
+    else:
+        # a family whose constructor also takes the parameters gets the first stage's
+        init = params if family.extra.get("init_params") else {}
+        env = family.make(None, {**kwargs, **init})
+        rebuild = None
     if syllabus is not None:
         return syllabus.wrap(env)
     if is_syllabus(schedule.curriculum.sampling):
         raise ValueError(f"a {schedule.curriculum.sampling!r} curriculum needs its "
                          "SyllabusCurriculum (make_env's syllabus argument)")
-    return CurriculumWrapper(env, schedule)
+    return CurriculumWrapper(env, schedule, rebuild=rebuild, rng_attrs=family.rng_attrs,
+                             params=params if rebuild else None)
 
 
 def _callback_class():
@@ -259,16 +282,20 @@ class _Run:
         self._episodes_file = None
         self._bar = None
         self.progress = progress
+        self.family = cfg.family
+        self.episode_fields = episode_fields(self.family)
+        self.eval_fields = eval_fields(self.family)
         # Validation: the setting's hard set, on validation seeds (never the test seeds).
         self.validation_specs = episode_specs(
-            SETTING_SETS[cfg.setting].hard, cfg.train.eval_episodes, "validation")
+            self.family.eval_set(self.family.sets_of(cfg.setting).hard), cfg.train.eval_episodes,
+            "validation")
 
     # -- bookkeeping
     def open_logs(self) -> None:
-        _truncate_csv(self.dir / "episodes.csv", EPISODE_FIELDS, self.episodes_logged)
-        _truncate_csv(self.dir / "evaluations.csv", EVAL_FIELDS, len(self.evaluations))
+        _truncate_csv(self.dir / "episodes.csv", self.episode_fields, self.episodes_logged)
+        _truncate_csv(self.dir / "evaluations.csv", self.eval_fields, len(self.evaluations))
         self._episodes_file = (self.dir / "episodes.csv").open("a", newline="")
-        self._episodes = csv.DictWriter(self._episodes_file, fieldnames=EPISODE_FIELDS)
+        self._episodes = csv.DictWriter(self._episodes_file, fieldnames=self.episode_fields)
         from tqdm.auto import tqdm
 
         self._bar = tqdm(
@@ -284,12 +311,14 @@ class _Run:
 
     def log_episode(self, info: dict, timestep: int) -> None:
         ep = info["episode"]
+        psi = info.get("psi") or {}
+        family = self.family
         row = {
             "episode": self.episodes_logged, "timestep": timestep, "stage": info["stage"],
-            "turn_rate": info["turn_rate"], "obstacle_prob": info["obstacle_prob"],
+            **{n: psi[n] if n in psi else info.get(n, family.defaults[n])
+               for n in family.param_names},
             "return": round(float(ep["r"]), 4), "length": int(ep["l"]),
-            **{k: info[k] for k in ("tiles_visited", "tiles_total", "obstacles", "collisions",
-                                    "grass_steps", "steps", "lap_complete")},
+            **{m.name: info[m.name] for m in family.metrics if m.derive is None},
         }
         self._episodes.writerow(row)
         self._episodes_file.flush()
@@ -302,18 +331,16 @@ class _Run:
         """Deterministic policy on the validation episodes of the hard set."""
         results = run_batch(
             self.validation_specs, ModelPolicy(model=model, mode=self.cfg.eval.policy_mode),
-            self.cfg.env.kwargs(),
+            self.cfg.env.kwargs(), self.family,
         )
-        s = summarize(results)
+        s = summarize(results, self.family)
         row = {
             "evaluation": len(self.evaluations), "episode": self.episodes_logged,
-            "timestep": timestep, **{k: round(s[k], 4) for k in
-                                     ("return_mean", "return_std", "tiles_visited", "collisions",
-                                      "lap_rate")},
+            "timestep": timestep, **{k: round(s[k], 4) for k in self.eval_fields[3:]},
         }
         self.evaluations.append(row)
         with (self.dir / "evaluations.csv").open("a", newline="") as f:
-            csv.DictWriter(f, fieldnames=EVAL_FIELDS).writerow(row)
+            csv.DictWriter(f, fieldnames=self.eval_fields).writerow(row)
         if row["return_mean"] > self.best_validation:
             self.best_validation = row["return_mean"]
             self._save_model(model, self.dir / "model_best.zip")
@@ -507,8 +534,11 @@ def check_run_dir(run_dir: str | Path) -> None:
         keep = int(state["episodes_logged"]), len(state["evaluations"])
     except (OSError, ValueError, KeyError, TypeError):
         return  # no (readable) checkpoint: the logs are rewritten from the first episode
-    _read_log(run_dir / "episodes.csv", EPISODE_FIELDS, keep[0])
-    _read_log(run_dir / "evaluations.csv", EVAL_FIELDS, keep[1])
+    from bocurriculum.families import get_family
+
+    family = get_family(_stored_config(run_dir)["study"].get("env", {}).get("family"))
+    _read_log(run_dir / "episodes.csv", episode_fields(family), keep[0])
+    _read_log(run_dir / "evaluations.csv", eval_fields(family), keep[1])
 
 
 def train(
