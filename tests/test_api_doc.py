@@ -32,7 +32,7 @@ def test_train_refuses_a_callback_that_is_not_an_sb3_callback(tmp_path):
     import pytest
 
     from bocurriculum.config import load_config
-    from bocurriculum.curriculum import get_setting
+    from bocurriculum.families import get_setting
     from bocurriculum.training import train
 
     cfg = load_config("smoke")

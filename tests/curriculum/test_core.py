@@ -1,7 +1,9 @@
 import pytest
 
-from bocurriculum.curriculum import Curriculum, Stage, get_setting
+from bocurriculum.curriculum import Curriculum, Stage
+from bocurriculum.envs.family import FAMILY as CR
 from bocurriculum.errors import ConfigError
+from bocurriculum.families import get_setting
 
 BOTH = get_setting("both")
 
@@ -38,10 +40,13 @@ def test_bad_changepoints_are_rejected_with_the_fix(cps, match):
 
 
 def test_unknown_or_out_of_range_parameters():
+    # the form is the curriculum's to check, the names and ranges the env family's
+    with pytest.raises(ConfigError, match="must be a finite number; got nan"):
+        Curriculum.constant({"turn_rate": float("nan")}, 10)
     with pytest.raises(ConfigError, match="unknown env parameter 'friction'"):
-        Curriculum.constant({"friction": 1.0}, 10)
+        CR.check_curriculum(Curriculum.constant({"friction": 1.0}, 10))
     with pytest.raises(ConfigError, match=r"obstacle_prob must be in \[0.0, 1.0\]; got 1.5"):
-        Curriculum.constant({"obstacle_prob": 1.5}, 10)
+        CR.check_curriculum(Curriculum.constant({"obstacle_prob": 1.5}, 10))
     with pytest.raises(ConfigError, match="unit"):
         Curriculum(Curriculum.constant({"turn_rate": 0.3}, 10).stages, 10, unit="epochs")
 

@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 
 from bocurriculum.curriculum import Curriculum, Stage
 from bocurriculum.curriculum.core import UNITS
+from bocurriculum.envs.family import FAMILY as CR
 from bocurriculum.envs.params import PARAM_RANGES
 from bocurriculum.errors import ConfigError
 
@@ -146,13 +147,13 @@ def broken(draw):
         stages[i]["params"][name] = draw(st.one_of(
             st.floats(hi, 1e300, exclude_min=True), st.floats(-1e300, lo, exclude_max=True),
             st.sampled_from([math.inf, -math.inf])))
-        return d, rf"stage {i} psi\.{name} must be in \[{lo}, {hi}\]"
+        return d, rf"stage {i} psi\.{name} must be (in \[{lo}, {hi}\]|a finite number)"
     if kind == "param_type":
         stages[i]["params"][name] = draw(NOT_NUMBERS)
-        return d, rf"stage {i} psi\.{name} must be a number in \[{lo}, {hi}\]"
+        return d, rf"stage {i} psi\.{name} must be a finite number"
     if kind == "nan":
         stages[i]["params"][name] = math.nan
-        return d, rf"stage {i} psi\.{name} must be in"
+        return d, rf"stage {i} psi\.{name} must be a finite number"
     if kind == "empty_params":
         stages[i]["params"] = draw(st.sampled_from([{}, [], None, "turn_rate", 0.3]))
         return d, f"stage {i} psi must be a non-empty mapping"
@@ -182,10 +183,16 @@ def broken(draw):
 
 @settings(max_examples=250, deadline=None)
 @given(broken())
+def _load_for_carracing(data):
+    """A curriculum as a CarRacing run takes it: its form (Curriculum), then its parameters'
+    names and ranges (the family)."""
+    CR.check_curriculum(Curriculum.from_dict(data))
+
+
 def test_invalid_curricula_raise_config_error_naming_the_field(case):
     data, match = case
     with pytest.raises(ConfigError, match=match):
-        Curriculum.from_dict(data)
+        _load_for_carracing(data)
 
 
 @settings(max_examples=40, deadline=None)
@@ -194,13 +201,13 @@ def test_invalid_curricula_are_refused_from_json_and_toml_too(case):
     data, match = case
     text = json.dumps(data)  # NaN and inf are JSON extensions that Python reads back
     with pytest.raises(ConfigError, match=match):
-        Curriculum.from_dict(json.loads(text))
+        _load_for_carracing(json.loads(text))
     try:
         toml = tomli_w.dumps(data)
     except (TypeError, ValueError):  # None, mixed arrays: not expressible in TOML
         return
     with pytest.raises(ConfigError, match=match):
-        Curriculum.from_dict(tomllib.loads(toml))
+        _load_for_carracing(tomllib.loads(toml))
 
 
 @pytest.mark.parametrize("data", [None, 5, "stages", [("budget", 10)]])

@@ -2,8 +2,9 @@
 
 import pytest
 
-from bocurriculum.curriculum import Curriculum, get_setting
+from bocurriculum.curriculum import Curriculum
 from bocurriculum.errors import ConfigError
+from bocurriculum.families import get_setting
 from bocurriculum.search import is_feasible, validate_bounds
 
 BOTH = get_setting("both")

@@ -3,9 +3,10 @@ import math
 import numpy as np
 import pytest
 
+from bocurriculum.envs.family import FAMILY as CR
+from bocurriculum.envs.family import episode_result
 from bocurriculum.envs.scripted import TrackFollower
 from bocurriculum.evaluation import episode_specs, evaluate, read_csv, summarize, write_csv
-from bocurriculum.evaluation.metrics import EpisodeResult
 
 ENV = {"obs_type": "state", "frame_skip": 2}
 
@@ -36,30 +37,30 @@ class GrassDriver:
 
 
 def test_idle_policy_has_known_metrics():
-    res = evaluate(episode_specs("easy", 3), Idle(), ENV)
+    res = evaluate(episode_specs(CR.eval_set("easy"), 3), Idle(), ENV)
     for r in res:
         assert r.steps == 1000 and r.length == 500 and r.collisions == 0
         assert r.grass_steps == 0 and not r.lap_complete
         assert r.episode_return == pytest.approx(-100.0 + 1000.0 / r.tiles_total * r.tiles_visited)
-    s = summarize(res)
+    s = summarize(res, CR)
     assert s["collisions"] == 0 and s["grass_fraction"] == 0 and s["lap_rate"] == 0
 
 
 def test_follower_drives_far_and_hits_obstacles_on_its_line():
-    res = evaluate(episode_specs("bucket5", 4), Followers(), ENV, batch_size=4)
-    s = summarize(res)
+    res = evaluate(episode_specs(CR.eval_set("bucket5"), 4), Followers(), ENV, batch_size=4)
+    s = summarize(res, CR)
     assert s["tiles_visited"] > 100
     assert 0 < s["collision_ratio"] <= 1
     assert all(r.collisions <= r.obstacles for r in res)
 
 
 def test_grass_driver_is_mostly_on_grass():
-    s = summarize(evaluate(episode_specs("easy", 2), GrassDriver(), ENV))
+    s = summarize(evaluate(episode_specs(CR.eval_set("easy"), 2), GrassDriver(), ENV), CR)
     assert s["grass_fraction"] > 0.8
 
 
 def _result(ret, steps, tiles, obstacles, collisions, grass, lap):
-    return EpisodeResult(seed=1, turn_rate=0.31, obstacle_prob=0.05, episode_return=ret,
+    return episode_result(seed=1, turn_rate=0.31, obstacle_prob=0.05, episode_return=ret,
                          length=steps // 2, steps=steps, tiles_visited=tiles, tiles_total=300,
                          obstacles=obstacles, collisions=collisions, grass_steps=grass,
                          lap_complete=lap)
@@ -71,7 +72,7 @@ def test_summary_of_a_fixed_list_is_the_hand_computed_one():
         _result(-50.0, 500, 100, 0, 0, 250, False),  # grass 0.5, no obstacles: no ratio
         _result(250.0, 800, 300, 5, 5, 0, True),  # grass 0.0, collision ratio 1
     ]
-    assert summarize(results) == {
+    assert summarize(results, CR) == {
         "episodes": 3,
         "return_mean": 100.0,  # (100 - 50 + 250) / 3
         "return_std": pytest.approx(math.sqrt(15_000)),  # deviations 0, -150, 150 (population)
@@ -81,21 +82,21 @@ def test_summary_of_a_fixed_list_is_the_hand_computed_one():
         "collisions": 2.0,
         "lap_rate": pytest.approx(1 / 3),
     }
-    one = summarize(results[1:2])
+    one = summarize(results[1:2], CR)
     assert one["return_std"] == 0.0 and math.isnan(one["collision_ratio"])
     with pytest.raises(ValueError, match="no episode results"):
-        summarize([])
+        summarize([], CR)
 
 
 def test_results_round_trip_through_csv(tmp_path):
-    res = evaluate(episode_specs("hard", 5), Followers(lateral=2.0), ENV)
+    res = evaluate(episode_specs(CR.eval_set("hard"), 5), Followers(lateral=2.0), ENV)
     write_csv(res, tmp_path / "e.csv")
-    assert read_csv(tmp_path / "e.csv") == res
+    assert read_csv(tmp_path / "e.csv", CR) == res
     assert any(r.obstacles for r in res)  # the list holds ratios, not only NaNs
 
 
 def test_workers_give_the_same_results_in_the_same_order():
-    specs = episode_specs("hard", 4)
+    specs = episode_specs(CR.eval_set("hard"), 4)
     one = evaluate(specs, Followers(), {**ENV, "max_steps": 300}, workers=1, batch_size=2)
     two = evaluate(specs, Followers(), {**ENV, "max_steps": 300}, workers=2, batch_size=2)
     assert one == two
@@ -112,7 +113,7 @@ def test_stochastic_results_do_not_depend_on_batching(tmp_path):
     env = gym.make(ENV_ID, **ENV)
     PPO("MlpPolicy", env, policy_kwargs={"net_arch": [8]}, seed=0, device="cpu").save(
         tmp_path / "m.zip")
-    specs = episode_specs("hard", 4)
+    specs = episode_specs(CR.eval_set("hard"), 4)
     small = {**ENV, "max_steps": 200}
     a = evaluate(specs, ModelPolicy(path=tmp_path / "m.zip", mode="stochastic"), small,
                  batch_size=4)

@@ -1,9 +1,11 @@
 import pytest
 
 from bocurriculum.config import PRESETS, load_config
+from bocurriculum.envs.family import EVAL_SETS, H_KAPPA, H_P, SETTING_SETS
+from bocurriculum.envs.family import FAMILY as CR
 from bocurriculum.errors import ConfigError
-from bocurriculum.evaluation import EVAL_SETS, SETTING_SETS, episode_specs
-from bocurriculum.evaluation.sets import H_KAPPA, H_P, SPLIT_SIZE, SPLITS
+from bocurriculum.evaluation import episode_specs
+from bocurriculum.evaluation.sets import SPLIT_SIZE, SPLITS
 
 
 def _seeds(specs):
@@ -13,7 +15,7 @@ def _seeds(specs):
 def test_every_sets_test_and_validation_lists_are_disjoint_and_in_their_ranges():
     n = 20_000
     for name, eval_set in EVAL_SETS.items():
-        lists = {split: episode_specs(name, n, split) for split in SPLITS}
+        lists = {split: episode_specs(CR.eval_set(name), n, split) for split in SPLITS}
         for split, specs in lists.items():
             seeds = _seeds(specs)
             assert len(set(seeds)) == n, (name, split)
@@ -23,19 +25,19 @@ def test_every_sets_test_and_validation_lists_are_disjoint_and_in_their_ranges()
 
 
 def test_the_full_splits_never_meet():
-    test = _seeds(episode_specs("hard", SPLIT_SIZE, "test"))
-    val = _seeds(episode_specs("hard", SPLIT_SIZE, "validation"))
+    test = _seeds(episode_specs(CR.eval_set("hard"), SPLIT_SIZE, "test"))
+    val = _seeds(episode_specs(CR.eval_set("hard"), SPLIT_SIZE, "validation"))
     assert len(set(test)) == len(set(val)) == SPLIT_SIZE
     assert max(test) < min(val) or max(val) < min(test)
     with pytest.raises(ConfigError, match="fit in"):
-        episode_specs("hard", 1, "test", offset=SPLIT_SIZE)
+        episode_specs(CR.eval_set("hard"), 1, "test", offset=SPLIT_SIZE)
 
 
 def test_an_offset_list_is_the_same_seeds_further_on_and_a_prefix_does_not_depend_on_n():
-    assert _seeds(episode_specs("hard", 50, "validation", offset=200_000)) == list(
+    assert _seeds(episode_specs(CR.eval_set("hard"), 50, "validation", offset=200_000)) == list(
         range(SPLITS["validation"] + 200_000, SPLITS["validation"] + 200_050))
     for name in EVAL_SETS:
-        assert episode_specs(name, 5_000)[:123] == episode_specs(name, 123)
+        assert episode_specs(CR.eval_set(name), 5_000)[:123] == episode_specs(CR.eval_set(name), 123)
 
 
 def test_training_track_seeds_stay_below_the_evaluation_seeds():
@@ -60,8 +62,8 @@ def test_final_eval_episodes_never_meet_the_periodic_validation_episodes(preset)
 
     cfg = load_config(preset)
     for sets in SETTING_SETS.values():
-        periodic = set(_seeds(episode_specs(sets.hard, cfg.train.eval_episodes, "validation")))
-        final = validation_specs(sets.hard, cfg.search.final_eval_episodes, FINAL_EVAL_OFFSET)
+        periodic = set(_seeds(episode_specs(CR.eval_set(sets.hard), cfg.train.eval_episodes, "validation")))
+        final = validation_specs(CR.eval_set(sets.hard), cfg.search.final_eval_episodes, FINAL_EVAL_OFFSET)
         assert len(final) == cfg.search.final_eval_episodes
         assert not periodic & set(_seeds(final))
         # Both only ever on validation seeds: none is a test seed.
@@ -73,8 +75,8 @@ def test_final_eval_episodes_never_meet_the_periodic_validation_episodes(preset)
 
 
 def test_lists_are_fixed_and_cover_the_hard_grid():
-    a = episode_specs("hard", 500)
-    assert a == episode_specs("hard", 500)
+    a = episode_specs(CR.eval_set("hard"), 500)
+    assert a == episode_specs(CR.eval_set("hard"), 500)
     kappas = {s.turn_rate for s in a}
     ps = {s.obstacle_prob for s in a}
     assert kappas == set(H_KAPPA) and ps == set(H_P)
@@ -82,14 +84,14 @@ def test_lists_are_fixed_and_cover_the_hard_grid():
 
 def test_buckets_pair_kappa_and_p_diagonally():
     for i in range(5):
-        specs = episode_specs(f"bucket{i + 1}", 10)
+        specs = episode_specs(CR.eval_set(f"bucket{i + 1}"), 10)
         assert {(s.turn_rate, s.obstacle_prob) for s in specs} == {(H_KAPPA[i], H_P[i])}
 
 
 def test_bad_requests():
     with pytest.raises(ConfigError, match="evaluation set must be one of"):
-        episode_specs("medium", 10)
+        episode_specs(CR.eval_set("medium"), 10)
     with pytest.raises(ConfigError, match="positive integer"):
-        episode_specs("hard", 0)
+        episode_specs(CR.eval_set("hard"), 0)
     with pytest.raises(ConfigError, match="split"):
-        episode_specs("hard", 5, "train")
+        episode_specs(CR.eval_set("hard"), 5, "train")

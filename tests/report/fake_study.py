@@ -28,9 +28,12 @@ from pathlib import Path
 import numpy as np
 
 from bocurriculum.config import load_config
-from bocurriculum.curriculum import Curriculum, get_setting
+from bocurriculum.curriculum import Curriculum
+from bocurriculum.envs.family import FAMILY as CR
+from bocurriculum.envs.family import episode_result
 from bocurriculum.evaluation.metrics import EpisodeResult, summarize, write_csv
 from bocurriculum.evaluation.sets import episode_specs
+from bocurriculum.families import get_setting
 from bocurriculum.search.journal import Journal
 from bocurriculum.training.run import EPISODE_FIELDS, EVAL_FIELDS
 
@@ -115,7 +118,7 @@ def write_runs(root: Path, schemes, layout: str) -> None:
 
 def episode_results(specs, returns, rng) -> list[EpisodeResult]:
     return [
-        EpisodeResult(seed=s.seed, turn_rate=s.turn_rate, obstacle_prob=s.obstacle_prob,
+        episode_result(seed=s.seed, turn_rate=s.turn_rate, obstacle_prob=s.obstacle_prob,
                       episode_return=float(r), length=1000, steps=1000,
                       tiles_visited=int(150 + r / 5), tiles_total=300, obstacles=12,
                       collisions=int(rng.integers(0, 3)), grass_steps=int(rng.integers(0, 300)),
@@ -129,7 +132,7 @@ def write_eval(root: Path, schemes=("default", "manual", "bo"), layout: str = "s
     rng = np.random.default_rng(7)
     summary: dict = {}
     for name, set_name in SETS.items():
-        specs = episode_specs(set_name, N_BUCKET if name.startswith("bucket") else N_TEST)
+        specs = episode_specs(CR.eval_set(set_name), N_BUCKET if name.startswith("bucket") else N_TEST)
         base = rng.normal(0, 120, size=len(specs))  # per-episode difficulty, shared: paired
         for scheme in schemes:
             for k, seed in enumerate(FINAL):
@@ -138,7 +141,7 @@ def write_eval(root: Path, schemes=("default", "manual", "bo"), layout: str = "s
                 write_csv(results, root / "eval" / scheme / f"seed_{seed:02d}" / f"{name}.csv")
                 mode = "stochastic" if name.endswith("stochastic") else "mean"
                 summary.setdefault(scheme, {}).setdefault(str(seed), {})[name] = {
-                    "set": set_name, "mode": mode, **summarize(results)}
+                    "set": set_name, "mode": mode, **summarize(results, CR)}
     (root / "eval" / "summary.json").write_text(json.dumps(summary))
 
 

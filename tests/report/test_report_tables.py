@@ -7,8 +7,9 @@ import zlib
 import numpy as np
 import pytest
 
-from bocurriculum.curriculum import Curriculum, get_setting
-from bocurriculum.evaluation.metrics import EpisodeResult
+from bocurriculum.curriculum import Curriculum
+from bocurriculum.envs.family import episode_result
+from bocurriculum.families import get_setting
 from bocurriculum.report.tables import (
     PAPER_TABLE1,
     PairedDifference,
@@ -62,7 +63,7 @@ def test_bootstrap_mean_single_value_is_degenerate():
 
 def _episodes(returns, seeds=None):
     seeds = seeds if seeds is not None else range(len(returns))
-    return [EpisodeResult(seed=s, turn_rate=0.51, obstacle_prob=0.09, episode_return=float(r),
+    return [episode_result(seed=s, turn_rate=0.51, obstacle_prob=0.09, episode_return=float(r),
                           length=1000, steps=1000, tiles_visited=200, tiles_total=300,
                           obstacles=10, collisions=1, grass_steps=100, lap_complete=False)
             for s, r in zip(seeds, returns)]

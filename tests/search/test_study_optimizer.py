@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from bocurriculum.config import from_dict, load_config
-from bocurriculum.curriculum import get_setting
+from bocurriculum.families import get_setting
 from bocurriculum.study.pipeline import Study
 
 

@@ -40,13 +40,13 @@ class RecordingTrial(CurriculumTrial):
         seen: list[dict] = []
 
         def wrap(where, run_batch):
-            def recording(specs, factory, env_kwargs):
+            def recording(specs, factory, env_kwargs, family):
                 entry = {"trial": trial_id, "seed": seed, "attempt": attempt, "where": where,
                          "episodes": [int(s.seed) for s in specs]}
                 seen.append(entry)
                 with log.open("a") as f:
                     f.write(json.dumps(entry) + "\n")
-                return run_batch(specs, factory, env_kwargs)
+                return run_batch(specs, factory, env_kwargs, family)
 
             return recording
 

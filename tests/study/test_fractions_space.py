@@ -3,7 +3,8 @@
 import json
 
 from bocurriculum.config import load_config
-from bocurriculum.curriculum import Curriculum, get_setting
+from bocurriculum.curriculum import Curriculum
+from bocurriculum.families import get_setting
 from bocurriculum.search import Journal
 from bocurriculum.study import run_study
 

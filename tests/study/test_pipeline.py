@@ -24,8 +24,10 @@ import study_seed_recorder
 from study_seed_recorder import RecordingTrial, log_path
 
 from bocurriculum.config import PRESETS, SCHEME_LABELS, SCHEME_NAMES, load_config
+from bocurriculum.envs.family import FAMILY as CR
+from bocurriculum.envs.family import SETTING_SETS
 from bocurriculum.errors import ConfigError, ResumeError
-from bocurriculum.evaluation import SETTING_SETS, episode_specs, evaluate, read_csv, summarize
+from bocurriculum.evaluation import episode_specs, evaluate, read_csv, summarize
 from bocurriculum.evaluation.sets import SPLIT_SIZE, TEST_SEED_BASE, VALIDATION_SEED_BASE
 from bocurriculum.search.journal import Journal
 from bocurriculum.study import Study, run_study
@@ -198,13 +200,13 @@ def test_every_evaluation_csv_exists_on_the_same_test_episodes(study_dir):
     for scheme, seed, set_name, label, n in jobs:
         path = out / "eval" / scheme / f"seed_{seed:02d}" / f"{label}.csv"
         assert path.exists(), path
-        results = read_csv(path)
+        results = read_csv(path, CR)
         # Paired: every (scheme, seed) agent met the very same test episodes.
-        assert [r.seed for r in results] == [s.seed for s in episode_specs(set_name, n, "test")]
+        assert [r.seed for r in results] == [s.seed for s in episode_specs(CR.eval_set(set_name), n, "test")]
         assert all(TEST_SEED_BASE <= r.seed < TEST_SEED_BASE + SPLIT_SIZE for r in results)
         assert summary[scheme][str(seed)][label]["episodes"] == n
         assert summary[scheme][str(seed)][label]["return_mean"] == pytest.approx(
-            summarize(results)["return_mean"])
+            summarize(results, CR)["return_mean"])
 
 
 def test_report_compares_the_schemes_over_the_final_seeds(study_dir):
@@ -239,14 +241,14 @@ def test_report_says_whether_the_search_found_a_signal(study_dir):
 # ---------------------------------------------------------------- test seeds stay out
 def test_check_validation_only_refuses_test_episodes():
     hard = SETTING_SETS[CFG.setting].hard
-    check_validation_only(episode_specs(hard, 5, "validation"))
-    check_validation_only(episode_specs(hard, 5, "validation", FINAL_EVAL_OFFSET))
-    check_validation_only(episode_specs(hard, 1, "validation", SPLIT_SIZE - 1))  # the last one
-    for specs in (episode_specs(hard, 5, "test"),
-                  episode_specs(hard, 3, "validation") + episode_specs(hard, 1, "test")):
+    check_validation_only(episode_specs(CR.eval_set(hard), 5, "validation"))
+    check_validation_only(episode_specs(CR.eval_set(hard), 5, "validation", FINAL_EVAL_OFFSET))
+    check_validation_only(episode_specs(CR.eval_set(hard), 1, "validation", SPLIT_SIZE - 1))  # the last one
+    for specs in (episode_specs(CR.eval_set(hard), 5, "test"),
+                  episode_specs(CR.eval_set(hard), 3, "validation") + episode_specs(CR.eval_set(hard), 1, "test")):
         with pytest.raises(ValueError, match="only score validation episodes"):
             check_validation_only(specs)
-    specs = validation_specs(hard, 4, FINAL_EVAL_OFFSET)
+    specs = validation_specs(CR.eval_set(hard), 4, FINAL_EVAL_OFFSET)
     assert [s.seed for s in specs] == list(range(VALIDATION_SEED_BASE + FINAL_EVAL_OFFSET,
                                                  VALIDATION_SEED_BASE + FINAL_EVAL_OFFSET + 4))
 
@@ -254,8 +256,8 @@ def test_check_validation_only_refuses_test_episodes():
 def test_search_and_confirmation_evaluated_only_validation_episodes(study_dir):
     out, _ = study_dir
     hard = SETTING_SETS[CFG.setting].hard
-    periodic = [s.seed for s in episode_specs(hard, CFG.train.eval_episodes, "validation")]
-    scored = [s.seed for s in validation_specs(hard, CFG.search.final_eval_episodes,
+    periodic = [s.seed for s in episode_specs(CR.eval_set(hard), CFG.train.eval_episodes, "validation")]
+    scored = [s.seed for s in validation_specs(CR.eval_set(hard), CFG.search.final_eval_episodes,
                                                FINAL_EVAL_OFFSET)]
     # every attempt of every run, the one killed with the driver too
     log = [json.loads(line) for line in log_path(out).read_text().splitlines()]
@@ -275,15 +277,15 @@ def test_each_journal_value_is_its_models_score_on_validation_episodes(study_dir
     value in the journal (and the test episodes give another)."""
     out, _ = study_dir
     hard = SETTING_SETS[CFG.setting].hard
-    specs = validation_specs(hard, CFG.search.final_eval_episodes, FINAL_EVAL_OFFSET)
-    test_specs = episode_specs(hard, CFG.search.final_eval_episodes, "test")
+    specs = validation_specs(CR.eval_set(hard), CFG.search.final_eval_episodes, FINAL_EVAL_OFFSET)
+    test_specs = episode_specs(CR.eval_set(hard), CFG.search.final_eval_episodes, "test")
     differs = 0
     for (trial, seed), run in _runs(out).items():
         policy = ModelPolicy(path=out / "search" / run.artefacts["model"],
                              mode=CFG.eval.policy_mode)
-        value = summarize(evaluate(specs, policy, CFG.env.kwargs()))["return_mean"]
+        value = summarize(evaluate(specs, policy, CFG.env.kwargs()), CR)["return_mean"]
         assert value == pytest.approx(run.value, rel=1e-6, abs=1e-6), (trial, seed)
-        test = summarize(evaluate(test_specs, policy, CFG.env.kwargs()))["return_mean"]
+        test = summarize(evaluate(test_specs, policy, CFG.env.kwargs()), CR)["return_mean"]
         differs += test != pytest.approx(run.value, rel=1e-6, abs=1e-6)
     assert differs > 0
 
@@ -401,7 +403,7 @@ def test_a_final_run_on_a_worker_without_the_driver_filesystem_comes_back_whole(
     assert res.episodes == 4
     for name in ("episodes.csv", "model_final.zip", "summary.json"):
         assert (driver / rel / name).read_bytes() == (worker / rel / name).read_bytes()
-    spec = episode_specs(SETTING_SETS[cfg.setting].hard, 1, "test")
+    spec = episode_specs(CR.eval_set(SETTING_SETS[cfg.setting].hard), 1, "test")
     policy = ModelPolicy(path=study._model("default", seed), mode=cfg.eval.policy_mode)
     assert len(evaluate(spec, policy, cfg.env.kwargs())) == 1
 
@@ -421,7 +423,7 @@ def _psi(row: dict) -> tuple[float, float]:
 def test_each_scheme_trains_on_the_stage_sequence_it_promises(study_dir):
     """episodes.csv of every fixed scheme: the environments and their order are the ones the
     scheme promises (the searched ones are checked against their picks above)."""
-    from bocurriculum.curriculum import get_setting
+    from bocurriculum.families import get_setting
 
     out, _ = study_dir
     stages = [(s["turn_rate"], s["obstacle_prob"]) for s in get_setting(CFG.setting).stages]

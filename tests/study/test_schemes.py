@@ -6,8 +6,8 @@ import pytest
 
 from bocurriculum.cli import _load, build_parser
 from bocurriculum.config import DEFAULT_SCHEMES, SCHEME_LABELS, SCHEME_NAMES, load_config
-from bocurriculum.curriculum import get_setting
 from bocurriculum.errors import ConfigError
+from bocurriculum.families import get_setting
 from bocurriculum.study.schemes import SCHEMES, curriculum_lr, scheme_curriculum
 
 CFG = load_config("quick")

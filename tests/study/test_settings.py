@@ -6,9 +6,12 @@ import itertools
 import pytest
 
 from bocurriculum.config import load_config
-from bocurriculum.curriculum import PAPER_EPISODES, get_setting
-from bocurriculum.curriculum.settings import SETTINGS
-from bocurriculum.evaluation import get_set
+from bocurriculum.curriculum import PAPER_EPISODES
+from bocurriculum.envs.family import FAMILY as _CR
+from bocurriculum.envs.family import SETTINGS
+from bocurriculum.families import get_setting
+
+get_set = _CR.eval_set
 from bocurriculum.study.pipeline import Study, default_curriculum, warmup_design
 
 

@@ -11,8 +11,9 @@ import numpy as np
 import pytest
 
 from bocurriculum.config import load_config
-from bocurriculum.curriculum import Curriculum, get_setting
+from bocurriculum.curriculum import Curriculum
 from bocurriculum.errors import MissingExtraError
+from bocurriculum.families import get_setting
 from bocurriculum.training import syllabus as syl
 from bocurriculum.training import train
 
@@ -137,7 +138,8 @@ def test_without_the_extra_these_samplings_fail_fast(tmp_path, monkeypatch):
 SCRIPT = """
 import sys
 from bocurriculum.config import load_config
-from bocurriculum.curriculum import Curriculum, get_setting
+from bocurriculum.curriculum import Curriculum
+from bocurriculum.families import get_setting
 from bocurriculum.training import train
 cfg = load_config("smoke", overrides={"train": {"episodes": 40}})
 stages = [dict(s.params) for s in get_setting("both").manual_curriculum(40).stages]

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from bocurriculum.config import load_config
-from bocurriculum.curriculum import get_setting
 from bocurriculum.errors import ResumeError
+from bocurriculum.families import get_setting
 from bocurriculum.training import TrainResult, expected_clipped, train
 
 CFG = load_config("smoke")
@@ -69,7 +69,7 @@ def test_other_config_in_the_same_dir_is_refused(tmp_path):
 SCRIPT = """
 import sys
 from bocurriculum.config import load_config
-from bocurriculum.curriculum import get_setting
+from bocurriculum.families import get_setting
 from bocurriculum.training import train
 cfg = load_config("smoke", overrides={"train": {"episodes": 40}})
 train(cfg, get_setting("both").manual_curriculum(40), sys.argv[1], scheme="manual",

@@ -130,6 +130,12 @@ METRICS = (
 )
 
 
+def _lap_fraction(info) -> float:
+    """Syllabus's success of an episode so far: the fraction of the track's tiles visited."""
+    total = info.get("tiles_total") or 0
+    return float(info.get("tiles_visited", 0)) / total if total else 0.0
+
+
 def _env_options(env) -> dict:
     return {"obs_type": env.obs_type, "frame_skip": env.frame_skip,
             "solid_obstacles": env.solid_obstacles, "max_steps": env.max_steps}
@@ -156,5 +162,19 @@ FAMILY = EnvFamily(
     default_setting="both",
     rng_attrs=("_obstacle_rng",),
     # its constructor takes the parameters too; the report has the paper's Table I and tracks
-    extra={"init_params": True, "paper_tables": True},
+    extra={"init_params": True, "paper_tables": True, "task_completion": _lap_fraction},
 )
+
+
+def episode_result(seed: int, turn_rate: float, obstacle_prob: float, episode_return: float,
+                   length: int, **info):
+    """A CarRacing :class:`~bocurriculum.evaluation.EpisodeResult` from its values as the
+    env's last ``info`` gives them (``steps``, ``tiles_visited``, ``tiles_total``,
+    ``obstacles``, ``collisions``, ``grass_steps``, ``lap_complete``); the derived metrics
+    are computed as in an evaluation."""
+    from bocurriculum.evaluation.metrics import EpisodeResult
+
+    return EpisodeResult(seed=seed, psi=(("turn_rate", float(turn_rate)),
+                                         ("obstacle_prob", float(obstacle_prob))),
+                         episode_return=float(episode_return), length=int(length),
+                         metrics=tuple(FAMILY.episode_metrics(info).items()))

@@ -19,7 +19,11 @@ def record_video(policy, spec: EpisodeSpec, path: str | Path, env_kwargs: dict, 
     leaves no half GIF looking finished), in an env of ``family`` made with ``env_kwargs``
     and ``render_mode="rgb_array"``. CarRacing needs its fast renderer (an ImportError
     otherwise)."""
+    import os
+
     import imageio.v3 as iio
+
+    os.environ.setdefault("SDL_AUDIODRIVER", "dummy")  # pygame-rendered envs need no sound
 
     path = Path(path)
     rebuild = family.apply == "rebuild"

@@ -27,6 +27,10 @@ from bocurriculum.evaluation.sets import EvalSet, SettingSets
 
 #: How a stage's parameters reach the env.
 APPLY_MODES = ("reset", "rebuild")
+#: Column names of the episode logs and results that no parameter or metric may take.
+RESERVED = frozenset({"seed", "episode", "timestep", "stage", "return", "length",
+                      "episode_return", "psi", "evaluation", "return_mean", "return_std",
+                      "episodes"})
 
 
 @dataclass(frozen=True)
@@ -136,6 +140,10 @@ class EnvFamily:
         names = [p.name for p in self.params]
         if len(set(names)) != len(names):
             raise ConfigError(f"{where}: a parameter is declared twice in {names}")
+        reserved = sorted(set(names) & RESERVED)
+        if reserved:
+            raise ConfigError(f"{where}: parameter names {reserved} are taken by the logs' own "
+                              f"columns {sorted(RESERVED)}; rename them")
         for p in self.params:
             if not all(isinstance(v, numbers.Real) and math.isfinite(v)
                        for v in (p.low, p.high, p.default)):
@@ -179,10 +187,10 @@ class EnvFamily:
                                   f"metrics {sorted(summaries)}")
         if len(set(metric_names)) != len(metric_names):
             raise ConfigError(f"{where}: a metric is declared twice in {metric_names}")
-        clash = set(metric_names) & ({"seed", "episode_return", "length"} | set(names))
+        clash = set(metric_names) & (RESERVED | set(names))
         if clash:
-            raise ConfigError(f"{where}: metric names {sorted(clash)} clash with the episode's "
-                              "seed, return, length or parameters")
+            raise ConfigError(f"{where}: metric names {sorted(clash)} clash with the logs' own "
+                              "columns or the parameters; rename them")
 
     def __reduce_ex__(self, protocol):
         # A family loaded by name pickles as its name (worker processes load it again), so
@@ -210,7 +218,7 @@ class EnvFamily:
         out = {}
         for name, value in params.items():
             if name not in known:
-                raise ConfigError(f"{where}: unknown parameter {name!r} of family "
+                raise ConfigError(f"{where}: unknown env parameter {name!r} of family "
                                   f"{self.name!r}; known: {sorted(known)}")
             out[name] = known[name].check(value, where)
         return out
@@ -218,7 +226,39 @@ class EnvFamily:
     def check_curriculum(self, curriculum, where: str = "curriculum") -> None:
         """Every stage of ``curriculum`` names this family's parameters, in their ranges."""
         for i, stage in enumerate(curriculum.stages):
-            self.check_params(stage.params, f"{where} stage {i}")
+            self.check_params(stage.params, f"stage {i} psi" if where == "curriculum"
+                              else f"{where} stage {i} psi")
+
+    def probe(self, stages, env_kwargs: Mapping | None = None, seed: int = 0) -> None:
+        """Make and reset the env at each of ``stages`` (parameter points) before any
+        training: an env that fails to build or reset, returns a non-finite observation or
+        one outside its space, or whose observation or action space changes between stages
+        fails here, in one line naming the stage and what is wrong."""
+        import numpy as np
+
+        spaces = None
+        for i, params in enumerate(stages):
+            params = self.check_params(params, f"family {self.name!r}, stage {i}")
+            where = f"family {self.name!r}, stage {i} {params}"
+            env = None
+            try:
+                env = self.make(params if self.apply == "rebuild" else None, env_kwargs)
+                obs, _ = env.reset(seed=seed, options=None if self.apply == "rebuild"
+                                   else params)
+            except Exception as err:  # noqa: BLE001 - any failure of the user's env
+                raise ConfigError(f"{where}: the env failed to build or reset: "
+                                  f"{type(err).__name__}: {err}") from None
+            try:
+                arr = np.asarray(obs)
+                if arr.dtype.kind in "fc" and not np.all(np.isfinite(arr)):
+                    raise ConfigError(f"{where}: reset returned a non-finite observation")
+                now = (env.observation_space, env.action_space)
+                if spaces is not None and now != spaces:
+                    raise ConfigError(f"{where}: observation or action space {now} differs "
+                                      f"from stage 0's {spaces}; every stage must keep them")
+                spaces = now
+            finally:
+                env.close()
 
     def full_params(self, params: Mapping[str, float]) -> dict[str, float]:
         """``params`` completed with the defaults of the parameters it leaves out."""

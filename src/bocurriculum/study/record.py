@@ -56,7 +56,13 @@ class StudyRecord:
 
         if any(is_syllabus(SCHEMES[n].sampling) for n in self.cfg.study.schemes):
             require_syllabus()  # the optional extra: fail now, with the install command
+            if self.family.apply == "rebuild":
+                raise ConfigError(
+                    f"study.schemes: Syllabus's samplings pass a stage's parameters at reset, "
+                    f"and family {self.family.name!r} rebuilds its env for them (apply = "
+                    "'rebuild'); drop learning-progress and plr from the schemes")
         setting = self.cfg.setting_obj
+        self.family.probe(setting.stages, self.cfg.env.kwargs())
         budget = self.cfg.train.episodes
         bounds = setting.space_bounds(self.cfg.search.space, budget)
         try:

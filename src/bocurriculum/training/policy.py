@@ -125,6 +125,24 @@ def check_observation_space(model, env_space, model_name: str = "the model",
     )
 
 
+def _discrete_actor(policy, mode: str, rngs):
+    """``act(obs, active)`` for a categorical policy: ``mean`` and ``mode`` take the most
+    likely action; ``stochastic`` samples it with each episode's own generator."""
+    import torch
+
+    def act(obs: np.ndarray, active: np.ndarray) -> np.ndarray:
+        with torch.no_grad(), unchecked_distributions():
+            obs_t, _ = policy.obs_to_tensor(obs)
+            probs = policy.get_distribution(obs_t).distribution.probs.cpu().numpy()
+        probs = probs.astype(np.float64)
+        if mode != "stochastic":
+            return probs.argmax(axis=1)
+        return np.array([int(min(np.searchsorted(np.cumsum(p), r.random() * p.sum()),
+                                 len(p) - 1)) for p, r in zip(probs, rngs[: len(probs)])])
+
+    return act
+
+
 def expected_clipped(mu: np.ndarray, sigma: np.ndarray, low, high) -> np.ndarray:
     """``E[clip(X, low, high)]`` for ``X ~ N(mu, sigma^2)``, elementwise."""
     sigma = np.maximum(sigma, 1e-8)
@@ -171,10 +189,12 @@ class ModelPolicy:
                                     self.path or "the model", "evaluation")
         policy = model.policy
         space = model.action_space
-        low, high = space.low.astype(np.float64), space.high.astype(np.float64)
         seeds = list(range(len(envs))) if seeds is None else list(seeds)
         rngs = [np.random.default_rng([self.seed, s]) for s in seeds]
         mode = self.mode
+        if not hasattr(space, "low"):  # discrete actions: the most likely one, or a sample
+            return _discrete_actor(policy, mode, rngs)
+        low, high = space.low.astype(np.float64), space.high.astype(np.float64)
 
         def act(obs: np.ndarray, active: np.ndarray) -> np.ndarray:
             with torch.no_grad(), unchecked_distributions():

@@ -64,6 +64,7 @@ from bocurriculum.utils import (
     write_text_atomic,
 )
 
+
 def episode_fields(family) -> list[str]:
     """The columns of ``episodes.csv`` for an env of ``family``: counters, stage, the
     episode's parameters, return, length, then the family's metrics read from ``info``."""
@@ -205,7 +206,7 @@ def make_env(config: StudyConfig, schedule: CurriculumSchedule,
     # (disable_env_checker also skips the checker's one-time checks at creation).
     if family.apply == "rebuild":
         env = family.make(params, kwargs)
-        rebuild = lambda p: family.make(p, kwargs)  # noqa: E731
+        rebuild = lambda p: family.make(p, kwargs)
     else:
         # a family whose constructor also takes the parameters gets the first stage's
         init = params if family.extra.get("init_params") else {}
@@ -573,6 +574,7 @@ def train(
         TypeError: if a callback is not a Stable-Baselines3 ``BaseCallback``.
     """
     require_syllabus(curriculum.sampling)  # a missing extra fails before anything is written
+    config.family.check_curriculum(curriculum)  # names and ranges: the env family's
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback
 

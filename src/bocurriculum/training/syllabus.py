@@ -251,11 +251,13 @@ def _classes() -> dict[str, type]:
 
     class StageTaskWrapper(syl["TaskWrapper"]):
         """Syllabus's task wrapper for the stages: task ``i`` resets the env with
-        ``stages[i].params``; the episode's success so far (fraction of tiles visited) is its
-        ``task_completion``."""
+        ``stages[i].params``; the episode's success so far (the env family's
+        ``task_completion(info)``, CarRacing's the fraction of tiles visited; 0 without one)
+        is its ``task_completion``."""
 
-        def __init__(self, env: gym.Env, curriculum: Curriculum, task_space):
+        def __init__(self, env: gym.Env, curriculum: Curriculum, task_space, completion=None):
             super().__init__(env)
+            self.completion = completion
             self.stage_params = [dict(s.params) for s in curriculum.stages]
             self.task_space = task_space
             self.task = 0
@@ -273,12 +275,13 @@ def _classes() -> dict[str, type]:
             return obs, info
 
         def _task_completion(self, obs, rew, term, trunc, info) -> float:
-            total = info.get("tiles_total") or 0
-            return float(info.get("tiles_visited", 0)) / total if total else 0.0
+            return float(self.completion(info)) if self.completion is not None else 0.0
 
         def step(self, action):
             obs, rew, term, trunc, info = super().step(action)
             info["stage"] = self.task
+            if term or trunc:
+                info["psi"] = self.stage_params[self.task]
             return obs, rew, term, trunc, info
 
     _CLASSES.update(LearningProgress=LearningProgress,
@@ -299,6 +302,7 @@ class SyllabusCurriculum:
             raise ValueError(f"not a Syllabus sampling: {curriculum.sampling!r}")
         c = _classes()
         self.curriculum = curriculum
+        self.completion = config.family.extra.get("task_completion")
         self.schedule = schedule
         self.n_envs = int(config.train.n_envs)
         self.task_space = c["DiscreteTaskSpace"](len(curriculum.stages))
@@ -365,7 +369,8 @@ class SyllabusCurriculum:
     def wrap(self, env: gym.Env) -> gym.Env:
         """The Syllabus env stack around one racing env."""
         c = _classes()
-        task_env = c["StageTaskWrapper"](env, self.curriculum, self.task_space)
+        task_env = c["StageTaskWrapper"](env, self.curriculum, self.task_space,
+                                         self.completion)
         synced = c["GymnasiumSyncWrapper"](task_env, self.task_space, self.components,
                                            buffer_size=1, change_task_on_completion=False)
         return SyllabusEnv(synced, self)
