@@ -194,10 +194,10 @@ class CurriculumWrapper(gym.Wrapper):
         if self._rebuild is None:
             return params
         if params != self._built_with:
-            old = self.env.unwrapped
+            old = self.env
             new = self._rebuild(params)
-            if getattr(old, "_np_random", None) is not None:
-                new._np_random = old._np_random
+            if getattr(old.unwrapped, "_np_random", None) is not None:
+                new.unwrapped._np_random = old.unwrapped._np_random
             old.close()
             self.env = new
             self._built_with = dict(params)

@@ -162,7 +162,8 @@ FAMILY = EnvFamily(
     default_setting="both",
     rng_attrs=("_obstacle_rng",),
     # its constructor takes the parameters too; the report has the paper's Table I and tracks
-    extra={"init_params": True, "paper_tables": True, "task_completion": _lap_fraction},
+    extra={"init_params": True, "paper_tables": True, "task_completion": _lap_fraction,
+           "unwrap": True},
 )
 
 

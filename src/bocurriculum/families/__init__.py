@@ -10,7 +10,7 @@
 from __future__ import annotations
 
 import importlib
-from functools import cache, lru_cache
+from functools import cache
 
 from bocurriculum.errors import ConfigError
 from bocurriculum.families.base import APPLY_MODES, EnvFamily, Metric, Param
@@ -50,7 +50,7 @@ def get_family(spec: str | None = None) -> EnvFamily:
     if callable(family) and not isinstance(family, EnvFamily):
         family = family()
     if not isinstance(family, EnvFamily):
-        raise ConfigError(f"env.family = {spec!r} is a {type(family).__name__}, not an "
+        raise ConfigError(f"env.family = {spec!r} is {type(family).__name__!r}, not an "
                           "EnvFamily (bocurriculum.families.EnvFamily)")
     if "_spec" not in family.__dict__:
         object.__setattr__(family, "_spec", spec)
@@ -76,7 +76,7 @@ def _load_file(spec: str, filename: str):
     sys.modules[name] = module
     try:
         loader_spec.loader.exec_module(module)
-    except Exception as err:
+    except Exception as err:  # noqa: BLE001 - any failure of the user's file, in one line
         del sys.modules[name]
         raise ConfigError(f"env.family = {spec!r}: {filename} failed to load: "
                           f"{type(err).__name__}: {err}") from None

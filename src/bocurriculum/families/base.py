@@ -288,9 +288,12 @@ class EnvFamily:
 
     def make(self, params: Mapping[str, float] | None = None, env_kwargs: Mapping | None = None,
              render_mode: str | None = None):
-        """A new env (unwrapped of Gymnasium's checkers) with ``env_kwargs``; for a
-        ``rebuild`` family also with ``params`` (completed with the defaults) as constructor
-        arguments. A ``reset`` family gets its parameters at each reset instead."""
+        """A new env with ``env_kwargs``; for a ``rebuild`` family also with ``params``
+        (completed with the defaults) as constructor arguments. A ``reset`` family gets its
+        parameters at each reset instead. A Gymnasium id is made without the passive env
+        checker, keeping its time limit; a factory's env is used as it returns it.
+        ``extra["unwrap"]`` (CarRacing's) strips every wrapper: that env checks its own
+        actions and keeps its own time limit."""
         kwargs = dict(env_kwargs or {})
         if self.apply == "rebuild":
             kwargs.update(self.full_params(params or {}))
@@ -302,7 +305,7 @@ class EnvFamily:
             import gymnasium as gym
 
             env = gym.make(self.env_id, disable_env_checker=True, **kwargs)
-        return env.unwrapped
+        return env.unwrapped if self.extra.get("unwrap") else env
 
     # ----------------------------------------------------------------- metrics
     def episode_metrics(self, info: Mapping[str, Any]) -> dict[str, Any]:

@@ -83,7 +83,7 @@ FAMILY = EnvFamily(
         # train.episodes x env.max_steps / env.frame_skip: here max_steps is the nominal
         # episode length that sizes it (the env keeps Gymnasium's limit of 1000 steps).
         "presets": {
-            "smoke": {"setting": "wind", "env": {"frame_skip": 1, "max_steps": 50}},
+            "smoke": {"setting": "wind", "env": {"frame_skip": 1, "max_steps": 100}},
             "quick": {"setting": "wind", "env": {"frame_skip": 1, "max_steps": 250},
                       "ppo": {"n_steps": 1024, "batch_size": 64,
                                                  "n_epochs": 4, "learning_rate": 3e-4,

@@ -229,8 +229,8 @@ def describe_plan(cfg: StudyConfig, out: Path, measure: bool = True) -> str:
              "manual": f"changepoints {setting.manual_curriculum(cfg.train.episodes).changepoints}"}
     total_runs = sum(v for k, v in n.items() if k.endswith("_runs"))
     lines = [
-        f"study: family '{cfg.family.name}', setting '{cfg.setting}', preset '{cfg.preset}' "
-        f"-> {out}",
+        (f"study: family '{cfg.family.name}', setting '{cfg.setting}', preset "
+         f"'{cfg.preset}' -> {out}"),
         (f"  each training run: {cfg.total_timesteps:,} timesteps (~{cfg.train.episodes} "
          f"episodes), {cfg.env.obs_type} observations, {cfg.train.n_envs} envs, "
          f"validation every {cfg.train.eval_every} episodes"),
