@@ -19,8 +19,9 @@ from bocurriculum.utils import check_writable_dir, read_json
 FIXED_SCHEMES = tuple(n for n, s in SCHEMES.items() if not s.searched)
 
 SETTINGS_HELP = ("curriculum setting of the env family; CarRacing's: both (kappa and p rise "
-                 "together), turn_rate, obstacles (the paper's), harder (both, extended to "
-                 "kappa 0.9 and p 0.2)")
+                 "together) and the appendix's kappa-only and p-only ones (the paper's), harder "
+                 "(both, extended to kappa 0.9 and p 0.2); `bocurriculum presets show` and "
+                 "docs/api.md list them")
 FAMILY_HELP = ("env family: carracing (default), lunar-lander, or MODULE:ATTR, an EnvFamily in "
                "an importable module (see docs/api.md); default: the preset's or --config's")
 
@@ -344,9 +345,9 @@ def cmd_presets(args) -> int:
 
 
 def cmd_tracks(args) -> int:
-    from bocurriculum.report.figures import plot_tracks
+    from bocurriculum.envs.report import plot_tracks
 
-    path = plot_tracks(args.turn_rate, args.obstacle_prob, args.seeds, args.out)
+    path = plot_tracks(args.kappa, args.p, args.seeds, args.out)
     print(f"wrote {path}")
     return 0
 
@@ -451,9 +452,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_presets)
 
     p = sub.add_parser("tracks", help="render full-map images of sample tracks (Figure 1)")
-    p.add_argument("--turn-rate", type=float, nargs="+", default=[0.31, 0.71],
+    p.add_argument("--turn-rate", "--kappa", dest="kappa", type=float, nargs="+",
+                   default=[0.31, 0.71],
                    help="turn rates kappa, paired with --obstacle-prob (default: 0.31 0.71)")
-    p.add_argument("--obstacle-prob", type=float, nargs="+", default=[0.05, 0.13],
+    p.add_argument("--obstacle-prob", "--p", dest="p", type=float, nargs="+",
+                   default=[0.05, 0.13],
                    help="obstacle probabilities p (default: 0.05 0.13)")
     p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2],
                    help="track seeds, one column each (default: 0 1 2)")

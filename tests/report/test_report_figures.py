@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from fake_study import BEST_TRIAL
 
+from bocurriculum.envs import report as carracing_report
 from bocurriculum.report import figures, runstats, style
 from bocurriculum.report.build import run_matrices, validation_curves
 from bocurriculum.report.labels import SCHEME_LABELS
@@ -21,12 +22,12 @@ def _check(path):
 
 
 def test_plot_tracks(tmp_path):
-    out = figures.plot_tracks([0.31, 0.71], [0.05, 0.13], [5], tmp_path / "t.png", pixels=150)
+    out = carracing_report.plot_tracks([0.31, 0.71], [0.05, 0.13], [5], tmp_path / "t.png", pixels=150)
     _check(out)
     with pytest.raises(ValueError, match="same length"):
-        figures.plot_tracks([0.31], [0.05, 0.1], [1], tmp_path / "x.png")
+        carracing_report.plot_tracks([0.31], [0.05, 0.1], [1], tmp_path / "x.png")
     with pytest.raises(ValueError, match="at least one"):
-        figures.plot_tracks([0.31], [0.05], [], tmp_path / "x.png")
+        carracing_report.plot_tracks([0.31], [0.05], [], tmp_path / "x.png")
 
 
 def test_smooth():

@@ -10,8 +10,8 @@ import pytest
 from bocurriculum.curriculum import Curriculum
 from bocurriculum.envs.family import episode_result
 from bocurriculum.families import get_setting
+from bocurriculum.envs.report import PAPER_TABLE1, table1, table1_rows
 from bocurriculum.report.tables import (
-    PAPER_TABLE1,
     PairedDifference,
     Table,
     bootstrap_mean,
@@ -20,8 +20,6 @@ from bocurriculum.report.tables import (
     paired_differences,
     set_label,
     set_role,
-    table1,
-    table1_rows,
     table2,
     trials_table,
 )

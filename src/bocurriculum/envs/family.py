@@ -161,9 +161,9 @@ FAMILY = EnvFamily(
     obs_types=("pixels", "state"),
     default_setting="both",
     rng_attrs=("_obstacle_rng",),
-    # its constructor takes the parameters too; the report has the paper's Table I and tracks
-    extra={"init_params": True, "paper_tables": True, "task_completion": _lap_fraction,
-           "unwrap": True},
+    # its constructor takes the parameters too; it checks its own actions (no wrappers)
+    report="bocurriculum.envs.report:REPORT",  # Table I and Figure 1
+    extra={"init_params": True, "task_completion": _lap_fraction, "unwrap": True},
 )
 
 

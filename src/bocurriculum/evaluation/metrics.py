@@ -2,8 +2,8 @@
 
 An :class:`EpisodeResult` holds what every env gives (seed, parameters, return, length) and
 the metrics its family reads from the episode's last ``info`` (CarRacing's: tiles visited,
-collisions, grass, lap; ``bocurriculum.envs.family``). A metric or parameter reads as an
-attribute too (``result.collisions``).
+the track driven, obstacles hit, time off the road, the lap; ``bocurriculum.envs.family``).
+A metric or parameter reads as an attribute too (``result.length``, ``result.gravity``).
 """
 
 from __future__ import annotations

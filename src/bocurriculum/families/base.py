@@ -307,6 +307,19 @@ class EnvFamily:
             env = gym.make(self.env_id, disable_env_checker=True, **kwargs)
         return env.unwrapped if self.extra.get("unwrap") else env
 
+    def report_hook(self):
+        """The family's report hook, or None: an object with ``title``, ``tables(
+        eval_summary, setting) -> [Table]`` (in place of the generic results table) and
+        ``figures(add, setting, track_seeds)``, each optional; ``report`` may name it as
+        ``"module:ATTR"``, loaded when a report is built."""
+        hook = self.report
+        if isinstance(hook, str):
+            import importlib
+
+            module, _, attr = hook.partition(":")
+            hook = getattr(importlib.import_module(module), attr)
+        return hook
+
     # ----------------------------------------------------------------- metrics
     def episode_metrics(self, info: Mapping[str, Any]) -> dict[str, Any]:
         """The per-episode metrics of an episode whose last ``info`` is ``info``."""

@@ -4,7 +4,8 @@
 ``figures/*.png``. :mod:`.study` reads a study directory, :mod:`.tables` builds the tables,
 :mod:`.stats` the bootstrap intervals and paired comparisons, :mod:`.figures` draws the
 figures, :mod:`.labels` names schemes and sets; all but :mod:`.build` and :mod:`.study` are
-pure functions of data.
+pure functions of data. An env family adds its own tables and figures through its report hook
+(CarRacing's Table I and track figure: ``bocurriculum.envs.report``).
 """
 
 from bocurriculum.report.build import build_report
@@ -12,7 +13,6 @@ from bocurriculum.report.figures import (
     plot_bo_progress,
     plot_buckets,
     plot_posterior,
-    plot_tracks,
     plot_training_rewards,
     plot_validation,
 )
@@ -24,7 +24,6 @@ from bocurriculum.report.tables import (
     ordering_statement,
     paired_bootstrap,
     paired_differences,
-    table1,
     table2,
     trials_table,
 )
@@ -42,12 +41,10 @@ __all__ = [
     "plot_bo_progress",
     "plot_buckets",
     "plot_posterior",
-    "plot_tracks",
     "plot_training_rewards",
     "plot_validation",
     "posterior_arrays",
     "posterior_pairs",
-    "table1",
     "table2",
     "trials_table",
 ]

@@ -129,15 +129,6 @@ def _write_text(path: Path, text: str) -> Path:
     return path
 
 
-def _track_params(setting: str) -> tuple[tuple[float, float], tuple[float, float]]:
-    """The easy ψ and the hardest bucket's ψ of a setting (Figure 1's two rows)."""
-    sets = report_family().eval_sets
-    roles = {v: k for k, v in set_roles(setting).items() if k in sets}
-    easy = sets[roles.get("easy", "easy")].params[0]
-    hard = sets[roles.get("bucket5", "bucket5")].params[0]
-    return easy, hard
-
-
 def _summary_blocks(study: StudyResults) -> list[Block]:
     cfg = study.config
     train, search, ev, env = (study.section(k) for k in ("train", "search", "eval", "env"))
@@ -419,7 +410,7 @@ def _results_table(eval_summary, setting: str, family) -> tables.Table:
 
 def _build(study, n_boot, seed, track_seeds, reference) -> dict[str, Path]:
     family = study.family
-    paper = bool(family.extra.get("paper_tables"))
+    hook = family.report_hook()
     root = study.root
     fig_dir = root / "figures"
     fig_dir.mkdir(exist_ok=True)
@@ -455,11 +446,11 @@ def _build(study, n_boot, seed, track_seeds, reference) -> dict[str, Path]:
     blocks += run_figs
 
     # ----------------------------------------------------------------- Table I
-    blocks.append(_Heading(2, "Table I: test results" if paper else "Test results"))
+    blocks.append(_Heading(2, getattr(hook, "title", "Test results")))
     blocks.append(_Para("Over the test episodes of every training seed's agent, pooled."))
     if study.eval_summary:
-        blocks.append(tables.table1(study.eval_summary, setting) if paper
-                      else _results_table(study.eval_summary, setting, family))
+        blocks += (hook.tables(study.eval_summary, setting) if hasattr(hook, "tables")
+                   else [_results_table(study.eval_summary, setting, family)])
     else:
         blocks.append(_Para("No evaluation results yet (eval/summary.json missing)."))
 
@@ -524,14 +515,8 @@ def _build(study, n_boot, seed, track_seeds, reference) -> dict[str, Path]:
         if path is not None:
             fig_blocks.append(_Image(path, f"figures/{path.name}", caption, what))
 
-    if track_seeds and paper:
-        easy, hardest = _track_params(setting)
-        add("tracks", "Figure 1 (sample tracks)",
-            f"Figure 1: sample tracks for the easy ψ = [{easy[0]:.2f}, {easy[1]:.2f}] (top) "
-            f"and the hardest ψ = [{hardest[0]:.2f}, {hardest[1]:.2f}] (bottom); obstacles "
-            "are outlined in black (red and white stripes are kerbs).",
-            lambda p: figures.plot_tracks([easy[0], hardest[0]], [easy[1], hardest[1]],
-                                          list(track_seeds), p))
+    if hook is not None and hasattr(hook, "figures"):
+        hook.figures(add, setting, track_seeds)  # the family's own (CarRacing: Figure 1)
     curve_runs = {k: v for k, v in study.runs.items() if k in ("manual", "bo")}
     add("training", "Figure 2 left (training return)",
         "Figure 2 (left): training return per episode, raw (faint) and smoothed; dashed lines "

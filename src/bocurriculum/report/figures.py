@@ -13,7 +13,6 @@ from typing import Any
 
 import numpy as np
 
-from bocurriculum.errors import ConfigError
 from bocurriculum.report import style
 from bocurriculum.report.labels import SCHEME_LABELS, bucket_names, set_label
 from bocurriculum.report.study import PosteriorPair, RunData
@@ -36,99 +35,6 @@ def smooth(y: Sequence[float] | np.ndarray, window: int) -> np.ndarray:
     return total / count
 
 
-# ---------------------------------------------------------------------------- Figure 1
-def _track_scene(turn_rate: float, obstacle_prob: float, seed: int):
-    """Polygons and colours of the track of ``seed``, which of them are obstacles, tile count."""
-    import gymnasium as gym
-
-    from bocurriculum.envs import ENV_ID
-
-    env = gym.make(ENV_ID, obs_type="state", turn_rate=turn_rate, obstacle_prob=obstacle_prob)
-    try:
-        env.reset(seed=int(seed))
-        u = env.unwrapped
-        polygons = np.array(u.scene_polygons, dtype=float)
-        colors = np.array(u.scene_colors)
-        # the env appends one polygon per obstacle after all road and kerb polygons
-        is_obstacle = np.zeros(len(polygons), dtype=bool)
-        if len(u.obstacles):
-            is_obstacle[-len(u.obstacles):] = True
-        return polygons, colors, is_obstacle, len(u.track)
-    finally:
-        env.close()
-
-
-def _draw_track(ax, polygons: np.ndarray, colors: np.ndarray, is_obstacle: np.ndarray,
-                pixels: int) -> None:
-    """The track in world coordinates (metres), framed on its bounding box; obstacles are
-    outlined in black so that they stand out from the red and white kerbs."""
-    from matplotlib.collections import PolyCollection
-
-    points = polygons.reshape(-1, 2)
-    centre = (points.min(axis=0) + points.max(axis=0)) / 2
-    half = float((points.max(axis=0) - points.min(axis=0)).max()) / 2 * 1.08
-    shifted = polygons - centre
-    try:
-        from bocurriculum.envs.render import render_track_map
-    except ImportError:  # the fast renderer is optional: draw every polygon with matplotlib
-        ax.set_facecolor(np.array([102, 204, 102]) / 255)
-        ax.add_collection(PolyCollection(shifted, facecolors=np.asarray(colors) / 255.0,
-                                         edgecolors="none"))
-    else:
-        image = render_track_map(shifted, colors, (pixels, pixels), extent=half)
-        ax.imshow(image, extent=(-half, half, -half, half), interpolation="antialiased")
-    if is_obstacle.any():
-        ax.add_collection(PolyCollection(shifted[is_obstacle],
-                                         facecolors=np.asarray(colors[is_obstacle]) / 255.0,
-                                         edgecolors="black", linewidths=0.8))
-    ax.set_xlim(-half, half)
-    ax.set_ylim(-half, half)
-    ax.set_aspect("equal")
-
-
-def plot_tracks(turn_rates: Sequence[float], obstacle_probs: Sequence[float],
-                seeds: Sequence[int], out_path: str | Path, *, pixels: int = 500) -> Path:
-    """Figure 1: top-down maps of sample tracks, one row per ψ and one column per seed.
-
-    Args:
-        turn_rates: κ of each row.
-        obstacle_probs: p of each row (as many as ``turn_rates``).
-        seeds: track seeds, one column each.
-        out_path: the PNG to write.
-        pixels: side of each map in pixels.
-
-    Returns:
-        ``out_path`` as a Path.
-
-    Raises:
-        ConfigError: (a ``ValueError``) if ``turn_rates`` and ``obstacle_probs`` differ in
-            length, a list is empty, or a parameter is out of the environment's range.
-    """
-    turn_rates, obstacle_probs, seeds = list(turn_rates), list(obstacle_probs), list(seeds)
-    if len(turn_rates) != len(obstacle_probs):
-        raise ConfigError(
-            f"turn_rates and obstacle_probs give one ψ per row and must have the same length; "
-            f"got {len(turn_rates)} and {len(obstacle_probs)}"
-        )
-    if not turn_rates or not seeds:
-        raise ConfigError("plot_tracks needs at least one ψ (turn rate, obstacle prob) and one "
-                          "seed")
-    rows, cols = len(turn_rates), len(seeds)
-    fig = style.new_figure(figsize=(2.9 * cols, 3.1 * rows))
-    axes = np.atleast_2d(fig.subplots(rows, cols, squeeze=False))
-    for r, (k, p) in enumerate(zip(turn_rates, obstacle_probs)):
-        for c, seed in enumerate(seeds):
-            polygons, colors, is_obstacle, n_tiles = _track_scene(k, p, seed)
-            ax = axes[r, c]
-            _draw_track(ax, polygons, colors, is_obstacle, pixels)
-            ax.set_xticks([])
-            ax.set_yticks([])
-            ax.set_title(f"ψ = [{k:.2f}, {p:.2f}], seed {seed}\n"
-                         f"{n_tiles} tiles, {int(is_obstacle.sum())} obstacles", fontsize=9)
-    return style.save_figure(fig, out_path)
-
-
-# ---------------------------------------------------------------------------- Figure 2
 def _x_axis(run: RunData, table: Mapping[str, np.ndarray]) -> tuple[np.ndarray, str]:
     unit = run.curriculum.unit if run.curriculum is not None else "episodes"
     if unit == "timesteps" and "timestep" in table:

@@ -35,8 +35,8 @@ def report_family() -> EnvFamily:
 def set_roles(setting: str) -> dict[str, str]:
     """Names of the evaluation sets of a setting by role: ``easy``, ``hard``, ``bucket1..5``.
 
-    Uses the report family's ``setting_sets`` (CarRacing: ``kappa_hard`` for ``turn_rate``,
-    ...); the generic names ``easy``, ``hard``, ``bucketN`` are accepted for every setting.
+    Uses the report family's ``setting_sets`` (CarRacing: ``kappa_hard`` for its kappa-only
+    setting, ...); the generic names ``easy``, ``hard``, ``bucketN`` are accepted for every setting.
     """
     roles = {"easy": "easy", "hard": "hard", **{f"bucket{i}": f"bucket{i}" for i in range(1, 6)}}
     known = report_family().setting_sets.get(setting)

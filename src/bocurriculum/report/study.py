@@ -88,7 +88,7 @@ class StudyResults:
     Attributes:
         root: the study directory.
         config: ``StudyConfig.to_dict()`` as stored in ``study.json`` (empty if missing).
-        setting: the curriculum setting (``both``, ``turn_rate`` or ``obstacles``).
+        setting: the curriculum setting of the study's env family (CarRacing: ``both``...).
         timings: wall-clock seconds per pipeline step.
         runs: one training run by scheme (``default``, ``manual``, ``bo``): its first seed.
         seed_runs: every final-comparison training run, ``{scheme: {seed: RunData}}``.

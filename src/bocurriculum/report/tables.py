@@ -23,8 +23,6 @@ from bocurriculum.report.labels import (
     fmt_signed,
     scheme_rank,
     set_label,
-    set_rank,
-    set_role,
     set_roles,
 )
 from bocurriculum.report.stats import (
@@ -39,44 +37,12 @@ from bocurriculum.report.stats import (
 )
 
 __all__ = [
-    "COMPARISONS", "METRICS", "PAPER_TABLE1", "SCHEME_LABELS", "SCHEME_ORDER",
+    "COMPARISONS", "SCHEME_LABELS", "SCHEME_ORDER",
     "PairedDifference", "Table", "bootstrap_mean", "bucket_names", "bucket_rows",
     "bucket_table", "ordering_statement", "pair_episodes", "paired_bootstrap",
-    "paired_differences", "paired_table", "runs_table", "set_label", "set_roles", "table1",
-    "table1_rows", "table2", "timings_table", "trial_rows", "trials_table",
+    "paired_differences", "paired_table", "runs_table", "set_label", "set_roles", "table2",
+    "timings_table", "trial_rows", "trials_table",
 ]
-
-METRICS = ("return_mean", "collision_ratio", "tiles_visited", "grass_fraction", "collisions",
-           "lap_rate")
-
-
-def _paper(ret, std, ratio, tiles, grass, coll) -> dict[str, float | None]:
-    return {"return_mean": ret, "return_std": std, "collision_ratio": ratio,
-            "tiles_visited": tiles, "grass_fraction": grass, "collisions": coll, "lap_rate": None}
-
-
-PAPER_TABLE1: dict[str, dict[tuple[str, str], dict[str, float | None]]] = {
-    "both": {  # Table I
-        ("default", "easy"): _paper(422, 185, 0.166, 168, 0.322, 1.002),
-        ("default", "hard"): _paper(368, 181, 0.185, 159, 0.343, 1.514),
-        ("manual", "hard"): _paper(667, 167, 0.055, 230, 0.082, 0.454),
-        ("bo", "hard"): _paper(696, 113, 0.133, 248, 0.032, 1.088),
-    },
-    "turn_rate": {  # appendix table, psi = [kappa]; p = 0, no obstacle metrics
-        ("default", "easy"): _paper(724, 283, None, 238, 0.168, None),
-        ("default", "hard"): _paper(667, 305, None, 221, 0.227, None),
-        ("manual", "hard"): _paper(682, 121, None, 227, 0.157, None),
-        ("bo", "hard"): _paper(793, 118, None, 259, 0.042, None),
-    },
-    "obstacles": {  # appendix table, psi = [p]
-        ("default", "easy"): _paper(422, 185, 0.166, 168, 0.322, 1.002),
-        ("default", "hard"): _paper(386, 179, 0.183, 163, 0.336, 1.418),
-        ("manual", "hard"): _paper(664, 134, 0.120, 236, 0.031, 0.932),
-        ("bo", "hard"): _paper(696, 200, 0.105, 245, 0.125, 0.84),
-    },
-}
-"""The paper's Table I (and its appendix analogues) by setting and ``(scheme, role)``, where
-``role`` is ``easy`` or ``hard``. Averages over 500 test episodes, one training seed."""
 
 
 # ------------------------------------------------------------------------------- Table
@@ -137,65 +103,6 @@ def _fmt(value: Any, digits: int) -> str:
     except (TypeError, ValueError):
         return str(value)
     return "–" if math.isnan(v) else f"{v:.{digits}f}"
-
-
-# ------------------------------------------------------------------------------ Table I
-def table1_rows(eval_summary: Mapping[str, Mapping[str, Mapping[str, float]]],
-                setting: str = "both") -> list[dict[str, Any]]:
-    """Rows of Table I: this run's summaries (all non-bucket sets) and the paper's numbers.
-
-    Args:
-        eval_summary: ``{scheme: {set_name: summary}}``, summaries as
-            :func:`bocurriculum.evaluation.metrics.summarize` returns.
-        setting: the curriculum setting, which picks the paper's reference table.
-
-    Returns:
-        Dicts with ``scheme``, ``set``, ``source`` (``"this run"`` or ``"paper"``),
-        ``episodes`` and the keys of :data:`METRICS` plus ``return_std`` (None where unknown),
-        ordered by scheme, then set, each run row followed by the paper's row when it has one.
-    """
-    paper = PAPER_TABLE1.get(setting, {})
-    entries = [(scheme, name) for scheme, sets in eval_summary.items() for name in sets
-               if not (set_role(name, setting) or "").startswith("bucket")]
-    entries.sort(key=lambda e: (scheme_rank(e[0]), set_rank(e[1], setting)))
-    rows: list[dict[str, Any]] = []
-    for scheme, name in entries:
-        s = eval_summary[scheme][name]
-        rows.append({"scheme": scheme, "set": name, "source": "this run",
-                     "episodes": s.get("episodes"), "return_std": s.get("return_std"),
-                     **{k: s.get(k) for k in METRICS}})
-        ref = paper.get((scheme, set_role(name, setting) or ""))
-        if ref is not None:
-            rows.append({"scheme": scheme, "set": name, "source": "paper", "episodes": 500, **ref})
-    return rows
-
-
-def table1(eval_summary: Mapping[str, Mapping[str, Mapping[str, float]]],
-           setting: str = "both") -> Table:
-    """Table I of the paper for this run, the paper's numbers in the row below each of ours."""
-    rows = []
-    for r in table1_rows(eval_summary, setting):
-        ret = ("–" if r["return_mean"] is None
-               else f"{_fmt(r['return_mean'], 0)} ± {_fmt(r['return_std'], 0)}")
-        rows.append((
-            SCHEME_LABELS.get(r["scheme"], r["scheme"]), set_label(r["set"], setting),
-            r["source"], _fmt(r["episodes"], 0), ret, _fmt(r["collision_ratio"], 3),
-            _fmt(r["tiles_visited"], 1), _fmt(r["grass_fraction"], 3), _fmt(r["collisions"], 3),
-            _fmt(r["lap_rate"], 2),
-        ))
-    modes = sorted({str(s["mode"]) for sets in eval_summary.values() for name, s in sets.items()
-                    if "mode" in s and not name.endswith("_stochastic")})
-    policy = f" Policy actions: {', '.join(modes)} unless marked stochastic." if modes else ""
-    return Table(
-        ("Training scheme", "Test setting", "Source", "Episodes", "Average reward",
-         "Collision/obstacle ratio", "Tiles visited", "Time on grass", "Collisions",
-         "Lap completion"),
-        tuple(rows),
-        "Average reward: mean ± std over the test episodes. Time on grass: fraction of steps "
-        "with no wheel on the road. Collisions: per episode. Lap completion: fraction of "
-        "episodes that finished the lap (not reported by the paper). Paper rows: 500 "
-        "episodes, the paper's own numbers." + policy,
-    )
 
 
 # ----------------------------------------------------------------------------- Table II

@@ -29,8 +29,9 @@ draw its own episode end asked for.
 Feedback (what reaches the curriculum):
 
 - ``learning-progress``: Syllabus's ``OnlineLearningProgress`` (Kanitscheider et al. 2021),
-  fed per episode: the episode's success is the fraction of the track it drove,
-  ``tiles_visited / tiles_total`` at its last step (in [0, 1]; 1 is a full lap), sent as
+  fed per episode: the episode's success is
+  the env family's ``task_completion(info)`` at its last step (CarRacing's: the share of the
+  track's tiles visited, in [0, 1]; 1 is a full lap; 0 for a family without one), sent as
   ``info["task_completion"]`` with Syllabus's episode update. Raw returns are not used: their
   scale depends on the stage and the learning-progress reweighting expects a success rate.
   Every :data:`LP_UPDATE_EPISODES` episodes the per-task mean success updates the fast and
