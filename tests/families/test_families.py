@@ -50,15 +50,15 @@ class ToyEnv(gym.Env):
 
 def toy_family(**changes) -> EnvFamily:
     stages = changes.pop("stages", ({"level": 0.0}, {"level": 1.0}))
-    kwargs = dict(
-        name="toy", factory=ToyEnv,
-        params=(Param("level", -10.0, 10.0, 0.0),),
-        settings={"s": Setting("s", tuple(stages), (500,), None, ((400, 600),), (50.0,), 2.0,
+    kwargs = {
+        "name": "toy", "factory": ToyEnv,
+        "params": (Param("level", -10.0, 10.0, 0.0),),
+        "settings": {"s": Setting("s", tuple(stages), (500,), None, ((400, 600),), (50.0,), 2.0,
                                3e-4)},
-        eval_sets={"easy": EvalSet("easy", ("level",), ((0.0,),)),
+        "eval_sets": {"easy": EvalSet("easy", ("level",), ((0.0,),)),
                    "hard": EvalSet("hard", ("level",), ((1.0,), (2.0,)))},
-        setting_sets={"s": SettingSets("easy", "hard", ("easy", "hard"))},
-    )
+        "setting_sets": {"s": SettingSets("easy", "hard", ("easy", "hard"))},
+    }
     kwargs.update(changes)
     return EnvFamily(**kwargs)
 

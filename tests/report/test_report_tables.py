@@ -9,8 +9,8 @@ import pytest
 
 from bocurriculum.curriculum import Curriculum
 from bocurriculum.envs.family import episode_result
-from bocurriculum.families import get_setting
 from bocurriculum.envs.report import PAPER_TABLE1, table1, table1_rows
+from bocurriculum.families import get_setting
 from bocurriculum.report.tables import (
     PairedDifference,
     Table,

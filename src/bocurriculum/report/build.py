@@ -24,7 +24,6 @@ from bocurriculum.report.labels import (
     SCHEME_LABELS,
     SCHEME_ORDER,
     family_of_report,
-    report_family,
     set_roles,
 )
 from bocurriculum.report.study import StudyResults, load_run, load_study, posterior_pairs
