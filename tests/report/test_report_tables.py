@@ -10,6 +10,7 @@ import pytest
 from bocurriculum.curriculum import Curriculum
 from bocurriculum.envs.family import episode_result
 from bocurriculum.envs.report import PAPER_TABLE1, table1, table1_rows
+from bocurriculum.report.labels import set_role
 from bocurriculum.families import get_setting
 from bocurriculum.report.tables import (
     PairedDifference,
@@ -19,7 +20,6 @@ from bocurriculum.report.tables import (
     paired_bootstrap,
     paired_differences,
     set_label,
-    set_role,
     table2,
     trials_table,
 )
