@@ -181,14 +181,14 @@ def broken(draw):
     return d, "stages must be a list"
 
 
-@settings(max_examples=250, deadline=None)
-@given(broken())
 def _load_for_carracing(data):
     """A curriculum as a CarRacing run takes it: its form (Curriculum), then its parameters'
     names and ranges (the family)."""
     CR.check_curriculum(Curriculum.from_dict(data))
 
 
+@settings(max_examples=250, deadline=None)
+@given(broken())
 def test_invalid_curricula_raise_config_error_naming_the_field(case):
     data, match = case
     with pytest.raises(ConfigError, match=match):
