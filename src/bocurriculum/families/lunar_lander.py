@@ -84,7 +84,10 @@ FAMILY = EnvFamily(
         # episode length that sizes it (the env keeps Gymnasium's limit of 1000 steps).
         "presets": {
             "smoke": {"setting": "wind", "env": {"frame_skip": 1, "max_steps": 100}},
+            # 800 nominal episodes of 250 steps: 200,000 timesteps per run, where PPO-Default's
+            # training return rises from about -190 to +20 (docs/results.md)
             "quick": {"setting": "wind", "env": {"frame_skip": 1, "max_steps": 250},
+                      "train": {"episodes": 800, "eval_every": 100, "checkpoint_every": 100},
                       "ppo": {"n_steps": 1024, "batch_size": 64,
                                                  "n_epochs": 4, "learning_rate": 3e-4,
                                                  "curriculum_learning_rate": 3e-4,
