@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from bocurriculum.report import style
-from bocurriculum.report.labels import SCHEME_LABELS, bucket_names, set_label
+from bocurriculum.report.labels import bucket_names, set_label
 from bocurriculum.report.study import PosteriorPair, RunData
 
 
@@ -211,11 +211,11 @@ def plot_search_comparison(trials: Sequence[Any], out_path: str | Path,
     colors = {"bo": "#d62728", "random": "#1f77b4"}
     for name, (n, best) in curves.items():
         ax.step(n, best, where="post", color=colors[name], linewidth=1.6,
-                label=f"{SCHEME_LABELS[name]}: best observed mean so far")
+                label=f"{style.label(name)}: best observed mean so far")
         if picks and picks.get(name) is not None:
             ax.scatter([n[-1] + 0.6], [picks[name]], marker="D", s=50, color=colors[name],
                        edgecolor="black", zorder=4,
-                       label=f"{SCHEME_LABELS[name]}: its pick, confirmed (fresh seeds)")
+                       label=f"{style.label(name)}: its pick, confirmed (fresh seeds)")
     if n_warmup:
         ax.axvline(n_warmup + 0.5, color="gray", linestyle=":", linewidth=1.0)
         ax.text(n_warmup + 0.5, 0.02, " shared warm-up | own trials ",

@@ -35,14 +35,12 @@ def color(scheme: str) -> str:
 def colors(names: Iterable[str]) -> dict[str, str]:
     """A colour for each of ``names``: the registry's for schemes, for any other name the
     next unused one of :data:`~bocurriculum.schemes.OTHER_COLORS` (so they stay apart)."""
-    names = list(names)
-    others = [c for c in OTHER_COLORS]
     out, k = {}, 0
     for n in names:
         if n in SCHEMES:
             out[n] = SCHEMES[n].color
         else:
-            out[n] = others[k % len(others)]
+            out[n] = OTHER_COLORS[k % len(OTHER_COLORS)]
             k += 1
     return out
 
