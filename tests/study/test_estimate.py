@@ -76,6 +76,9 @@ def test_the_power_line_plans_seeds_from_the_directory_or_the_stated_sd(tmp_path
     (tmp_path / "eval" / "summary.json").write_text(json.dumps(summary))
     line = power_line(cfg, tmp_path)
     assert f"sd of a seed's difference 10, measured in {tmp_path} (2 degrees" in line
+    # in every setting the summary's label is "hard", whatever the set's name (x_hard...)
+    harder = load_config(preset="smoke", overrides={"setting": "harder"})
+    assert "measured in" in power_line(harder, tmp_path)
     # study.detect chooses the number of final seeds
     planned = from_dict({**cfg.to_dict(), "study": {**cfg.to_dict()["study"], "detect": 60.0}})
     assert len(planned.seed_plan().final) == 24

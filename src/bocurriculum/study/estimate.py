@@ -186,7 +186,7 @@ def measured_difference_sd(cfg: StudyConfig, out: Path) -> tuple[float, int] | N
         summary = json.loads(path.read_text())
     except (OSError, ValueError):
         return None
-    hard = cfg.family.sets_of(cfg.setting).hard
+    hard = "hard"  # the summary's label of the setting's hard set (kappa_hard, x_hard...)
     scores: dict[str, dict[int, float]] = {}
     for scheme, by_seed in summary.items() if isinstance(summary, dict) else ():
         if not isinstance(by_seed, dict):
