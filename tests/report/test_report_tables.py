@@ -10,8 +10,8 @@ import pytest
 from bocurriculum.curriculum import Curriculum
 from bocurriculum.envs.family import episode_result
 from bocurriculum.envs.report import PAPER_TABLE1, table1, table1_rows
-from bocurriculum.report.labels import set_role
 from bocurriculum.families import get_setting
+from bocurriculum.report.labels import set_role
 from bocurriculum.report.tables import (
     PairedDifference,
     Table,

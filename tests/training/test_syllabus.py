@@ -143,15 +143,21 @@ from bocurriculum.families import get_setting
 from bocurriculum.training import train
 cfg = load_config("smoke", overrides={"train": {"episodes": 40}})
 stages = [dict(s.params) for s in get_setting("both").manual_curriculum(40).stages]
-train(cfg, Curriculum.drawn(stages, 40, "learning-progress"), sys.argv[1], progress=False)
+train(cfg, Curriculum.drawn(stages, 40, sys.argv[2]), sys.argv[1], progress=False)
 """
 
 
-def test_a_killed_syllabus_run_resumes_on_fresh_tracks(tmp_path, capsys):
+@pytest.mark.parametrize("sampling", ["learning-progress", "plr"])
+def test_a_killed_syllabus_run_resumes_to_the_uninterrupted_result(tmp_path, capsys,
+                                                                   sampling):
+    """SIGKILL after a checkpoint, resume: the curriculum's state (learning progress's
+    averages, PLR's scores, their generators) and the envs' episodes in progress come back,
+    so the episodes (and their stages), the validations and the weights equal an
+    uninterrupted run's."""
     run = tmp_path / "run"
-    proc = subprocess.Popen([sys.executable, "-c", SCRIPT, str(run)])
+    proc = subprocess.Popen([sys.executable, "-c", SCRIPT, str(run), sampling])
     state = run / "checkpoint" / "state.json"
-    deadline = time.time() + 120
+    deadline = time.time() + 180
     while time.time() < deadline:
         if state.exists() and json.loads(state.read_text())["episodes_logged"] >= 8:
             break
@@ -159,13 +165,23 @@ def test_a_killed_syllabus_run_resumes_on_fresh_tracks(tmp_path, capsys):
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     assert not (run / "summary.json").exists(), "the run finished before it was killed"
+    saved = json.loads(state.read_text())
+    assert saved["replay"], "the checkpoint has no replay state"
     cfg = load_config("smoke", overrides={"train": {"episodes": 40}})
-    res = train(cfg, curriculum("learning-progress", 40), run, progress=False)
-    assert "fresh curriculum" in capsys.readouterr().err
+    res = train(cfg, curriculum(sampling, 40), run, progress=False)
+    assert "fresh" not in capsys.readouterr().err
+    ref = train(cfg, curriculum(sampling, 40), tmp_path / "ref", progress=False)
     eps = read(run / "episodes.csv")
-    assert res.resumed == 1 and res.episodes == len(eps) >= 40
+    assert res.resumed == 1
     assert [int(r["episode"]) for r in eps] == list(range(len(eps)))
-    assert {int(r["stage"]) for r in eps} <= set(range(len(STAGES)))
+    assert eps == read(tmp_path / "ref" / "episodes.csv")
+    assert len({r["stage"] for r in eps}) > 1  # the curriculum drew several stages
+    assert res.evaluations == ref.evaluations
+    from stable_baselines3 import PPO
+
+    pa = PPO.load(run / "model_final.zip", device="cpu").policy.state_dict()
+    pb = PPO.load(tmp_path / "ref" / "model_final.zip", device="cpu").policy.state_dict()
+    assert all(np.array_equal(pa[k].numpy(), pb[k].numpy()) for k in pa)
 
 
 def test_importing_syllabus_leaves_numpys_error_state_alone():

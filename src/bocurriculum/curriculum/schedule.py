@@ -154,6 +154,28 @@ def _set_rng_state(rng, state: dict | None) -> None:
         rng.bit_generator.state = state
 
 
+def capture_rngs(env: gym.Env, attrs: tuple[str, ...] = ()) -> dict:
+    """The states of an unwrapped env's ``np_random`` and of its private generators
+    ``attrs`` (read from the private attributes: reading ``np_random`` would seed one that
+    is unset)."""
+    return {"np_random": _rng_state(getattr(env, "_np_random", None)),
+            **{a.lstrip("_"): _rng_state(getattr(env, a, None)) for a in attrs}}
+
+
+def restore_rngs(env: gym.Env, states: dict, attrs: tuple[str, ...] = ()) -> None:
+    """Put back what :func:`capture_rngs` read (a generator that was unset is left unset)."""
+    if states["np_random"] is None:
+        raise ValueError("an episode record without seed needs the env's RNG state")
+    env.np_random  # noqa: B018 - creates the generator, then its state is replaced
+    _set_rng_state(env._np_random, states["np_random"])
+    for attr in attrs:  # None: the env derives it from np_random
+        state = states.get(attr.lstrip("_"))
+        setattr(env, attr, None)
+        if state is not None:
+            setattr(env, attr, np.random.default_rng())
+            _set_rng_state(getattr(env, attr), state)
+
+
 class CurriculumWrapper(gym.Wrapper):
     """Resets its env with the schedule's current parameters and reports episodes to it.
 
@@ -184,10 +206,7 @@ class CurriculumWrapper(gym.Wrapper):
         self._psi: dict = {}
 
     def _rng_states(self) -> dict:
-        u = self.env.unwrapped
-        # The private attributes: reading ``np_random`` would seed a generator that is unset.
-        return {"np_random": _rng_state(getattr(u, "_np_random", None)),
-                **{a.lstrip("_"): _rng_state(getattr(u, a, None)) for a in self._rng_attrs}}
+        return capture_rngs(self.env.unwrapped, self._rng_attrs)
 
     def _apply(self, params: dict) -> dict | None:
         """Rebuild the env for ``params`` if needed; the reset options to pass."""
@@ -244,16 +263,7 @@ class CurriculumWrapper(gym.Wrapper):
         u = self.env.unwrapped
         rng = record["rng"]
         if record["seed"] is None:
-            if rng["np_random"] is None:
-                raise ValueError("an episode record without seed needs the env's RNG state")
-            u.np_random  # noqa: B018 - creates the generator, then its state is replaced
-            _set_rng_state(u._np_random, rng["np_random"])
-            for attr in self._rng_attrs:  # None: the env derives it from np_random
-                state = rng.get(attr.lstrip("_"))
-                setattr(u, attr, None)
-                if state is not None:
-                    setattr(u, attr, np.random.default_rng())
-                    _set_rng_state(getattr(u, attr), state)
+            restore_rngs(u, rng, self._rng_attrs)
         self._stage = int(record["stage"])
         self._psi = {k: v for k, v in record["options"].items()}
         self._record = {k: record[k] for k in ("seed", "options", "stage", "rng")}

@@ -279,6 +279,7 @@ class _Run:
         self.elapsed = 0.0
         self.resumed = 0
         self.replay: dict | None = None
+        self.syllabus = None  # the run's SyllabusCurriculum, for Syllabus's samplings
         self._recent: list[float] = []
         self._episodes_file = None
         self._bar = None
@@ -361,10 +362,10 @@ class _Run:
         name = f"model-{model.num_timesteps}.zip"
         self._save_model(model, ck / name)
         replay = f"replay-{model.num_timesteps}.pkl"
-        if is_syllabus(self.curriculum.sampling):
-            replay = ""  # Syllabus's curriculum state is not saved: no exact replay
-        else:
-            write_bytes_atomic(ck / replay, pickle.dumps(rollout_state(model, venv)))
+        state = rollout_state(model, venv)
+        if self.syllabus is not None:  # Syllabus's curriculum, idle at a rollout's start
+            state["syllabus"] = self.syllabus.state()
+        write_bytes_atomic(ck / replay, pickle.dumps(state))
         if (self.dir / "model_best.zip").exists():
             with atomic_path(ck / f"best-{model.num_timesteps}.zip") as tmp:
                 shutil.copyfile(self.dir / "model_best.zip", tmp)
@@ -448,10 +449,13 @@ class _Run:
         return None
 
 
-def _curriculum_envs(venv) -> list[CurriculumWrapper]:
+def _curriculum_envs(venv) -> list:
+    """The training envs (CurriculumWrapper, or SyllabusEnv for Syllabus's samplings): each
+    records its episode in progress and replays it."""
     envs = venv.venv.envs  # VecMonitor(LockstepVecEnv([CurriculumWrapper, ...]))
-    if not all(isinstance(e, CurriculumWrapper) for e in envs):
-        raise TypeError("training envs must be CurriculumWrappers (see make_env)")
+    if not all(hasattr(e, "episode_record") and hasattr(e, "replay") for e in envs):
+        raise TypeError("training envs must be CurriculumWrappers or SyllabusEnvs (see "
+                        "make_env)")
     return envs
 
 
@@ -625,8 +629,11 @@ def train(
     resuming = run.restore()
     # Syllabus's samplings: its curriculum, built before the envs (its thread starts at their
     # first reset, once the model exists).
-    syl = (SyllabusCurriculum(config, curriculum, run.schedule, seed, run.resumed)
+    # Resuming exactly, it starts from the checkpoint's curriculum state.
+    syl_state = (run.replay or {}).get("syllabus") if resuming else None
+    syl = (SyllabusCurriculum(config, curriculum, run.schedule, seed, run.resumed, syl_state)
            if is_syllabus(curriculum.sampling) else None)
+    run.syllabus = syl
     venv = VecMonitor(LockstepVecEnv(
         [lambda: make_env(config, run.schedule, syl) for _ in range(config.train.n_envs)]
     ))
@@ -635,8 +642,8 @@ def train(
     if resuming:
         model = PPO.load(run.checkpoint_model, env=venv, device=config.train.device)
         exact = run.replay is not None and restore_rollout(model, venv, run.replay)
-        if syl is not None:
-            warn_resume(run_dir)
+        if syl is not None and syl_state is None:
+            warn_resume(run_dir)  # a checkpoint written before Syllabus's state was saved
         if not exact:
             if run.replay is not None:
                 print(f"warning: {run_dir}: the replayed envs do not match the checkpoint; "

@@ -57,29 +57,18 @@ thread draws only while an env waits in its reset, and it handles updates in the
 were sent, so the sequence of tasks depends on the seed alone: two trainings with the same seed
 write the same ``episodes.csv`` (tested).
 
-Checkpoints: Syllabus's curriculum state (its moving averages, PLR's scores, the queues) is
-not saved. A resumed run continues with its model, counters and logs, but on fresh tracks and
-with a fresh curriculum state, so it does not match an uninterrupted run. Why, precisely:
-
-1. An exact resume (``training.run.restore_rollout``) replays each env's episode in progress
-   from its reset seed and recorded actions. Under Syllabus a reset takes its task from the
-   curriculum's queue (``GymnasiumSyncWrapper``), so a replay would draw tasks and send
-   episode updates that the uninterrupted run never did, moving the curriculum's generator
-   and averages; the replay would have to reset the ``StageTaskWrapper`` directly with the
-   recorded task, bypassing the sync wrapper, and restore the sync wrapper's per-env
-   bookkeeping (its current task, the episode return and length it accumulates for the
-   update it sends).
-2. The curriculum's own state lives in Syllabus's objects: learning progress's success sums,
-   counts, fast and slow averages and generator; PLR's task sampler (scores, staleness,
-   seen counts) and its swapped ``RandomState``. These pickle apart from the lock, so they
-   could be checkpointed beside the replay state (``vars()`` without the lock and the task
-   space), and restored before the thread starts.
-3. The thread answers requests asynchronously; at a checkpoint (a rollout's start) every
-   env has taken its task and every update has been handled (a reset waits for the draw its
-   episode end requested), so the state is quiescent there, which is what 1 and 2 need.
-
-Until 1 and 2 are built and tested (a run killed mid-run against an uninterrupted one, for
-both samplings), the resume warns and is inexact; the fixed schemes' resumes are exact.
+Checkpoints: a run killed mid-run resumes exactly, as a fixed scheme's does (tested for both
+samplings: episodes, stages, validations and weights equal the uninterrupted run's). At a
+checkpoint (a rollout's start) the thread is idle: every env has taken its task, every update
+is handled. There the checkpoint saves the curriculum's state (:meth:`SyllabusCurriculum.state`:
+learning progress's sums, averages and generator; PLR's task sampler, rollouts and generator
+state; every attribute but the task space, the lock and a function) and each env's episode in
+progress (:class:`SyllabusEnv` records its reset: seed, task and the env's generator states,
+and its actions). The resume restores the state before the thread starts, builds the sync
+wrappers without their first task request, and replays each episode through the task wrapper
+directly (:meth:`SyllabusEnv.replay`), with the recorded task, so the replay draws nothing
+and sends no update, and puts back the sync wrapper's episode sums. A checkpoint written
+before this was saved resumes on fresh tracks with a fresh curriculum, with a warning.
 """
 
 from __future__ import annotations
@@ -95,7 +84,12 @@ import gymnasium as gym
 import numpy as np
 
 from bocurriculum.curriculum import Curriculum
-from bocurriculum.curriculum.schedule import CurriculumSchedule, StageSwitch
+from bocurriculum.curriculum.schedule import (
+    CurriculumSchedule,
+    StageSwitch,
+    capture_rngs,
+    restore_rngs,
+)
 from bocurriculum.errors import MissingExtraError
 
 SYLLABUS_SAMPLINGS = ("learning-progress", "plr")
@@ -297,13 +291,17 @@ class SyllabusCurriculum:
     its thread starts at the first env reset and stops when an env is closed."""
 
     def __init__(self, config, curriculum: Curriculum, schedule: CurriculumSchedule,
-                 seed: int = 0, resumed: int = 0):
+                 seed: int = 0, resumed: int = 0, saved: bytes | None = None):
         require_syllabus(curriculum.sampling)
         if not is_syllabus(curriculum.sampling):
             raise ValueError(f"not a Syllabus sampling: {curriculum.sampling!r}")
         c = _classes()
         self.curriculum = curriculum
         self.completion = config.family.extra.get("task_completion")
+        self.rng_attrs = tuple(config.family.rng_attrs)
+        #: resuming exactly: the curriculum's state comes from a checkpoint and every env
+        #: replays its episode in progress, so no env asks for a first task
+        self.resuming = saved is not None
         self.schedule = schedule
         self.n_envs = int(config.train.n_envs)
         self.task_space = c["DiscreteTaskSpace"](len(curriculum.stages))
@@ -319,6 +317,8 @@ class SyllabusCurriculum:
                 self.task_space, state, task_sampler_kwargs_dict=dict(PLR_SAMPLER),
                 num_steps=int(p.n_steps), num_processes=self.n_envs, gamma=float(p.gamma),
                 gae_lambda=float(p.gae_lambda), suppress_usage_warnings=True)
+        if saved is not None:
+            self.load_state(saved)
         self.sync = c["make_multiprocessing_curriculum"](self.unwrapped, start=False,
                                                          timeout=TASK_TIMEOUT_S)
         self.components = self.sync.components
@@ -326,6 +326,24 @@ class SyllabusCurriculum:
         self._thread: threading.Thread | None = None
         self._stopped = False
         self.tasks_drawn = 0
+
+    # -- checkpoints
+    def state(self) -> bytes:
+        """The curriculum's state (learning progress's averages and generator; PLR's task
+        sampler, rollouts and generator state), pickled. Taken at a rollout's start, where
+        the thread is idle: every env has its task and every update is handled."""
+        import pickle
+
+        u = self.unwrapped
+        with getattr(u, "_lock", contextlib.nullcontext()):
+            return pickle.dumps({k: v for k, v in vars(u).items() if k not in _NOT_STATE})
+
+    def load_state(self, blob: bytes) -> None:
+        """Restore what :meth:`state` took, before the thread starts."""
+        import pickle
+
+        for key, value in pickle.loads(blob).items():
+            setattr(self.unwrapped, key, value)
 
     # -- the thread
     def start(self) -> None:
@@ -372,8 +390,13 @@ class SyllabusCurriculum:
         c = _classes()
         task_env = c["StageTaskWrapper"](env, self.curriculum, self.task_space,
                                          self.completion)
-        synced = c["GymnasiumSyncWrapper"](task_env, self.task_space, self.components,
-                                           buffer_size=1, change_task_on_completion=False)
+        import warnings
+
+        with warnings.catch_warnings():  # buffer 0 (resuming) warns; the replay needs none
+            warnings.simplefilter("ignore")
+            synced = c["GymnasiumSyncWrapper"](task_env, self.task_space, self.components,
+                                               buffer_size=0 if self.resuming else 1,
+                                               change_task_on_completion=False)
         return SyllabusEnv(synced, self)
 
     def distribution(self) -> list[float]:
@@ -391,8 +414,11 @@ class SyllabusEnv(gym.Wrapper):
     def __init__(self, env: gym.Env, owner: SyllabusCurriculum):
         super().__init__(env)
         self.owner = owner
-        self._requested = True  # the sync wrapper asked for this env's first task
+        # the sync wrapper asked for this env's first task (not when resuming: no env does)
+        self._requested = not owner.resuming
         self._stage = 0
+        self._record: dict | None = None
+        self._actions: list[np.ndarray] = []
 
     def reset(self, *, seed=None, options=None):
         owner = self.owner
@@ -402,6 +428,7 @@ class SyllabusEnv(gym.Wrapper):
             owner.components.put_update(
                 {"update_type": "noop", "metrics": None, "request_sample": True})
         self._requested = False
+        rngs = capture_rngs(self.unwrapped, owner.rng_attrs)
         try:
             obs, info = self.env.reset(seed=seed, options=options)
         except Exception:
@@ -409,6 +436,8 @@ class SyllabusEnv(gym.Wrapper):
             raise
         owner.tasks_drawn += 1
         self._stage = int(info["stage"])
+        self._record = {"seed": seed, "options": options, "stage": self._stage, "rng": rngs}
+        self._actions = []
         s = owner.schedule
         s.stage = self._stage
         if not s.switches:
@@ -416,6 +445,7 @@ class SyllabusEnv(gym.Wrapper):
         return obs, info
 
     def step(self, action):
+        self._actions.append(np.array(action, copy=True))
         obs, reward, terminated, truncated, info = self.env.step(action)
         s = self.owner.schedule
         s.timesteps += 1
@@ -428,6 +458,47 @@ class SyllabusEnv(gym.Wrapper):
     def close(self):
         self.owner.stop()
         super().close()
+
+    # -- exact resume (as CurriculumWrapper's)
+    def episode_record(self) -> dict:
+        """The episode in progress as plain data: its reset (seed, task, the env's generator
+        states before it) and every action since."""
+        if self._record is None:
+            raise RuntimeError("no episode to record: call reset() first")
+        return {**self._record, "actions": [a.tolist() for a in self._actions],
+                "action_dtype": str(self._actions[0].dtype) if self._actions else "float32"}
+
+    def replay(self, record: dict) -> tuple[np.ndarray, list[float]]:
+        """Rebuild the episode of ``record`` in this fresh env stack without asking the
+        curriculum for a task (the uninterrupted run drew it before the checkpoint): reset
+        the task wrapper with the recorded task, step the recorded actions, and put the sync
+        wrapper's episode sums where they were."""
+        owner = self.owner
+        owner.check()
+        owner.start()
+        sync, task_env = self.env, self.env.env
+        if record["seed"] is None:
+            restore_rngs(self.unwrapped, record["rng"], owner.rng_attrs)
+        task = int(record["stage"])
+        obs, _ = task_env.reset(new_task=task, seed=record["seed"],
+                                options=record.get("options"))
+        sync._latest_task = task
+        sync.task_progress, sync.episode_length, sync.episode_return = 0.0, 0, 0
+        dtype = np.dtype(record.get("action_dtype", "float32"))
+        self._actions = [np.asarray(a, dtype=dtype) for a in record["actions"]]
+        rewards = []
+        for a in self._actions:
+            obs, reward, terminated, truncated, info = task_env.step(a)
+            sync.episode_length += 1
+            sync.episode_return += reward
+            sync.task_progress = info.get("task_completion", 0.0)
+            rewards.append(reward)
+            if terminated or truncated:
+                raise RuntimeError("a replayed episode ended before its recorded actions did: "
+                                   "the env is not deterministic for this record")
+        self._stage, self._requested = task, False
+        self._record = {k: record[k] for k in ("seed", "options", "stage", "rng")}
+        return obs, rewards
 
 
 def plr_callback(owner: SyllabusCurriculum):
@@ -469,7 +540,11 @@ def plr_callback(owner: SyllabusCurriculum):
     return PLRFeedback()
 
 
+#: Attributes of Syllabus's curriculum objects that are not their state (or do not pickle).
+_NOT_STATE = frozenset({"task_space", "task_names", "_lock"})
+
+
 def warn_resume(run_dir) -> None:
-    print(f"warning: {run_dir}: a Syllabus curriculum's state is not checkpointed; the run "
-          "resumes on fresh tracks with a fresh curriculum, so it will not match an "
-          "uninterrupted run", file=sys.stderr)
+    print(f"warning: {run_dir}: the checkpoint holds no Syllabus curriculum state (written "
+          "before it was saved); the run resumes on fresh tracks with a fresh curriculum, so "
+          "it will not match an uninterrupted run", file=sys.stderr)
