@@ -37,7 +37,7 @@ class GrassDriver:
 
 
 def test_idle_policy_has_known_metrics():
-    res = evaluate(episode_specs(CR.eval_set("easy"), 3), Idle(), ENV)
+    res = evaluate(episode_specs(CR.eval_set("easy"), 3), Idle(), ENV, CR)
     for r in res:
         assert r.steps == 1000 and r.length == 500 and r.collisions == 0
         assert r.grass_steps == 0 and not r.lap_complete
@@ -47,7 +47,7 @@ def test_idle_policy_has_known_metrics():
 
 
 def test_follower_drives_far_and_hits_obstacles_on_its_line():
-    res = evaluate(episode_specs(CR.eval_set("bucket5"), 4), Followers(), ENV, batch_size=4)
+    res = evaluate(episode_specs(CR.eval_set("bucket5"), 4), Followers(), ENV, CR, batch_size=4)
     s = summarize(res, CR)
     assert s["tiles_visited"] > 100
     assert 0 < s["collision_ratio"] <= 1
@@ -55,7 +55,7 @@ def test_follower_drives_far_and_hits_obstacles_on_its_line():
 
 
 def test_grass_driver_is_mostly_on_grass():
-    s = summarize(evaluate(episode_specs(CR.eval_set("easy"), 2), GrassDriver(), ENV), CR)
+    s = summarize(evaluate(episode_specs(CR.eval_set("easy"), 2), GrassDriver(), ENV, CR), CR)
     assert s["grass_fraction"] > 0.8
 
 
@@ -89,7 +89,7 @@ def test_summary_of_a_fixed_list_is_the_hand_computed_one():
 
 
 def test_results_round_trip_through_csv(tmp_path):
-    res = evaluate(episode_specs(CR.eval_set("hard"), 5), Followers(lateral=2.0), ENV)
+    res = evaluate(episode_specs(CR.eval_set("hard"), 5), Followers(lateral=2.0), ENV, CR)
     write_csv(res, tmp_path / "e.csv")
     assert read_csv(tmp_path / "e.csv", CR) == res
     assert any(r.obstacles for r in res)  # the list holds ratios, not only NaNs
@@ -97,8 +97,8 @@ def test_results_round_trip_through_csv(tmp_path):
 
 def test_workers_give_the_same_results_in_the_same_order():
     specs = episode_specs(CR.eval_set("hard"), 4)
-    one = evaluate(specs, Followers(), {**ENV, "max_steps": 300}, workers=1, batch_size=2)
-    two = evaluate(specs, Followers(), {**ENV, "max_steps": 300}, workers=2, batch_size=2)
+    one = evaluate(specs, Followers(), {**ENV, "max_steps": 300}, CR, workers=1, batch_size=2)
+    two = evaluate(specs, Followers(), {**ENV, "max_steps": 300}, CR, workers=2, batch_size=2)
     assert one == two
     assert [r.seed for r in two] == [s.seed for s in specs]
 
@@ -115,9 +115,9 @@ def test_stochastic_results_do_not_depend_on_batching(tmp_path):
         tmp_path / "m.zip")
     specs = episode_specs(CR.eval_set("hard"), 4)
     small = {**ENV, "max_steps": 200}
-    a = evaluate(specs, ModelPolicy(path=tmp_path / "m.zip", mode="stochastic"), small,
+    a = evaluate(specs, ModelPolicy(path=tmp_path / "m.zip", mode="stochastic"), small, CR,
                  batch_size=4)
-    b = evaluate(specs, ModelPolicy(path=tmp_path / "m.zip", mode="stochastic"), small,
+    b = evaluate(specs, ModelPolicy(path=tmp_path / "m.zip", mode="stochastic"), small, CR,
                  batch_size=1)
     assert a == b
 

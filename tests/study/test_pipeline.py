@@ -283,9 +283,9 @@ def test_each_journal_value_is_its_models_score_on_validation_episodes(study_dir
     for (trial, seed), run in _runs(out).items():
         policy = ModelPolicy(path=out / "search" / run.artefacts["model"],
                              mode=CFG.eval.policy_mode)
-        value = summarize(evaluate(specs, policy, CFG.env.kwargs()), CR)["return_mean"]
+        value = summarize(evaluate(specs, policy, CFG.env.kwargs(), CR), CR)["return_mean"]
         assert value == pytest.approx(run.value, rel=1e-6, abs=1e-6), (trial, seed)
-        test = summarize(evaluate(test_specs, policy, CFG.env.kwargs()), CR)["return_mean"]
+        test = summarize(evaluate(test_specs, policy, CFG.env.kwargs(), CR), CR)["return_mean"]
         differs += test != pytest.approx(run.value, rel=1e-6, abs=1e-6)
     assert differs > 0
 
@@ -405,7 +405,7 @@ def test_a_final_run_on_a_worker_without_the_driver_filesystem_comes_back_whole(
         assert (driver / rel / name).read_bytes() == (worker / rel / name).read_bytes()
     spec = episode_specs(CR.eval_set(SETTING_SETS[cfg.setting].hard), 1, "test")
     policy = ModelPolicy(path=study._model("default", seed), mode=cfg.eval.policy_mode)
-    assert len(evaluate(spec, policy, cfg.env.kwargs())) == 1
+    assert len(evaluate(spec, policy, cfg.env.kwargs(), CR)) == 1
 
 
 # ------------------------------------------------------------------ what each scheme trains on

@@ -71,8 +71,8 @@ def _run_chunks(chunks, factory, env_kwargs, family):
 def evaluate(
     specs: Sequence[EpisodeSpec],
     factory: PolicyFactory,
-    env_kwargs: dict | None = None,
-    family=None,
+    env_kwargs: dict | None,
+    family,
     workers: int = 1,
     batch_size: int = 16,
     progress: Callable[[int], None] | None = None,
@@ -83,17 +83,13 @@ def evaluate(
         specs: the episodes (from :func:`bocurriculum.evaluation.sets.episode_specs`).
         factory: builds the policy in the process that runs the episodes.
         env_kwargs: env arguments besides the parameters (``family.kwargs(cfg.env)``).
-        family: the env family (:class:`bocurriculum.families.EnvFamily`); default
-            CarRacing's.
+        family: the env family (:class:`bocurriculum.families.EnvFamily`) that makes the
+            envs.
         workers: processes; ``1`` runs here.
         batch_size: envs stepped in lockstep per batch.
         progress: called with the number of episodes just finished.
     """
     env_kwargs = dict(env_kwargs or {})
-    if family is None:
-        from bocurriculum.families import get_family
-
-        family = get_family()
     specs = list(specs)
     batches = [specs[i : i + batch_size] for i in range(0, len(specs), batch_size)]
     if workers <= 1 or len(batches) == 1:
