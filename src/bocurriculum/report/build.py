@@ -516,9 +516,12 @@ def _build(study, n_boot, seed, track_seeds, reference) -> dict[str, Path]:
 
     if hook is not None and hasattr(hook, "figures"):
         hook.figures(add, setting, track_seeds)  # the family's own (CarRacing: Figure 1)
-    curve_runs = {k: v for k, v in study.runs.items() if k in ("manual", "bo")}
+    # the paper shows the manual and BO curricula; PPO-Default beside them shows whether
+    # training learns at all at this budget
+    curve_runs = {k: v for k, v in study.runs.items() if k in ("default", "manual", "bo")}
     add("training", "Figure 2 left (training return)",
-        "Figure 2 (left): training return per episode, raw (faint) and smoothed; dashed lines "
+        "Figure 2 (left): training return per episode of the first final seed's run, raw "
+        "(faint) and smoothed; dashed lines "
         "are the curriculum changepoints.",
         lambda p: figures.plot_training_rewards(curve_runs, p))
     add("validation", "Figure 2 right (validation return)",
