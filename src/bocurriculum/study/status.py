@@ -37,6 +37,8 @@ class StudyStatus:
     """Wall seconds of the finished training runs (final and search)."""
     runs_left: float = 0.0
     """Training runs left, unfinished ones counted by the share they still have to go."""
+    family: str = "carracing"
+    """The study's env family."""
 
     @property
     def seconds_left(self) -> float | None:
@@ -82,7 +84,8 @@ def study_status(root: str | Path) -> StudyStatus:
     found = [d.name for d in sorted((root / "runs").glob("*")) if d.is_dir()]
     schemes = [s for s in SCHEME_NAMES if s in (meta.get("schemes") or found)]
     st = StudyStatus(root, cfg.preset, cfg.setting, schemes, str(meta.get("reference") or ""),
-                     cfg.train.episodes, int(meta.get("parallel") or cfg.search.parallel))
+                     cfg.train.episodes, int(meta.get("parallel") or cfg.search.parallel),
+                     family=cfg.family.name)
     eps = cfg.train.episodes
     for sc in schemes:
         counts = {"done": 0, "running": 0, "left": 0}
@@ -128,7 +131,7 @@ def study_status(root: str | Path) -> StudyStatus:
 
 def format_status(st: StudyStatus) -> str:
     """The status as the command prints it."""
-    lines = [(f"study {st.root}: preset {st.preset}, setting {st.setting}, "
+    lines = [(f"study {st.root}: family {st.family}, preset {st.preset}, setting {st.setting}, "
              f"{st.episodes} episodes per run, {st.parallel} at once")]
     if st.schemes:
         ref = f" (compared with {SCHEME_LABELS.get(st.reference, st.reference)})" \
