@@ -2,6 +2,7 @@
 
 import csv
 import json
+import pickle
 import signal
 import subprocess
 import sys
@@ -84,9 +85,13 @@ def test_the_curriculum_picks_every_episode_and_all_envs_stay_consistent(
     for stage, turn_rate, obstacle_prob in resets:
         assert (turn_rate, obstacle_prob) == (STAGES[stage]["turn_rate"],
                                               STAGES[stage]["obstacle_prob"])
-    # The run's schedule counted the episodes; the first stage is logged as a switch.
+    # The run's schedule counted the episodes; the first stage is logged as a switch; the
+    # checkpoint holds the replay state with the curriculum's own.
     state = json.loads((tmp_path / "run" / "checkpoint" / "state.json").read_text())
-    assert state["replay"] == "" and state["schedule"]["episodes"] >= state["episodes_logged"]
+    assert state["schedule"]["episodes"] >= state["episodes_logged"]
+    replay = pickle.loads((tmp_path / "run" / "checkpoint" / state["replay"]).read_bytes())
+    expected = {"_rng"} if sampling == "learning-progress" else {"_np_state", "_task_sampler"}
+    assert set(pickle.loads(replay["syllabus"])) >= expected
     assert res.switches[0]["episode"] == 0 and len(res.switches) == 1
 
 

@@ -333,10 +333,13 @@ class SyllabusCurriculum:
         sampler, rollouts and generator state), pickled. Taken at a rollout's start, where
         the thread is idle: every env has its task and every update is handled."""
         import pickle
+        import types
 
         u = self.unwrapped
         with getattr(u, "_lock", contextlib.nullcontext()):
-            return pickle.dumps({k: v for k, v in vars(u).items() if k not in _NOT_STATE})
+            # functions set on the instance (a wrapped method) are code, not state
+            return pickle.dumps({k: v for k, v in vars(u).items() if k not in _NOT_STATE
+                                 and not isinstance(v, types.FunctionType | types.MethodType)})
 
     def load_state(self, blob: bytes) -> None:
         """Restore what :meth:`state` took, before the thread starts."""
