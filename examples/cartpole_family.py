@@ -45,7 +45,7 @@ def make_cartpole(**kwargs):
 
 
 def _set(name, points, description=""):
-    return EvalSet(name, NAMES, tuple(tuple(float(v) for v in p) for p in points), description)
+    return EvalSet(name, NAMES, points, description)
 
 
 LENGTHS = (0.5, 0.8, 1.1, 1.4, 1.7)
@@ -80,5 +80,5 @@ FAMILY = EnvFamily(
     },
     setting_sets={"pole": SettingSets("easy", "hard", tuple(f"bucket{i + 1}" for i in range(5)))},
     default_setting="pole",
-    extra={"presets": {"smoke": {"setting": "pole", "env": {"frame_skip": 1, "max_steps": 50}}}},
+    presets={"smoke": {"setting": "pole", "env": {"frame_skip": 1, "max_steps": 50}}},
 )

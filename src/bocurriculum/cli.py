@@ -225,7 +225,6 @@ def cmd_train(args) -> int:
             raise BocurriculumError(f"--changepoints is for --scheme curriculum; --scheme "
                                     f"{args.scheme} has its own curriculum")
         cur, lr = scheme_curriculum(cfg, args.scheme)
-    cfg.family.check_curriculum(cur)
     cfg.family.probe([s.params for s in cur.stages], cfg.env.kwargs())  # fails before work
     out = args.out or f"runs/train-{args.scheme}-{cfg.setting}-{cfg.preset}"
     check_writable_dir(out, "--out directory")

@@ -578,7 +578,7 @@ def load_config(
     """Resolve a preset, then a user TOML file, then explicit overrides (CLI flags).
 
     An env family other than CarRacing (``env.family`` in the file or the overrides) merges
-    its own changes to the preset first (``family.extra["presets"][preset]``); a preset the
+    its own changes to the preset first (``family.presets[preset]``); a preset the
     family does not adapt is refused, naming those it does."""
     data = preset_data(preset)
     data["preset"] = preset
@@ -597,7 +597,7 @@ def load_config(
         from bocurriculum.families import get_family
 
         family = get_family(spec)
-        presets = family.extra.get("presets") or {}
+        presets = family.presets
         if preset not in presets and not user:
             raise ConfigError(
                 f"preset {preset!r} is CarRacing's and family {family.name!r} does not adapt "

@@ -227,12 +227,10 @@ class CurriculumWrapper(gym.Wrapper):
         self._stage = self.schedule.stage
         self._psi = dict(params)
         opts = {**params, **(options or {})}
+        env_opts = self._apply(opts)  # a rebuilt env took over the generators
         self._record = {"seed": seed, "options": opts, "stage": self._stage,
-                        "rng": self._rng_states() if self._rebuild is None else None}
+                        "rng": self._rng_states()}
         self._actions = []
-        env_opts = self._apply(opts)
-        if self._rebuild is not None:
-            self._record["rng"] = self._rng_states()
         obs, info = self.env.reset(seed=seed, options=env_opts)
         info["stage"] = self._stage
         return obs, info
@@ -265,7 +263,7 @@ class CurriculumWrapper(gym.Wrapper):
         if record["seed"] is None:
             restore_rngs(u, rng, self._rng_attrs)
         self._stage = int(record["stage"])
-        self._psi = {k: v for k, v in record["options"].items()}
+        self._psi = dict(record["options"])
         self._record = {k: record[k] for k in ("seed", "options", "stage", "rng")}
         obs, _ = self.env.reset(seed=record["seed"], options=env_opts)
         dtype = np.dtype(record.get("action_dtype", "float32"))

@@ -80,7 +80,7 @@ X_P = (0.05, 0.09, 0.125, 0.16, 0.20)
 
 
 def _set(name, points, description=""):
-    return EvalSet(name, NAMES, tuple(tuple(float(v) for v in p) for p in points), description)
+    return EvalSet(name, NAMES, points, description)
 
 
 EVAL_SETS: dict[str, EvalSet] = {
@@ -161,9 +161,9 @@ FAMILY = EnvFamily(
     obs_types=("pixels", "state"),
     default_setting="both",
     rng_attrs=("_obstacle_rng",),
-    # its constructor takes the parameters too; it checks its own actions (no wrappers)
     report="bocurriculum.envs.report:REPORT",  # Table I and Figure 1
-    extra={"init_params": True, "task_completion": _lap_fraction, "unwrap": True},
+    task_completion=_lap_fraction,
+    unwrap=True,  # it checks its own actions and keeps its own time limit
 )
 
 

@@ -50,17 +50,15 @@ class EpisodeResult:
                 "length": self.length, **dict(self.metrics)}
 
 
-def summarize(results: list[EpisodeResult], family=None) -> dict[str, float]:
+def summarize(results: list[EpisodeResult], family) -> dict[str, float]:
     """Mean and std of the return over episodes, then the family's metric summaries (each
     metric's mean; a ratio over the episodes where it is defined)."""
     if not results:
         raise ValueError("no episode results to summarize")
     ret = np.array([r.episode_return for r in results])
-    out = {"episodes": len(results), "return_mean": float(ret.mean()),
-           "return_std": float(ret.std())}
-    if family is not None:
-        out.update(family.summarize_metrics([dict(r.metrics) for r in results]))
-    return out
+    return {"episodes": len(results), "return_mean": float(ret.mean()),
+            "return_std": float(ret.std()),
+            **family.summarize_metrics([dict(r.metrics) for r in results])}
 
 
 def write_csv(results: list[EpisodeResult], path: str | Path) -> None:

@@ -26,13 +26,9 @@ def run_batch(
     specs: Sequence[EpisodeSpec], factory: PolicyFactory, env_kwargs: dict, family
 ) -> list[EpisodeResult]:
     """Run ``specs`` at once, one env of ``family`` each, in this process."""
-    rebuild = family.apply == "rebuild"
-    envs = [family.make(spec.params if rebuild else None, env_kwargs) for spec in specs]
-    obs = []
-    for env, spec in zip(envs, specs):
-        o, _ = env.reset(seed=spec.seed, options=None if rebuild else spec.params)
-        obs.append(o)
-    obs = np.stack(obs)
+    opened = [family.open(spec.params, env_kwargs, seed=spec.seed) for spec in specs]
+    envs = [env for env, _ in opened]
+    obs = np.stack([o for _, o in opened])
     policy = factory(envs, [spec.seed for spec in specs])
     active = np.ones(len(envs), dtype=bool)
     returns = np.zeros(len(envs))

@@ -23,7 +23,7 @@ SPLITS = {"test": TEST_SEED_BASE, "validation": VALIDATION_SEED_BASE}
 @dataclass(frozen=True)
 class EvalSet:
     """A discrete set of environment parameter points (values of ``names``, in order), one
-    drawn uniformly per episode."""
+    drawn uniformly per episode. The points are stored as tuples of floats, however given."""
 
     name: str
     names: tuple[str, ...]
@@ -34,6 +34,9 @@ class EvalSet:
         if not self.params or any(len(p) != len(self.names) for p in self.params):
             raise ConfigError(f"evaluation set {self.name!r}: every point must give a value "
                               f"for each of {list(self.names)}; got {list(self.params)}")
+        object.__setattr__(self, "names", tuple(self.names))
+        object.__setattr__(self, "params",
+                           tuple(tuple(float(v) for v in p) for p in self.params))
 
     def point(self, i: int) -> dict[str, float]:
         return dict(zip(self.names, self.params[i]))
@@ -52,7 +55,7 @@ def grid(*axes) -> tuple[tuple[float, ...], ...]:
     """Every combination of the values of ``axes`` (one sequence per parameter)."""
     import itertools
 
-    return tuple(tuple(float(v) for v in point) for point in itertools.product(*axes))
+    return tuple(itertools.product(*axes))
 
 
 @dataclass(frozen=True)

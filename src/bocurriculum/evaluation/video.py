@@ -26,9 +26,7 @@ def record_video(policy, spec: EpisodeSpec, path: str | Path, env_kwargs: dict, 
     os.environ.setdefault("SDL_AUDIODRIVER", "dummy")  # pygame-rendered envs need no sound
 
     path = Path(path)
-    rebuild = family.apply == "rebuild"
-    env = family.make(spec.params if rebuild else None, env_kwargs, render_mode="rgb_array")
-    obs, _ = env.reset(seed=spec.seed, options=None if rebuild else spec.params)
+    env, obs = family.open(spec.params, env_kwargs, seed=spec.seed, render_mode="rgb_array")
     act = policy([env], [spec.seed])
     frames = []
     for t in range(max_frames * 2):

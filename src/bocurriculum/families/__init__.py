@@ -47,8 +47,6 @@ def get_family(spec: str | None = None) -> EnvFamily:
         raise ConfigError(f"env.family = {spec!r}: module {module_name!r} has no attribute "
                           f"{attr!r}")
     family = getattr(module, attr)
-    if callable(family) and not isinstance(family, EnvFamily):
-        family = family()
     if not isinstance(family, EnvFamily):
         raise ConfigError(f"env.family = {spec!r} is {type(family).__name__!r}, not an "
                           "EnvFamily (bocurriculum.families.EnvFamily)")

@@ -105,6 +105,12 @@ class EnvFamily:
             saved with an episode in progress so that a resumed run replays it exactly.
         report: optional hooks for domain tables and figures (``report.tables(results)``).
         description: one line for ``--help`` and the report.
+        presets: the changes this family makes to each shipped preset it adapts
+            (``{"smoke": {"setting": ..., "env": {...}}}``); other presets are refused.
+        task_completion: ``info -> float`` in [0, 1], an episode's success so far, which
+            Syllabus's learning progress is fed (0 without one).
+        unwrap: strip every Gymnasium wrapper from the env (CarRacing's: it checks its own
+            actions and keeps its own time limit).
     """
 
     name: str
@@ -123,7 +129,9 @@ class EnvFamily:
     rng_attrs: tuple[str, ...] = ()
     report: Any = None
     description: str = ""
-    extra: Mapping[str, Any] = field(default_factory=dict)
+    presets: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    task_completion: Callable[[Mapping[str, Any]], float] | None = None
+    unwrap: bool = False
 
     # ----------------------------------------------------------------- validation
     def __post_init__(self):
@@ -234,17 +242,12 @@ class EnvFamily:
         training: an env that fails to build or reset, returns a non-finite observation or
         one outside its space, or whose observation or action space changes between stages
         fails here, in one line naming the stage and what is wrong."""
-        import numpy as np
-
         spaces = None
         for i, params in enumerate(stages):
             params = self.check_params(params, f"family {self.name!r}, stage {i}")
             where = f"family {self.name!r}, stage {i} {params}"
-            env = None
             try:
-                env = self.make(params if self.apply == "rebuild" else None, env_kwargs)
-                obs, _ = env.reset(seed=seed, options=None if self.apply == "rebuild"
-                                   else params)
+                env, obs = self.open(params, env_kwargs, seed=seed)
             except Exception as err:  # noqa: BLE001 - any failure of the user's env
                 raise ConfigError(f"{where}: the env failed to build or reset: "
                                   f"{type(err).__name__}: {err}") from None
@@ -291,9 +294,8 @@ class EnvFamily:
         """A new env with ``env_kwargs``; for a ``rebuild`` family also with ``params``
         (completed with the defaults) as constructor arguments. A ``reset`` family gets its
         parameters at each reset instead. A Gymnasium id is made without the passive env
-        checker, keeping its time limit; a factory's env is used as it returns it.
-        ``extra["unwrap"]`` (CarRacing's) strips every wrapper: that env checks its own
-        actions and keeps its own time limit."""
+        checker, keeping its time limit; a factory's env is used as it returns it, and
+        ``unwrap`` strips every wrapper."""
         kwargs = dict(env_kwargs or {})
         if self.apply == "rebuild":
             kwargs.update(self.full_params(params or {}))
@@ -305,7 +307,16 @@ class EnvFamily:
             import gymnasium as gym
 
             env = gym.make(self.env_id, disable_env_checker=True, **kwargs)
-        return env.unwrapped if self.extra.get("unwrap") else env
+        return env.unwrapped if self.unwrap else env
+
+    def open(self, params: Mapping[str, float], env_kwargs: Mapping | None = None, *,
+             seed: int | None = None, render_mode: str | None = None):
+        """A new env at ``params``, reset with ``seed``: ``(env, obs)``. The parameters reach
+        it as this family's ``apply`` says (constructor arguments, or reset options)."""
+        rebuild = self.apply == "rebuild"
+        env = self.make(params if rebuild else None, env_kwargs, render_mode)
+        obs, _ = env.reset(seed=seed, options=None if rebuild else dict(params))
+        return env, obs
 
     def report_hook(self):
         """The family's report hook, or None: an object with ``title``, ``tables(

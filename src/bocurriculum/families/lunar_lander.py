@@ -39,7 +39,7 @@ def _stage(wind: float, turbulence: float, gravity: float = -10.0) -> dict[str, 
 
 
 def _set(name, points, description=""):
-    return EvalSet(name, NAMES, tuple(tuple(float(v) for v in p) for p in points), description)
+    return EvalSet(name, NAMES, points, description)
 
 
 SETTINGS = {
@@ -78,20 +78,17 @@ FAMILY = EnvFamily(
     setting_sets={"wind": SettingSets("easy", "hard", tuple(f"bucket{i + 1}" for i in range(5)))},
     default_setting="wind",
     obs_types=("state",),
-    extra={
-        # presets: the base preset's fields this family changes. The budget in timesteps is
-        # train.episodes x env.max_steps / env.frame_skip: here max_steps is the nominal
-        # episode length that sizes it (the env keeps Gymnasium's limit of 1000 steps).
-        "presets": {
-            "smoke": {"setting": "wind", "env": {"frame_skip": 1, "max_steps": 100}},
-            # 800 nominal episodes of 250 steps: 200,000 timesteps per run, where PPO-Default's
-            # training return rises from about -190 to +20 (docs/results.md)
-            "quick": {"setting": "wind", "env": {"frame_skip": 1, "max_steps": 250},
-                      "train": {"episodes": 800, "eval_every": 100, "checkpoint_every": 100},
-                      "ppo": {"n_steps": 1024, "batch_size": 64,
-                                                 "n_epochs": 4, "learning_rate": 3e-4,
-                                                 "curriculum_learning_rate": 3e-4,
-                                                 "ent_coef": 0.01, "gamma": 0.999}},
-        },
+    # The base preset's fields this family changes. The budget in timesteps is
+    # train.episodes x env.max_steps / env.frame_skip: here max_steps is the nominal episode
+    # length that sizes it (the env keeps Gymnasium's limit of 1000 steps).
+    presets={
+        "smoke": {"setting": "wind", "env": {"frame_skip": 1, "max_steps": 100}},
+        # 800 nominal episodes of 250 steps: 200,000 timesteps per run, where PPO-Default's
+        # training return rises from about -190 to +20 (docs/results.md)
+        "quick": {"setting": "wind", "env": {"frame_skip": 1, "max_steps": 250},
+                  "train": {"episodes": 800, "eval_every": 100, "checkpoint_every": 100},
+                  "ppo": {"n_steps": 1024, "batch_size": 64, "n_epochs": 4,
+                          "learning_rate": 3e-4, "curriculum_learning_rate": 3e-4,
+                          "ent_coef": 0.01, "gamma": 0.999}},
     },
 )

@@ -67,7 +67,8 @@ def score_run(cfg: StudyConfig, result: TrainResult, run_dir: Path) -> float:
         specs = validation_specs(family.eval_set(family.sets_of(cfg.setting).hard),
                                  s.final_eval_episodes, FINAL_EVAL_OFFSET)
         policy = ModelPolicy(path=run_dir / model_file(cfg), mode=cfg.eval.policy_mode)
-        return float(summarize(evaluate(specs, policy, cfg.env.kwargs(), family))["return_mean"])
+        results = evaluate(specs, policy, cfg.env.kwargs(), family)
+        return float(summarize(results, family)["return_mean"])
     return objective_from(result, s.objective, s.objective_k)
 
 

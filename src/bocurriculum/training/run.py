@@ -208,9 +208,7 @@ def make_env(config: StudyConfig, schedule: CurriculumSchedule,
         env = family.make(params, kwargs)
         rebuild = lambda p: family.make(p, kwargs)
     else:
-        # a family whose constructor also takes the parameters gets the first stage's
-        init = params if family.extra.get("init_params") else {}
-        env = family.make(None, {**kwargs, **init})
+        env = family.make(None, kwargs)  # its parameters come at each reset
         rebuild = None
     if syllabus is not None:
         return syllabus.wrap(env)

@@ -297,7 +297,7 @@ class SyllabusCurriculum:
             raise ValueError(f"not a Syllabus sampling: {curriculum.sampling!r}")
         c = _classes()
         self.curriculum = curriculum
-        self.completion = config.family.extra.get("task_completion")
+        self.completion = config.family.task_completion
         self.rng_attrs = tuple(config.family.rng_attrs)
         #: resuming exactly: the curriculum's state comes from a checkpoint and every env
         #: replays its episode in progress, so no env asks for a first task
