@@ -11,12 +11,12 @@ from bocurriculum.stats import compare
 SEEDS = range(4, 9)  # 5 final seeds, as the quick preset
 
 
-def _coverage(draw, paired, reps=2000, true=10.0):
+def _coverage(draw, paired, reps=2000, true=10.0, estimand="mean"):
     rng = np.random.default_rng(7)
     hits = 0
     for _ in range(reps):
         a, b = draw(rng)
-        c = compare(dict(zip(SEEDS, a)), dict(zip(SEEDS, b)), paired=paired)
+        c = compare(dict(zip(SEEDS, a)), dict(zip(SEEDS, b)), paired=paired, estimand=estimand)
         hits += c.low <= true <= c.high
     return hits / reps
 
@@ -37,7 +37,7 @@ def _independent(tail):
 
 
 @pytest.mark.parametrize("tail", [None, 3], ids=["normal", "t3"])
-def test_paired_interval_covers_at_least_93_percent_at_5_seeds(tail):
+def test_paired_mean_interval_covers_at_least_93_percent_at_5_seeds(tail):
     assert _coverage(_correlated(tail), paired=True) >= 0.93
 
 
@@ -46,12 +46,118 @@ def test_unpaired_interval_covers_at_least_93_percent_at_5_seeds(tail):
     assert _coverage(_independent(tail), paired=False) >= 0.93
 
 
+def _collapse(rng, n):
+    """Normal differences where each seed collapses by 5 sd with probability 10% (like the
+    reversed curriculum's seed 11 at 421 among scores near 700-750)."""
+    d = rng.standard_normal(n)
+    return d - 5.0 * (rng.random(n) < 0.1)
+
+
+DIFFERENCES = {  # per-seed differences, in units of their scale
+    "normal": lambda rng, n: rng.standard_normal(n),
+    "t3": lambda rng, n: rng.standard_t(3, n),
+    "lognormal": lambda rng, n: rng.lognormal(0.0, 1.0, n),
+    "collapse": _collapse,
+}
+
+
+def _true_median(name):
+    if name == "lognormal":
+        return 1.0  # exp(0)
+    if name == "collapse":  # solve 0.9 Phi(m) + 0.1 Phi(m + 5) = 0.5
+        from scipy import optimize, stats
+        return optimize.brentq(lambda m: 0.9 * stats.norm.cdf(m) + 0.1 * stats.norm.cdf(m + 5)
+                               - 0.5, -2, 2)
+    return 0.0
+
+
+def _paired_coverage(name, n, estimand, reps=2000):
+    rng = np.random.default_rng(20 + n)
+    true = _true_median(name) if estimand == "median" else {
+        "lognormal": float(np.exp(0.5)), "collapse": -0.5}.get(name, 0.0)
+    hits = 0
+    for _ in range(reps):
+        d = 40.0 * DIFFERENCES[name](rng, n)
+        luck = rng.normal(0, 60, n)  # the seed's common luck, cancelled by the pairing
+        c = compare(dict(enumerate(500 + luck + d)), dict(enumerate(500 + luck)),
+                    estimand=estimand)
+        hits += c.low <= 40.0 * true + 1e-9 and 40.0 * true - 1e-9 <= c.high
+    return hits / reps
+
+
+@pytest.mark.parametrize("n", [5, 10])
+@pytest.mark.parametrize("name", list(DIFFERENCES))
+def test_the_median_interval_covers_at_least_93_percent_for_every_shape(name, n):
+    """The verdicts' interval: 2,000 repetitions per case, at 5 and at 10 paired seeds."""
+    cover = _paired_coverage(name, n, "median")
+    assert cover >= 0.93, (name, n, cover)
+
+
+def test_the_mean_interval_under_covers_for_skewed_differences():
+    """Why the median is the default: Student's t misses the mean of lognormal differences."""
+    assert _paired_coverage("lognormal", 5, "mean", reps=1000) < 0.88
+
+
+def test_the_median_interval_is_the_sign_tests_order_statistics():
+    d = [3.0, -1.0, 4.0, 1.0, 5.0, 9.0, 2.0, 6.0, 5.0, 3.0]
+    c = compare(dict(enumerate(d)), dict.fromkeys(range(10), 0.0))
+    assert c.estimand == "median" and c.difference == 3.5
+    assert (c.low, c.high) == (1.0, 6.0)  # the 2nd and 9th of 10: coverage 1 - 2 * 11/1024
+    assert c.coverage == pytest.approx(1 - 22 / 1024)
+    assert c.p_value == pytest.approx(2 * 11 / 1024) and c.verdict == "higher"
+    assert c.mean_difference == pytest.approx(np.mean(d))
+    # paired by seed, not by position: seed 9's partner is seed 9 whatever the dict order
+    shuffled = dict(reversed(list(dict(enumerate(d)).items())))
+    assert compare(shuffled, dict.fromkeys(range(10), 0.0)).formatted() == c.formatted()
+    b = {s: float(s) for s in range(10)}
+    paired = compare({s: b[s] + d[s] for s in reversed(range(10))}, b)
+    assert paired.formatted() == c.formatted()
+    # five seeds: [min, max] at 93.75%, and a verdict only when every seed agrees
+    five = compare(dict(enumerate(d[:5])), dict.fromkeys(range(5), 0.0))
+    assert five.coverage == pytest.approx(0.9375) and five.low == -1.0
+    assert five.verdict.startswith("not resolved (the 93.8% interval holds 0)")
+    assert compare(dict(enumerate([1.0, 2, 3, 4, 5])), dict.fromkeys(range(5), 0.0)).verdict == "higher"
+    # four seeds: no distribution-free verdict at all
+    four = compare(dict(enumerate([1.0, 2, 3, 4])), dict.fromkeys(range(4), 0.0))
+    assert four.low > 0 and four.verdict.startswith("not resolved (4 seeds give")
+    # a zero-variance difference from 2 seeds is not "lower"
+    assert compare({0: 1.0, 1: 1.0}, {0: 2.0, 1: 2.0}).verdict.startswith("not resolved")
+
+
+def test_the_paired_probability_of_improvement_has_an_exact_interval():
+    c = compare(dict(enumerate([1.0, 2, 3, -1, 0])), dict.fromkeys(range(5), 0.0))
+    assert c.p_improvement == pytest.approx(3.5 / 5)  # 3 wins, 1 tie
+    from scipy import stats
+    assert c.p_improvement_low == pytest.approx(stats.beta.ppf(0.025, 3, 3))
+    assert c.p_improvement_high == pytest.approx(stats.beta.ppf(0.975, 5, 1))
+    assert c.formatted_improvement().startswith("0.70 [")
+    unpaired = compare({0: 10.0, 1: 12.0}, {5: 1.0, 6: 2.0})
+    assert unpaired.p_improvement_low is None and unpaired.formatted_improvement() == "1.00"
+
+
+def test_holm_keeps_the_family_wise_error_and_adjusts_verdicts():
+    from bocurriculum.stats import holm
+
+    assert holm([0.01, 0.04, 0.03]) == pytest.approx([0.03, 0.06, 0.06])
+    assert holm([0.5]) == [0.5] and holm([]) == []
+    with pytest.raises(ValueError, match="probabilities"):
+        holm([0.1, 1.5])
+    # 2,000 families of 5 true-null comparisons: at most 5% have any adjusted p < 0.05
+    rng = np.random.default_rng(3)
+    any_reject = np.mean([min(holm(rng.random(5))) < 0.05 for _ in range(2000)])
+    assert any_reject <= 0.06
+    c = compare(dict(enumerate([1.0, 2, 3, 4, 5, 6, 7, 8, 9, 10])), dict.fromkeys(range(10), 0.0))
+    assert c.verdict == "higher" and c.adjusted(0.07).verdict.startswith(
+        "not resolved (adjusted p = 0.07")
+    assert c.adjusted(0.01).verdict == "higher"
+
+
 def test_pairing_removes_the_seeds_common_luck():
     rng = np.random.default_rng(1)
     luck = rng.normal(0, 100, 10)
     a = {s: 520 + luck[i] + rng.normal(0, 5) for i, s in enumerate(range(10))}
     b = {s: 500 + luck[i] + rng.normal(0, 5) for i, s in enumerate(range(10))}
-    paired, unpaired = compare(a, b), compare(a, b, paired=False)
+    paired, unpaired = compare(a, b, estimand="mean"), compare(a, b, paired=False)
     assert paired.paired and not unpaired.paired
     assert paired.verdict == "higher" and unpaired.verdict.startswith("not resolved")
     assert paired.high - paired.low < 0.2 * (unpaired.high - unpaired.low)
@@ -62,7 +168,7 @@ def test_pairing_removes_the_seeds_common_luck():
 def test_paired_interval_is_students_t_on_the_differences():
     a = {1: 10.0, 2: 14.0, 3: 9.0, 4: 15.0}
     b = {1: 8.0, 2: 9.0, 3: 10.0, 4: 11.0, 99: 500.0}  # seed 99 has no partner
-    c = compare(a, b)
+    c = compare(a, b, estimand="mean")
     d = np.array([2.0, 5.0, -1.0, 4.0])
     half = 3.182446 * d.std(ddof=1) / 2  # t(0.975, 3)
     assert (c.n, c.difference) == (4, pytest.approx(2.5))
@@ -73,7 +179,7 @@ def test_paired_interval_is_students_t_on_the_differences():
 def test_per_episode_scores_are_averaged_into_the_run_score():
     a = {0: [1.0, 3.0], 1: [5.0, 7.0]}
     b = {0: 1.0, 1: 2.0}
-    c = compare(a, b)
+    c = compare(a, b, estimand="mean")
     assert c.difference == pytest.approx(((2 - 1) + (6 - 2)) / 2)
 
 
@@ -93,24 +199,56 @@ def test_bad_scores_are_refused_naming_the_argument(a, match):
         compare({0: 1.0}, {0: 1.0}, level=95)
 
 
-def test_the_detectable_difference_is_resolved_with_80_percent_power():
+@pytest.mark.parametrize("estimand", ["mean", "median"])
+def test_the_detectable_difference_is_resolved_with_80_percent_power(estimand):
     from bocurriculum.stats import detectable_difference, seeds_to_detect
 
     rng = np.random.default_rng(0)
-    for n, sd in ((5, 100.0), (10, 50.0)):
-        delta = detectable_difference(sd, n)
+    for n, sd in ((3, 100.0), (5, 100.0), (10, 50.0)):
+        delta = detectable_difference(sd, n, estimand=estimand)
+        if estimand == "median" and n < 5:
+            assert math.isinf(delta)  # no distribution-free verdict from 3 seeds
+            continue
         resolved = 0
-        for _ in range(4000):
+        for _ in range(3000):
             d = delta + sd * rng.standard_normal(n)
-            resolved += compare(dict(enumerate(d)), dict(enumerate(np.zeros(n)))).low > 0
-        assert 0.76 <= resolved / 4000 <= 0.84, (n, resolved / 4000)
-    assert seeds_to_detect(detectable_difference(50.0, 10), 50.0) == 10
-    assert seeds_to_detect(detectable_difference(50.0, 10) + 1e-9, 50.0) == 10
+            resolved += compare(dict(enumerate(d)), dict(enumerate(np.zeros(n))),
+                                estimand=estimand).verdict == "higher"
+        # exact (noncentral t; the sign test's binomial): within Monte-Carlo error
+        assert abs(resolved / 3000 - 0.8) < 0.03, (n, resolved / 3000)
+    assert seeds_to_detect(detectable_difference(50.0, 10, estimand="mean"), 50.0,
+                           estimand="mean") == 10
+    assert seeds_to_detect(detectable_difference(50.0, 10, estimand="mean") + 1e-9, 50.0,
+                           estimand="mean") == 10
     assert math.isinf(detectable_difference(50.0, 1))
     with pytest.raises(ValueError, match="difference must be a finite number > 0"):
         seeds_to_detect(0.0, 50.0)
     with pytest.raises(ValueError, match="needs more than 1000 seeds"):
         seeds_to_detect(0.1, 500.0)
+
+
+def test_the_exact_t_power_needs_more_seeds_than_the_normal_approximation_at_few_seeds():
+    from scipy import stats
+
+    from bocurriculum.stats import detectable_difference
+
+    for n in (2, 3):
+        normal = (stats.norm.ppf(0.975) + stats.norm.ppf(0.8)) / math.sqrt(n)
+        approx = (stats.t.ppf(0.975, n - 1) + stats.t.ppf(0.8, n - 1)) / math.sqrt(n)
+        exact = detectable_difference(1.0, n, estimand="mean")
+        assert exact > approx > normal, (n, exact, approx)
+
+
+def test_the_seed_range_follows_the_sds_own_uncertainty():
+    from bocurriculum.stats import sd_interval, seeds_range, seeds_to_detect
+
+    lo, hi = sd_interval(57.0, 9)
+    assert lo < 57.0 < hi and sd_interval(57.0, 90)[1] < hi
+    few, many = seeds_range(50.0, 57.0, 9, estimand="mean")
+    point = seeds_to_detect(50.0, 57.0, estimand="mean")
+    assert few < point < many
+    assert seeds_range(50.0, 57.0, 1, estimand="mean")[1] is None or \
+        seeds_range(50.0, 57.0, 1, estimand="mean")[1] > many
 
 
 def test_difference_sd_pools_the_paired_differences_against_the_reference():

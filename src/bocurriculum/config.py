@@ -309,6 +309,17 @@ class StudySection:
     reference: str = ""
     """The scheme every other one is compared with in the report (empty: ``bo`` when it is
     searched, else the first scheme in report order). Not part of a study's identity."""
+    primary: tuple[str, ...] = ()
+    """The study's one primary comparison, ``(a, b)`` for ``a - b``, whose verdict is not
+    adjusted for the others (empty: ``bo`` against ``manual`` when BO is searched and the
+    manual curriculum compared, else the reference against the first other scheme in report
+    order). Every other paired comparison of the report is Holm-adjusted over the family.
+    Not part of a study's identity."""
+    estimand: str = "median"
+    """What a paired verdict is about: ``"median"`` (the median per-seed difference, a
+    distribution-free interval that keeps its coverage when seeds collapse) or ``"mean"``
+    (Student's t; under-covers for skewed differences). bocurriculum.stats. Not part of a
+    study's identity."""
     detect: float = 0.0
     """Plan the final seeds for this paired difference (objective units): > 0 sets
     ``eval.seeds`` to the fewest seeds that resolve it at 80% power, for per-seed
@@ -344,6 +355,17 @@ class StudySection:
         if self.reference and self.reference not in self.schemes:
             raise ConfigError(f"study.reference must be one of study.schemes "
                               f"{list(self.schemes)}; got {self.reference!r}")
+        _choice("study.estimand", self.estimand, ("median", "mean"))
+        primary = tuple(self.primary)
+        if primary:
+            if len(primary) != 2 or primary[0] == primary[1]:
+                raise ConfigError(f"study.primary must name two different schemes (a, b) "
+                                  f"for a - b, e.g. ['bo', 'manual']; got {list(primary)}")
+            for name in primary:
+                if name not in self.schemes:
+                    raise ConfigError(f"study.primary: {name!r} is not one of study.schemes "
+                                      f"{list(self.schemes)}")
+        object.__setattr__(self, "primary", primary)
 
     @property
     def compared_with(self) -> str:
@@ -352,6 +374,18 @@ class StudySection:
         if self.reference:
             return self.reference
         return "bo" if "bo" in self.schemes else self.schemes[0]
+
+    def primary_comparison(self, reference: str | None = None) -> tuple[str, str] | None:
+        """The primary comparison ``(a, b)`` (``primary``, else ``bo`` - ``manual`` when both
+        are compared, else the reference against the first other scheme); None with one
+        scheme."""
+        if self.primary:
+            return (self.primary[0], self.primary[1])
+        if "bo" in self.schemes and "manual" in self.schemes:
+            return ("bo", "manual")
+        ref = reference or self.compared_with
+        others = [n for n in self.schemes if n != ref]
+        return (ref, others[0]) if others else None
 
 
 @dataclass(frozen=True)
@@ -400,7 +434,8 @@ class StudyConfig:
             from bocurriculum.stats import seeds_to_detect
 
             try:
-                n = seeds_to_detect(self.study.detect, self.study.detect_sd)
+                n = seeds_to_detect(self.study.detect, self.study.detect_sd,
+                                    estimand=self.study.estimand)
             except ValueError as err:
                 raise ConfigError(f"study.detect = {self.study.detect!r}: {err}") from None
             object.__setattr__(self, "eval", dataclasses.replace(self.eval, seeds=n))
@@ -525,7 +560,8 @@ def _build(cls, data: dict[str, Any], prefix: str = ""):
 NOT_RESULTS = (("search", "parallel"), ("search", "executor"), ("search", "ray_address"),
                ("eval", "workers"), ("eval", "batch_size"), ("train", "device"),
                ("train", "torch_threads"), ("study", "schemes"), ("study", "reference"),
-               ("study", "detect"), ("study", "detect_sd"))
+               ("study", "primary"), ("study", "estimand"), ("study", "detect"),
+               ("study", "detect_sd"))
 
 
 def strip_not_results(data: dict) -> dict:

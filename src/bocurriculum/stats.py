@@ -4,28 +4,47 @@ Every scheme of a study trains with the same final seeds, and runs of one seed a
 until their first changepoint, so two schemes' scores on one seed are correlated: the seed's
 luck is common to both. Resampling the two schemes' seeds independently (as an unpaired
 bootstrap does) counts that common luck as noise and, with 5 seeds, its percentile interval
-also covers less than it claims (about 84-88% for a nominal 95%). :func:`compare` instead:
+also covers less than it claims (about 84-88% for a nominal 95%). :func:`compare` instead
+works on the per-seed differences ``d_s = a_s - b_s`` (paired: both schemes scored on at
+least two shared seeds), where the seed's common luck cancels, and where the run scores are
+means over the same test tracks, so does the tracks' difficulty. Two estimands:
 
-- **paired** (both schemes scored on at least two shared seeds): the per-seed differences
-  ``d_s = a_s - b_s`` and Student's t interval of their mean, ``mean(d) +- t(n-1) sd(d)/sqrt(n)``.
-  The seed's common luck cancels inside each ``d_s``; where the run scores are means over the
-  same test tracks, so does the tracks' difficulty. The interval is exact for normal
-  differences and holds its coverage for heavy-tailed ones (the tests simulate both, at 5
-  seeds);
-- **unpaired** (no shared seeds, or ``paired=False``): Welch's t interval of the difference of
-  means, with Welch-Satterthwaite degrees of freedom.
+- ``estimand="median"`` (the default, the one the verdicts use): the median per-seed
+  difference, with the distribution-free interval of the sign test: the order statistics
+  ``[d_(j), d_(n+1-j)]`` with the largest ``j`` whose coverage ``1 - 2 P(Bin(n, 1/2) < j)``
+  is at least ``level``. Its coverage holds for any continuous distribution of the
+  differences: skewed ones, and seeds that collapse (a curriculum whose run fails on one seed
+  in ten). Five seeds reach at most 93.75% (``[min, max]``) and the interval says so; fewer
+  than five give no verdict. Its p-value is the exact two-sided sign test.
+- ``estimand="mean"``: the mean per-seed difference with Student's t interval. Exact for
+  normal differences and fine for heavy tails, but it covers only about 82-85% for
+  right-skewed (lognormal) differences at 5-10 seeds and about 90% when one seed in ten
+  collapses (tests/test_stats.py simulates every case at 2,000 repetitions).
 
-``p_improvement`` is the chance that ``a`` beats ``b``: paired, the fraction of shared seeds
-where it did (ties one half); unpaired, the Mann-Whitney probability over all pairs of runs.
-A verdict says higher or lower only when the interval excludes 0.
+Unpaired (no shared seeds, or ``paired=False``) the comparison is of means, by Welch's t with
+Welch-Satterthwaite degrees of freedom, whatever the estimand asked for.
+
+``p_improvement`` is the chance that ``a`` beats ``b`` on a training seed both trained with:
+paired, the share of shared seeds where it did (ties one half), with the exact
+Clopper-Pearson interval (``p_improvement_low``/``_high``); ``P = 1/2`` is the sign test's
+null, so it tells the same story as the median's verdict. Unpaired, it is the Mann-Whitney
+chance that a random run of ``a`` beats a random run of ``b``, without an interval.
+
+Many comparisons. A report compares several schemes; each verdict at 95% would give a false
+"higher" somewhere far more often than 5%. :func:`holm` adjusts the p-values of a family of
+comparisons (Holm 1979: the family-wise error stays at ``1 - level``);
+:meth:`Comparison.adjusted` gives a comparison its adjusted p-value, and its verdict then
+rests on it (the raw interval is still shown). The study's one primary comparison
+(``study.primary``) is not adjusted.
 
 Why not rliable here: its intervals are percentile bootstraps, whose coverage at 5 seeds is
-the problem above, and it has no paired comparison. rliable stays for what it does well, the
-IQM and the performance profiles (``bocurriculum.report.runstats``).
+the problem above, and it has no paired comparison.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -33,6 +52,9 @@ from dataclasses import dataclass
 import numpy as np
 
 LEVEL = 0.95
+ESTIMANDS = ("median", "mean")
+MIN_COVERAGE = 0.93
+"""A distribution-free interval below this coverage (four seeds or fewer) gives no verdict."""
 
 
 @dataclass(frozen=True)
@@ -40,14 +62,24 @@ class Comparison:
     """``a - b`` over training seeds.
 
     Attributes:
-        difference: mean of ``a`` minus mean of ``b`` (paired: the mean per-seed difference).
-        low, high: its ``level`` confidence interval.
+        difference: the estimand's estimate (paired median: the median per-seed difference;
+            mean: the mean per-seed difference, or unpaired the difference of means).
+        low, high: its interval, of coverage ``coverage``.
         p_improvement: the chance that ``a`` beats ``b`` (see the module docstring).
         paired: whether the seeds were paired.
         n: seeds used (paired: shared seeds; unpaired: ``n_a + n_b``).
         correlation: Pearson correlation of the two schemes' scores over shared seeds
             (paired only, None otherwise or where a scheme's scores are constant).
-        level: the interval's confidence level.
+        level: the confidence level asked for.
+        estimand: ``"median"`` or ``"mean"``: what ``difference`` and the interval are about.
+        coverage: the interval's coverage (``level``, or for the median the exact coverage
+            of its order statistics, which can exceed ``level`` or, at five seeds or fewer,
+            fall short of it).
+        p_value: the two-sided p-value of "no difference" (sign test or t test).
+        mean_difference: the mean per-seed (or unpaired) difference, whatever the estimand.
+        p_improvement_low, p_improvement_high: the interval of a paired ``p_improvement``.
+        p_adjusted: the p-value adjusted for the family of comparisons (:func:`holm`); None
+            for a primary or a lone comparison.
     """
 
     difference: float
@@ -58,18 +90,52 @@ class Comparison:
     n: int
     correlation: float | None = None
     level: float = LEVEL
+    estimand: str = "mean"
+    coverage: float = LEVEL
+    p_value: float = 1.0
+    mean_difference: float = math.nan
+    p_improvement_low: float | None = None
+    p_improvement_high: float | None = None
+    p_adjusted: float | None = None
+
+    @property
+    def resolved(self) -> bool:
+        """Whether the verdict is higher or lower: with ``p_adjusted``, ``p_adjusted < 1 -
+        level``; otherwise the interval excludes 0 at a coverage of at least
+        :data:`MIN_COVERAGE`."""
+        if self.p_adjusted is not None:
+            return self.p_adjusted < 1.0 - self.level
+        return self.coverage >= MIN_COVERAGE and (self.low > 0 or self.high < 0)
 
     @property
     def verdict(self) -> str:
-        """``higher`` / ``lower`` where the interval excludes 0, else ``not resolved``."""
-        if self.low > 0:
-            return "higher"
-        if self.high < 0:
-            return "lower"
-        return f"not resolved (the {self.level:.0%} interval holds 0)"
+        """``higher`` / ``lower`` where resolved (see :attr:`resolved`), else ``not
+        resolved`` and why."""
+        if self.resolved:
+            return "higher" if self.difference > 0 or self.low > 0 else "lower"
+        if self.p_adjusted is not None:
+            return (f"not resolved (adjusted p = {self.p_adjusted:.2g} >= "
+                    f"{1 - self.level:.2g})")
+        if self.coverage < MIN_COVERAGE and math.isfinite(self.low):
+            return (f"not resolved ({self.n} seeds give a distribution-free interval of only "
+                    f"{self.coverage:.1%} coverage)")
+        return f"not resolved (the {self.coverage:.1%} interval holds 0)"
+
+    def adjusted(self, p_adjusted: float) -> Comparison:
+        """This comparison with a family-adjusted p-value (e.g. from :func:`holm`)."""
+        if not 0.0 <= p_adjusted <= 1.0:
+            raise ValueError(f"p_adjusted must be in [0, 1]; got {p_adjusted!r}")
+        return dataclasses.replace(self, p_adjusted=float(p_adjusted))
 
     def formatted(self, digits: int = 1) -> str:
         return f"{self.difference:.{digits}f} [{self.low:.{digits}f}, {self.high:.{digits}f}]"
+
+    def formatted_improvement(self, digits: int = 2) -> str:
+        """``p [low, high]`` (paired) or ``p`` (unpaired: no interval)."""
+        if self.p_improvement_low is None or self.p_improvement_high is None:
+            return f"{self.p_improvement:.{digits}f}"
+        return (f"{self.p_improvement:.{digits}f} [{self.p_improvement_low:.{digits}f}, "
+                f"{self.p_improvement_high:.{digits}f}]")
 
 
 def _scores(x: Mapping[int, float | Sequence[float]], name: str) -> dict[int, float]:
@@ -86,13 +152,46 @@ def _scores(x: Mapping[int, float | Sequence[float]], name: str) -> dict[int, fl
 
 
 def _t(level: float, df: float) -> float:
-    from scipy import stats
+    from scipy import special
 
-    return float(stats.t.ppf(0.5 + level / 2, df))
+    return float(special.stdtrit(df, 0.5 + level / 2))
+
+
+@functools.lru_cache(maxsize=1024)
+def sign_interval_index(n: int, level: float = LEVEL) -> tuple[int, float]:
+    """``(j, coverage)`` of the sign test's interval ``[d_(j), d_(n+1-j)]`` (1-based order
+    statistics) of ``n`` differences: the largest ``j`` whose coverage ``1 - 2 P(Bin(n, 1/2)
+    < j)`` is at least ``level``, else ``j = 1`` (``[min, max]``) with its coverage."""
+    from scipy import special
+
+    j = 1
+    while j + 1 <= (n + 1) // 2 and 1 - 2 * special.bdtr(j, n, 0.5) >= level:
+        j += 1
+    return j, float(1 - 2 * special.bdtr(j - 1, n, 0.5))
+
+
+def _sign_p(d: np.ndarray) -> float:
+    """The two-sided sign-test p-value, zeros counted against each direction (so it agrees
+    with the order-statistic interval: ``p <= 1 - coverage`` where the interval excludes 0)."""
+    from scipy import special
+
+    n = d.size
+    p_up = special.bdtr(int(np.sum(d <= 0)), n, 0.5)
+    p_down = special.bdtr(int(np.sum(d >= 0)), n, 0.5)
+    return float(min(1.0, 2.0 * min(p_up, p_down)))
+
+
+def _clopper_pearson(k_low: int, k_high: int, n: int, level: float) -> tuple[float, float]:
+    from scipy import special
+
+    a = (1 - level) / 2
+    lo = 0.0 if k_low == 0 else float(special.betaincinv(k_low, n - k_low + 1, a))
+    hi = 1.0 if k_high == n else float(special.betaincinv(k_high + 1, n - k_high, 1 - a))
+    return lo, hi
 
 
 def compare(a: Mapping[int, float | Sequence[float]], b: Mapping[int, float | Sequence[float]],
-            paired: bool = True, level: float = LEVEL) -> Comparison:
+            paired: bool = True, level: float = LEVEL, estimand: str = "median") -> Comparison:
     """Compare scheme ``a`` with scheme ``b`` over training seeds.
 
     Args:
@@ -100,16 +199,23 @@ def compare(a: Mapping[int, float | Sequence[float]], b: Mapping[int, float | Se
             their mean is the run score; pass the same tracks for both schemes).
         paired: pair by seed where the schemes share at least two seeds.
         level: the interval's confidence level, in (0, 1).
+        estimand: ``"median"`` (distribution-free) or ``"mean"`` (Student's t) of the paired
+            differences; see the module docstring.
 
     Returns:
         A :class:`Comparison`. With too few runs for an interval (one shared seed and no
         unpaired alternative, or one run per scheme) the interval is infinite.
 
     Raises:
-        ValueError: on empty or non-finite scores, or a level outside (0, 1).
+        ValueError: on empty or non-finite scores, a level outside (0, 1) or an unknown
+            estimand.
     """
+    from scipy import special
+
     if not 0.0 < level < 1.0:
         raise ValueError(f"level must be in (0, 1); got {level!r}")
+    if estimand not in ESTIMANDS:
+        raise ValueError(f"estimand must be one of {list(ESTIMANDS)}; got {estimand!r}")
     sa, sb = _scores(a, "a"), _scores(b, "b")
     shared = sorted(set(sa) & set(sb))
     if paired and len(shared) >= 2:
@@ -117,25 +223,58 @@ def compare(a: Mapping[int, float | Sequence[float]], b: Mapping[int, float | Se
         y = np.array([sb[s] for s in shared])
         d = x - y
         n = d.size
-        half = _t(level, n - 1) * d.std(ddof=1) / math.sqrt(n)
         corr = None
         if x.std() > 0 and y.std() > 0:
             corr = float(np.corrcoef(x, y)[0, 1])
-        p = float(np.mean((d > 0) + 0.5 * (d == 0)))
+        wins, ties = int(np.sum(d > 0)), int(np.sum(d == 0))
+        p_win = (wins + 0.5 * ties) / n
+        win_lo, win_hi = _clopper_pearson(wins, wins + ties, n, level)
         mean = float(d.mean())
-        return Comparison(mean, mean - half, mean + half, p, True, n, corr, level)
+        common = {"p_improvement": p_win, "paired": True, "n": n, "correlation": corr, "level": level,
+                      "mean_difference": mean, "p_improvement_low": win_lo,
+                      "p_improvement_high": win_hi}
+        if estimand == "median":
+            j, coverage = sign_interval_index(n, level)
+            o = np.sort(d)
+            return Comparison(float(np.median(d)), float(o[j - 1]), float(o[n - j]),
+                              estimand="median", coverage=coverage, p_value=_sign_p(d),
+                              **common)
+        sd = d.std(ddof=1)
+        half = _t(level, n - 1) * sd / math.sqrt(n)
+        p = (float(2 * special.stdtr(n - 1, -abs(mean) / (sd / math.sqrt(n)))) if sd > 0
+             else (1.0 if mean == 0 else 0.0))
+        return Comparison(mean, mean - half, mean + half, estimand="mean", coverage=level,
+                          p_value=p, **common)
     x, y = np.array(list(sa.values())), np.array(list(sb.values()))
     mean = float(x.mean() - y.mean())
-    p = float(np.mean((x[:, None] > y[None, :]) + 0.5 * (x[:, None] == y[None, :])))
+    p_win = float(np.mean((x[:, None] > y[None, :]) + 0.5 * (x[:, None] == y[None, :])))
+    common = {"p_improvement": p_win, "paired": False, "n": x.size + y.size, "correlation": None,
+                  "level": level, "estimand": "mean", "coverage": level, "mean_difference": mean}
     if x.size < 2 or y.size < 2:
-        return Comparison(mean, -math.inf, math.inf, p, False, x.size + y.size, None, level)
+        return Comparison(mean, -math.inf, math.inf, **common)
     va, vb = x.var(ddof=1) / x.size, y.var(ddof=1) / y.size
     se = math.sqrt(va + vb)
     if se == 0:
-        return Comparison(mean, mean, mean, p, False, x.size + y.size, None, level)
+        return Comparison(mean, mean, mean, p_value=1.0 if mean == 0 else 0.0, **common)
     df = (va + vb) ** 2 / (va ** 2 / (x.size - 1) + vb ** 2 / (y.size - 1))
     half = _t(level, df) * se
-    return Comparison(mean, mean - half, mean + half, p, False, x.size + y.size, None, level)
+    return Comparison(mean, mean - half, mean + half,
+                      p_value=float(2 * special.stdtr(df, -abs(mean) / se)), **common)
+
+
+def holm(p_values: Sequence[float]) -> list[float]:
+    """Holm's step-down adjustment of a family of p-values (same order as given): the
+    ``i``-th smallest becomes ``max_{k <= i} min(1, (m - k + 1) p_(k))``. Rejecting where
+    the adjusted value is below ``alpha`` keeps the family-wise error at ``alpha``."""
+    p = np.asarray(p_values, dtype=float)
+    if p.ndim != 1 or np.any(~np.isfinite(p)) or np.any((p < 0) | (p > 1)):
+        raise ValueError(f"p_values must be probabilities in [0, 1]; got {list(p_values)!r}")
+    m = p.size
+    order = np.argsort(p, kind="stable")
+    steps = np.minimum(1.0, (m - np.arange(m)) * p[order])
+    out = np.empty(m)
+    out[order] = np.maximum.accumulate(steps)
+    return out.tolist()
 
 
 POWER = 0.8
@@ -146,37 +285,109 @@ POWER = 0.8
 DEFAULT_DIFFERENCE_SD = 100.0
 
 
-def detectable_difference(sd: float, n: int, level: float = LEVEL, power: float = POWER
-                          ) -> float:
-    """The smallest true paired difference that ``n`` seeds resolve (the interval of
-    :func:`compare` excludes 0) with probability ``power``, for per-seed differences of
-    standard deviation ``sd``: ``(t(level, n-1) + t_power(n-1)) * sd / sqrt(n)`` (the
-    t-test's usual approximation). Infinite for ``n < 2``."""
-    if not (math.isfinite(sd) and sd >= 0):
-        raise ValueError(f"sd must be a finite number >= 0; got {sd!r}")
-    if not 0.0 < power < 1.0:
-        raise ValueError(f"power must be in (0, 1); got {power!r}")
-    if n < 2:
-        return math.inf
+def resolving_power(difference: float, sd: float, n: int, level: float = LEVEL,
+                    estimand: str = "median") -> float:
+    """The chance that :func:`compare` resolves (two-sided) a true paired difference
+    ``difference`` from ``n`` seeds whose differences are normal with sd ``sd``: exact, by
+    the noncentral t for the mean, by the binomial of the sign test's interval for the
+    median (``P(d > 0) = Phi(difference / sd)``). 0 where ``n`` seeds give no verdict."""
     from scipy import stats
 
-    return (_t(level, n - 1) + float(stats.t.ppf(power, n - 1))) * sd / math.sqrt(n)
+    if estimand not in ESTIMANDS:
+        raise ValueError(f"estimand must be one of {list(ESTIMANDS)}; got {estimand!r}")
+    if n < 2:
+        return 0.0
+    if sd == 0:
+        return 1.0 if difference != 0 else 0.0
+    if estimand == "mean":
+        crit = _t(level, n - 1)
+        nc = difference / sd * math.sqrt(n)
+        # the far tail through the symmetry cdf(-c; nc) = sf(c; -nc): scipy's cdf there
+        # can be NaN at large nc
+        far = float(stats.nct.sf(crit, n - 1, -abs(nc)))
+        return float(stats.nct.sf(crit, n - 1, abs(nc))) + (far if math.isfinite(far) else 0.0)
+    j, coverage = sign_interval_index(n, level)
+    if coverage < MIN_COVERAGE:
+        return 0.0
+    q = float(stats.norm.cdf(difference / sd))
+    # the interval lies above 0 when at most j - 1 differences are <= 0, below when at most
+    # j - 1 are >= 0
+    return float(stats.binom.cdf(j - 1, n, 1 - q) + stats.binom.cdf(j - 1, n, q))
+
+
+def detectable_difference(sd: float, n: int, level: float = LEVEL, power: float = POWER,
+                          estimand: str = "median") -> float:
+    """The smallest true paired difference that ``n`` seeds resolve with probability
+    ``power`` (the interval of :func:`compare` excludes 0), for normal per-seed differences
+    of standard deviation ``sd``: solved from the exact :func:`resolving_power` (noncentral t for the
+    mean; the sign test's binomial for the median). Infinite where ``n`` seeds cannot reach
+    that power at any difference (``n < 2``; for the median ``n < 5``, or a power above what
+    the sign interval's discreteness allows)."""
+    from scipy import optimize
+
+    target = power
+    if not (math.isfinite(sd) and sd >= 0):
+        raise ValueError(f"sd must be a finite number >= 0; got {sd!r}")
+    if not 0.0 < target < 1.0:
+        raise ValueError(f"power must be in (0, 1); got {target!r}")
+    if n < 2:
+        return math.inf
+    if sd == 0:
+        return 0.0
+    f = resolving_power
+    hi = sd
+    while f(hi, sd, n, level, estimand) < target:
+        hi *= 2.0
+        if hi > 1e3 * sd:
+            return math.inf
+    return float(optimize.brentq(lambda x: f(x, sd, n, level, estimand) - target, 0.0, hi,
+                                 xtol=1e-10 * sd))
 
 
 def seeds_to_detect(difference: float, sd: float, level: float = LEVEL, power: float = POWER,
-                    max_seeds: int = 1000) -> int:
-    """The fewest seeds (>= 2) whose :func:`detectable_difference` is at most ``difference``.
+                    max_seeds: int = 1000, estimand: str = "median") -> int:
+    """The fewest seeds (>= 2) that resolve ``difference`` with probability ``power``
+    (exact :func:`resolving_power`, normal per-seed differences of sd ``sd``).
 
     Raises:
         ValueError: if ``difference`` is not > 0, or more than ``max_seeds`` would be needed.
     """
     if not (math.isfinite(difference) and difference > 0):
         raise ValueError(f"difference must be a finite number > 0; got {difference!r}")
+    f = resolving_power
     for n in range(2, max_seeds + 1):
-        if detectable_difference(sd, n, level, power) <= difference:
+        if f(difference, sd, n, level, estimand) >= power:
             return n
     raise ValueError(f"resolving a difference of {difference:g} with a per-seed sd of {sd:g} "
                      f"needs more than {max_seeds} seeds")
+
+
+def sd_interval(sd: float, dof: int, level: float = LEVEL) -> tuple[float, float]:
+    """The ``level`` chi-square interval of a normal sd estimated as ``sd`` on ``dof``
+    degrees of freedom."""
+    from scipy import stats
+
+    if dof < 1:
+        return 0.0, math.inf
+    a = (1 - level) / 2
+    return (sd * math.sqrt(dof / stats.chi2.ppf(1 - a, dof)),
+            sd * math.sqrt(dof / stats.chi2.ppf(a, dof)))
+
+
+def seeds_range(difference: float, sd: float, dof: int, level: float = LEVEL,
+                power: float = POWER, estimand: str = "median", max_seeds: int = 1000
+                ) -> tuple[int, int | None]:
+    """The seeds needed to resolve ``difference`` at the ends of the sd's own ``level``
+    interval (:func:`sd_interval`): ``(fewest, most)``, ``most`` None when the upper sd
+    would need more than ``max_seeds`` (or is unbounded)."""
+    lo, hi = sd_interval(sd, dof, level)
+    few = seeds_to_detect(difference, lo, level, power, max_seeds, estimand) if lo > 0 else 2
+    try:
+        many = (seeds_to_detect(difference, hi, level, power, max_seeds, estimand)
+                if math.isfinite(hi) else None)
+    except ValueError:
+        many = None
+    return few, many
 
 
 def difference_sd(scores: Mapping[str, Mapping[int, float]], reference: str) -> tuple[float, int] | None:

@@ -104,7 +104,7 @@ def test_flat_on_a_constant_objective_and_not_on_a_clear_bowl():
     curved = CurriculumBO(BOUNDS, LS)
     curved.tell(X, bowl, seed=seeds)
     d = curved.diagnostics()
-    assert not d["flat"] and d["p_value"] < 1e-3 and d["lr_statistic"] > 10
+    assert not d["flat"] and d["p_value"] < 1e-3 and d["test"] == "F" and d["statistic"] > 5
     # the seedless model on a flat objective with a seed offset is flat too
     plain = CurriculumBO(BOUNDS, LS)
     plain.tell(X, constant)

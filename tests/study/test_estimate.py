@@ -61,12 +61,18 @@ def test_the_power_line_plans_seeds_from_the_directory_or_the_stated_sd(tmp_path
     from bocurriculum.stats import detectable_difference
     from bocurriculum.study.estimate import power_line
 
-    cfg = load_config(preset="smoke")
+    smoke = load_config(preset="smoke")  # 2 final seeds: no distribution-free verdict
+    assert "2 final seeds give no verdict on the paired median difference" in power_line(
+        smoke, tmp_path)
+    cfg = load_config(preset="smoke", overrides={"eval": {"seeds": 6}})
     n = len(cfg.seed_plan().final)
     line = power_line(cfg, tmp_path)
-    assert f"{n} final seeds resolve a paired difference of " \
-           f"{detectable_difference(100.0, n):.3g} at 80% power" in line
-    assert "study.detect_sd" in line
+    assert f"{n} final seeds resolve a paired median difference of " \
+           f"{detectable_difference(100.0, n, estimand='median'):.3g} at 80% power" in line
+    assert "study.detect_sd" in line and "95% interval" not in line
+    mean = from_dict({**cfg.to_dict(), "study": {**cfg.to_dict()["study"], "estimand": "mean"}})
+    assert f"paired mean difference of {detectable_difference(100.0, n, estimand='mean'):.3g}" \
+        in power_line(mean, tmp_path)
     # tested runs in the directory: their paired spread is used
     ref = cfg.study.compared_with
     other = next(s for s in cfg.study.schemes if s != ref)
@@ -76,11 +82,21 @@ def test_the_power_line_plans_seeds_from_the_directory_or_the_stated_sd(tmp_path
     (tmp_path / "eval" / "summary.json").write_text(json.dumps(summary))
     line = power_line(cfg, tmp_path)
     assert f"sd of a seed's difference 10, measured in {tmp_path} (2 degrees" in line
+    # 2 degrees of freedom: the sd's 95% interval is wide, and so is the seed range
+    assert "the sd's 95% interval [5.21, 62.8] puts the seeds for" in line
     # in every setting the summary's label is "hard", whatever the set's name (x_hard...)
     harder = load_config(preset="smoke", overrides={"setting": "harder"})
     assert "measured in" in power_line(harder, tmp_path)
     # study.detect chooses the number of final seeds
     planned = from_dict({**cfg.to_dict(), "study": {**cfg.to_dict()["study"], "detect": 60.0}})
-    assert len(planned.seed_plan().final) == 24
+    from bocurriculum.stats import seeds_to_detect
+    assert len(planned.seed_plan().final) == seeds_to_detect(60.0, 100.0) == 37
+    with pytest.raises(ConfigError, match="study.estimand must be one of"):
+        from_dict({**cfg.to_dict(), "study": {**cfg.to_dict()["study"], "estimand": "mode"}})
+    with pytest.raises(ConfigError, match="study.primary must name two different schemes"):
+        from_dict({**cfg.to_dict(), "study": {**cfg.to_dict()["study"], "primary": ["bo"]}})
+    with pytest.raises(ConfigError, match="study.primary: 'hard' is not one of"):
+        from_dict({**cfg.to_dict(), "study": {**cfg.to_dict()["study"],
+                                              "primary": ["bo", "hard"]}})
     with pytest.raises(ConfigError, match="study.detect must be a finite number >= 0"):
         from_dict({**cfg.to_dict(), "study": {**cfg.to_dict()["study"], "detect": -5}})

@@ -228,13 +228,16 @@ def test_report_says_whether_the_search_found_a_signal(study_dir):
     out, _ = study_dir
     best = json.loads((out / "search" / "best.json").read_text())
     diag = best["diagnostics"]
-    assert {"signal_sd", "seed_sd", "noise_sd", "p_value", "flat", "at_bound"} <= set(diag)
+    assert {"signal_sd", "seed_sd", "noise_sd", "p_value", "flat", "at_bound", "test",
+            "effect_sd_upper", "detectable_sd", "power"} <= set(diag)
     md = (out / "report.md").read_text()
     section = md[md.index("## Did the search find a signal?"):
                  md.index("## Search and confirmation trials")]
-    verdict = ("No curriculum effect detected in this space at this budget" if diag["flat"]
-               else "The search found a signal")
+    assert diag["test"] == "F"  # every point on the same shared seeds
+    verdict = (f"No curriculum effect larger than sd {diag['effect_sd_upper']:.3g}"
+               if diag["flat"] else "The search found a signal")
     assert verdict in section and f"{diag['p_value']:.3g}" in section
+    assert f"detects an effect of sd {diag['detectable_sd']:.3g} with 80% power" in section
     assert "| GP diagnostic | value |" in section
 
 

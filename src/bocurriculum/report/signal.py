@@ -24,24 +24,18 @@ def signal_sentences(best: Mapping[str, Any], baselines: Mapping[str, Sequence[i
     if not diag:
         out.append("This search ran before the GP reported its diagnostics: rerun the study "
                    "with this version to test for a signal.")
-    elif diag.get("flat"):
-        out.append(
-            f"**No curriculum effect detected in this space at this budget** (likelihood-ratio "
-            f"test of no curriculum function: p = {diag['p_value']:.3g} >= 0.05; the GP's "
-            f"posterior mean varies by {diag['posterior_range']:.3g} over the told points, "
-            f"against a noise sd of {diag['noise_sd']:.3g} per run). The pick is therefore no "
-            "better than any point of the space, by what the search measured.")
+    elif "test" not in diag:
+        out.append("This search's diagnostics predate the calibrated test for a curriculum "
+                   "effect (its likelihood-ratio test rejected 11-15% of no-effect datasets "
+                   "at a nominal 5%): its p-value is not shown; rerun the study with this "
+                   "version to test for a signal.")
     else:
-        out.append(
-            f"The search found a signal: a curriculum effect is detected in this space "
-            f"(likelihood-ratio test: p = {diag['p_value']:.3g}); the GP's posterior mean "
-            f"varies by {diag['posterior_range']:.3g} over the told points, against a noise sd "
-            f"of {diag['noise_sd']:.3g} per run. Whether the pick beats the baselines on fresh "
-            "seeds is what the comparison over training seeds tests.")
+        out.append(_test_sentence(diag))
     if diag and diag.get("at_bound"):
         out.append("Hyperparameters fitted at a bound of their range: "
                    f"{', '.join(diag['at_bound'])}"
-                   + (" (the output scale's floor: the model found no variation)."
+                   + (" (the output scale's floor: the GP found no variation; its signal sd "
+                      "is a limit, not an estimate)."
                       if any(b.startswith("constant_value=lower") for b in diag["at_bound"])
                       else "."))
     point = [int(v) for v in best.get("point", [])]
@@ -66,22 +60,67 @@ def signal_sentences(best: Mapping[str, Any], baselines: Mapping[str, Sequence[i
     return out
 
 
+def _fmt(value: Any, digits: str = ".3g") -> str:
+    return "–" if value is None else f"{value:{digits}}"
+
+
+def _test_sentence(diag: Mapping[str, Any]) -> str:
+    """What the test for a curriculum effect found, and what it could have missed."""
+    power = (f" At this design the test detects an effect of sd {_fmt(diag['detectable_sd'])} "
+             f"with 80% power; against an effect of sd {_fmt(diag['power_effect_sd'])} (a "
+             f"quarter of one run's noise sd) its power is {_fmt(diag['power'], '.0%')}.")
+    df = diag.get("df") or [None, None]
+    if diag["p_value"] is None:
+        return ("No test for a curriculum effect was possible: no point was run on more "
+                "than one seed and no noise was given, so nothing separates the points' "
+                "effects from the noise.")
+    name = (f"F test of point x seed, F({df[0]}, {df[1]}) = {_fmt(diag['statistic'])}"
+            if diag["test"] == "F" else
+            f"chi-square test with the given noise, chi2({df[0]}) = {_fmt(diag['statistic'])}")
+    if diag["flat"]:
+        return (f"**No curriculum effect larger than sd {_fmt(diag['effect_sd_upper'])} over "
+                f"the searched points was detectable at this budget** ({name}, p = "
+                f"{diag['p_value']:.3g} >= 0.05; {_fmt(diag['effect_sd_upper'])} is the "
+                f"one-sided 95% upper bound on the sd of the told points' true means). This "
+                "is not evidence of no effect: smaller effects may exist and this search could "
+                "not see them, so the pick is not shown better than the other points." + power)
+    return (f"The search found a signal: a curriculum effect is detected in this space "
+            f"({name}, p = {diag['p_value']:.3g}; the told points' true means vary with an "
+            f"estimated sd of {_fmt(diag['effect_sd'])}). Whether the pick beats the "
+            "baselines on fresh seeds is what the comparison over training seeds tests." + power)
+
+
 def diagnostics_table(diag: Mapping[str, Any]) -> Table:
     """The diagnostics of the GP that ranked the search's trials, as a table."""
+    signal = f"{diag['signal_sd']:.4g}"
+    if diag.get("signal_sd_at_bound"):
+        signal = f"<= {signal} (at the output scale's floor: a limit, not an estimate)"
     rows = [
-        ("signal sd (curriculum function)", f"{diag['signal_sd']:.4g}"),
+        ("signal sd of the GP (curriculum function)", signal),
         ("seed sd (offset shared by all curricula)", f"{diag['seed_sd']:.4g}"),
         ("noise sd (one run)", f"{diag['noise_sd']:.4g} ({diag['noise_source']})"),
         ("posterior mean range over the told points", f"{diag['posterior_range']:.4g}"),
         ("observations", str(diag["n_observations"])),
-        ("log likelihood: model / without curriculum",
-         f"{diag['log_likelihood']:.2f} / {diag['null_log_likelihood']:.2f}"),
-        ("LR statistic, p-value", f"{diag['lr_statistic']:.3g}, {diag['p_value']:.3g}"),
-        ("flat (p >= 0.05)", "yes" if diag["flat"] else "no"),
+    ]
+    if "test" in diag:
+        df = diag.get("df") or [None, None]
+        rows += [
+            ("test for a curriculum effect", f"{diag['test']} (df {df[0]}, {df[1]})"),
+            ("statistic, p-value", f"{_fmt(diag['statistic'])}, {_fmt(diag['p_value'])}"),
+            ("flat (p >= 0.05)", "untested" if diag["flat"] is None
+             else ("yes" if diag["flat"] else "no")),
+            ("effect sd over the told points: estimate, 95% upper bound",
+             f"{_fmt(diag['effect_sd'], '.4g')}, <= {_fmt(diag['effect_sd_upper'], '.4g')}"),
+            ("effect sd detected with 80% power", _fmt(diag["detectable_sd"], ".4g")),
+            (f"power against an effect sd of {_fmt(diag['power_effect_sd'], '.4g')}",
+             _fmt(diag["power"], ".0%")),
+        ]
+    rows += [
         ("at a bound", ", ".join(diag["at_bound"]) or "none"),
         ("fit warnings", str(len(diag.get("warnings", [])))),
     ]
     return Table(("GP diagnostic", "value"), tuple(rows),
-                 "The GP told every done warm-up and BO run (objective units). The test: "
-                 "likelihood ratio against the same model without the curriculum function, "
-                 "p from the 50:50 mixture of chi-square 0 and 1 (docs/search.md).")
+                 "The GP told every done warm-up and BO run (objective units). The test: the "
+                 "F test of the point x seed linear model against seeds alone, exact for "
+                 "normal noise in any design; the bound by the modified large-sample method "
+                 "(docs/search.md).")

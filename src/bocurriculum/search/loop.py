@@ -174,9 +174,10 @@ def log_diagnostics(journal: Journal, key: str, opt: CurriculumBO) -> dict[str, 
     """Writes a fit's diagnostics to the journal (meta ``diagnostics:<key>``) and the log."""
     diag = opt.diagnostics()
     journal.set_meta(f"diagnostics:{key}", diag)
+    p = "untested" if diag["p_value"] is None else f"{diag['p_value']:.3g}"
     logger.info(
-        "GP fit %s: signal sd %.4g, seed sd %.4g, noise sd %.4g, p(no curriculum effect) %.3g"
-        "%s%s", key, diag["signal_sd"], diag["seed_sd"], diag["noise_sd"], diag["p_value"],
+        "GP fit %s: signal sd %.4g, seed sd %.4g, noise sd %.4g, p(no curriculum effect) %s"
+        "%s%s", key, diag["signal_sd"], diag["seed_sd"], diag["noise_sd"], p,
         " (flat)" if diag["flat"] else "",
         f", at a bound: {', '.join(diag['at_bound'])}" if diag["at_bound"] else "")
     return diag

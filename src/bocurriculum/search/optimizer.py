@@ -53,12 +53,12 @@ from typing import Any
 
 import numpy as np
 from scipy.optimize import minimize
-from scipy.stats import chi2
 from sklearn.exceptions import ConvergenceWarning
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import ConstantKernel, Matern, WhiteKernel
 from threadpoolctl import threadpool_limits
 
+from bocurriculum.search.diagnostics import hyperparameters_at_bound, point_effect_test
 from bocurriculum.search.kernels import NO_SEED, OnColumns, SeedOffset, find
 from bocurriculum.search.space import (
     Point,
@@ -517,27 +517,31 @@ class CurriculumBO:
 
     # ------------------------------------------------------------- diagnostics
 
-    def diagnostics(self) -> dict[str, Any]:
-        """What the fitted model says about the data, in the objective's units.
+    def diagnostics(self, effect_sd: float | None = None) -> dict[str, Any]:
+        """What the fitted model and the test for a curriculum effect say about the data, in
+        the objective's units.
 
-        Keys: ``signal_sd`` (the curriculum function's prior sd, ``sqrt(C)``), ``noise_sd``
-        (one observation's noise sd; the root mean noise variance when they differ),
-        ``seed_sd`` (the sd of a seed's offset; 0 without seed labels), ``noise_source``,
-        ``n_observations``, ``posterior_range`` (max - min of the posterior mean over the
-        told points), ``at_bound`` (fitted hyperparameters within 1% in log of a bound, as
-        ``"name=lower"``/``"name=upper"``), ``warnings`` (scikit-learn's convergence
-        warnings of the fit, kept and reported rather than silenced), ``log_likelihood`` and
-        ``null_log_likelihood`` (log marginal likelihood of this model and of the same model
-        without the curriculum function), ``lr_statistic``, ``p_value`` and ``flat``.
+        The GP's fit: ``signal_sd`` (the curriculum function's prior sd, ``sqrt(C)``; when
+        ``signal_sd_at_bound`` it sits at the output scale's floor and is only an upper
+        limit of what the fit found, not an estimate), ``noise_sd`` (one observation's noise
+        sd; the root mean noise variance when they differ), ``seed_sd`` (the sd of a seed's
+        offset; 0 without seed labels), ``noise_source``, ``n_observations``,
+        ``posterior_range`` (max - min of the posterior mean over the told points),
+        ``at_bound`` (fitted hyperparameters within 1% in log of a bound, element by element
+        for vector ones, as ``"name=lower"``/``"name[i]=upper"``), ``warnings``
+        (scikit-learn's convergence warnings of the fit, kept and reported rather than
+        silenced) and ``log_likelihood``.
 
-        The test for signal: a likelihood-ratio test of ``C = 0`` (no curriculum effect:
-        the prior mean plus seed offsets and noise explain the data). ``C`` lies on the
-        boundary under that null, so the statistic's reference distribution is the 50:50
-        mixture of chi-square with 0 and 1 degree of freedom (Self & Liang 1987): ``p =
-        0.5 * P(chi2_1 > LR)``. ``flat`` is ``p >= 0.05``: the data support no curriculum
-        effect in the space, and the recommended point is no better than any other.
-        With fitted length scales the test is approximate (they are undefined under the
-        null).
+        The test for a curriculum effect (:func:`~bocurriculum.search.diagnostics.point_effect_test`,
+        exact: the point x seed F test): ``test`` (``"F"``, ``"chi2"`` or ``"none"``),
+        ``statistic``, ``df`` (effect, residual), ``p_value``, ``flat`` (``p >= 0.05``; None
+        when untested), ``effect_sd`` (the moment estimate of the sd of the told points' true
+        means), ``effect_sd_upper`` (its one-sided 95% upper bound), ``detectable_sd`` (the
+        effect sd the test detects with 80% power at this design) and ``power`` at
+        ``power_effect_sd`` (``effect_sd`` if given, else a quarter of one run's noise sd).
+        A flat result says only that no effect larger than about ``effect_sd_upper`` is
+        supported by the data; ``power`` says how often an effect of that size would have
+        been seen.
 
         Raises:
             RuntimeError: before any observation.
@@ -551,55 +555,38 @@ class CurriculumBO:
         offsets = find(kernel, SeedOffset)
         signal_var = float(signal.constant_value) if signal is not None else 0.0  # type: ignore[attr-defined]
         seed_var = float(offsets.variance) if offsets is not None else 0.0  # type: ignore[attr-defined]
-        at_bound = []
-        for h, value in zip((h for h in kernel.hyperparameters if not h.fixed), kernel.theta):
-            lo, hi = np.log(np.asarray(h.bounds, dtype=float)).reshape(-1, 2)[0]
-            name = h.name.replace("kernel__", "").replace("k1__", "").replace("k2__", "")
-            if value - lo < _AT_BOUND:
-                at_bound.append(f"{name}=lower")
-            elif hi - value < _AT_BOUND:
-                at_bound.append(f"{name}=upper")
-        null = self._null_log_likelihood(model)
-        full = float(gp.log_marginal_likelihood_value_)
-        lr = max(2.0 * (full - null), 0.0)
-        p = 1.0 if lr <= 0 else 0.5 * float(chi2.sf(lr, 1))
+        at_bound = hyperparameters_at_bound(kernel, _AT_BOUND)
         told = self.X
         mean = self.posterior(told)[0] if len(told) else np.zeros(1)
+        noise_sd = math.sqrt(float(np.mean(self.noise_var)))
+        keys = [tuple(np.rint(p).astype(int).tolist()) for p in told]
+        given = self._source == "given"
+        test = point_effect_test(keys, self._seeds, self._y,
+                                 noise_var=list(self.noise_var) if given else None,
+                                 level=FLAT_LEVEL)
+        stated = (0.25 * noise_sd) if effect_sd is None else float(effect_sd)
         return {
             "signal_sd": math.sqrt(signal_var) * scale,
-            "noise_sd": math.sqrt(float(np.mean(self.noise_var))),
+            "signal_sd_at_bound": "constant_value=lower" in at_bound,
+            "noise_sd": noise_sd,
             "seed_sd": math.sqrt(seed_var) * scale,
             "noise_source": self._source,
             "n_observations": self.n_observations,
             "posterior_range": float(np.max(mean) - np.min(mean)),
             "at_bound": at_bound,
             "warnings": list(self._fit_warnings),
-            "log_likelihood": full,
-            "null_log_likelihood": null,
-            "lr_statistic": lr,
-            "p_value": p,
-            "flat": bool(p >= FLAT_LEVEL),
+            "log_likelihood": float(gp.log_marginal_likelihood_value_),
+            "test": test.method,
+            "statistic": None if test.statistic is None else _finite_or_none(test.statistic),
+            "df": [test.df_effect, test.df_resid],
+            "p_value": test.p_value,
+            "flat": test.flat,
+            "effect_sd": _finite_or_none(test.effect_sd),
+            "effect_sd_upper": _finite_or_none(test.effect_upper()),
+            "detectable_sd": _finite_or_none(test.detectable_sd()),
+            "power": _finite_or_none(test.power(stated)),
+            "power_effect_sd": stated,
         }
-
-    def _null_log_likelihood(self, model: _Model) -> float:
-        """Log marginal likelihood, maximised, of the model without the curriculum function
-        (seed offsets and noise only), on the same targets."""
-        cfg = self.config
-        parts: list[Any] = []
-        if model.seeded:
-            parts.append(SeedOffset(0.1, _SEED_VARIANCE_BOUNDS))
-        if self._source == "fitted":
-            parts.append(WhiteKernel(cfg.noise, cfg.noise_bounds))
-        kernel: Any = ConstantKernel(0.0, "fixed")
-        for part in parts:
-            kernel = kernel + part
-        gp = GaussianProcessRegressor(kernel=kernel, alpha=model.alpha, normalize_y=False,
-                                      n_restarts_optimizer=cfg.gp_restarts,
-                                      random_state=cfg.seed)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", ConvergenceWarning)  # its bounds are not reported
-            gp.fit(self._design(), model.gp.y_train_)
-        return float(gp.log_marginal_likelihood_value_)
 
     # --------------------------------------------------------------- recommend
 
@@ -846,6 +833,10 @@ def _per_point(value: Any, n: int, name: str, what: str) -> list[Any]:
         raise ValueError(f"{name} must have one {what} per point of x; got {len(out)} for "
                          f"{n} points")
     return out
+
+
+def _finite_or_none(value: float) -> float | None:
+    return float(value) if math.isfinite(value) else None
 
 
 def _is_finite(value: Any) -> bool:

@@ -199,22 +199,42 @@ def measured_difference_sd(cfg: StudyConfig, out: Path) -> tuple[float, int] | N
 
 
 def power_line(cfg: StudyConfig, out: Path) -> str:
-    """What the final seeds can resolve: the smallest paired difference at 80% power."""
-    from bocurriculum.stats import POWER, detectable_difference
+    """What the final seeds can resolve: the smallest paired difference at 80% power (exact,
+    for the study's estimand), and, when the sd is measured, the seeds a difference of that
+    size needs at the ends of the sd's own 95% interval."""
+    from bocurriculum.stats import POWER, detectable_difference, sd_interval, seeds_range
 
     n = len(cfg.seed_plan().final)
+    estimand = cfg.study.estimand
     measured = measured_difference_sd(cfg, out)
+    spread = ""
     if measured is not None:
         sd, dof = measured
         source = f"measured in {out} ({dof} degrees of freedom)"
+        lo, hi = sd_interval(sd, dof)
+        target = cfg.study.detect if cfg.study.detect > 0 else detectable_difference(
+            sd, n, power=POWER, estimand=estimand)
+        if math.isfinite(target) and target > 0:
+            few, many = seeds_range(target, sd, dof, power=POWER, estimand=estimand)
+            spread = (f"; the sd's 95% interval [{lo:.3g}, {hi:.3g}] puts the seeds for "
+                      f"{target:.3g} between {few} and "
+                      f"{'more than 1000' if many is None else many}")
     else:
         sd = cfg.study.detect_sd
         source = "study.detect_sd, no tested runs in the output directory to measure it"
     chosen = (f" (chosen by study.detect = {cfg.study.detect:g})" if cfg.study.detect > 0
               else "; set study.detect to plan the seeds for a difference")
-    return (f"  power: {n} final seeds resolve a paired difference of "
-            f"{detectable_difference(sd, n, power=POWER):.3g} at {POWER:.0%} power{chosen}; "
-            f"sd of a seed's difference {sd:.3g}, {source}")
+    smallest = detectable_difference(sd, n, power=POWER, estimand=estimand)
+    if not math.isfinite(smallest):
+        what = (f"give no verdict on the paired {estimand} difference at {POWER:.0%} power ("
+                + ("a distribution-free verdict needs at least 5 paired seeds; "
+                   if estimand == "median" else "")
+                + "set eval.seeds or study.detect)")
+        return (f"  power: {n} final seeds {what}; sd of a seed's difference {sd:.3g}, "
+                f"{source}")
+    return (f"  power: {n} final seeds resolve a paired {estimand} difference of "
+            f"{smallest:.3g} at {POWER:.0%} power (exact, normal differences){chosen}; sd "
+            f"of a seed's difference {sd:.3g}, {source}{spread}")
 
 
 def describe_plan(cfg: StudyConfig, out: Path, measure: bool = True) -> str:
