@@ -260,3 +260,24 @@ def test_difference_sd_pools_the_paired_differences_against_the_reference():
     # a: d = 1, 3, 5 (SS 8, 2 dof); b: shared seeds 1, 2, d = 10, 10 (SS 0, 1 dof)
     assert dof == 3 and sd == pytest.approx(math.sqrt(8 / 3))
     assert difference_sd({"ref": {1: 0.0}, "a": {1: 2.0}}, "ref") is None
+
+
+def test_a_family_keeps_its_primary_alone_and_holm_adjusts_the_others():
+    from bocurriculum.stats import compare_family, holm
+
+    rng = np.random.default_rng(5)
+    base = {s: 500.0 + 50 * rng.standard_normal() for s in range(10)}
+    shift = {"bo": 40.0, "manual": 30.0, "default": 0.0, "hard": 10.0}
+    scores = {k: {s: v + d + 10 * rng.standard_normal() for s, v in base.items()}
+              for k, d in shift.items()}
+    pairs = [("bo", "default"), ("bo", "manual"), ("bo", "hard"), ("x", "bo")]
+    family = compare_family(scores, pairs, primary=("bo", "manual"))
+    assert [(a, b, first) for a, b, _, first in family] == [
+        ("bo", "manual", True), ("bo", "default", False), ("bo", "hard", False)]
+    primary = family[0][2]
+    assert primary.p_adjusted is None and primary == compare(scores["bo"], scores["manual"])
+    raw = [compare(scores["bo"], scores[b]).p_value for b in ("default", "hard")]
+    assert [c.p_adjusted for *_, c, _ in family[1:]] == pytest.approx(holm(raw))
+    # without a primary every comparison is adjusted; a lone one is not
+    assert all(c.p_adjusted is not None for *_, c, _ in compare_family(scores, pairs[:3]))
+    assert compare_family(scores, pairs[:1])[0][2].p_adjusted is None

@@ -322,7 +322,15 @@ def cmd_report(args) -> int:
         raise BocurriculumError(f"{str(d)!r} is neither a study directory (no study.json) nor "
                                 "a training run (no episodes.csv)")
     check_writable_dir(d, "run directory" if is_run else "study directory")
-    paths = build_run_figures(d) if is_run else build_report(d, reference=args.reference)
+    primary = None
+    if args.primary:
+        primary = [v.strip() for v in args.primary.split(",")]
+        if len(primary) != 2 or primary[0] == primary[1] or not all(
+                v in SCHEME_NAMES for v in primary):
+            raise ConfigError(f"--primary must name two different schemes A,B from "
+                              f"{','.join(SCHEME_NAMES)}; got {args.primary!r}")
+    paths = build_run_figures(d) if is_run else build_report(
+        d, reference=args.reference, primary=primary, estimand=args.estimand)
     for name, path in paths.items():
         print(f"{name}: {path}")
     return 0
@@ -433,6 +441,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--reference", metavar="SCHEME",
                    help="compare every scheme with this one (default: the study's "
                         "study.reference, else bo, else the first scheme)")
+    p.add_argument("--primary", metavar="A,B",
+                   help="the primary comparison A - B, judged alone; every other is "
+                        "Holm-adjusted (default: the study's study.primary, else bo,manual, "
+                        "else the reference against the first other scheme)")
+    p.add_argument("--estimand", choices=("median", "mean"),
+                   help="what the paired verdicts are about (default: the study's "
+                        "study.estimand, else median)")
     p.set_defaults(func=cmd_report)
 
     p = sub.add_parser("status", help="where a study stands: steps and runs done, running "

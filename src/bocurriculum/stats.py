@@ -277,6 +277,33 @@ def holm(p_values: Sequence[float]) -> list[float]:
     return out.tolist()
 
 
+def compare_family(scores: Mapping[str, Mapping[int, float]],
+                   pairs: Sequence[tuple[str, str]], primary: tuple[str, str] | None = None,
+                   level: float = LEVEL, estimand: str = "median"
+                   ) -> list[tuple[str, str, Comparison, bool]]:
+    """Every comparison ``a - b`` of ``pairs`` (``scores``: scheme -> seed -> run score),
+    the ``primary`` one as it is and the others Holm-adjusted over themselves (so the primary
+    verdict keeps its error rate and the family of the others keeps its family-wise one).
+
+    Returns:
+        ``(a, b, comparison, is_primary)`` in the order of ``pairs``, the primary first if
+        it is among them; pairs naming a scheme without scores are left out.
+    """
+    pairs = [tuple(p) for p in pairs if p[0] in scores and p[1] in scores]
+    if primary is not None and tuple(primary) in pairs:
+        pairs.remove(tuple(primary))
+        pairs.insert(0, tuple(primary))
+    out = [(a, b, compare(scores[a], scores[b], level=level, estimand=estimand),
+            primary is not None and (a, b) == tuple(primary)) for a, b in pairs]
+    rest = [i for i, (*_, first) in enumerate(out) if not first]
+    if len(rest) > 1 or (rest and len(out) > 1):
+        adjusted = holm([out[i][2].p_value for i in rest])
+        for i, p in zip(rest, adjusted):
+            a, b, c, _ = out[i]
+            out[i] = (a, b, c.adjusted(p), False)
+    return out
+
+
 POWER = 0.8
 #: The sd of one seed's paired difference between two schemes that planning assumes when the
 #: output directory has no runs to measure it from (``study.detect_sd``). Measured on state

@@ -81,36 +81,52 @@ def test_one_network_table_is_labelled_as_a_claim_about_networks(built):
     assert "a claim about these networks, not about curricula" in paired
 
 
-def test_run_level_table_says_higher_when_bo_seeds_beat_the_others(built):
+def test_run_level_tables_give_aggregates_then_the_paired_family(built, study_dir, tmp_path):
     section = _section(built["report.md"].read_text(), RUN_SECTION)
-    for label in ("PPO-Default", "Manual curriculum"):
-        cells = _row(section, label)
-        assert cells[1] == str(len(FINAL))  # seeds
-        assert cells[4] == "1.00 [1.00, 1.00]"  # every BO seed beats every seed of it
-        diff = re.fullmatch(r"(-?[\d.]+) \[(-?[\d.]+), (-?[\d.]+)\]", cells[5])
-        assert diff and 0 < float(diff[2]) < float(diff[1]) < float(diff[3])
-        assert cells[6] == "higher (over training seeds: a claim about curricula)"
-        assert f"BO curriculum vs {label}, paired by seed: higher (BO − it = " in section
-        paired = _row(section, label, table=1)  # paired by seed
-        assert paired[1] == str(len(FINAL)) and paired[-1] == "higher"
-    bo = _row(section, "BO curriculum")
-    assert bo[1] == str(len(FINAL)) and bo[4:] == ["", "", ""]  # the reference row
+    for label in ("PPO-Default", "Manual curriculum", "BO curriculum"):
+        cells = _row(section, label)  # each scheme on its own: seeds, mean, IQM
+        assert cells[1] == str(len(FINAL)) and len(cells) == 4
+        assert all(re.fullmatch(r"-?[\d.]+ \[-?[\d.]+, -?[\d.]+\]", c) for c in cells[2:])
+    # the primary BO - manual alone, BO - PPO-Default Holm-adjusted; 3 seeds give the median
+    # no distribution-free verdict, however clearly BO won every seed
+    primary = _row(section, "BO curriculum − Manual curriculum", table=1)
+    assert primary[1:3] == ["primary", str(len(FINAL))] and primary[4] == "75.0%"
+    assert primary[8] == "1.00 [0.29, 1.00]"  # every seed won: Clopper-Pearson of 3 of 3
+    assert primary[-1] == "not resolved (3 seeds give a distribution-free interval of only 75.0% coverage)"
+    other = _row(section, "BO curriculum − PPO-Default", table=1)
+    assert other[1] == "Holm-adjusted over 1" and other[7] == "0.25"  # sign test: 2 / 2^3
+    assert "**Primary comparison**, BO curriculum − Manual curriculum" in section
+    # the mean (Student's t) resolves them; the other comparison is judged on its Holm p
+    study_dir = shutil.copytree(study_dir, tmp_path / study_dir.name)  # the fixture's stays
+    mean = _section(build_report(study_dir, n_boot=200, track_seeds=(), estimand="mean")[
+        "report.md"].read_text(), RUN_SECTION)
+    primary = _row(mean, "BO curriculum − Manual curriculum", table=1)
+    diff = re.fullmatch(r"(-?[\d.]+) \[(-?[\d.]+), (-?[\d.]+)\]", primary[3])
+    assert diff and 0 < float(diff[2]) < float(diff[1]) < float(diff[3])
+    assert primary[-1] == "higher"
+    other = _row(mean, "BO curriculum − PPO-Default", table=1)
+    assert float(other[7]) < 0.05 and other[-1] == "higher"
+    # another primary, named when the report is rebuilt
+    swapped = _section(build_report(study_dir, n_boot=200, track_seeds=(),
+                                    primary=["manual", "default"])["report.md"].read_text(),
+                       RUN_SECTION)
+    assert _row(swapped, "Manual curriculum − PPO-Default", table=1)[1] == "primary"
+    assert _row(swapped, "BO curriculum − Manual curriculum", table=1)[1] == "Holm-adjusted over 2"
     assert "![Performance profile](figures/profile.png)" in section
     assert "![Sample efficiency](figures/sample_efficiency.png)" in section
 
 
 def test_run_level_table_is_not_resolved_when_the_seeds_overlap(tmp_path):
     root = make_study(tmp_path / "overlap", layout="overlapping")
-    out = build_report(root, n_boot=300, track_seeds=())
+    out = build_report(root, n_boot=300, track_seeds=(), estimand="mean")
     md = out["report.md"].read_text()
     section = _section(md, RUN_SECTION)
     for label in ("PPO-Default", "Manual curriculum"):
-        cells = _row(section, label)
-        assert cells[6].startswith("not resolved (the 95% interval holds 0; over training seeds")
-        lo, hi = (float(v) for v in re.search(r"\[(-?[\d.]+), (-?[\d.]+)\]", cells[5]).groups())
+        cells = _row(section, f"BO curriculum − {label}", table=1)
+        assert cells[-1].startswith("not resolved")
+        lo, hi = (float(v) for v in re.search(r"\[(-?[\d.]+), (-?[\d.]+)\]", cells[3]).groups())
         assert lo < 0 < hi
-        assert f"BO curriculum vs {label}, paired by seed: not resolved" in section
-    assert "higher (over training seeds" not in md
+    assert "| higher |" not in section
     # The first seed's networks are still ordered: the two claims differ, and both are said.
     assert "BO ≥ manual > default holds for these networks" in md
     for name in ("profile", "sample_efficiency"):

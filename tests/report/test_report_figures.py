@@ -77,7 +77,7 @@ def test_figures_from_the_study(study_dir, tmp_path):
 
 
 def test_run_level_figures_from_the_study(study_dir, tmp_path):
-    """The report's adapters (per-seed matrices, validation curves) feed rliable's plots."""
+    """The report's adapters (per-seed matrices, validation curves) feed the run-level plots."""
     study = load_study(study_dir)
     data = run_matrices(study, "hard")
     _check(runstats.plot_performance_profile(data, tmp_path / "profile.png", n_boot=50,

@@ -1,14 +1,16 @@
-"""Run-level statistics over training seeds (report.runstats, on rliable)."""
+"""Run-level statistics over training seeds (report.runstats), pinned to rliable 1.2.0."""
 
 from __future__ import annotations
+
+import math
 
 import matplotlib.image as mpimg
 import numpy as np
 import pytest
-from rliable import library as rly
-from rliable import metrics
+import scipy.stats
 
 from bocurriculum.report import runstats as rs
+from bocurriculum.report import style
 from bocurriculum.report.runstats import Interval
 
 N_BOOT = 300
@@ -86,13 +88,13 @@ def test_aggregate_ci_contains_point_and_shrinks_with_more_runs():
         assert width["many"] < 0.5 * width["few"]
 
 
-def test_aggregate_matches_rliable_directly():
+def test_aggregate_is_the_mean_and_the_trimmed_mean_of_the_run_scores():
     x = np.random.default_rng(2).normal(size=(6, 4))
-    scores = x.mean(axis=1)[:, None]
-    point, _ = rly.get_interval_estimates(
-        {"s": scores}, lambda s: np.array([metrics.aggregate_iqm(s)]), reps=10)
+    scores = x.mean(axis=1)
     out = rs.aggregate({"s": x}, n_boot=N_BOOT, seed=0)["s"]
-    assert out["iqm"].point == pytest.approx(float(point["s"][0]))
+    assert out["iqm"].point == pytest.approx(scipy.stats.trim_mean(scores, 0.25))
+    # 6 runs: trim_mean cuts int(0.25 * 6) = 1 from each end
+    assert out["iqm"].point == pytest.approx(np.sort(scores)[1:-1].mean())
     assert out["mean"].point == pytest.approx(x.mean())
 
 
@@ -306,7 +308,10 @@ def test_performance_profile_values():
                                     n_boot=N_BOOT, seed=0)
     band = bands["bo"]
     np.testing.assert_allclose(band.point, [1.0, 0.5, 0.0])
-    np.testing.assert_allclose(band.point, rly.score_distributions(runs[:, None], band.x))
+    np.testing.assert_allclose(band.point, [np.mean(runs > t) for t in band.x])
+    # strictly above: a run scoring exactly tau does not count
+    at = rs.performance_profiles({"bo": _matrix(runs)}, taus=np.array([2.0]), n_boot=N_BOOT)
+    assert at["bo"].point[0] == 0.5
     assert band.low[0] == band.high[0] == 1.0 and band.low[2] == band.high[2] == 0.0
     assert band.low[1] < 0.5 < band.high[1]
     default = rs.performance_profiles({"bo": _matrix(runs)}, n_boot=N_BOOT, seed=0)["bo"]
@@ -318,7 +323,7 @@ def test_sample_efficiency_is_iqm_per_point():
     rng = np.random.default_rng(7)
     values = rng.normal(size=(8, 5))
     bands = rs.sample_efficiency({"bo": (np.arange(5) * 10, values)}, n_boot=N_BOOT, seed=0)
-    expected = [metrics.aggregate_iqm(values[:, j]) for j in range(5)]
+    expected = [scipy.stats.trim_mean(values[:, j], 0.25) for j in range(5)]
     np.testing.assert_allclose(bands["bo"].point, expected)
     assert np.all(bands["bo"].low <= bands["bo"].high)
     assert np.any(bands["bo"].low < bands["bo"].high)
@@ -373,3 +378,227 @@ def test_interval_levels_are_95_percent_against_a_normal_reference():
     diff = paired_run_difference(a, b, n_boot=20_000, seed=0)
     se = np.sqrt(a[:, 0].var() / 300 + b[:, 0].var() / 200)
     assert (diff.high - diff.low) / 2 == pytest.approx(z * se, rel=0.05)
+
+
+# --------------------------------------------------------------------------- pinned to rliable
+
+# Fixed data: 7 run scores, 5 run scores of another scheme (388.9 ties one of the first),
+# a 6 seeds x 5 points curve, and thresholds, one of them (397.2) equal to a run score.
+PIN_RUNS = np.array([412.3, 388.9, 455.1, 301.7, 430.6, 397.2, 468.4])
+PIN_OTHER = np.array([395.0, 350.8, 420.2, 372.5, 388.9])
+PIN_CURVE = np.array([[12.0, 55.5, 140.2, 260.8, 330.1],
+                      [-8.4, 40.1, 101.7, 240.3, 350.9],
+                      [20.3, 80.6, 190.4, 300.2, 372.4],
+                      [5.1, 30.2, 85.0, 150.6, 210.7],
+                      [15.7, 66.3, 160.9, 280.5, 341.2],
+                      [-2.2, 47.8, 120.3, 255.1, 365.0]])
+PIN_TAUS = np.array([350.0, 397.2, 440.0])
+PIN_REPS = 20_000
+
+# rliable 1.2.0's point estimates and 95% percentile intervals (arch 7.2.0, NumPy 2.4.6,
+# SciPy 1.17.1), printed at full precision by this snippet, run once before rliable was
+# dropped (the four calls in this order, after one np.random.seed(0)):
+#
+#     from rliable import library as rly, metrics
+#     np.random.seed(0)
+#     rly.get_interval_estimates(
+#         {"k": PIN_RUNS[:, None]}, reps=20000,
+#         func=lambda s: np.array([metrics.aggregate_mean(s), metrics.aggregate_iqm(s)]))
+#     rly.get_interval_estimates(
+#         {"k": (PIN_RUNS[:, None], PIN_OTHER[:, None])}, reps=20000,
+#         func=lambda x, y: np.array([metrics.probability_of_improvement(x, y)]))
+#     rly.get_interval_estimates(
+#         {"k": PIN_CURVE}, reps=20000,
+#         func=lambda m: np.array([metrics.aggregate_iqm(m[:, j]) for j in range(5)]))
+#     rly.create_performance_profile({"k": PIN_RUNS[:, None]}, PIN_TAUS, reps=20000)
+#
+# Each entry is (point, low, high, sd): sd is the Monte-Carlo standard deviation of each
+# interval end at 20000 resamples (rounded up), measured as the spread of the new code over
+# seeds 1..200 (rliable over 5 global seeds gave the same or smaller spreads). The ends are
+# quantiles of discrete bootstrap distributions (few runs), so an end often has sd 0: it sits
+# on an atom far from the 2.5%/97.5% boundary, and any bootstrap of these data returns it.
+RLIABLE_1_2_0 = {
+    "mean": (407.7428571428572, 367.4142857142857, 441.72857142857134, (0.41, 0.30)),
+    "iqm": (416.82, 363.38, 446.96000000000004, (0.57, 0.43)),
+    "p_improvement": (0.7285714285714285, 0.4, 1.0, (0.0027, 0.0)),
+    "sample_efficiency": (
+        [7.6499999999999995, 52.425, 130.775, 259.175, 346.79999999999995],
+        [-3.475, 37.625, 98.8, 200.575, 275.6],
+        [16.849999999999998, 69.875, 168.275, 285.425, 365.0],
+        ([0.11, 0.14, 0.55, 0.36, 0.53], [0.16, 0.094, 0.0061, 0.025, 0.094])),
+    "performance_profile": (
+        [0.8571428571428571, 0.5714285714285714, 0.2857142857142857],
+        [0.5714285714285714, 0.14285714285714285, 0.0],
+        [1.0, 0.8571428571428571, 0.5714285714285714],
+        ([0.0, 0.023, 0.0], [0.0, 0.0, 0.033])),
+}
+
+MC_SIGMAS = 4.0
+"""Tolerance of an interval end, in Monte-Carlo sds of the *difference* of two independent
+bootstraps (sqrt(2) sd): both rliable's constant and ours carry bootstrap noise. Four of them
+leave a normal error a 6e-5 chance of failing; a wrong definition moves an end much further
+(a 90% instead of a 95% interval moves the mean's ends by about 6, against a tolerance of
+2.3). An end with sd 0 must agree to 1e-9."""
+
+
+def _pinned(name, seed=0, n_boot=PIN_REPS):
+    """``(point, low, high)`` of the quantity ``name`` by the functions of this module."""
+    if name in ("mean", "iqm"):
+        iv = rs.aggregate({"k": PIN_RUNS[:, None]}, n_boot, seed)["k"][name]
+        return iv.point, iv.low, iv.high
+    if name == "p_improvement":
+        iv = rs.probability_of_improvement(PIN_RUNS[:, None], PIN_OTHER[:, None], n_boot, seed)
+        return iv.point, iv.low, iv.high
+    if name == "sample_efficiency":
+        band = rs.sample_efficiency({"k": (np.arange(5.0), PIN_CURVE)}, n_boot, seed)["k"]
+    else:
+        band = rs.performance_profiles({"k": PIN_RUNS[:, None]}, PIN_TAUS, n_boot, seed)["k"]
+    return band.point, band.low, band.high
+
+
+def _assert_matches_rliable(name, got):
+    point, low, high, (sd_low, sd_high) = RLIABLE_1_2_0[name]
+    np.testing.assert_allclose(got[0], point, rtol=1e-12, atol=1e-12,
+                               err_msg=f"{name}: point estimate")
+    for end, want, sd in (("low", low, sd_low), ("high", high, sd_high)):
+        tol = MC_SIGMAS * math.sqrt(2.0) * np.asarray(sd) + 1e-9
+        diff = np.abs(np.asarray(got[1 if end == "low" else 2]) - np.asarray(want))
+        assert np.all(diff <= tol), f"{name} {end}: {got} against rliable {want}, tol {tol}"
+
+
+@pytest.mark.parametrize("name", list(RLIABLE_1_2_0))
+def test_matches_rliable_1_2_0_on_fixed_data(name):
+    _assert_matches_rliable(name, _pinned(name))
+
+
+def test_matches_rliable_when_the_resamples_come_in_many_chunks(monkeypatch):
+    """The chunked draws (here ~140 resamples a chunk) give the same bootstrap."""
+    monkeypatch.setattr(rs, "_CHUNK_ELEMENTS", 1000)
+    for name in RLIABLE_1_2_0:
+        _assert_matches_rliable(name, _pinned(name, seed=3))
+
+
+# --------------------------------------------------------------------------- randomness
+
+
+def _all_bootstraps(seed, other=None):
+    """Every bootstrapping function of the module on fixed data, as comparable numbers; with
+    ``other``, a second scheme passed along with the one that is read."""
+    rng = np.random.default_rng(12)
+    a, b = rng.normal(0.0, 1.0, (9, 8)), rng.normal(0.1, 1.0, (7, 8))
+    curve = (np.arange(4.0), rng.normal(size=(6, 4)))
+    extra = {} if other is None else {"other": other}
+    extra_curve = {} if other is None else {"other": (np.arange(3.0), other[:, :3])}
+    taus = np.linspace(-1.5, 1.5, 41)
+    agg = rs.aggregate({**extra, "a": a}, N_BOOT, seed)["a"]
+    prof = rs.performance_profiles({**extra, "a": a}, taus, N_BOOT, seed)["a"]
+    eff = rs.sample_efficiency({**extra_curve, "a": curve}, N_BOOT, seed)["a"]
+    rows = rs.comparison_rows({"a": a, "b": b}, reference="a", n_boot=N_BOOT, seed=seed)
+    return {
+        "aggregate": [agg[m].low for m in agg] + [agg[m].high for m in agg],
+        "probability_of_improvement": rs.probability_of_improvement(a, b, N_BOOT, seed),
+        "paired_run_difference": rs.paired_run_difference(a, b, N_BOOT, seed),
+        "performance_profiles": np.concatenate([prof.low, prof.high]).tolist(),
+        "sample_efficiency": np.concatenate([eff.low, eff.high]).tolist(),
+        "comparison_rows": [rows[1]["p_improvement"], rows[1]["difference"],
+                            rows[0]["iqm"]],
+    }
+
+
+def test_same_seed_same_numbers_other_seed_other_numbers():
+    first, again, other = _all_bootstraps(4), _all_bootstraps(4), _all_bootstraps(5)
+    for name in first:
+        assert again[name] == first[name], name
+        assert other[name] != first[name], name
+
+
+def test_results_of_a_scheme_do_not_depend_on_the_other_schemes():
+    alone = _all_bootstraps(4)
+    rng = np.random.default_rng(13)
+    for other in (rng.normal(size=(3, 8)), rng.normal(size=(40, 8))):
+        assert _all_bootstraps(4, other=other) == alone
+
+
+_GLOBAL_RNG = ("seed", "get_state", "set_state", "choice", "randint", "random",
+               "random_sample", "rand", "randn", "normal", "permutation", "shuffle")
+
+
+def test_numpy_global_rng_is_neither_used_nor_touched(monkeypatch, tmp_path):
+    rng = np.random.default_rng(14)
+    data = {"bo": rng.normal(size=(5, 6)), "default": rng.normal(size=(4, 6))}
+    curves = {"bo": (np.arange(5.0), rng.normal(size=(4, 5)))}
+    np.random.seed(21)
+    state = np.random.get_state()
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("NumPy's global generator was called")
+
+    for name in _GLOBAL_RNG:
+        monkeypatch.setattr(np.random, name, refuse)
+    calls = [
+        lambda: rs.aggregate(data, N_BOOT, 1),
+        lambda: rs.probability_of_improvement(data["bo"], data["default"], N_BOOT, 1),
+        lambda: rs.paired_run_difference(data["bo"], data["default"], N_BOOT, 1),
+        lambda: rs.comparison_rows(data, "bo", N_BOOT, 1),
+        lambda: rs.performance_profiles(data, n_boot=N_BOOT, seed=1),
+        lambda: rs.sample_efficiency(curves, N_BOOT, 1),
+        lambda: rs.plot_performance_profile(data, tmp_path / "p.png", n_boot=50, seed=1),
+        lambda: rs.plot_sample_efficiency(curves, tmp_path / "e.png", n_boot=50, seed=1),
+    ]
+    for call in calls:
+        call()
+    monkeypatch.undo()
+    after = np.random.get_state()
+    assert after[0] == state[0] and after[2:] == state[2:]
+    np.testing.assert_array_equal(after[1], state[1])
+
+
+# --------------------------------------------------------------------------- drawing
+
+
+def _drawn_axes(monkeypatch, plot, *args, **kwargs):
+    drawn = []
+    save = style.save_figure
+    monkeypatch.setattr(style, "save_figure",
+                        lambda fig, path: drawn.append(fig) or save(fig, path))
+    plot(*args, **kwargs)
+    (ax,) = drawn[0].axes
+    return ax
+
+
+def test_profile_figure_draws_each_band(monkeypatch, tmp_path):
+    rng = np.random.default_rng(15)
+    data = {"default": rng.normal(0, 1, (5, 6)), "bo": rng.normal(1, 1, (4, 6))}
+    ax = _drawn_axes(monkeypatch, rs.plot_performance_profile, data, tmp_path / "p.png",
+                     n_boot=100, seed=2, labels={"bo": "BO curriculum"})
+    bands = rs.performance_profiles(data, n_boot=100, seed=2)
+    lines = {line.get_label(): line for line in ax.get_lines()}
+    assert sorted(lines) == ["BO curriculum", "default"]
+    assert lines["BO curriculum"].get_drawstyle() == "steps-post"
+    np.testing.assert_allclose(lines["BO curriculum"].get_ydata(), bands["bo"].point)
+    assert lines["default"].get_color() == style.color("default")
+    assert len(ax.collections) == 2  # one shaded band per scheme
+    band_y = ax.collections[1].get_paths()[0].vertices[:, 1]
+    assert band_y.min() == pytest.approx(bands["bo"].low.min())
+    assert band_y.max() == pytest.approx(bands["bo"].high.max())
+    assert ax.get_xlabel() == r"run score $\tau$ (mean test return of a training seed)"
+    assert ax.get_ylabel() == r"fraction of runs with score $> \tau$"
+    assert [t.get_text() for t in ax.get_legend().get_texts()] == ["default", "BO curriculum"]
+
+
+def test_sample_efficiency_figure_draws_each_band(monkeypatch, tmp_path):
+    rng = np.random.default_rng(16)
+    curves = {"bo": (np.arange(6) * 100.0, rng.normal(size=(4, 6)).cumsum(axis=1)),
+              "manual": (np.arange(9) * 70.0, rng.normal(size=(3, 9)).cumsum(axis=1))}
+    ax = _drawn_axes(monkeypatch, rs.plot_sample_efficiency, curves, tmp_path / "e.png",
+                     n_boot=100, seed=2, labels={"bo": "BO"}, xlabel="episode", ylabel="IQM")
+    bands = rs.sample_efficiency(curves, n_boot=100, seed=2)
+    lines = {line.get_label(): line for line in ax.get_lines()}
+    assert sorted(lines) == ["BO", "manual"]
+    np.testing.assert_allclose(lines["manual"].get_xdata(), curves["manual"][0])
+    np.testing.assert_allclose(lines["manual"].get_ydata(), bands["manual"].point)
+    assert len(ax.collections) == 2
+    band_y = ax.collections[0].get_paths()[0].vertices[:, 1]
+    assert band_y.min() == pytest.approx(bands["bo"].low.min())
+    assert band_y.max() == pytest.approx(bands["bo"].high.max())
+    assert (ax.get_xlabel(), ax.get_ylabel()) == ("episode", "IQM")

@@ -213,13 +213,20 @@ def test_report_compares_the_schemes_over_the_final_seeds(study_dir):
     out, _ = study_dir
     md = (out / "report.md").read_text()
     section = md[md.index("## Schemes compared over training seeds"):md.index("## Table I")]
-    table = next(b for b in section.split("\n\n") if b.lstrip().startswith("| "))  # rliable's
-    rows = [line for line in table.splitlines() if line.startswith("| ")][1:]  # no header
+    blocks = [b for b in section.split("\n\n") if b.lstrip().startswith("| ")]
+    rows = [line for line in blocks[0].splitlines() if line.startswith("| ")][1:]  # no header
     assert [r.split(" | ")[0][2:] for r in rows] == [SCHEME_LABELS[n] for n in CFG.study.schemes]
-    for row in rows:
-        assert f" | {len(PLAN.final)} | " in row
-        if not row.startswith("| BO curriculum |"):  # P(BO > it) and the difference
-            assert row.count("[") >= 4, row
+    for row in rows:  # mean and IQM with their intervals
+        assert f" | {len(PLAN.final)} | " in row and row.count("[") == 2, row
+    # the paired family: BO - manual primary, BO - PPO-Default Holm-adjusted
+    paired = [line for line in blocks[1].splitlines() if line.startswith("| ")][2:]
+    others = [n for n in CFG.study.schemes if n not in ("bo", "manual")]
+    assert [r.split(" | ")[:2] for r in paired] == [
+        ["| BO curriculum − Manual curriculum", "primary"]] + [
+        [f"| BO curriculum − {SCHEME_LABELS[n]}", f"Holm-adjusted over {len(others)}"]
+        for n in others]
+    assert "**Primary comparison**, BO curriculum − Manual curriculum" in section
+    assert "not resolved (2 seeds give a distribution-free interval" in section
     for needle in ("Table I", "Table II", "Search and confirmation trials", "confirm"):
         assert needle in md
 

@@ -175,7 +175,7 @@ def _summary_blocks(study: StudyResults) -> list[Block]:
 
 
 RUN_BOOT_MAX = 2000
-"""Resamples of the run-level statistics (rliable's probability of improvement is slow)."""
+"""Resamples of the run-level statistics' bootstrap intervals."""
 
 
 def run_matrices(study: StudyResults, label: str) -> dict[str, np.ndarray]:
@@ -224,39 +224,88 @@ def seed_scores(study: StudyResults, label: str) -> dict[str, dict[int, float]]:
             for sc in data}
 
 
-def _paired_blocks(study: StudyResults, label: str, ref: str, name: str, short: str) -> list[Block]:
-    """The reference against every other scheme, paired by training seed
-    (:func:`bocurriculum.stats.compare`), and the per-seed run scores behind it."""
-    from bocurriculum.stats import compare
+def comparison_pairs(schemes: Sequence[str], ref: str, primary: tuple[str, str] | None
+                     ) -> list[tuple[str, str]]:
+    """The report's family of paired comparisons: the primary one, then the reference
+    against every other scheme (a pair already in the family either way round is not
+    repeated)."""
+    pairs: list[tuple[str, str]] = [primary] if primary else []
+    for sc in schemes:
+        if sc != ref and (ref, sc) not in pairs and (sc, ref) not in pairs:
+            pairs.append((ref, sc))
+    return pairs
+
+
+def primary_of(study: StudyResults, ref: str, primary: Sequence[str] | None = None
+               ) -> tuple[str, str] | None:
+    """The study's primary comparison: ``primary`` (the caller's), else the study's own
+    (``study.json``'s ``primary``), else ``bo`` - ``manual`` when both were tested, else the
+    reference against the first other scheme tested."""
+    chosen = tuple(primary or study.primary or ())
+    if len(chosen) == 2:
+        return (str(chosen[0]), str(chosen[1]))
+    tested = [sc for sc in SCHEME_ORDER if any(k == (sc, "hard") for k in study.eval_runs)]
+    if "bo" in tested and "manual" in tested:
+        return ("bo", "manual")
+    others = [sc for sc in tested if sc != ref]
+    return (ref, others[0]) if others and ref in tested else None
+
+
+def _label(sc: str) -> str:
+    return SCHEME_LABELS.get(sc, sc)
+
+
+def _paired_blocks(study: StudyResults, label: str, ref: str,
+                   primary: tuple[str, str] | None, estimand: str) -> list[Block]:
+    """The study's family of paired comparisons (:func:`bocurriculum.stats.compare_family`):
+    the primary one unadjusted, every other Holm-adjusted; and the per-seed run scores."""
+    from bocurriculum.stats import compare_family
 
     scores = seed_scores(study, label)
     if ref not in scores or len(scores) < 2:
         return []
+    family = compare_family(scores, comparison_pairs(list(scores), ref, primary),
+                            primary, estimand=estimand)
+    n_rest = sum(1 for *_, first in family if not first)
     cells, lines = [], []
-    for sc, by_seed in scores.items():
-        if sc == ref:
-            continue
-        c = compare(scores[ref], by_seed)
+    for a, b, c, first in family:
         corr = "" if c.correlation is None else f"{c.correlation:.2f}"
-        other = SCHEME_LABELS.get(sc, sc)
-        half = (c.high - c.low) / 2
-        cells.append((other, str(c.n), c.formatted(1), f"{half:.1f}", f"{c.p_improvement:.2f}",
-                      corr, c.verdict))
-        lines.append(f"{name} vs {other}, paired by seed: {c.verdict} "
-                     f"({short} − it = {c.formatted(1)} over {c.n} seeds).")
+        name = f"{_label(a)} − {_label(b)}"
+        role = ("primary" if first else
+                f"Holm-adjusted over {n_rest}" if c.p_adjusted is not None else "single")
+        adj = "" if c.p_adjusted is None else f"{c.p_adjusted:.3g}"
+        cells.append((name, role, str(c.n), c.formatted(1), f"{c.coverage:.1%}",
+                      f"{c.mean_difference:.1f}", f"{c.p_value:.3g}", adj,
+                      c.formatted_improvement(2), corr, c.verdict))
+        what = f"paired {c.estimand} difference over {c.n} seeds: {c.formatted(1)}"
+        if first:
+            lines.append(f"**Primary comparison**, {name}: **{c.verdict}** ({what}, "
+                         f"{c.coverage:.1%} interval; sign-test p = {c.p_value:.3g}).")
+        else:
+            lines.append(f"{name}: {c.verdict} ({what}; raw p = {c.p_value:.3g}"
+                         + (f", Holm-adjusted p = {c.p_adjusted:.3g}" if adj else "") + ").")
+    test = "sign test" if estimand == "median" else "t test"
     blocks: list[Block] = [tables.Table(
-        ("Scheme", "Paired seeds", f"{short} − scheme [95% CI]", "Half-width",
-         f"Share of seeds {short} won", "Seed correlation", "Verdict (paired by seed)"),
+        ("Comparison", "Role", "Paired seeds", f"{estimand.capitalize()} difference [CI]",
+         "Coverage", "Mean difference", f"p ({test})", "p (Holm)",
+         "P(first beats second on a seed) [95% CI]", "Seed correlation", "Verdict"),
         tuple(cells),
         "Paired by training seed: every scheme trained with the same seeds and was tested on "
-        "the same tracks, so each seed's difference removes the luck the two share; Student's "
-        "t interval of the mean per-seed difference (bocurriculum.stats.compare). The "
-        "half-width is about the smallest difference these seeds resolve. This is the "
-        "comparison the verdicts rest on.",
+        "the same tracks, so each seed's difference removes the luck the two share. "
+        + ("The estimand is the median per-seed difference, with the sign test's "
+           "distribution-free interval (order statistics; its exact coverage is given: 5 "
+           "seeds reach at most 93.8%), which keeps its coverage when a seed collapses; "
+           if estimand == "median" else
+           "The estimand is the mean per-seed difference, with Student's t interval (it "
+           "under-covers for skewed differences); ")
+        + "the mean difference is shown beside it. One comparison is primary (study.primary) "
+        "and judged alone; every other is Holm-adjusted over the family of the others, and "
+        "its verdict rests on the adjusted p. P(first beats second on a seed) is the share of "
+        "shared seeds the first won (ties one half) with its exact Clopper-Pearson interval "
+        "(bocurriculum.stats). These are the comparisons the verdicts rest on.",
     ), _List(tuple(lines))]
     seeds = sorted(set().union(*(set(v) for v in scores.values())))
-    rows = tuple((SCHEME_LABELS.get(sc, sc),
-                  *(f"{by[s]:.1f}" if s in by else "–" for s in seeds))
+    rows = tuple((_label(sc), *(f"{by[s]:.1f}" if s in by else "–" for s in seeds))
                  for sc, by in scores.items())
     blocks.append(tables.Table(("Scheme", *(f"seed {s}" for s in seeds)), rows,
                                f"Run scores (mean {label} test return) per training seed."))
@@ -265,55 +314,45 @@ def _paired_blocks(study: StudyResults, label: str, ref: str, name: str, short: 
 
 def _run_level_blocks(study: StudyResults, n_boot: int, seed: int,
                       add: Callable[[str, str, str, Callable[[Path], Path]], None],
-                      reference: str | None = None) -> list[Block]:
-    """The comparison of curricula over training seeds (rliable)."""
+                      reference: str | None = None, primary: Sequence[str] | None = None,
+                      estimand: str | None = None) -> list[Block]:
+    """The comparison of curricula over training seeds."""
     hard = next((n for n, r in set_roles(study.setting).items() if r == "hard"
                  and any((sc, "hard") in study.eval_runs for sc in SCHEME_ORDER)), "hard")
     data = run_matrices(study, "hard")
     blocks: list[Block] = [_Heading(2, "Schemes compared over training seeds")]
     # Studies from before study.reference (no "reference" in study.json) all compared BO.
     ref = reference or study.reference or "bo"
-    name = SCHEME_LABELS.get(ref, ref)
-    short = "BO" if ref == "bo" else name
+    name = _label(ref)
     if len(data) < 2 or ref not in data:
         blocks.append(_Para(f"Not enough per-seed test results yet (eval/{{scheme}}/seed_*/"
                             f"hard.csv for the {name} and at least one other scheme)."))
         return blocks
     boot = min(n_boot, RUN_BOOT_MAX)
-    rows = runstats.comparison_rows(data, reference=ref, n_boot=boot, seed=seed)
+    aggregates = runstats.aggregate(data, n_boot=boot, seed=seed)
     n_eps = next(iter(data.values())).shape[1]
-    cells = []
-    for r in rows:
-        cells.append((
-            SCHEME_LABELS.get(r["scheme"], r["scheme"]), str(r["n_seeds"]), str(r["mean"]),
-            str(r["iqm"]),
-            "" if r["p_improvement"] is None else r["p_improvement"].formatted(2),
-            "" if r["difference"] is None else str(r["difference"]),
-            "" if r["verdict"] is None else r["verdict"],
-        ))
+    cells = [(_label(sc), str(data[sc].shape[0]), str(agg["mean"]), str(agg["iqm"]))
+             for sc, agg in aggregates.items()]
     blocks.append(tables.Table(
-        ("Scheme", "Seeds", "Mean return [95% CI]", "IQM [95% CI]",
-         f"P({short} > scheme) [95% CI]", f"{short} − scheme [95% CI]", "Verdict"),
-        tuple(cells),
+        ("Scheme", "Seeds", "Mean return [95% CI]", "IQM [95% CI]"), tuple(cells),
         f"Run score = mean test return of one training seed's agent over the same {n_eps} "
-        f"{hard} test episodes. Mean and IQM over seeds with rliable's stratified-bootstrap "
-        f"95% CIs ({boot} resamples); P({short} > scheme) is rliable's probability of "
-        "improvement; "
-        "the difference resamples seeds and paired episodes together. A verdict says higher "
-        "or lower only when its interval excludes 0.",
+        f"{hard} test episodes. Mean and IQM over seeds with stratified-bootstrap 95% CIs "
+        f"({boot} resamples; bocurriculum.report.runstats). Each scheme on its own: the "
+        "comparisons between schemes are the paired ones below.",
     ))
-    blocks += _paired_blocks(study, hard, ref, name, short)
-    labels = {k: SCHEME_LABELS.get(k, k) for k in data}
+    blocks += _paired_blocks(study, hard, ref, primary_of(study, ref, primary),
+                             estimand or study.estimand or "median")
+    labels = {k: _label(k) for k in data}
     add("profile", "Performance profile",
         "Performance profile: fraction of training seeds whose run score exceeds τ, with "
-        "95% bootstrap bands (rliable).",
+        "95% bootstrap bands.",
         lambda p: runstats.plot_performance_profile(data, p, n_boot=boot, seed=seed,
                                                     labels=labels))
     curves = validation_curves(study)
     if curves:
         add("sample_efficiency", "Sample efficiency",
             "Sample efficiency: validation return against training episode, IQM over "
-            "training seeds with 95% stratified-bootstrap bands (rliable).",
+            "training seeds with 95% stratified-bootstrap bands.",
             lambda p: runstats.plot_sample_efficiency(curves, p, n_boot=boot, seed=seed,
                                                       labels=labels,
                                                       xlabel="training episode",
@@ -356,7 +395,8 @@ def build_run_figures(run_dir: str | Path) -> dict[str, Path]:
 
 
 def build_report(study_dir: str | Path, *, n_boot: int = 10_000, seed: int = 0,
-                 track_seeds: Sequence[int] = TRACK_SEEDS, reference: str | None = None
+                 track_seeds: Sequence[int] = TRACK_SEEDS, reference: str | None = None,
+                 primary: Sequence[str] | None = None, estimand: str | None = None
                  ) -> dict[str, Path]:
     """Writes ``report.md``, ``report.html`` and the figures of a study.
 
@@ -370,6 +410,10 @@ def build_report(study_dir: str | Path, *, n_boot: int = 10_000, seed: int = 0,
         track_seeds: seeds of the sample tracks of Figure 1 (empty: no Figure 1).
         reference: the scheme the run-level comparison is against (default: the study's
             ``study.reference``, else ``bo``, else the first scheme).
+        primary: the primary comparison ``(a, b)`` (default: the study's ``study.primary``,
+            else ``bo`` - ``manual``, else the reference against the first other scheme).
+        estimand: ``"median"`` or ``"mean"`` of the paired verdicts (default: the study's
+            ``study.estimand``, else the median).
 
     Returns:
         The files of the report, keyed by their path relative to ``study_dir``:
@@ -383,7 +427,7 @@ def build_report(study_dir: str | Path, *, n_boot: int = 10_000, seed: int = 0,
     """
     study = load_study(study_dir)
     with family_of_report(study.family):
-        return _build(study, n_boot, seed, track_seeds, reference)
+        return _build(study, n_boot, seed, track_seeds, reference, primary, estimand)
 
 
 def _results_table(eval_summary, setting: str, family) -> tables.Table:
@@ -407,7 +451,7 @@ def _results_table(eval_summary, setting: str, family) -> tables.Table:
                         "the family's metrics as means over the same episodes.")
 
 
-def _build(study, n_boot, seed, track_seeds, reference) -> dict[str, Path]:
+def _build(study, n_boot, seed, track_seeds, reference, primary, estimand) -> dict[str, Path]:
     family = study.family
     hook = family.report_hook()
     root = study.root
@@ -441,7 +485,7 @@ def _build(study, n_boot, seed, track_seeds, reference) -> dict[str, Path]:
         if path is not None:
             run_figs.append(_Image(path, f"figures/{path.name}", caption, what))
 
-    blocks += _run_level_blocks(study, n_boot, seed, add_run, reference)
+    blocks += _run_level_blocks(study, n_boot, seed, add_run, reference, primary, estimand)
     blocks += run_figs
 
     # ----------------------------------------------------------------- Table I

@@ -1,4 +1,4 @@
-"""Run-level statistics over training seeds, built on ``rliable``.
+"""Run-level statistics over training seeds, after Agarwal et al. (2021) and ``rliable``.
 
 One training seed is one RL run: a curriculum scheme trained from that seed, then evaluated
 on a fixed list of test episodes. For one evaluation set each scheme has a score matrix
@@ -10,26 +10,40 @@ Intervals over training seeds speak about curricula (another seed would train an
 network); intervals over the test episodes of one network per scheme speak only about those
 networks. :func:`verdict` words the two differently.
 
-Randomness is explicit: every function that bootstraps takes ``seed`` and ``n_boot``, and the
-same inputs and seed give the same numbers. ``rliable`` 1.2 draws its bootstrap indices from
-NumPy's *global* generator (``np.random.choice``) and ignores its ``random_state`` argument,
-so its calls run inside :func:`_seeded_global_rng`, which seeds the global generator from
-``seed`` and puts the caller's global state back afterwards (not thread-safe).
+The estimands and intervals are those of Agarwal et al., "Deep Reinforcement Learning at the
+Edge of the Statistical Precipice" (NeurIPS 2021), as its library ``rliable`` defines them:
+the mean and the interquartile mean (IQM, ``scipy.stats.trim_mean(..., 0.25)`` over all runs)
+of the run scores, the probability of improvement P(X > Y) (Mann-Whitney, ties one half),
+the performance profile (the fraction of run scores above ``tau``) and the IQM at each point
+of a curve; every interval is a 95% percentile bootstrap, *stratified* like ``rliable``'s: the
+runs are resampled with replacement independently within each stratum (each column of the
+matrix the statistic is computed on; for the ``(n_seeds, 1)`` run scores, a plain bootstrap
+over runs), and the probability of improvement resamples the runs of ``x`` and of ``y``
+independently. ``tests/report/test_runstats.py`` pins these functions to ``rliable`` 1.2.0's
+numbers on fixed data.
+
+They are computed here with NumPy and SciPy rather than by ``rliable``, which was dropped:
+its last release (1.2.0) is unmaintained and raises TypeError with ``arch`` 8 and pandas 3
+(it held both back); it ignores its ``random_state`` and draws from NumPy's *global*
+generator, which forced seeding that generator (not thread-safe); and its Python loop over
+resamples cost about half of a report rebuild. Here each bootstrap draws all its index arrays
+at once (in bounded chunks) and computes the statistic on all resamples together.
+
+Randomness is explicit: every function that bootstraps takes ``seed`` and ``n_boot`` and
+draws from its own ``np.random.default_rng(seed)``; the same inputs and seed give the same
+numbers, and NumPy's global generator is neither used nor touched.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterator, Mapping
-from contextlib import contextmanager
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import scipy.stats
-from rliable import library as rly
-from rliable import metrics
 
 from bocurriculum.report import style
 
@@ -43,6 +57,11 @@ KINDS = {
 }
 """What an interval resamples, by ``kind`` of :func:`verdict`, as the verdict words it."""
 
+IQM_CUT = 0.25
+"""Proportion cut from each end for the interquartile mean (a 25% trimmed mean)."""
+
+_CHUNK_ELEMENTS = 4_000_000
+"""Bound on the elements of one chunk of resampled data (about 32 MB of float64)."""
 
 
 # --------------------------------------------------------------------------- validation
@@ -96,34 +115,64 @@ def _display_names(schemes: list[str], labels: Mapping[str, str] | None) -> dict
     return names
 
 
-# --------------------------------------------------------------------------- randomness
+# --------------------------------------------------------------------------- bootstrap
 
 
-@contextmanager
-def _seeded_global_rng(seed: int) -> Iterator[None]:
-    """Seeds NumPy's global generator from ``seed`` inside the block, then restores it.
+def _chunk_sizes(n_boot: int, per_resample: int) -> list[int]:
+    """Sizes of the chunks that ``n_boot`` resamples are drawn in: each chunk holds at most
+    :data:`_CHUNK_ELEMENTS` elements when one resample costs ``per_resample``."""
+    step = max(1, _CHUNK_ELEMENTS // max(1, per_resample))
+    return [min(step, n_boot - start) for start in range(0, n_boot, step)]
 
-    ``rliable`` 1.2 (``StratifiedBootstrap.update_indices``) draws with ``np.random.choice``,
-    so neither its ``random_state`` argument nor ``arch``'s seeding reaches the draws.
+
+def _percentile_interval(replicates: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The 95% percentile interval of each column of ``replicates`` ``(n_boot, k)``.
+
+    The same quantiles as ``rliable`` (``arch``'s ``conf_int(method="percentile")``):
+    ``np.percentile`` with linear interpolation at ``(1 - CONFIDENCE) / 2`` and its
+    complement.
     """
-    state = np.random.get_state()
-    np.random.seed(int(np.random.SeedSequence(seed).generate_state(1)[0]))
-    try:
-        yield
-    finally:
-        np.random.set_state(state)
+    alpha = (1.0 - CONFIDENCE) / 2
+    low, high = np.percentile(replicates, [100 * alpha, 100 * (1 - alpha)], axis=0)
+    return low, high
 
 
-def _rliable_estimates(scores: np.ndarray | tuple[np.ndarray, ...],
-                       func: Callable[..., np.ndarray], n_boot: int, seed: int
-                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``rly.get_interval_estimates`` on one entry, seeded: ``(point, low, high)`` arrays."""
-    with _seeded_global_rng(seed):
-        point, ci = rly.get_interval_estimates(
-            {"x": scores}, func=func, method="percentile", reps=n_boot,
-            confidence_interval_size=CONFIDENCE)
-    ci = np.asarray(ci["x"], dtype=float)
-    return np.atleast_1d(np.asarray(point["x"], dtype=float)), ci[0], ci[1]
+def _stratified_bootstrap(scores: np.ndarray,
+                          statistic: Callable[[np.ndarray], np.ndarray], n_boot: int,
+                          seed: int, per_resample: int | None = None
+                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(point, low, high)`` of ``statistic`` with its stratified-bootstrap 95% interval.
+
+    ``scores`` is ``(n_runs, n_strata)``; a resample draws, within every stratum (column)
+    independently, ``n_runs`` runs with replacement: ``resample[i, j] = scores[idx[i, j], j]``
+    (``rliable``'s ``StratifiedBootstrap`` without task bootstrap). ``statistic`` maps a stack
+    ``(m, n_runs, n_strata)`` of matrices to ``(m, k)``; the point estimate is it on
+    ``scores`` itself. The draws come from ``np.random.default_rng(seed)``, all the indices
+    of a chunk at once; ``per_resample`` (default ``scores.size``) is the size of the
+    largest intermediate array of one resample, which bounds a chunk.
+    """
+    rng = np.random.default_rng(seed)
+    n_runs, n_strata = scores.shape
+    columns = np.arange(n_strata)
+    replicates = [statistic(scores[rng.integers(0, n_runs, size=(m, n_runs, n_strata)),
+                                   columns])
+                  for m in _chunk_sizes(n_boot, per_resample or scores.size)]
+    low, high = _percentile_interval(np.concatenate(replicates, axis=0))
+    return statistic(scores[None])[0], low, high
+
+
+def _flat(stack: np.ndarray) -> np.ndarray:
+    """A stack ``(m, ...)`` of score matrices as ``(m, n_scores)``: all runs of all strata."""
+    return stack.reshape(stack.shape[0], -1)
+
+
+def _mean_and_iqm(stack: np.ndarray) -> np.ndarray:
+    """``(m, 2)``: the mean (of the per-stratum means) and the IQM over all runs and strata
+    (``rliable``'s ``metrics.aggregate_mean`` and ``metrics.aggregate_iqm``) of each matrix
+    of the stack ``(m, n_runs, n_strata)``."""
+    mean = stack.mean(axis=1).mean(axis=1)
+    iqm = scipy.stats.trim_mean(_flat(stack), proportiontocut=IQM_CUT, axis=1)
+    return np.column_stack([mean, iqm])
 
 
 # --------------------------------------------------------------------------- intervals
@@ -181,17 +230,14 @@ def run_scores(returns: np.ndarray) -> np.ndarray:
     return _score_matrix(returns, "returns").mean(axis=1)
 
 
-def _mean_and_iqm(scores: np.ndarray) -> np.ndarray:
-    return np.array([metrics.aggregate_mean(scores), metrics.aggregate_iqm(scores)])
-
-
 def aggregate(returns_by_scheme: Mapping[str, np.ndarray], n_boot: int = 2000,
               seed: int = 0) -> dict[str, dict[str, Interval]]:
     """Mean and interquartile mean (IQM) of each scheme's run scores, with 95% CIs.
 
-    The run scores go to ``rliable`` as one task, an ``(n_seeds, 1)`` matrix; its stratified
-    bootstrap resamples the runs. Each scheme's bootstrap is seeded by ``seed`` alone, so its
-    intervals do not depend on the other schemes passed.
+    The IQM is the 25% trimmed mean of the run scores (``scipy.stats.trim_mean``). The run
+    scores form one stratum, an ``(n_seeds, 1)`` matrix, so the stratified bootstrap is a
+    plain bootstrap over runs (percentile intervals). Each scheme's bootstrap is seeded by
+    ``seed`` alone, so its intervals do not depend on the other schemes passed.
 
     Args:
         returns_by_scheme: scheme -> ``(n_seeds, n_episodes)`` test returns.
@@ -209,20 +255,28 @@ def aggregate(returns_by_scheme: Mapping[str, np.ndarray], n_boot: int = 2000,
     n_boot, seed = _check_n_boot(n_boot), _check_seed(seed)
     out = {}
     for scheme, returns in data.items():
-        point, low, high = _rliable_estimates(returns.mean(axis=1)[:, None], _mean_and_iqm,
-                                              n_boot, seed)
+        point, low, high = _stratified_bootstrap(returns.mean(axis=1)[:, None], _mean_and_iqm,
+                                                 n_boot, seed)
         out[scheme] = {name: Interval(point[i], low[i], high[i])
                        for i, name in enumerate(("mean", "iqm"))}
     return out
+
+
+def _improvement_matrix(xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
+    """``(n_x, n_y)``: 1 where ``xs[i] > ys[j]``, one half on a tie, else 0."""
+    gt = xs[:, None] > ys[None, :]
+    return gt + 0.5 * (xs[:, None] == ys[None, :])
 
 
 def probability_of_improvement(x: np.ndarray, y: np.ndarray, n_boot: int = 2000,
                                seed: int = 0) -> Interval:
     """P(X > Y): the chance that a random run of ``x`` scores above a random run of ``y``.
 
-    Ties count one half (Mann-Whitney U over ``n_x * n_y``, ``rliable``'s
-    ``metrics.probability_of_improvement``). The interval resamples the runs of ``x`` and of
-    ``y`` independently (``rliable``'s stratified independent bootstrap).
+    Ties count one half: the Mann-Whitney U of the run scores over ``n_x * n_y`` (Agarwal et
+    al. 2021; ``rliable``'s ``metrics.probability_of_improvement`` on one task). The interval
+    resamples the runs of ``x`` and of ``y`` independently (``rliable``'s stratified
+    independent bootstrap); a resample's value is the mean of the pairwise comparisons of
+    the runs it drew.
 
     Args:
         x, y: ``(n_seeds, n_episodes)`` test returns of two schemes; the numbers of seeds
@@ -238,10 +292,15 @@ def probability_of_improvement(x: np.ndarray, y: np.ndarray, n_boot: int = 2000,
     """
     xs, ys = _score_matrix(x, "x").mean(axis=1), _score_matrix(y, "y").mean(axis=1)
     n_boot, seed = _check_n_boot(n_boot), _check_seed(seed)
-    point, low, high = _rliable_estimates(
-        (xs[:, None], ys[:, None]),
-        lambda sx, sy: np.array([metrics.probability_of_improvement(sx, sy)]), n_boot, seed)
-    return Interval(point[0], low[0], high[0])
+    wins = _improvement_matrix(xs, ys)
+    rng = np.random.default_rng(seed)
+    (n_x, n_y), replicates = wins.shape, []
+    for m in _chunk_sizes(n_boot, wins.size):
+        ix = rng.integers(0, n_x, size=(m, n_x))
+        iy = rng.integers(0, n_y, size=(m, n_y))
+        replicates.append(wins[ix[:, :, None], iy[:, None, :]].mean(axis=(1, 2)))
+    low, high = _percentile_interval(np.concatenate(replicates))
+    return Interval(wins.mean(), low, high)
 
 
 def paired_run_difference(a: np.ndarray, b: np.ndarray, n_boot: int = 2000,
@@ -397,9 +456,13 @@ class Band:
             object.__setattr__(self, field, value)
 
 
-def _fraction_above(scores: np.ndarray, taus: np.ndarray) -> np.ndarray:
-    """Fraction of scores above each tau: ``rly.score_distributions``, vectorised."""
-    return np.mean(np.reshape(scores, (-1, 1)) > np.reshape(taus, (1, -1)), axis=0)
+def _profile(taus: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
+    """The statistic of a performance profile: for each matrix of a stack
+    ``(m, n_runs, n_strata)``, the fraction of its scores above each tau, ``(m, n_taus)``
+    (``rliable``'s ``score_distributions``)."""
+    def fraction_above(stack: np.ndarray) -> np.ndarray:
+        return np.mean(_flat(stack)[:, :, None] > taus[None, None, :], axis=1)
+    return fraction_above
 
 
 def performance_profiles(returns_by_scheme: Mapping[str, np.ndarray],
@@ -407,9 +470,10 @@ def performance_profiles(returns_by_scheme: Mapping[str, np.ndarray],
                          seed: int = 0) -> dict[str, Band]:
     """Run-score distributions: the fraction of runs with run score above ``tau``.
 
-    Computed by ``rly.create_performance_profile`` on each scheme's ``(n_seeds, 1)`` run
-    scores with a vectorised equivalent of its default profile function; the bands are its
-    stratified-bootstrap intervals over runs, each scheme seeded by ``seed``.
+    The score distribution of Agarwal et al. (2021) (``rliable``'s
+    ``create_performance_profile`` with its default profile) on each scheme's
+    ``(n_seeds, 1)`` run scores; the bands are pointwise percentile-bootstrap intervals over
+    runs, each scheme seeded by ``seed``.
 
     Args:
         returns_by_scheme: scheme -> ``(n_seeds, n_episodes)`` test returns.
@@ -434,19 +498,19 @@ def performance_profiles(returns_by_scheme: Mapping[str, np.ndarray],
     taus = np.asarray(taus, dtype=float)
     if taus.ndim != 1 or taus.size < 1 or not np.all(np.isfinite(taus)):
         raise ValueError(f"taus must be a non-empty finite 1-D array; got shape {taus.shape}")
+    statistic = _profile(taus)
     out = {}
     for scheme, s in scores.items():
-        with _seeded_global_rng(seed):
-            profile, ci = rly.create_performance_profile(
-                {scheme: s}, taus, custom_profile_func=_fraction_above, method="percentile",
-                reps=n_boot, confidence_interval_size=CONFIDENCE)
-        out[scheme] = Band(taus, profile[scheme], ci[scheme][0], ci[scheme][1])
+        point, low, high = _stratified_bootstrap(s, statistic, n_boot, seed,
+                                                 per_resample=s.size * taus.size)
+        out[scheme] = Band(taus, point, low, high)
     return out
 
 
-def _iqm_per_column(scores: np.ndarray) -> np.ndarray:
-    """``metrics.aggregate_iqm`` of every column (a 25% trimmed mean), vectorised."""
-    return np.atleast_1d(scipy.stats.trim_mean(scores, proportiontocut=0.25, axis=0))
+def _iqm_per_column(stack: np.ndarray) -> np.ndarray:
+    """The IQM over runs of every column of each matrix of a stack
+    ``(m, n_runs, n_points)``: ``(m, n_points)`` 25% trimmed means."""
+    return scipy.stats.trim_mean(stack, proportiontocut=IQM_CUT, axis=1)
 
 
 def _curve(curve: Any, name: str) -> tuple[np.ndarray, np.ndarray]:
@@ -464,8 +528,10 @@ def sample_efficiency(curves: Mapping[str, tuple[np.ndarray, np.ndarray]],
                       n_boot: int = 2000, seed: int = 0) -> dict[str, Band]:
     """IQM over training seeds at each point of a curve, with stratified-bootstrap bands.
 
-    Each scheme's ``(n_seeds, n_points)`` values go to ``rly.get_interval_estimates`` with
-    the points as strata (runs are resampled within each point), seeded by ``seed``.
+    The IQM (25% trimmed mean) of each column of a scheme's ``(n_seeds, n_points)`` values
+    (the sample-efficiency curve of Agarwal et al. 2021); the points are the strata of the
+    bootstrap (runs are resampled within each point independently, as ``rliable`` does), and
+    the band is the pointwise percentile interval, each scheme seeded by ``seed``.
 
     Args:
         curves: scheme -> ``(x, values)``, ``x`` of shape ``(n_points,)`` (e.g. training
@@ -487,7 +553,7 @@ def sample_efficiency(curves: Mapping[str, tuple[np.ndarray, np.ndarray]],
     n_boot, seed = _check_n_boot(n_boot), _check_seed(seed)
     out = {}
     for scheme, (x, values) in data.items():
-        point, low, high = _rliable_estimates(values, _iqm_per_column, n_boot, seed)
+        point, low, high = _stratified_bootstrap(values, _iqm_per_column, n_boot, seed)
         out[scheme] = Band(x, point, low, high)
     return out
 
@@ -495,7 +561,21 @@ def sample_efficiency(curves: Mapping[str, tuple[np.ndarray, np.ndarray]],
 # --------------------------------------------------------------------------- figures
 
 
-_FONTS = {"labelsize": "medium", "ticklabelsize": "medium"}
+_BAND_ALPHA = 0.15
+"""Opacity of the shaded 95% bands."""
+
+
+def _draw_band(ax: Any, band: Band, color: str, label: str, *, step: bool,
+               marker: str = "") -> None:
+    """``band.point`` as a line (a post step with ``step``) over its shaded 95% band."""
+    where = {"step": "post"} if step else {}
+    if step:
+        ax.step(band.x, band.point, where="post", color=color, linewidth=1.8, label=label)
+    else:
+        ax.plot(band.x, band.point, color=color, linewidth=1.8, marker=marker, markersize=4,
+                label=label)
+    ax.fill_between(band.x, band.low, band.high, color=color, alpha=_BAND_ALPHA,
+                    linewidth=0, **where)
 
 
 def plot_performance_profile(returns_by_scheme: Mapping[str, np.ndarray],
@@ -503,7 +583,8 @@ def plot_performance_profile(returns_by_scheme: Mapping[str, np.ndarray],
                              labels: Mapping[str, str] | None = None) -> Path:
     """Figure of the run-score distributions of :func:`performance_profiles`.
 
-    Drawn by ``rliable``'s ``plot_utils.plot_performance_profiles`` on an Agg figure.
+    One step curve per scheme (the fraction of runs above each ``tau``) over its shaded 95%
+    band, in the report's style (:mod:`bocurriculum.report.style`).
 
     Args:
         returns_by_scheme: scheme -> ``(n_seeds, n_episodes)`` test returns.
@@ -515,18 +596,17 @@ def plot_performance_profile(returns_by_scheme: Mapping[str, np.ndarray],
     Returns:
         The path written.
     """
-    from rliable import plot_utils  # imports seaborn: only when drawing
-
     bands = performance_profiles(returns_by_scheme, n_boot=n_boot, seed=seed)
     names = _display_names(list(bands), labels)
     colors = style.colors(list(bands))
     fig, ax = style.new_axes((7.0, 4.5))
-    plot_utils.plot_performance_profiles(
-        {names[s]: b.point for s, b in bands.items()}, next(iter(bands.values())).x,
-        performance_profile_cis={names[s]: (b.low, b.high) for s, b in bands.items()},
-        ax=ax, colors={names[s]: colors[s] for s in bands},
-        xlabel=r"run score $\tau$ (mean test return of a training seed)",
-        ylabel=r"fraction of runs with score $> \tau$", legend=False, **_FONTS)
+    for scheme, band in bands.items():
+        _draw_band(ax, band, colors[scheme], names[scheme], step=True)
+    ax.set_xlabel(r"run score $\tau$ (mean test return of a training seed)")
+    ax.set_ylabel(r"fraction of runs with score $> \tau$")
+    ax.set_yticks([0.0, 0.25, 0.5, 0.75, 1.0])
+    ax.set_ylim(-0.03, 1.03)
+    ax.grid(alpha=0.3)
     style.legend(ax)
     return style.save_figure(fig, out_path)
 
@@ -538,8 +618,8 @@ def plot_sample_efficiency(curves: Mapping[str, tuple[np.ndarray, np.ndarray]],
                            ylabel: str = "IQM of validation return over seeds") -> Path:
     """Figure of the IQM curves of :func:`sample_efficiency` with their 95% bands.
 
-    Each scheme is drawn by ``rliable``'s ``plot_utils.plot_sample_efficiency_curve`` on a
-    shared Agg axes (one call per scheme, so the ``x`` may differ).
+    One line per scheme over its shaded band, on one axes (the ``x`` may differ between
+    schemes), in the report's style; points are marked when a curve has at most 30.
 
     Args:
         curves: scheme -> ``(x, values)``, see :func:`sample_efficiency`.
@@ -552,17 +632,15 @@ def plot_sample_efficiency(curves: Mapping[str, tuple[np.ndarray, np.ndarray]],
     Returns:
         The path written.
     """
-    from rliable import plot_utils  # imports seaborn: only when drawing
-
     bands = sample_efficiency(curves, n_boot=n_boot, seed=seed)
     names = _display_names(list(bands), labels)
     colors = style.colors(list(bands))
     fig, ax = style.new_axes((7.0, 4.5))
     for scheme, band in bands.items():
-        name = names[scheme]
-        plot_utils.plot_sample_efficiency_curve(
-            band.x, {name: band.point}, {name: (band.low, band.high)}, algorithms=[name],
-            colors={name: colors[scheme]}, ax=ax, xlabel=xlabel, ylabel=ylabel,
-            marker="o" if band.x.size <= 30 else "", linewidth=1.8, **_FONTS)
+        _draw_band(ax, band, colors[scheme], names[scheme], step=False,
+                   marker=style.marker(scheme) if band.x.size <= 30 else "")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.grid(alpha=0.3)
     style.legend(ax)
     return style.save_figure(fig, out_path)

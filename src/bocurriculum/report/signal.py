@@ -71,12 +71,18 @@ def _test_sentence(diag: Mapping[str, Any]) -> str:
              f"quarter of one run's noise sd) its power is {_fmt(diag['power'], '.0%')}.")
     df = diag.get("df") or [None, None]
     if diag["p_value"] is None:
-        return ("No test for a curriculum effect was possible: no point was run on more "
-                "than one seed and no noise was given, so nothing separates the points' "
-                "effects from the noise.")
+        return ("No test for a curriculum effect was possible: once the points and the "
+                "seeds are fitted no degree of freedom is left to measure the noise (every "
+                "point needs runs on seeds it shares with other points, e.g. search.seeds >= "
+                "2), and no noise was given.")
     name = (f"F test of point x seed, F({df[0]}, {df[1]}) = {_fmt(diag['statistic'])}"
             if diag["test"] == "F" else
             f"chi-square test with the given noise, chi2({df[0]}) = {_fmt(diag['statistic'])}")
+    if diag["flat"] and diag.get("statistic") is None and diag.get("effect_sd_upper") == 0:
+        return (f"**Every told run scored the same value** ({name.split(',')[0]}: no variation "
+                "between points, seeds or runs), so these runs hold no curriculum effect and "
+                "no noise; a budget this small shows nothing about the curricula (p = 1), "
+                "and without noise the test's power means nothing either.")
     if diag["flat"]:
         return (f"**No curriculum effect larger than sd {_fmt(diag['effect_sd_upper'])} over "
                 f"the searched points was detectable at this budget** ({name}, p = "

@@ -132,6 +132,10 @@ class StudyResults:
     """The env family of the study (:class:`bocurriculum.families.EnvFamily`)."""
     reference: str = ""
     """The scheme the others are compared with (``study.json``'s ``reference``), or empty."""
+    primary: tuple[str, ...] = ()
+    """The study's primary comparison (``study.json``'s ``primary``), or empty."""
+    estimand: str = ""
+    """The paired verdicts' estimand (``study.json``'s ``estimand``), or empty."""
     searched: bool = True
     """Whether the study searched (``bo`` among its schemes); without a search no search
     journal, posterior or BO video is missing."""
@@ -364,6 +368,8 @@ def load_study(study_dir: str | Path) -> StudyResults:
     return StudyResults(
         root=root,
         reference=str(meta.get("reference") or ""),
+        primary=tuple(str(v) for v in meta.get("primary") or ()),
+        estimand=str(meta.get("estimand") or ""),
         searched=searched,
         config=config,
         setting=setting,

@@ -103,8 +103,10 @@ class SignalTest:
         ``effect_sd`` (the noise taken at its measured value). NaN when untested."""
         if not (math.isfinite(effect_sd) and effect_sd >= 0):
             raise ValueError(f"effect_sd must be a finite number >= 0; got {effect_sd!r}")
-        if self.method == "none" or self.ms_resid <= 0:
+        if self.method == "none" or not math.isfinite(self.ms_resid):
             return math.nan
+        if self.ms_resid <= 0:  # noise-free runs: any effect shows
+            return 1.0 if effect_sd > 0 else self.level
         nc = self._noncentrality(effect_sd)
         if self.method == "F":
             crit = stats.f.isf(self.level, self.df_effect, self.df_resid)
@@ -117,8 +119,10 @@ class SignalTest:
         """The effect sd the test detects with probability ``power``. NaN when untested."""
         if not self.level < power < 1.0:
             raise ValueError(f"power must be in (level={self.level}, 1); got {power!r}")
-        if self.method == "none" or self.ms_resid <= 0 or self.replication <= 0:
+        if self.method == "none" or not math.isfinite(self.ms_resid) or self.replication <= 0:
             return math.nan
+        if self.ms_resid <= 0:  # noise-free runs: any effect shows
+            return 0.0
         hi = math.sqrt(self.ms_resid / self.replication)
         while self.power(hi) < power:
             hi *= 2.0

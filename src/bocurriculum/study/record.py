@@ -93,6 +93,8 @@ class StudyRecord:
         if not meta:
             meta = {"config": config, "setting": self.cfg.setting, "timings": {}}
         said = {"reference": self.cfg.study.compared_with,  # the report's reference
+                "primary": list(self.cfg.study.primary_comparison() or ()),
+                "estimand": self.cfg.study.estimand,
                 "schemes": list(self.cfg.study.schemes),  # for `bocurriculum status`
                 "parallel": self.cfg.search.parallel}
         if any(meta.get(k) != v for k, v in said.items()):
