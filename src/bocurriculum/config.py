@@ -320,6 +320,16 @@ class StudySection:
     distribution-free interval that keeps its coverage when seeds collapse) or ``"mean"``
     (Student's t; under-covers for skewed differences). bocurriculum.stats. Not part of a
     study's identity."""
+    max_seeds: int = 0
+    """The cap of the final comparison's rounds: > ``eval.seeds`` adds paired seeds in rounds
+    (``eval.seeds``, then doubling, then the cap) to every scheme until the primary
+    comparison is resolved either way by the group-sequential rule
+    (:mod:`bocurriculum.sequential`) or the cap is reached; 0 (the default): one round of
+    ``eval.seeds``. Not part of a study's identity (raising it on a finished study trains
+    only the new rounds)."""
+    spending: str = "obrien-fleming"
+    """The rounds' alpha spending: ``"obrien-fleming"`` (little early, nearly the power of
+    one test at the cap) or ``"pocock"`` (more early)."""
     detect: float = 0.0
     """Plan the final seeds for this paired difference (objective units): > 0 sets
     ``eval.seeds`` to the fewest seeds that resolve it at 80% power, for per-seed
@@ -356,6 +366,11 @@ class StudySection:
             raise ConfigError(f"study.reference must be one of study.schemes "
                               f"{list(self.schemes)}; got {self.reference!r}")
         _choice("study.estimand", self.estimand, ("median", "mean"))
+        _choice("study.spending", self.spending, ("obrien-fleming", "pocock"))
+        if isinstance(self.max_seeds, bool) or not isinstance(self.max_seeds, int) or \
+                self.max_seeds < 0:
+            raise ConfigError(f"study.max_seeds must be an integer >= 0 (0: no rounds); got "
+                              f"{self.max_seeds!r}")
         primary = tuple(self.primary)
         if primary:
             if len(primary) != 2 or primary[0] == primary[1]:
@@ -399,7 +414,10 @@ class SeedPlan:
     confirm: tuple[int, ...]
     """Fresh seeds of the confirmation candidates."""
     final: tuple[int, ...]
-    """Fresh seeds of every scheme of the final comparison."""
+    """Fresh seeds of every scheme of the final comparison (its first round)."""
+    reserve: tuple[int, ...] = ()
+    """The final comparison's seeds up to ``study.max_seeds`` (``final`` its first ones):
+    the rounds take them in this order."""
 
 
 @dataclass(frozen=True)
@@ -440,15 +458,22 @@ class StudyConfig:
                 raise ConfigError(f"study.detect = {self.study.detect!r}: {err}") from None
             object.__setattr__(self, "eval", dataclasses.replace(self.eval, seeds=n))
         plan = self.seed_plan()
-        if plan.final[-1] >= MAX_TRAINING_SEED:
+        if 0 < self.study.max_seeds < self.eval.seeds:
+            raise ConfigError(f"study.max_seeds ({self.study.max_seeds}) must be 0 or at least "
+                              f"eval.seeds ({self.eval.seeds}): it caps the rounds that start "
+                              "with eval.seeds")
+        if self.study.max_seeds > self.eval.seeds and self.eval.seeds < 2:
+            raise ConfigError("study.max_seeds: rounds need eval.seeds >= 2")
+        if plan.reserve[-1] >= MAX_TRAINING_SEED:
             raise ConfigError(
                 f"training seeds must stay below {MAX_TRAINING_SEED} (training tracks stay "
                 "below the "
                 f"evaluation seeds); train.seed = {self.train.seed} plus the search's "
                 f"{len(plan.first)} (search.seeds = {self.search.seeds}, search.noise_seeds = "
                 f"{self.search.noise_seeds}), search.confirm_seeds = "
-                f"{self.search.confirm_seeds} and eval.seeds = {self.eval.seeds} reach "
-                f"{plan.final[-1]}: use fewer seeds or a smaller train.seed"
+                f"{self.search.confirm_seeds} and eval.seeds = {self.eval.seeds} (study."
+                f"max_seeds = {self.study.max_seeds}) reach {plan.reserve[-1]}: use fewer "
+                "seeds or a smaller train.seed"
             )
 
     @property
@@ -469,8 +494,20 @@ class StudyConfig:
         first = search if s.seeds > 1 else tuple(range(base, base + s.noise_seeds))
         nxt = base + len(first)
         confirm = tuple(range(nxt, nxt + s.confirm_seeds))
-        final = tuple(range(nxt + s.confirm_seeds, nxt + s.confirm_seeds + self.eval.seeds))
-        return SeedPlan(search=search, first=first, confirm=confirm, final=final)
+        start = nxt + s.confirm_seeds
+        final = tuple(range(start, start + self.eval.seeds))
+        reserve = tuple(range(start, start + max(self.eval.seeds, self.study.max_seeds)))
+        return SeedPlan(search=search, first=first, confirm=confirm, final=final,
+                        reserve=reserve)
+
+    def final_rounds(self) -> tuple[int, ...]:
+        """The seed counts of the final comparison's rounds: ``eval.seeds`` alone, or
+        doubling from it to ``study.max_seeds``."""
+        from bocurriculum.sequential import rounds_between
+
+        if self.study.max_seeds <= self.eval.seeds:
+            return (self.eval.seeds,)
+        return rounds_between(self.eval.seeds, self.study.max_seeds)
 
     @property
     def total_timesteps(self) -> int:
@@ -560,8 +597,8 @@ def _build(cls, data: dict[str, Any], prefix: str = ""):
 NOT_RESULTS = (("search", "parallel"), ("search", "executor"), ("search", "ray_address"),
                ("eval", "workers"), ("eval", "batch_size"), ("train", "device"),
                ("train", "torch_threads"), ("study", "schemes"), ("study", "reference"),
-               ("study", "primary"), ("study", "estimand"), ("study", "detect"),
-               ("study", "detect_sd"))
+               ("study", "primary"), ("study", "estimand"), ("study", "max_seeds"),
+               ("study", "spending"), ("study", "detect"), ("study", "detect_sd"))
 
 
 def strip_not_results(data: dict) -> dict:

@@ -24,6 +24,7 @@ bound. ``tests/test_sequential.py`` measures both rules' size and power by simul
 from __future__ import annotations
 
 import functools
+import itertools
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -36,7 +37,7 @@ SPENDINGS = ("obrien-fleming", "pocock")
 
 def _check_rounds(rounds: Sequence[int]) -> tuple[int, ...]:
     r = tuple(int(v) for v in rounds)
-    if not r or any(v < 2 for v in r) or any(b <= a for a, b in zip(r, r[1:])):
+    if not r or any(v < 2 for v in r) or any(b <= a for a, b in itertools.pairwise(r)):
         raise ValueError(f"rounds must be increasing seed counts >= 2; got {list(rounds)}")
     return r
 

@@ -15,6 +15,7 @@ import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -267,8 +268,24 @@ def _paired_blocks(study: StudyResults, label: str, ref: str,
     family = compare_family(scores, comparison_pairs(list(scores), ref, primary),
                             primary, estimand=estimand)
     n_rest = sum(1 for *_, first in family if not first)
+    rounds = _rounds_blocks(study, scores, primary, estimand)
+    sequential = rounds[1] if rounds else None
     cells, lines = [], []
     for a, b, c, first in family:
+        if first and sequential is not None:  # judged by the rule of its rounds
+            look = sequential.looks[-1]
+            verdict = sequential.verdict
+            cells.append((f"{_label(a)} − {_label(b)}",
+                          f"primary, {len(sequential.looks)} of {len(study.rounds)} rounds",
+                          str(look.n), f"{look.estimate:.1f} [{look.low:.1f}, {look.high:.1f}]",
+                          "repeated 95%", f"{c.mean_difference:.1f}", "", "",
+                          c.formatted_improvement(2),
+                          "" if c.correlation is None else f"{c.correlation:.2f}", verdict))
+            lines.append(f"**Primary comparison**, {_label(a)} − {_label(b)}: **{verdict}** "
+                         f"(group-sequential over the rounds below: paired {c.estimand} "
+                         f"difference at {look.n} seeds {look.estimate:.1f}, repeated 95% "
+                         f"interval [{look.low:.1f}, {look.high:.1f}]).")
+            continue
         corr = "" if c.correlation is None else f"{c.correlation:.2f}"
         name = f"{_label(a)} − {_label(b)}"
         role = ("primary" if first else
@@ -304,12 +321,49 @@ def _paired_blocks(study: StudyResults, label: str, ref: str,
         "shared seeds the first won (ties one half) with its exact Clopper-Pearson interval "
         "(bocurriculum.stats). These are the comparisons the verdicts rest on.",
     ), _List(tuple(lines))]
+    if rounds:
+        blocks += rounds[0]
     seeds = sorted(set().union(*(set(v) for v in scores.values())))
     rows = tuple((_label(sc), *(f"{by[s]:.1f}" if s in by else "–" for s in seeds))
                  for sc, by in scores.items())
     blocks.append(tables.Table(("Scheme", *(f"seed {s}" for s in seeds)), rows,
                                f"Run scores (mean {label} test return) per training seed."))
     return blocks
+
+
+SPENDING_NAMES = {"obrien-fleming": "O'Brien-Fleming", "pocock": "Pocock"}
+
+
+def _rounds_blocks(study: StudyResults, scores: dict, primary: tuple[str, str] | None,
+                   estimand: str) -> tuple[list[Block], Any] | None:
+    """The primary comparison's rounds (``study.rounds``, more than one): each look's paired
+    seeds, estimate, repeated confidence interval and decision, and why the rounds stopped;
+    with the :class:`~bocurriculum.sequential.SequentialResult`. None for one round."""
+    from bocurriculum.sequential import sequential_compare
+
+    if len(study.rounds) < 2 or primary is None or not all(p in scores for p in primary):
+        return None
+    a, b = primary
+    res = sequential_compare(scores[a], scores[b], study.rounds, estimand=estimand,
+                             spending=study.spending)
+    if not res.looks:
+        return None
+    why = {"resolved": "stopped: the primary comparison was resolved",
+           "cap": f"stopped: the cap of {study.rounds[-1]} seeds was reached, not resolved",
+           "waiting": f"in progress: the next round needs {res.next_round} seeds"}[res.stopped]
+    rows = tuple((str(i + 1), str(look.n), f"{look.estimate:.1f}",
+                  f"[{look.low:.1f}, {look.high:.1f}]", look.decision)
+                 for i, look in enumerate(res.looks))
+    table = tables.Table(
+        ("Round", "Paired seeds", f"{estimand.capitalize()} difference",
+         "Repeated 95% interval", "Decision"), rows,
+        f"The primary comparison {_label(a)} − {_label(b)} over the rounds "
+        f"{', '.join(map(str, study.rounds))} of paired seeds, {why}. Group-sequential rule "
+        f"({SPENDING_NAMES.get(study.spending, study.spending)} alpha spending, "
+        "bocurriculum.sequential): "
+        "the error over all rounds stays at 5%; each round's interval is a repeated "
+        "confidence interval (simultaneous over the rounds).")
+    return [table], res
 
 
 def _run_level_blocks(study: StudyResults, n_boot: int, seed: int,

@@ -136,6 +136,10 @@ class StudyResults:
     """The study's primary comparison (``study.json``'s ``primary``), or empty."""
     estimand: str = ""
     """The paired verdicts' estimand (``study.json``'s ``estimand``), or empty."""
+    rounds: tuple[int, ...] = ()
+    """The final comparison's rounds (``study.json``'s ``rounds``), or empty: one round."""
+    spending: str = "obrien-fleming"
+    """The rounds' alpha spending (``study.json``'s ``spending``)."""
     searched: bool = True
     """Whether the study searched (``bo`` among its schemes); without a search no search
     journal, posterior or BO video is missing."""
@@ -370,6 +374,8 @@ def load_study(study_dir: str | Path) -> StudyResults:
         reference=str(meta.get("reference") or ""),
         primary=tuple(str(v) for v in meta.get("primary") or ()),
         estimand=str(meta.get("estimand") or ""),
+        rounds=tuple(int(v) for v in meta.get("rounds") or ()),
+        spending=str(meta.get("spending") or "obrien-fleming"),
         searched=searched,
         config=config,
         setting=setting,

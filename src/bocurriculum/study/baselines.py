@@ -42,7 +42,7 @@ class Baselines(StudyRecord):
 
     def _untrained(self, schemes) -> list[tuple[str, int]]:
         """The (scheme, final seed) runs of ``schemes`` not finished yet."""
-        return [(sc, sd) for sc in schemes for sd in self.cfg.seed_plan().final
+        return [(sc, sd) for sc in schemes for sd in self.final_seeds
                 if not (self.run_dir(sc, sd) / "summary.json").exists()]
 
     def _submit_run(self, ex, key, scheme: str, seed: int, point: list[int] | None) -> None:
@@ -86,7 +86,7 @@ class Baselines(StudyRecord):
         eps = self.cfg.train.episodes
         where = f", beside the {beside}" if beside else ""
         bar = tqdm(total=eps * len(todo), desc=f"{step} ({', '.join(schemes)} x "
-                   f"{len(self.cfg.seed_plan().final)} seeds{where})", unit="ep",
+                   f"{len(self.final_seeds)} seeds{where})", unit="ep",
                    disable=not self.progress, dynamic_ncols=True, position=1 if beside else None)
         with self._executor(parallel) as ex:
             for scheme, seed in todo:
@@ -111,6 +111,10 @@ class Baselines(StudyRecord):
         self._timing(step, time.perf_counter() - t0, busy)
         return None
 
+    def _in_round(self, step: str) -> str:
+        """A step's name in the round in progress (rounds after the first are timed apart)."""
+        return step if self.round == 1 else f"{step} (round {self.round}, {len(self.final_seeds)} seeds)"
+
     def _fixed_schemes(self) -> tuple[str, ...]:
         return tuple(n for n in self.cfg.study.schemes if not SCHEMES[n].searched)
 
@@ -119,7 +123,7 @@ class Baselines(StudyRecord):
         with every final seed."""
         fixed = self._fixed_schemes()
         if fixed:
-            self._train_final(fixed, "baselines")
+            self._train_final(fixed, self._in_round("baselines"))
 
     @contextlib.contextmanager
     def baselines_beside_search(self):

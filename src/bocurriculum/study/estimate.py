@@ -158,8 +158,13 @@ def estimate_seconds(cfg: StudyConfig, rates: dict[str, float]) -> dict[str, flo
     test_par = max(1, min(par * cfg.eval.workers, cores))
     tests = n["test_episodes"] * ep_steps * eval_step
     final = max(bo_runs, (n["bo_runs"] * run) / par + tests / test_par)
+    rounds = cfg.final_rounds()
+    extra = len(cfg.study.schemes) * (rounds[-1] - rounds[0])  # runs of the later rounds
+    per_model = n["test_episodes"] / max(len(cfg.study.schemes) * rounds[0], 1)
     return {
         "training_run": run,
+        "later_rounds": (run * np.ceil(extra / par)
+                         + extra * per_model * ep_steps * eval_step / test_par) if extra else 0.0,
         "baselines": 0.0 if beside else run * np.ceil(n["baseline_runs"] / par),
         "search": run * np.ceil(n["search_runs"] / search_par),
         "random_search": run * np.ceil(n["random_runs"] / par),
@@ -286,9 +291,19 @@ def describe_plan(cfg: StudyConfig, out: Path, measure: bool = True) -> str:
         (f"  5. test: {len(cfg.study.schemes)} schemes x {len(p.final)} seeds x (easy, hard"
          f"{', hard stochastic' if e.compare_stochastic else ''}: {e.test_episodes} episodes; "
          f"5 levels x {e.bucket_episodes}), model_{e.model}"),
-        (f"  6. report: run-level statistics (rliable) over the {len(p.final)} seeds; "
+        (f"  6. report: paired {cfg.study.estimand} verdicts over the {len(p.final)} seeds "
+         f"(primary {' - '.join(cfg.study.primary_comparison() or ('none',))}, the others "
+         f"Holm-adjusted); "
          f"{total_runs} training runs in all, {s.parallel} at once ({s.executor})"),
     ]
+    rounds = cfg.final_rounds()
+    if len(rounds) > 1:
+        pair = cfg.study.primary_comparison()
+        lines.append(
+            f"  rounds: the final comparison adds paired seeds in rounds of {list(rounds)} "
+            f"(seeds {list(p.reserve)}) to every scheme until {' - '.join(pair or ('-',))} is "
+            f"resolved ({cfg.study.spending} alpha spending) or the cap is reached; at the "
+            f"cap {len(cfg.study.schemes) * (rounds[-1] - rounds[0])} more runs")
     if len(cfg.study.schemes) > 1:
         lines.append(power_line(cfg, out))
     k = 0
@@ -300,7 +315,7 @@ def describe_plan(cfg: StudyConfig, out: Path, measure: bool = True) -> str:
         cores = max(os.cpu_count() or 1, 1)
         rates = measure_throughput(cfg, processes=max(1, min(cfg.search.parallel, cores)))
         est = estimate_seconds(cfg, rates)
-        total = sum(v for k, v in est.items() if k != "training_run")
+        total = sum(v for k, v in est.items() if k not in ("training_run", "later_rounds"))
         steps = [("baselines", "baselines"), ("search", "search"),
                  ("random_search", "random search"), ("confirmation", "confirmation"),
                  ("bo_runs", "searched schemes' runs"),
@@ -310,5 +325,7 @@ def describe_plan(cfg: StudyConfig, out: Path, measure: bool = True) -> str:
             f"  measured {1 / rates['train_s_per_step']:,.0f} training timesteps/s; estimate: "
             f"one run {_fmt(est['training_run'])}; {parts}: about {_fmt(total)} in all "
             "(finished steps are reused)"
+            + (f"; the later rounds, if all run, another {_fmt(est['later_rounds'])} (at most "
+               f"{_fmt(total + est['later_rounds'])})" if est["later_rounds"] else "")
         )
     return "\n".join(lines)

@@ -58,7 +58,7 @@ class FinalStep(Baselines):
         e, sets = self.cfg.eval, self.sets
         jobs = []
         for scheme in self.cfg.study.schemes:
-            for seed in self.cfg.seed_plan().final:
+            for seed in self.final_seeds:
                 jobs.append((scheme, seed, sets.hard, "hard", e.test_episodes))
                 jobs.append((scheme, seed, sets.easy, "easy", e.test_episodes))
                 if e.compare_stochastic:
@@ -88,7 +88,8 @@ class FinalStep(Baselines):
         from tqdm.auto import tqdm
 
         chosen = self._chosen_points()
-        step = f"{' and '.join(chosen)} runs and evaluation" if chosen else "evaluation"
+        step = self._in_round(f"{' and '.join(chosen)} runs and evaluation" if chosen
+                              else "evaluation")
         train_todo = self._untrained(chosen)
         edir = self.dir / "eval"
         edir.mkdir(exist_ok=True)
@@ -161,6 +162,48 @@ class FinalStep(Baselines):
         bar.close()
         self._timing(step, time.perf_counter() - t0, busy)
         return summary
+
+    def primary_scores(self) -> tuple[tuple[str, str], dict, dict] | None:
+        """The primary comparison's two schemes and their run scores by seed (the mean hard
+        test return, ``eval/summary.json``); None without a primary comparison."""
+        pair = self.cfg.study.primary_comparison()
+        path = self.dir / "eval" / "summary.json"
+        if pair is None or not path.exists():
+            return None
+        summary = json.loads(path.read_text())
+
+        def scores(scheme: str) -> dict[int, float]:
+            return {int(sd): float(sets["hard"]["return_mean"])
+                    for sd, sets in summary.get(scheme, {}).items() if "hard" in sets}
+        return pair, scores(pair[0]), scores(pair[1])
+
+    def next_round(self) -> tuple[int, ...] | None:
+        """The seeds of the final comparison's next round, or None when it stops: the primary
+        comparison, tested by the group-sequential rule (:func:`bocurriculum.sequential.
+        sequential_compare`) on the rounds so far, is resolved, or the cap is reached (or the
+        study has one round). Depends only on the test results, so a resumed study takes the
+        same rounds."""
+        from bocurriculum.sequential import sequential_compare
+
+        rounds = self.cfg.final_rounds()
+        found = self.primary_scores() if len(rounds) > 1 else None
+        if found is None:
+            return None
+        (a, b), sa, sb = found
+        plan = self.cfg.seed_plan()
+        res = sequential_compare(sa, sb, rounds, seed_order=plan.reserve,
+                                 estimand=self.cfg.study.estimand,
+                                 spending=self.cfg.study.spending)
+        last = res.looks[-1] if res.looks else None
+        if res.stopped != "waiting":
+            self.say(f"final comparison: {a} - {b} {res.verdict} after {last.n} paired seeds "
+                     f"({'resolved' if res.stopped == 'resolved' else 'the cap reached'})")
+            return None
+        if res.next_round is None or res.next_round <= len(self.final_seeds):
+            return None  # this round's seeds are not all tested (a failure said so already)
+        self.say(f"final comparison: {a} - {b} not resolved at {last.n if last else 0} "
+                 f"paired seeds: round {self.round + 1} with {res.next_round}")
+        return plan.reserve[: res.next_round]
 
     def video(self, max_frames: int = 250) -> Path | None:
         """A GIF of the BO agent (the first final seed) on a hard test track

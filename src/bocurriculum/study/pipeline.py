@@ -70,6 +70,10 @@ def run_study(cfg: StudyConfig, out: str | Path, progress: bool = True,
     if "bo" in cfg.study.schemes:  # random search requires bo (its warm-up and journal)
         study.random_search()
     study.final()
+    while (seeds := study.next_round()) is not None:  # more paired seeds, in rounds
+        study.final_seeds, study.round = seeds, study.round + 1
+        study.baselines()
+        study.final()
     try:
         study.video()
     except ImportError as err:  # the fast renderer is needed for frames

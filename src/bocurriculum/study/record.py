@@ -43,6 +43,11 @@ class StudyRecord:
         self.width = cfg.search.parallel
         self._lock = threading.Lock()  # study.json: the baselines may write it from a thread
         self._fingerprint: dict = {}  # the workers' numerics, once checked (check_numerics)
+        #: the final comparison's seeds of the round in progress (``seed_plan().final`` the
+        #: first; :meth:`bocurriculum.study.final.FinalStep.next_round` the later ones)
+        self.final_seeds: tuple[int, ...] = cfg.seed_plan().final
+        #: the round in progress, 1-based: steps of later rounds are timed apart
+        self.round = 1
 
     def _meta(self) -> dict:
         path = self.dir / "study.json"
@@ -95,6 +100,8 @@ class StudyRecord:
         said = {"reference": self.cfg.study.compared_with,  # the report's reference
                 "primary": list(self.cfg.study.primary_comparison() or ()),
                 "estimand": self.cfg.study.estimand,
+                "rounds": list(self.cfg.final_rounds()),  # the final comparison's rounds
+                "spending": self.cfg.study.spending,
                 "schemes": list(self.cfg.study.schemes),  # for `bocurriculum status`
                 "parallel": self.cfg.search.parallel}
         if any(meta.get(k) != v for k, v in said.items()):
