@@ -140,6 +140,10 @@ class TrainConfig:
     """Validation episodes (hard set, validation seeds) per evaluation."""
     checkpoint_every: int = 50
     """Checkpoint (model, optimiser, curriculum position) every this many episodes."""
+    share_prefixes: bool = True
+    """A study's runs of one seed start from each other's checkpoints where they trained
+    identically so far (the same first stage: bocurriculum.training.prefixes); the numbers
+    are the same either way, only the compute differs. Not part of a study's identity."""
     torch_threads: int = 1
     device: str = "cpu"
     numerics: str = "portable"
@@ -596,7 +600,7 @@ def _build(cls, data: dict[str, Any], prefix: str = ""):
 #: (:meth:`StudyConfig.identity`).
 NOT_RESULTS = (("search", "parallel"), ("search", "executor"), ("search", "ray_address"),
                ("eval", "workers"), ("eval", "batch_size"), ("train", "device"),
-               ("train", "torch_threads"), ("study", "schemes"), ("study", "reference"),
+               ("train", "torch_threads"), ("train", "share_prefixes"), ("study", "schemes"), ("study", "reference"),
                ("study", "primary"), ("study", "estimand"), ("study", "max_seeds"),
                ("study", "spending"), ("study", "detect"), ("study", "detect_sd"))
 

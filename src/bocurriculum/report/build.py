@@ -28,6 +28,7 @@ from bocurriculum.report.labels import (
     set_roles,
 )
 from bocurriculum.report.study import StudyResults, load_run, load_study, posterior_pairs
+from bocurriculum.training.prefixes import saving as prefix_saving
 from bocurriculum.utils import write_text_atomic
 
 TRACK_SEEDS = (1, 2, 3)
@@ -154,6 +155,12 @@ def _summary_blocks(study: StudyResults) -> list[Block]:
         facts.append(f"test episodes: {ev.get('test_episodes')} per set, "
                      f"{ev.get('bucket_episodes')} per difficulty level, policy "
                      f"{ev.get('policy_mode')}")
+    runs, held, forked = prefix_saving(study.root)
+    if runs:
+        facts.append(f"shared training prefixes: {forked:,} of the {held:,} episodes its {runs} "
+                     f"runs hold ({forked / max(held, 1):.1%}) were forked from another run's "
+                     "checkpoint, not trained again (train.share_prefixes; the numbers are "
+                     "the same either way)")
     done = sum(t.status == "done" for t in study.trials)
     failed = sum(t.status == "failed" for t in study.trials)
     if study.trials:

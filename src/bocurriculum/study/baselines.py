@@ -17,6 +17,7 @@ from bocurriculum.study.estimate import BESIDE_STEP, beside_search_width
 from bocurriculum.study.record import StudyRecord, count_rows
 from bocurriculum.study.schemes import SCHEMES, scheme_curriculum
 from bocurriculum.training import train
+from bocurriculum.training.prefixes import STORE
 
 
 def _train_scheme(config: dict, scheme: str, seed: int, run_dir: str,
@@ -29,7 +30,7 @@ def _train_scheme(config: dict, scheme: str, seed: int, run_dir: str,
     cfg = from_dict(config)
     curriculum, lr = scheme_curriculum(cfg, scheme, point)
     res = train(cfg, curriculum, run_dir, learning_rate=lr, scheme=scheme, seed=seed,
-                progress=False)
+                progress=False, prefixes=Path(root) / STORE if root is not None else None)
     files = shipped_files(Path(run_dir), Path(root)) if root is not None else {}
     # busy_seconds: this call's time in the worker (wall_seconds adds earlier sessions')
     return {"run_dir": res.run_dir, "wall_seconds": res.wall_seconds, "files": files,

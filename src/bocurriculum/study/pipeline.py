@@ -78,5 +78,11 @@ def run_study(cfg: StudyConfig, out: str | Path, progress: bool = True,
         study.video()
     except ImportError as err:  # the fast renderer is needed for frames
         study.say(f"video skipped: {err}")
+    from bocurriculum.training.prefixes import saving
+
+    runs, held, forked = saving(study.dir)
+    if forked:
+        study.say(f"shared training prefixes: {forked:,} of {held:,} episodes ({forked / held:.1%}) "
+                  f"over {runs} runs were forked, not trained again")
     paths = study.report()
     return Path(paths.get("report.md", study.dir / "report.md"))

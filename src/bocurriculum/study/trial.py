@@ -25,6 +25,7 @@ from bocurriculum.evaluation.sets import SPLIT_SIZE, VALIDATION_SEED_BASE
 from bocurriculum.executors.files import shipped_files
 from bocurriculum.study.schemes import curriculum_lr
 from bocurriculum.training import ModelPolicy, TrainResult, train
+from bocurriculum.training.prefixes import STORE
 
 
 def model_file(cfg: StudyConfig) -> str:
@@ -91,7 +92,8 @@ class CurriculumTrial:
                                                       cfg.train.episodes)
         run_dir = self.run_dir(trial_id, seed)
         result = train(cfg, curriculum, run_dir, learning_rate=curriculum_lr(cfg),
-                       scheme=f"bo-trial-{trial_id}", seed=seed, progress=False)
+                       scheme=f"bo-trial-{trial_id}", seed=seed, progress=False,
+                       prefixes=Path(self.search_dir).parent / STORE)
         value = score_run(cfg, result, run_dir)
         # The directories computed here, not the ones stored in a summary: a study resumed
         # from another working directory stores other (equivalent) strings.

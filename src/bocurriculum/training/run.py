@@ -48,6 +48,7 @@ from bocurriculum.errors import ModelError, ResumeError
 from bocurriculum.evaluation import episode_specs, run_batch, summarize
 from bocurriculum.seeds import TRACK_SEED_STRIDE, TRAINING_TRACKS_END
 from bocurriculum.training.policy import ModelPolicy, check_model_file, unchecked_distributions
+from bocurriculum.training.prefixes import PrefixStore
 from bocurriculum.training.syllabus import (
     SyllabusCurriculum,
     is_syllabus,
@@ -111,6 +112,9 @@ class TrainResult:
     fingerprint: dict = field(default_factory=dict)
     """What the numbers depend on (bocurriculum.numerics.fingerprint); empty in runs from
     before fingerprints."""
+    forked_episodes: int = 0
+    """Episodes taken from another run's checkpoint (a shared training prefix,
+    :mod:`bocurriculum.training.prefixes`); 0 when the run trained all of its own."""
 
     def validation_means(self) -> list[float]:
         return [e["return_mean"] for e in self.evaluations]
@@ -278,6 +282,8 @@ class _Run:
         self.resumed = 0
         self.replay: dict | None = None
         self.syllabus = None  # the run's SyllabusCurriculum, for Syllabus's samplings
+        self.prefixes = None  # the run's PrefixStore, where it shares a training prefix
+        self.forked: dict | None = None  # what it forked from (restore)
         self._recent: list[float] = []
         self._episodes_file = None
         self._bar = None
@@ -368,7 +374,7 @@ class _Run:
             with atomic_path(ck / f"best-{model.num_timesteps}.zip") as tmp:
                 shutil.copyfile(self.dir / "model_best.zip", tmp)
         write_json_atomic(self.dir / "switches.json", [asdict(s) for s in self.schedule.switches])
-        write_json_atomic(ck / "state.json", {
+        state = {
             "model": name,
             "best": f"best-{model.num_timesteps}.zip",
             "replay": replay,
@@ -379,11 +385,14 @@ class _Run:
             "best_validation": self.best_validation,
             "elapsed": self.elapsed + (time.perf_counter() - self._t0),
             "resumed": self.resumed,
-        })
+        }
+        write_json_atomic(ck / "state.json", state)
         keep = (name, f"best-{model.num_timesteps}.zip", replay)
         for old in (*ck.glob("*.zip"), *ck.glob("*.pkl")):
             if old.name not in keep:
                 old.unlink()
+        if self.prefixes is not None:  # a prefix other runs of this seed may start from
+            self.prefixes.publish(self.dir, state, self.schedule.episodes)
 
     def restore(self) -> bool:
         state_path = self.dir / "checkpoint" / "state.json"
@@ -403,7 +412,9 @@ class _Run:
         self.evaluations = state["evaluations"]
         self.best_validation = state["best_validation"]
         self.elapsed = state["elapsed"]
-        self.resumed = state["resumed"] + 1
+        # a fork starts the run, it does not resume it (PrefixStore.fork_into)
+        self.forked = state.get("fork")
+        self.resumed = state["resumed"] + (0 if self.forked else 1)
         return True
 
     def _read_replay(self, path: Path) -> dict | None:
@@ -502,6 +513,14 @@ def restore_rollout(model, venv, state: dict) -> bool:
     return True
 
 
+def _forked_episodes(run_dir: Path) -> int:
+    """Episodes the run took from a shared prefix (``forked.json``), 0 if it forked none."""
+    try:
+        return int(json.loads((run_dir / "forked.json").read_text())["episodes"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return 0
+
+
 def _stored_config(run_dir: Path) -> dict | None:
     """``config.json`` of a run directory, None if there is none.
 
@@ -554,6 +573,7 @@ def train(
     seed: int | None = None,
     progress: bool = True,
     callbacks: Sequence[Any] | None = None,
+    prefixes: str | Path | None = None,
 ) -> TrainResult:
     """Train PPO under ``curriculum`` (a single-stage one for a fixed ``psi``) into ``run_dir``.
 
@@ -571,6 +591,10 @@ def train(
             logs episodes, validates and checkpoints). They are not part of the run's
             identity: a resumed run calls them from the resume on. One that stops training
             early (``_on_step`` returning ``False``) ends the run short of its budget.
+        prefixes: a prefix store (a study's ``STUDY/prefixes``): with
+            ``train.share_prefixes`` the run starts from the checkpoint of another run that
+            trained identically so far, and offers its own first-stage checkpoints to others
+            (:mod:`bocurriculum.training.prefixes`; the numbers are the same either way).
 
     Raises:
         TypeError: if a callback is not a Stable-Baselines3 ``BaseCallback``.
@@ -624,6 +648,12 @@ def train(
         print(f"warning: {line}", file=sys.stderr)
     numerics.check_same(run_dir / "fingerprint.json", fp, f"the training run in {run_dir}")
     run = _Run(config, curriculum, run_dir, scheme, progress, seed)
+    if config.train.share_prefixes:
+        run.prefixes = PrefixStore.for_run(prefixes, resolved["study"], lr, seed, curriculum)
+    if run.prefixes is not None and not (run_dir / "checkpoint" / "state.json").exists():
+        forked = run.prefixes.fork_into(run_dir)
+        if forked is not None:
+            write_json_atomic(run_dir / "forked.json", forked)
     resuming = run.restore()
     # Syllabus's samplings: its curriculum, built before the envs (its thread starts at their
     # first reset, once the model exists).
@@ -649,7 +679,8 @@ def train(
             model._last_obs = None  # learn() resets the envs
             model.set_random_seed(seed + 7919 * run.resumed)
         if progress:
-            print(f"{run_dir}: resuming at episode {run.episodes_logged}, "
+            what = "forked from a shared prefix" if run.forked else "resuming"
+            print(f"{run_dir}: {what} at episode {run.episodes_logged}, "
                   f"timestep {model.num_timesteps}" + ("" if exact else " (fresh tracks)"))
     else:
         policy = "CnnPolicy" if config.env.obs_type == "pixels" else "MlpPolicy"
@@ -700,7 +731,7 @@ def train(
         final_model=str(run_dir / "model_final.zip"), best_model=str(run_dir / "model_best.zip"),
         best_validation=float(run.best_validation), evaluations=run.evaluations,
         switches=[asdict(s) for s in run.schedule.switches], resumed=run.resumed,
-        fingerprint=fp,
+        fingerprint=fp, forked_episodes=_forked_episodes(run_dir),
     )
     write_json_atomic(run_dir / "summary.json", asdict(result))
     return result
