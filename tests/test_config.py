@@ -10,6 +10,7 @@ TIMESTEPS = {
     "quick": 400 * 1000 // 4,  # 100 000 (README: "400 episodes (100k steps)")
     "benchmark": 400 * 1000 // 4,  # the quick budget, every scheme
     "gate": 1000 * 1000 // 4,  # 250 000: the paper's 1000 episodes at action repeat 4
+    "harder-search": 1000 * 1000 // 4,  # the gate's runs, in the harder setting
     "pixels": 400 * 1000 // 4,  # the quick budget on pixels
     "paper": 1000 * 1000 // 1,  # 1 000 000 (the paper's 1M steps)
 }
@@ -20,6 +21,28 @@ def test_every_preset_loads_with_its_training_length(name):
     cfg = load_config(name)
     assert cfg.preset == name and cfg.total_timesteps == TIMESTEPS[name]
     assert set(TIMESTEPS) == set(PRESETS)
+
+
+def test_the_harder_search_preset_races_and_adds_rounds():
+    cfg = load_config("harder-search")
+    assert cfg.setting == "harder" and cfg.search.space == "fractions"
+    assert set(cfg.study.schemes) >= {"default", "manual", "hard", "bo"}
+    assert cfg.study.primary_comparison() == ("bo", "manual")
+    assert cfg.race_rounds() == (2, 4) and cfg.final_rounds()[0] >= 10
+    plan = cfg.seed_plan()
+    assert plan.confirm == (2, 3, 4, 5) and plan.final[0] == 6  # the race's seeds first
+
+
+def test_a_race_is_validated():
+    for search, match in (
+            ({"race_seeds": 2}, "must be 0 .no race. or more than"),
+            ({"race_seeds": 4, "confirm_seeds": 1}, "start with search.confirm_seeds >= 2"),
+            ({"race_seeds": 4, "confirm_top": 0}, "set search.confirm_top >= 1"),
+            ({"race_seeds": 4, "incumbent": "hard", "space": "changepoints"},
+             "fractions space only"),
+            ({"race_seeds": 4, "incumbent": "uniform"}, "must be one of")):
+        with pytest.raises(ConfigError, match=match):
+            load_config("smoke", overrides={"search": {"confirm_seeds": 2, **search}})
 
 
 def test_total_timesteps_rounds_partial_agent_steps_down(tmp_path):

@@ -24,7 +24,7 @@ else:  # pragma: no cover
 from bocurriculum.errors import ConfigError
 from bocurriculum.schemes import DEFAULT_SCHEMES, SCHEME_NAMES, SCHEMES
 
-PRESETS = ("smoke", "quick", "benchmark", "gate", "pixels", "paper")
+PRESETS = ("smoke", "quick", "benchmark", "gate", "harder-search", "pixels", "paper")
 
 
 # The seed layout that the bounds below protect (bocurriculum.seeds documents it).
@@ -219,6 +219,13 @@ class SearchConfig:
     ranked candidate in every coordinate is skipped (0: only exact repeats are)."""
     confirm_seeds: int = 2
     """Fresh training seeds of each confirmation candidate."""
+    race_seeds: int = 0
+    """> ``confirm_seeds``: the confirmation races the candidates against ``incumbent`` on
+    common fresh seeds, in rounds from ``confirm_seeds`` doubling up to this, dropping a
+    candidate once it is resolved worse (bocurriculum.study.race); 0: no race."""
+    incumbent: str = "manual"
+    """The scheme the race compares the candidates with (``manual``, ``default`` or ``hard``:
+    a point of the search space)."""
     parallel: int = 1
     """Training runs in flight at once (cores or Ray workers); never changes the result."""
     executor: str = "local"
@@ -260,6 +267,21 @@ class SearchConfig:
                 f"search.confirm_spacing must be a number >= 0 (length scales; 0 keeps "
                 f"every distinct point); got {self.confirm_spacing!r}")
         _positive("search.confirm_seeds", self.confirm_seeds)
+        _positive("search.race_seeds", self.race_seeds, 0)
+        _choice("search.incumbent", self.incumbent, ("manual", "default", "hard"))
+        if 0 < self.race_seeds <= self.confirm_seeds:
+            raise ConfigError(f"search.race_seeds ({self.race_seeds}) must be 0 (no race) or "
+                              f"more than search.confirm_seeds ({self.confirm_seeds})")
+        if self.race_seeds and self.confirm_seeds < 2:
+            raise ConfigError("search.race_seeds: a race's rounds start with "
+                              f"search.confirm_seeds >= 2; got {self.confirm_seeds}")
+        if self.race_seeds and self.confirm_top < 1:
+            raise ConfigError("search.race_seeds races the confirmation's candidates: set "
+                              "search.confirm_top >= 1")
+        if self.race_seeds and self.incumbent != "manual" and self.space != "fractions":
+            raise ConfigError(f"search.incumbent {self.incumbent!r} is a point of the "
+                              "fractions space only; use search.space = 'fractions' or the "
+                              "incumbent 'manual'")
         _positive("search.parallel", self.parallel)
         _choice("search.executor", self.executor, ("local", "ray"))
         _positive("search.max_retries", self.max_retries, 0)
@@ -416,7 +438,7 @@ class SeedPlan:
     first: tuple[int, ...]
     """Seeds of the first warm-up trial (more than ``search`` when that has one seed)."""
     confirm: tuple[int, ...]
-    """Fresh seeds of the confirmation candidates."""
+    """Fresh seeds of the confirmation candidates (with a race: every round's, in order)."""
     final: tuple[int, ...]
     """Fresh seeds of every scheme of the final comparison (its first round)."""
     reserve: tuple[int, ...] = ()
@@ -497,12 +519,22 @@ class StudyConfig:
         search = tuple(range(base, base + s.seeds))
         first = search if s.seeds > 1 else tuple(range(base, base + s.noise_seeds))
         nxt = base + len(first)
-        confirm = tuple(range(nxt, nxt + s.confirm_seeds))
-        start = nxt + s.confirm_seeds
+        confirm = tuple(range(nxt, nxt + max(s.confirm_seeds, s.race_seeds)))
+        start = nxt + len(confirm)
         final = tuple(range(start, start + self.eval.seeds))
         reserve = tuple(range(start, start + max(self.eval.seeds, self.study.max_seeds)))
         return SeedPlan(search=search, first=first, confirm=confirm, final=final,
                         reserve=reserve)
+
+    def race_rounds(self) -> tuple[int, ...]:
+        """The seed counts of the confirmation race's rounds (``search.confirm_seeds`` alone
+        without a race)."""
+        from bocurriculum.sequential import rounds_between
+
+        s = self.search
+        if s.race_seeds <= s.confirm_seeds:
+            return (s.confirm_seeds,)
+        return rounds_between(s.confirm_seeds, s.race_seeds)
 
     def final_rounds(self) -> tuple[int, ...]:
         """The seed counts of the final comparison's rounds: ``eval.seeds`` alone, or

@@ -232,9 +232,10 @@ def test_a_schema_2_journal_is_migrated_in_place_keeping_its_trials(tmp_path):
         assert [(t.phase, list(t.point), t.status) for t in trials] == [
             ("warmup", [3, 5], "done"), ("confirm", [3, 5], "pending")]
         assert trials[0].objective == 2.0 and trials[0].values == (1.0, 3.0)
-        assert str(j.get_meta("schema")) == "3"
+        assert str(j.get_meta("schema")) == "4"  # to the races' phases as well
+        assert j.get(j.add_trial("race", [3, 5], seeds=[4, 5])).phase == "race"
         rid = j.add_trial("random", [4, 6], seeds=[0, 1])
-        assert j.get(rid).phase == "random" and rid == 3
+        assert j.get(rid).phase == "random" and rid == 4
         j.mark_running(rid, 0)
         j.mark_done(rid, 0, 5.0)
         assert j.run(rid, 0).value == 5.0

@@ -250,8 +250,9 @@ def _cells(line: str) -> list[str]:
 
 
 def normalize_report(text: str, drop_columns: Sequence[str] = ()) -> str:
-    """``report.md`` without what depends on timing: the wall-clock table, and the columns
-    named in ``TIMING_COLUMNS`` and ``drop_columns`` of every table."""
+    """``report.md`` without what depends on timing: the wall-clock table, the shared
+    prefixes' saving, and the columns named in ``TIMING_COLUMNS`` and ``drop_columns`` of
+    every table."""
     out: list[str] = []
     drop = set(TIMING_COLUMNS) | set(drop_columns)
     keep: list[int] | None = None  # column indices kept in the current table
@@ -260,6 +261,8 @@ def normalize_report(text: str, drop_columns: Sequence[str] = ()) -> str:
         if line.startswith("Wall-clock time per step"):
             skip_table = True
             continue
+        if line.startswith("- shared training prefixes:"):  # compute, not numbers: which
+            continue  # runs found a prefix to fork from depends on the order they ran in
         if not line.startswith("|"):
             keep = None
             if line.strip():

@@ -33,8 +33,8 @@ if TYPE_CHECKING:
 
 # "random" and "random-confirm": the random-search baseline's trials and the confirmation of
 # its candidates (schema 3; a schema-2 journal is migrated in place on opening).
-PHASES = ("warmup", "bo", "confirm", "random", "random-confirm")
-SCHEMA_VERSION = 3
+PHASES = ("warmup", "bo", "confirm", "random", "random-confirm", "race", "random-race")
+SCHEMA_VERSION = 4
 STATUSES = ("pending", "running", "done", "failed")
 
 _TRIALS_TABLE = """
@@ -277,7 +277,8 @@ class Journal:
         self._migrate()
 
     def _migrate(self) -> None:
-        """Schema 2 -> 3: the trials table gains the random-search phases. SQLite cannot
+        """Schema 2 -> 3 -> 4: the trials table gains the random-search phases, then the
+        races' (``race``, ``random-race``). SQLite cannot
         alter a CHECK, so the table is rebuilt (new table, copy, drop, rename) in one
         transaction: a kill leaves the old journal or the new one."""
         sql = self._conn.execute(

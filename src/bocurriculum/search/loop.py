@@ -472,11 +472,14 @@ def run_confirmation(
     status: Callable[[list[RunKey]], str] | None = None,
     files_root: str | Path | None = None,
     phase: str = "confirm",
+    by_seeds: bool = False,
 ) -> list[TrialRecord]:
     """Trains a fixed list of points with ``seeds`` as trials of ``phase`` (``"confirm"``:
-    retraining candidates with fresh seeds; also ``"random"`` and ``"random-confirm"``). The
-    trials are added once; a resume reuses them and checks they are the same (``points`` may
-    extend the earlier list: the new ones are added). Returns them in the order of ``points``.
+    retraining candidates with fresh seeds; also ``"random"``, ``"random-confirm"`` and the
+    races' later rounds). The trials are added once; a resume reuses them and checks they are
+    the same (``points`` may extend the earlier list: the new ones are added). Returns them in
+    the order of ``points``. ``by_seeds``: the phase holds one group of trials per set of
+    seeds (a race's rounds), and only the group of ``seeds`` is this call's.
 
     Raises:
         ValueError: on invalid arguments, or if the journal holds trials of ``phase`` for other
@@ -487,6 +490,8 @@ def run_confirmation(
     seeds = _validate_seeds("seeds", seeds)
     wanted = [[int(v) for v in p] for p in points]
     have = journal.trials(phase=phase)
+    if by_seeds:
+        have = [t for t in have if list(t.seeds) == seeds]
     if have and ([list(t.point) for t in have] != wanted[:len(have)]
             or any(list(t.seeds) != seeds for t in have)):
         what = {"confirm": "confirmation", "random": "random-search",
@@ -498,7 +503,7 @@ def run_confirmation(
     for p in wanted[len(have):]:  # new trials; a longer list extends the earlier one
         journal.add_trial(phase, p, seeds)
     journal.requeue_running()
-    ids = [t.id for t in journal.trials(phase=phase)]
+    ids = [t.id for t in journal.trials(phase=phase) if not by_seeds or list(t.seeds) == seeds]
     ended = sum(r.status in ("done", "failed") for r in journal.runs() if r.trial in ids)
     bar = tqdm(total=len(ids) * len(seeds), initial=ended, desc=phase, unit="run",
                disable=not progress, dynamic_ncols=True)

@@ -99,7 +99,9 @@ def plan_counts(cfg: StudyConfig) -> dict[str, int]:
         "search_runs": (len(plan.first) + (s.n_warmup - 1 + s.n_trials) * len(plan.search)
                         if bo else 0),
         "random_runs": s.n_trials * len(plan.search) if "random" in schemes else 0,
-        "confirm_runs": len(searched) * s.confirm_top * len(plan.confirm),
+        # with a race: every round for every candidate, and the incumbent once (the worst case)
+        "confirm_runs": (len(searched) * s.confirm_top * len(plan.confirm)
+                         + (len(plan.confirm) if s.race_seeds and searched else 0)),
         "bo_runs": len(searched) * n_final,
         "test_episodes": len(schemes) * n_final * per_model,
     }
@@ -278,7 +280,10 @@ def describe_plan(cfg: StudyConfig, out: Path, measure: bool = True) -> str:
              + (" (fractions space: every schedule of the stages)"
                 if s.space == "fractions" else "")),
             (f"     confirmation: top {s.confirm_top} by GP posterior mean x {len(p.confirm)} "
-             f"fresh seeds {list(p.confirm)}, validation episodes only"),
+             f"fresh seeds {list(p.confirm)}, validation episodes only"
+             + (f"; raced against the {s.incumbent} curriculum in rounds of "
+                f"{list(cfg.race_rounds())} seeds, a candidate resolved worse dropped"
+                if s.race_seeds else "")),
         ]
     if "random" in cfg.study.schemes:
         lines.append(f"  3. random search: the shared warm-up + {s.n_trials} random points x "

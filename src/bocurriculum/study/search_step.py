@@ -65,13 +65,19 @@ class SearchStep(StudyRecord):
             ranked = rank_by_observed(pool)
             if not ranked:
                 raise RuntimeError("random search finished without a successful trial")
-            chosen, confirmed = ranked[0], []
-            if s.confirm_top:
+            chosen, confirmed, raced = ranked[0], [], None
+            if s.confirm_top and s.race_seeds:
                 top = [list(t.point) for t in ranked[: s.confirm_top]]
+                raced, chosen = self._race(objective, journal, ex, top,
+                                           ("random-confirm", "random-race"), common)
+                confirmed = journal.trials(phase="random-confirm")
+            elif s.confirm_top:
+                top = [list(t.point) for t in ranked[: s.confirm_top]]
+                first = list(plan.confirm[:s.confirm_seeds])
                 bo_confirmed = {tuple(t.point): t for t in journal.trials(phase="confirm")
-                                if list(t.seeds) == list(plan.confirm)}
+                                if list(t.seeds) == first}
                 new = [p for p in top if tuple(p) not in bo_confirmed]
-                mine = run_confirmation(objective, journal, ex, new, plan.confirm,
+                mine = run_confirmation(objective, journal, ex, new, first,
                                         phase="random-confirm", **common)
                 by_point = {**bo_confirmed, **{tuple(t.point): t for t in mine}}
                 confirmed = [by_point[tuple(p)] for p in top]
@@ -91,8 +97,10 @@ class SearchStep(StudyRecord):
                 "confirmed": [{"trial": t.id, "point": list(t.point), "mean": t.objective,
                                "stderr": t.stderr, "values": list(t.values),
                                "status": t.status, "phase": t.phase} for t in confirmed],
-                "rule": (f"best confirmed mean among the top {s.confirm_top} by observed mean"
-                         if s.confirm_top else "highest observed mean")}
+                "race": raced,
+                "rule": (f"raced against the {s.incumbent} curriculum like BO's" if raced
+                         else f"best confirmed mean among the top {s.confirm_top} by observed "
+                         "mean" if s.confirm_top else "highest observed mean")}
         write_json_atomic(path, best)
         return best
 
@@ -143,17 +151,24 @@ class SearchStep(StudyRecord):
             t0 = time.perf_counter()
             chosen = result.best
             confirmed: list[dict] = []
+            raced = None
             if s.confirm_top:
                 top = [list(t.point) for t, _ in distinct_top(
                     result.ranked, s.confirm_top, s.confirm_spacing, result.length_scales)]
-                trials = run_confirmation(
-                    objective, journal, ex, top, plan.confirm, parallel=self.width,
-                    max_retries=s.max_retries, progress=self.progress,
-                    status=self._trial_status(objective), files_root=sdir)
+                first = plan.confirm[:s.confirm_seeds]
+                common = {"parallel": self.width, "max_retries": s.max_retries,
+                          "progress": self.progress, "status": self._trial_status(objective),
+                          "files_root": sdir}
+                if s.race_seeds:
+                    raced, pick = self._race(objective, journal, ex, top, ("confirm", "race"),
+                                             common)
+                    trials = journal.trials(phase="confirm")
+                else:
+                    trials = run_confirmation(objective, journal, ex, top, first, **common)
+                    pick = select_confirmed(trials)
                 confirmed = [{"trial": t.id, "point": list(t.point), "mean": t.objective,
                               "stderr": t.stderr, "values": list(t.values),
                               "status": t.status} for t in trials]
-                pick = select_confirmed(trials)
                 if pick is None:
                     raise RuntimeError("every confirmation trial failed; see the journal")
                 chosen = pick
@@ -166,16 +181,60 @@ class SearchStep(StudyRecord):
                 "stderr": chosen.stderr, "phase": chosen.phase,
                 "recommended": ranked[0], "ranked": ranked, "confirmed": confirmed,
                 "diagnostics": result.diagnostics,
+                "race": raced,
                 "warmup": [list(p) for p in warm],
                 "space": s.space,
                 "schedule": [list(r) for r in setting.space_curriculum(
                     s.space, list(chosen.point), cfg.train.episodes).table()],
-                "rule": ("best confirmed mean among the top "
+                "rule": (f"raced against the {s.incumbent} curriculum: the top "
+                         f"{s.confirm_top} distinct by GP posterior mean on "
+                         f"{list(self.cfg.race_rounds())} common fresh seeds, a candidate "
+                         "resolved worse dropped after each round, the best mean paired "
+                         "difference picked" if s.race_seeds and s.confirm_top else
+                         "best confirmed mean among the top "
                          f"{s.confirm_top} distinct (spacing {s.confirm_spacing:g} length "
                          "scales) by GP posterior mean" if s.confirm_top else
                          "highest GP posterior mean among the told points")}
         write_json_atomic(best_path, best)
         return best
+
+    def _incumbent_point(self) -> list[int]:
+        """``search.incumbent``'s curriculum as a point of the search space."""
+        cfg, s = self.cfg, self.cfg.search
+        setting, budget = cfg.setting_obj, cfg.train.episodes
+        k = len(setting.stages) - 1
+        if s.space == "changepoints":
+            return list(setting.manual_curriculum(budget).changepoints)
+        ends = {"manual": setting.manual_curriculum(budget).changepoints,
+                "default": [budget] * k, "hard": [0] * k}[s.incumbent]
+        return setting.to_fractions(ends)
+
+    def _race(self, objective, journal, ex, top, phases: tuple[str, str], common: dict):
+        """Race ``top`` against the incumbent (bocurriculum.study.race) on the confirmation
+        seeds: the race's record and the trial of its pick."""
+        from bocurriculum.search.loop import run_confirmation
+        from bocurriculum.study.race import race
+
+        def run_round(points, seeds, phase):
+            return run_confirmation(objective, journal, ex, points, seeds, phase=phase,
+                                    by_seeds=phase.endswith("race"), **common)
+
+        record = race(run_round, journal, top, self._incumbent_point(),
+                      self.cfg.seed_plan().confirm, self.cfg.race_rounds(), phases,
+                      ("confirm", "race", "random-confirm", "random-race"))
+        record["incumbent_scheme"] = self.cfg.search.incumbent
+        trials = [t for p in phases for t in journal.trials(phase=p)
+                  if list(t.point) == record["pick"] and t.status == "done"]
+        if not trials:
+            trials = [t for p in ("confirm", "race", "random-confirm", "random-race")
+                      for t in journal.trials(phase=p)
+                      if list(t.point) == record["pick"] and t.status == "done"]
+        if not trials:
+            return record, None
+        import dataclasses
+
+        pick = dataclasses.replace(trials[0], objective=record["mean"])
+        return record, pick
 
     def _trial_status(self, objective: CurriculumTrial):
         """Episodes done by each running run, for the search's progress bar."""
