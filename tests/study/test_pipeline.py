@@ -241,10 +241,13 @@ def test_report_says_whether_the_search_found_a_signal(study_dir):
     section = md[md.index("## Did the search find a signal?"):
                  md.index("## Search and confirmation trials")]
     assert diag["test"] == "F"  # every point on the same shared seeds
-    verdict = (f"No curriculum effect larger than sd {diag['effect_sd_upper']:.3g}"
-               if diag["flat"] else "The search found a signal")
-    assert verdict in section and f"{diag['p_value']:.3g}" in section
-    assert f"detects an effect of sd {diag['detectable_sd']:.3g} with 80% power" in section
+    if diag["statistic"] is None:  # the smoke budget: every run scored the same
+        assert "Every told run scored the same value" in section and "p = 1" in section
+    else:
+        verdict = (f"No curriculum effect larger than sd {diag['effect_sd_upper']:.3g}"
+                   if diag["flat"] else "The search found a signal")
+        assert verdict in section and f"{diag['p_value']:.3g}" in section
+        assert f"detects an effect of sd {diag['detectable_sd']:.3g} with 80% power" in section
     assert "| GP diagnostic | value |" in section
 
 

@@ -87,9 +87,14 @@ def study_status(root: str | Path) -> StudyStatus:
                      cfg.train.episodes, int(meta.get("parallel") or cfg.search.parallel),
                      family=cfg.family.name)
     eps = cfg.train.episodes
+    final = cfg.seed_plan().final
+    # the final comparison's later rounds (study.json's rounds): their seeds once begun
+    cap = max([len(final), *(int(n) for n in meta.get("rounds") or ())])
+    later = [sd for sd in range(final[-1] + 1, final[0] + cap)
+             if any((root / "runs" / sc / f"seed_{sd:02d}").exists() for sc in schemes)]
     for sc in schemes:
         counts = {"done": 0, "running": 0, "left": 0}
-        for seed in cfg.seed_plan().final:
+        for seed in (*final, *later):
             run = root / "runs" / sc / f"seed_{seed:02d}"
             if (run / "summary.json").exists():
                 counts["done"] += 1
