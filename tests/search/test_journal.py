@@ -240,7 +240,7 @@ def test_a_schema_2_journal_is_migrated_in_place_keeping_its_trials(tmp_path):
         j.mark_done(rid, 0, 5.0)
         assert j.run(rid, 0).value == 5.0
     with Journal(path) as j:  # a migrated journal opens as it is
-        assert [t.phase for t in j.trials()] == ["warmup", "confirm", "random"]
+        assert [t.phase for t in j.trials()] == ["warmup", "confirm", "race", "random"]
 
 
 def test_a_file_that_is_not_sqlite_is_refused(tmp_path):

@@ -46,11 +46,11 @@ def _summary(run_dir):
 
 
 def test_a_study_trains_its_baselines_beside_its_search_with_the_same_results(tmp_path):
-    # smoke: the search has at most 3 runs in flight (its warm-up: 2 + 1 seeds); 5 slots
-    # leave 2 for the 2 baseline runs
+    # smoke: the search has at most 4 runs in flight (its warm-up: 2 trials x 2 seeds); 6
+    # slots leave 2 for the 2 baseline runs
     cfg = load_config("smoke", overrides={"study": {"schemes": ["default", "bo"]},
-                                          "search": {"parallel": 5}})
-    assert search_width(cfg) == 3 and beside_search_width(cfg, 2) == 2
+                                          "search": {"parallel": 6}})
+    assert search_width(cfg) == 4 and beside_search_width(cfg, 2) == 2
     out = tmp_path / "beside"
     run_study(cfg, out, progress=False)
     meta = json.loads((out / "study.json").read_text())
@@ -60,7 +60,7 @@ def test_a_study_trains_its_baselines_beside_its_search_with_the_same_results(tm
     # their 2 slots for the whole search (idle ones too), at least their own time
     assert 0 < used <= slots + 0.2
     assert slots >= 2 * meta["timings"][BESIDE_STEP] - 0.2
-    assert meta["busy"]["search"][1] == pytest.approx(3 * meta["timings"]["search"], abs=0.2)
+    assert meta["busy"]["search"][1] == pytest.approx(4 * meta["timings"]["search"], abs=0.2)
     # the baselines ran while the search did
     with Journal(out / "search" / "journal.sqlite") as journal:
         runs = [r for r in journal.runs() if r.started is not None]
@@ -87,13 +87,13 @@ def test_a_study_trains_its_baselines_beside_its_search_with_the_same_results(tm
 def test_with_ray_the_baselines_and_the_search_share_one_ray_that_lives_to_the_end(tmp_path):
     ray = pytest.importorskip("ray")
     cfg = load_config("smoke", overrides={"study": {"schemes": ["default", "bo"]},
-                                          "search": {"parallel": 5, "executor": "ray"}})
+                                          "search": {"parallel": 6, "executor": "ray"}})
     out = tmp_path / "ray"
     study = Study(cfg, out, progress=False)
     study.open()
     before = ray.is_initialized()  # another test's Ray, which the study must leave alone
     with study.baselines_beside_search():
-        assert ray.is_initialized() and study.width == 3
+        assert ray.is_initialized() and study.width == 4
         with study._executor() as ex:  # the search's executor: on the study's Ray too
             ex.submit("sqrt", math.sqrt, 9.0)
             done = []
@@ -102,7 +102,7 @@ def test_with_ray_the_baselines_and_the_search_share_one_ray_that_lives_to_the_e
         assert done[0].ok and done[0].value == 3.0
         assert ray.is_initialized()  # that executor's end left the study's Ray running
     assert ray.is_initialized() == before  # the study's own Ray stopped once both were done
-    assert study.width == 5
+    assert study.width == 6
     meta = json.loads((out / "study.json").read_text())
     assert meta["beside"] == {BESIDE_STEP: "search"}
     for seed in cfg.seed_plan().final:

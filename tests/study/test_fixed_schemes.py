@@ -21,9 +21,15 @@ def test_a_study_without_bo_trains_the_fixed_schemes_and_compares_them_with_the_
                        .read_text())["curriculum"]
     # the paper's BO changepoints (161, 418, 737 of 1000) scaled to the smoke budget of 12
     assert [s["start"] for s in paper["stages"]] == [0, 2, 5, 9]
+    # the primary comparison (the reference against the first other scheme) and the others,
+    # Holm-adjusted, each a row of the paired table
+    rows = [line for line in report.splitlines() if line.startswith("| PPO-Default − ")]
+    assert [r.split(" | ")[1] for r in rows] == ["primary", "Holm-adjusted over 2",
+                                                  "Holm-adjusted over 2"]
     for label in ("Hard only", "Reversed curriculum", "Paper's BO curriculum"):
-        assert f"PPO-Default vs {label}, paired by seed:" in report
-    assert "P(PPO-Default > scheme)" in report
+        assert any(r.startswith(f"| PPO-Default − {label} |") for r in rows), label
+    assert "**Primary comparison**, PPO-Default − Paper's BO curriculum" in report
+    assert "P(first beats second on a seed)" in report
     assert "search: none (fixed schemes only)" in report and "search planned" not in report
     for absent in ("no bo training runs", "no BO search journal", "video skipped",
                    "GP posterior figure skipped", "no manual training runs"):

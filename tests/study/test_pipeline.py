@@ -219,7 +219,7 @@ def test_report_compares_the_schemes_over_the_final_seeds(study_dir):
     for row in rows:  # mean and IQM with their intervals
         assert f" | {len(PLAN.final)} | " in row and row.count("[") == 2, row
     # the paired family: BO - manual primary, BO - PPO-Default Holm-adjusted
-    paired = [line for line in blocks[1].splitlines() if line.startswith("| ")][2:]
+    paired = [line for line in blocks[1].splitlines() if line.startswith("| ")][1:]
     others = [n for n in CFG.study.schemes if n not in ("bo", "manual")]
     assert [r.split(" | ")[:2] for r in paired] == [
         ["| BO curriculum − Manual curriculum", "primary"]] + [
@@ -308,14 +308,18 @@ def test_each_journal_value_is_its_models_score_on_validation_episodes(study_dir
 @pytest.mark.parametrize("search", [{}, {"seeds": 1, "noise_seeds": 4}, {"seeds": 3},
                                     {"confirm_top": 0}])
 def test_seed_plan_roles_are_disjoint_and_below_100(preset, search):
+    if search.get("confirm_top") == 0 and load_config(preset).search.race_seeds:
+        search = {**search, "race_seeds": 0}  # no candidates: nothing to race
     cfg = load_config(preset, overrides={"search": search})
     plan = cfg.seed_plan()
     s = cfg.search
-    assert len(plan.search) == s.seeds and len(plan.confirm) == s.confirm_seeds
+    assert len(plan.search) == s.seeds
+    assert len(plan.confirm) == max(s.confirm_seeds, s.race_seeds)  # every race round's
     assert len(plan.final) == cfg.eval.seeds
+    assert plan.reserve[:len(plan.final)] == plan.final  # the rounds' seeds follow on
     assert len(plan.first) == (s.noise_seeds if s.seeds == 1 else s.seeds)
     assert set(plan.search) <= set(plan.first)
-    roles = [set(plan.first), set(plan.confirm), set(plan.final)]
+    roles = [set(plan.first), set(plan.confirm), set(plan.reserve)]
     assert sum(map(len, roles)) == len(set().union(*roles))  # pairwise disjoint
     assert all(0 <= sd < 100 for role in roles for sd in role)
     assert min(plan.first) == cfg.train.seed

@@ -1,0 +1,28 @@
+"""The study's confirmation picks its candidates with the configured spacing
+(search.confirm_spacing reaches distinct_top), not with a default."""
+
+import pytest
+
+from bocurriculum.config import load_config
+from bocurriculum.search import loop
+from bocurriculum.study.pipeline import Study
+
+
+@pytest.mark.parametrize("spacing", [0.0, 2.5])
+def test_the_search_step_passes_its_spacing_to_the_candidate_choice(tmp_path, monkeypatch,
+                                                                     spacing):
+    seen = []
+    real = loop.distinct_top
+
+    def recording(ranked, k, spacing_, length_scales):
+        seen.append((k, spacing_))
+        return real(ranked, k, spacing_, length_scales)
+
+    monkeypatch.setattr(loop, "distinct_top", recording)
+    cfg = load_config("smoke", overrides={"search": {"confirm_spacing": spacing,
+                                                     "confirm_top": 2},
+                                          "study": {"schemes": ["default", "bo"]}})
+    study = Study(cfg, tmp_path / "study", progress=False)
+    study.open()
+    study.search()
+    assert seen == [(2, spacing)]
