@@ -103,3 +103,18 @@ def test_a_half_written_entry_is_never_used(tmp_path):
     assert store.best_entry() is None
     with pytest.raises(ValueError):
         int("ep-x"[3:])
+
+
+def test_the_saving_counts_the_forked_episodes_of_the_runs_that_share(tmp_path):
+    from bocurriculum.training.prefixes import saving
+
+    def run(path, episodes, forked=None):
+        path.mkdir(parents=True)
+        data = {"episodes": episodes, **({} if forked is None else {"forked_episodes": forked})}
+        (path / "summary.json").write_text(json.dumps(data))
+
+    run(tmp_path / "runs" / "default" / "seed_04", 40, 0)
+    run(tmp_path / "runs" / "manual" / "seed_04", 40, 16)
+    run(tmp_path / "search" / "trials" / "trial_001" / "seed_00", 40, 8)
+    run(tmp_path / "runs" / "hard" / "seed_04", 40)  # trained before prefixes: not counted
+    assert saving(tmp_path) == (3, 120, 24)

@@ -154,16 +154,19 @@ class PrefixStore:
 
 def saving(root: str | Path) -> tuple[int, int, int]:
     """``(runs, episodes held, episodes forked)`` over the finished training runs of a study
-    directory (``runs/*/seed_*`` and ``search/trials/*/seed_*``): the runs' logged episodes,
-    and how many of them came from another run's checkpoint."""
+    directory (``runs/*/seed_*`` and ``search/trials/*/seed_*``) that were trained by a
+    version that shares prefixes: the runs' logged episodes, and how many of them came from
+    another run's checkpoint (runs from before report no saving, and are not counted)."""
     root = Path(root)
     runs = held = forked = 0
     for path in (*root.glob("runs/*/seed_*/summary.json"),
                  *root.glob("search/trials/*/seed_*/summary.json")):
         try:
             data = json.loads(path.read_text())
+            if "forked_episodes" not in data:
+                continue
             held += int(data["episodes"])
-            forked += int(data.get("forked_episodes") or 0)
+            forked += int(data["forked_episodes"] or 0)
             runs += 1
         except (OSError, ValueError, KeyError, TypeError):
             continue
