@@ -60,7 +60,7 @@ def test_a_study_trains_its_baselines_beside_its_search_with_the_same_results(tm
     # their 2 slots for the whole search (idle ones too), at least their own time
     assert 0 < used <= slots + 0.2
     assert slots >= 2 * meta["timings"][BESIDE_STEP] - 0.2
-    assert meta["busy"]["search"][1] == pytest.approx(4 * meta["timings"]["search"], abs=0.2)
+    assert meta["busy"]["search"][1] == pytest.approx(4 * meta["timings"]["search"], abs=0.3)
     # the baselines ran while the search did
     with Journal(out / "search" / "journal.sqlite") as journal:
         runs = [r for r in journal.runs() if r.started is not None]

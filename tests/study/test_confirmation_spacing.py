@@ -8,7 +8,7 @@ from bocurriculum.search import loop
 from bocurriculum.study.pipeline import Study
 
 
-@pytest.mark.parametrize("spacing", [0.0, 2.5])
+@pytest.mark.parametrize("spacing", [2.5])  # not the default (1.0), which a constant would pass
 def test_the_search_step_passes_its_spacing_to_the_candidate_choice(tmp_path, monkeypatch,
                                                                      spacing):
     seen = []

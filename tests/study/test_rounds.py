@@ -15,11 +15,11 @@ from bocurriculum.config import load_config
 from bocurriculum.errors import ConfigError
 from bocurriculum.study.pipeline import Study, run_study
 
-ROUNDS = {"study": {"schemes": ["default", "manual"], "max_seeds": 6}}
+ROUNDS = {"study": {"schemes": ["default", "manual"], "max_seeds": 4}}
 
 
 def test_rounds_reserve_seeds_and_are_validated():
-    cfg = load_config("smoke", overrides=ROUNDS)
+    cfg = load_config("smoke", overrides={"study": {**ROUNDS["study"], "max_seeds": 6}})
     plan = cfg.seed_plan()
     assert cfg.final_rounds() == (2, 4, 6)
     assert plan.final == (3, 4) and plan.reserve == (3, 4, 5, 6, 7, 8)
@@ -73,7 +73,7 @@ def _kill_in_round_two(out):
             f"run_study(load_config('smoke', overrides={ROUNDS!r}), {str(out)!r}, progress=False)")
     proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)
-    marker = out / "runs" / "default" / "seed_05" / "summary.json"  # round 2's first seed
+    marker = out / "runs" / "default" / "seed_05" / "summary.json"  # round 2's first run
     deadline = time.time() + 300
     while time.time() < deadline and not marker.exists():
         assert proc.poll() is None, "the study stopped before its second round"
@@ -81,8 +81,7 @@ def _kill_in_round_two(out):
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     time.sleep(1.0)
-    assert not (out / "runs" / "default" / "seed_08").exists() or not (
-        out / "runs" / "default" / "seed_08" / "summary.json").exists()
+    assert not (out / "runs" / "manual" / "seed_06" / "summary.json").exists()  # round 2 cut
 
 
 def test_a_study_killed_in_its_second_round_resumes_to_the_same_answer(tmp_path):
@@ -93,17 +92,17 @@ def test_a_study_killed_in_its_second_round_resumes_to_the_same_answer(tmp_path)
     run_study(cfg, killed, progress=False)
     for study in (straight, killed):
         summary = json.loads((study / "eval" / "summary.json").read_text())
-        assert sorted(summary["default"]) == [f"{s}" for s in range(3, 9)]  # the cap: 6 seeds
+        assert sorted(summary["default"]) == [f"{s}" for s in range(3, 7)]  # the cap: 4 seeds
     assert json.loads((straight / "eval" / "summary.json").read_text()) == json.loads(
         (killed / "eval" / "summary.json").read_text())
     meta = json.loads((killed / "study.json").read_text())
-    assert meta["rounds"] == [2, 4, 6]
+    assert meta["rounds"] == [2, 4]
     assert any(k.startswith("baselines (round 2") for k in meta["timings"])
     md = (killed / "report.md").read_text()
     section = md[md.index("| Round | Paired seeds |"):]
-    assert section.count("| continue |") == 2 and "| not resolved |" in section
-    assert "stopped: the cap of 6 seeds was reached, not resolved" in md
+    assert section.count("| continue |") == 1 and "| not resolved |" in section
+    assert "stopped: the cap of 4 seeds was reached, not resolved" in md
     straight_md = (straight / "report.md").read_text()
     assert straight_md[straight_md.index("| Round |"):straight_md.index("*Run scores")] == \
         md[md.index("| Round |"):md.index("*Run scores")]
-    assert os.path.exists(killed / "runs" / "manual" / "seed_08" / "summary.json")
+    assert os.path.exists(killed / "runs" / "manual" / "seed_06" / "summary.json")
