@@ -25,7 +25,9 @@ from pathlib import Path
 OVERRIDES = {
     "ppo": {"learning_rate": 3e-3, "curriculum_learning_rate": 3e-3},
     "train": {"episodes": 16},
-    "search": {"final_eval_episodes": 3},
+    # one seed per trial after a 2-seed first trial: fewer runs to repeat in every study
+    # here (the answer is compared, not the signal test, which needs 2 seeds per trial)
+    "search": {"final_eval_episodes": 3, "seeds": 1, "noise_seeds": 2},
     "eval": {"test_episodes": 6},
 }
 PRESET = "smoke"

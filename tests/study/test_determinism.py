@@ -117,8 +117,8 @@ def test_scores_differ_between_seeds_and_curricula(studies):
     journal = journal_snapshot(ref)
     assert all(t[4] == "done" for t in journal["trials"])
     values = [r[3] for r in journal["runs"]]
-    # smoke: 2 warm-up + 1 BO trial x 2 seeds, 2 confirmation trials x 1 seed
-    assert len(values) == 8 and len(set(values)) > 2, values
+    # 2 seeds for the first trial, 1 for the other two, 2 confirmation trials x 1 seed
+    assert len(values) == 6 and len(set(values)) > 2, values
     summary = json.loads((ref / "eval" / "summary.json").read_text())
     hard = [labels["hard"]["return_mean"] for seeds in summary.values()
             for labels in seeds.values()]
