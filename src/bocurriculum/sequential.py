@@ -73,20 +73,28 @@ def sign_boundaries(rounds: Sequence[int], alpha: float = ALPHA,
         alive = np.convolve(alive, step)  # wins after n seeds
         budget = spent(n / total, alpha, spending)
         b = -1
-        while b + 1 < (n + 1) // 2:  # widen the region while the error stays in budget
-            cand = b + 1
-            rejected = alive[: cand + 1].sum() + alive[n - cand:].sum()
-            if used + rejected > budget + 1e-15:
-                break
-            b = cand
-        if b >= 0:
-            used += alive[: b + 1].sum() + alive[n - b:].sum()
-            alive = alive.copy()
-            alive[: b + 1] = 0.0
-            alive[n - b:] = 0.0
+        while b + 1 < (n + 1) // 2 and used + _tails(alive, n, b + 1) <= budget + 1e-15:
+            b += 1  # widen the region while the error stays in budget
+        used += _tails(alive, n, b)
+        alive = _cut(alive, n, b)
         out.append(b)
         n_prev = n
     return tuple(out)
+
+
+def _tails(alive: np.ndarray, n: int, b: int) -> float:
+    """The probability in the rejection region "at most ``b`` of ``n`` on either side"."""
+    return float(alive[: b + 1].sum() + alive[n - b:].sum()) if b >= 0 else 0.0
+
+
+def _cut(alive: np.ndarray, n: int, b: int) -> np.ndarray:
+    """``alive`` without the paths that rejected at this look."""
+    if b < 0:
+        return alive
+    out = alive.copy()
+    out[: b + 1] = 0.0
+    out[n - b:] = 0.0
+    return out
 
 
 def sign_error(rounds: Sequence[int], bounds: Sequence[int]) -> float:
@@ -98,11 +106,8 @@ def sign_error(rounds: Sequence[int], bounds: Sequence[int]) -> float:
     alive, n_prev, total = np.array([1.0]), 0, 0.0
     for n, b in zip(r, bounds):
         alive = np.convolve(alive, stats.binom.pmf(np.arange(n - n_prev + 1), n - n_prev, 0.5))
-        if b >= 0:
-            total += alive[: b + 1].sum() + alive[n - b:].sum()
-            alive = alive.copy()
-            alive[: b + 1] = 0.0
-            alive[n - b:] = 0.0
+        total += _tails(alive, n, b)
+        alive = _cut(alive, n, b)
         n_prev = n
     return float(total)
 

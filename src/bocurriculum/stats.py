@@ -352,23 +352,21 @@ def detectable_difference(sd: float, n: int, level: float = LEVEL, power: float 
     the sign interval's discreteness allows)."""
     from scipy import optimize
 
-    target = power
     if not (math.isfinite(sd) and sd >= 0):
         raise ValueError(f"sd must be a finite number >= 0; got {sd!r}")
-    if not 0.0 < target < 1.0:
-        raise ValueError(f"power must be in (0, 1); got {target!r}")
+    if not 0.0 < power < 1.0:
+        raise ValueError(f"power must be in (0, 1); got {power!r}")
     if n < 2:
         return math.inf
     if sd == 0:
         return 0.0
-    f = resolving_power
     hi = sd
-    while f(hi, sd, n, level, estimand) < target:
+    while resolving_power(hi, sd, n, level, estimand) < power:
         hi *= 2.0
         if hi > 1e3 * sd:
             return math.inf
-    return float(optimize.brentq(lambda x: f(x, sd, n, level, estimand) - target, 0.0, hi,
-                                 xtol=1e-10 * sd))
+    return float(optimize.brentq(lambda x: resolving_power(x, sd, n, level, estimand) - power,
+                                 0.0, hi, xtol=1e-10 * sd))
 
 
 def seeds_to_detect(difference: float, sd: float, level: float = LEVEL, power: float = POWER,
@@ -381,9 +379,8 @@ def seeds_to_detect(difference: float, sd: float, level: float = LEVEL, power: f
     """
     if not (math.isfinite(difference) and difference > 0):
         raise ValueError(f"difference must be a finite number > 0; got {difference!r}")
-    f = resolving_power
     for n in range(2, max_seeds + 1):
-        if f(difference, sd, n, level, estimand) >= power:
+        if resolving_power(difference, sd, n, level, estimand) >= power:
             return n
     raise ValueError(f"resolving a difference of {difference:g} with a per-seed sd of {sd:g} "
                      f"needs more than {max_seeds} seeds")

@@ -25,6 +25,8 @@ from typing import Any
 
 DROP_LEVEL = 0.10
 """One-sided level at which a candidate resolved worse than the incumbent is dropped."""
+PHASES = ("confirm", "race", "random-confirm", "random-race")
+"""The journal phases whose runs a race counts (BO's race, then random search's)."""
 
 
 def _key(point: Sequence[int]) -> tuple[int, ...]:

@@ -6,6 +6,7 @@ on the study's executor; the loop itself is :mod:`bocurriculum.search.loop`.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import time
 from pathlib import Path
@@ -213,28 +214,22 @@ class SearchStep(StudyRecord):
         """Race ``top`` against the incumbent (bocurriculum.study.race) on the confirmation
         seeds: the race's record and the trial of its pick."""
         from bocurriculum.search.loop import run_confirmation
-        from bocurriculum.study.race import race
+        from bocurriculum.study.race import PHASES, race
 
         def run_round(points, seeds, phase):
             return run_confirmation(objective, journal, ex, points, seeds, phase=phase,
                                     by_seeds=phase.endswith("race"), **common)
 
         record = race(run_round, journal, top, self._incumbent_point(),
-                      self.cfg.seed_plan().confirm, self.cfg.race_rounds(), phases,
-                      ("confirm", "race", "random-confirm", "random-race"))
+                      self.cfg.seed_plan().confirm, self.cfg.race_rounds(), phases, PHASES)
         record["incumbent_scheme"] = self.cfg.search.incumbent
-        trials = [t for p in phases for t in journal.trials(phase=p)
-                  if list(t.point) == record["pick"] and t.status == "done"]
-        if not trials:
-            trials = [t for p in ("confirm", "race", "random-confirm", "random-race")
-                      for t in journal.trials(phase=p)
-                      if list(t.point) == record["pick"] and t.status == "done"]
-        if not trials:
+        # the pick's trial: of this race's own phases first (it may have been trained by BO's)
+        order = [*phases, *(p for p in PHASES if p not in phases)]
+        trial = next((t for p in order for t in journal.trials(phase=p)
+                      if list(t.point) == record["pick"] and t.status == "done"), None)
+        if trial is None:
             return record, None
-        import dataclasses
-
-        pick = dataclasses.replace(trials[0], objective=record["mean"])
-        return record, pick
+        return record, dataclasses.replace(trial, objective=record["mean"])
 
     def _trial_status(self, objective: CurriculumTrial):
         """Episodes done by each running run, for the search's progress bar."""

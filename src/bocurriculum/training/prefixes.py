@@ -71,6 +71,17 @@ def prefix_key(identity: dict, learning_rate: float, seed: int, curriculum: Curr
     return hashlib.sha256(text.encode()).hexdigest()[:20]
 
 
+def _copy_files(state: dict[str, Any], from_ck: Path, from_logs: Path, to_ck: Path,
+                to_logs: Path) -> None:
+    """Copy a checkpoint's files (the model, replay and best model ``state`` names) and the
+    run's logs, those that exist."""
+    for names, src, dst in (((state["model"], state["replay"], state["best"]), from_ck, to_ck),
+                            (LOGS, from_logs, to_logs)):
+        for name in names:
+            if (src / name).exists():
+                shutil.copyfile(src / name, dst / name)
+
+
 class PrefixStore:
     """The entries of one prefix key (see the module docstring)."""
 
@@ -102,13 +113,7 @@ class PrefixStore:
         self.dir.mkdir(parents=True, exist_ok=True)
         tmp = Path(tempfile.mkdtemp(prefix=".tmp-", dir=self.dir))
         try:
-            ck = run_dir / "checkpoint"
-            for name in (state["model"], state["replay"], state["best"]):
-                if (ck / name).exists():
-                    shutil.copyfile(ck / name, tmp / name)
-            for name in LOGS:
-                if (run_dir / name).exists():
-                    shutil.copyfile(run_dir / name, tmp / name)
+            _copy_files(state, run_dir / "checkpoint", run_dir, tmp, tmp)
             (tmp / "state.json").write_text(json.dumps({**state, "started": started}))
             os.replace(tmp, entry)  # atomic: the entry is whole or absent
         except OSError:
@@ -139,12 +144,7 @@ class PrefixStore:
         state = json.loads((entry / "state.json").read_text())
         ck = run_dir / "checkpoint"
         ck.mkdir(parents=True, exist_ok=True)
-        for name in (state["model"], state["replay"], state["best"]):
-            if (entry / name).exists():
-                shutil.copyfile(entry / name, ck / name)
-        for name in LOGS:
-            if (entry / name).exists():
-                shutil.copyfile(entry / name, run_dir / name)
+        _copy_files(state, entry, entry, ck, run_dir)
         forked = {"key": self.key, "episodes": int(state["episodes_logged"]),
                   "timesteps": int(state["num_timesteps"]), "started": int(state["started"])}
         state = {k: v for k, v in state.items() if k != "started"}
