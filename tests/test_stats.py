@@ -281,3 +281,20 @@ def test_a_family_keeps_its_primary_alone_and_holm_adjusts_the_others():
     # without a primary every comparison is adjusted; a lone one is not
     assert all(c.p_adjusted is not None for *_, c, _ in compare_family(scores, pairs[:3]))
     assert compare_family(scores, pairs[:1])[0][2].p_adjusted is None
+
+
+@pytest.mark.parametrize("n", [5, 10])
+def test_the_paired_probability_of_improvement_interval_covers_its_probability(n):
+    """Clopper-Pearson over shared seeds: 2,000 repetitions, normal differences with a true
+    P(win) of Phi(0.5) = 0.69; exact, so at least the nominal 95% (a little more: it is
+    conservative)."""
+    from scipy import stats
+
+    rng = np.random.default_rng(40 + n)
+    true = float(stats.norm.cdf(0.5))
+    hits = 0
+    for _ in range(2000):
+        d = rng.normal(0.5, 1.0, n)
+        c = compare(dict(enumerate(d)), dict.fromkeys(range(n), 0.0))
+        hits += c.p_improvement_low <= true <= c.p_improvement_high
+    assert hits / 2000 >= 0.95, hits / 2000

@@ -74,3 +74,25 @@ def test_judge_keeps_what_it_cannot_resolve():
     scores = {inc: {2: 500.0, 3: 510.0}, (1,): {2: 495.0, 3: 515.0}, (2,): {2: 300.0}}
     kept, dropped = judge(scores, inc, [(1,), (2,), inc])
     assert kept == [(1,), (2,), inc] and dropped == []  # one shared seed: no verdict
+
+
+def test_the_drop_rule_wrongly_drops_an_equal_candidate_at_a_measured_rate():
+    """2,000 races of a candidate exactly as good as the incumbent (normal per-seed values,
+    seed luck shared), rounds of 2 then 4 seeds: the rule drops it in about the two rounds'
+    10% each; measured, it stays at most 20% (it only selects: the final comparison has its
+    own error control)."""
+    import numpy as np
+
+    rng = np.random.default_rng(8)
+    inc, cand = (0,), (1,)
+    dropped = 0
+    for _ in range(2000):
+        luck = rng.normal(0, 60, 4)
+        scores = {inc: {s: 500 + luck[s] + rng.normal(0, 40) for s in range(4)},
+                  cand: {s: 500 + luck[s] + rng.normal(0, 40) for s in range(4)}}
+        first = {k: {s: v[s] for s in (0, 1)} for k, v in scores.items()}
+        kept, _ = judge(first, inc, [cand])
+        if kept:
+            kept, _ = judge(scores, inc, kept)
+        dropped += not kept
+    assert 0.10 <= dropped / 2000 <= 0.20, dropped / 2000
