@@ -21,6 +21,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
+from bocurriculum.curriculum.spaces import SPACES, search_space
 from bocurriculum.errors import ConfigError
 from bocurriculum.schemes import DEFAULT_SCHEMES, SCHEME_NAMES, SCHEMES
 
@@ -259,7 +260,7 @@ class SearchConfig:
                 f"{self.ucb_lambda!r}"
             )
         _choice("search.prior_mean", self.prior_mean, ("mean", "zero"))
-        _choice("search.space", self.space, ("changepoints", "fractions"))
+        _choice("search.space", self.space, tuple(SPACES))
         _positive("search.confirm_top", self.confirm_top, 0)
         if isinstance(self.confirm_spacing, bool) or not isinstance(
                 self.confirm_spacing, (int, float)) or not 0 <= self.confirm_spacing < 1e6:
@@ -268,7 +269,8 @@ class SearchConfig:
                 f"every distinct point); got {self.confirm_spacing!r}")
         _positive("search.confirm_seeds", self.confirm_seeds)
         _positive("search.race_seeds", self.race_seeds, 0)
-        _choice("search.incumbent", self.incumbent, ("manual", "default", "hard"))
+        _choice("search.incumbent", self.incumbent,
+                tuple(dict.fromkeys(n for sp in SPACES.values() for n in sp.incumbents)))
         if 0 < self.race_seeds <= self.confirm_seeds:
             raise ConfigError(f"search.race_seeds ({self.race_seeds}) must be 0 (no race) or "
                               f"more than search.confirm_seeds ({self.confirm_seeds})")
@@ -278,10 +280,12 @@ class SearchConfig:
         if self.race_seeds and self.confirm_top < 1:
             raise ConfigError("search.race_seeds races the confirmation's candidates: set "
                               "search.confirm_top >= 1")
-        if self.race_seeds and self.incumbent != "manual" and self.space != "fractions":
-            raise ConfigError(f"search.incumbent {self.incumbent!r} is a point of the "
-                              "fractions space only; use search.space = 'fractions' or the "
-                              "incumbent 'manual'")
+        holds = SPACES[self.space].incumbents
+        if self.race_seeds and self.incumbent not in holds:
+            others = [n for n, sp in SPACES.items() if self.incumbent in sp.incumbents]
+            raise ConfigError(f"search.incumbent {self.incumbent!r} is not a point of the "
+                              f"{self.space} space (it holds {list(holds)}); use "
+                              f"search.space = {others[0]!r} or an incumbent of {list(holds)}")
         _positive("search.parallel", self.parallel)
         _choice("search.executor", self.executor, ("local", "ray"))
         _positive("search.max_retries", self.max_retries, 0)
@@ -511,6 +515,12 @@ class StudyConfig:
     def setting_obj(self):
         """The curriculum setting (:class:`bocurriculum.curriculum.Setting`) in use."""
         return self.family.setting(self.setting)
+
+    @property
+    def search_space(self):
+        """The search space (:class:`bocurriculum.curriculum.SearchSpace`) of
+        ``search.space``, for this setting and ``train.episodes``."""
+        return search_space(self.search.space, self.setting_obj, self.train.episodes)
 
     def seed_plan(self) -> SeedPlan:
         """The disjoint training seeds of the search, the confirmation and the final

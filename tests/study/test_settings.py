@@ -6,13 +6,13 @@ import itertools
 import pytest
 
 from bocurriculum.config import load_config
-from bocurriculum.curriculum import PAPER_EPISODES
+from bocurriculum.curriculum import PAPER_EPISODES, ChangepointSpace
 from bocurriculum.envs.family import FAMILY as _CR
 from bocurriculum.envs.family import SETTINGS
 from bocurriculum.families import get_setting
 
 get_set = _CR.eval_set
-from bocurriculum.study.pipeline import Study, default_curriculum, warmup_design
+from bocurriculum.study.pipeline import Study, default_curriculum
 
 
 @pytest.mark.parametrize(
@@ -47,12 +47,12 @@ def test_setting_wiring(tmp_path, setting, default, hard, p_values):
 
 def test_warmup_is_the_authors_design_and_contains_the_manual_curriculum():
     both = get_setting("both")
-    assert warmup_design(both, 1000, 5) == [list(p) for p in both.warmup]
-    assert list(both.manual) in warmup_design(both, 1000, 5)
-    scaled = warmup_design(both, 400, 5)
+    assert ChangepointSpace(both, 1000).warmup(5) == [list(p) for p in both.warmup]
+    assert list(both.manual) in ChangepointSpace(both, 1000).warmup(5)
+    scaled = ChangepointSpace(both, 400).warmup(5)
     assert [round(v * 0.4) for v in both.manual] in scaled
     # Other counts fall back to points evenly spaced along the diagonal of the bounds.
-    pts = warmup_design(both, 1000, 3)
+    pts = ChangepointSpace(both, 1000).warmup(3)
     assert len(pts) == 3 and all(lo <= v <= hi for p in pts for v, (lo, hi) in
                                  zip(p, both.bounds))
 
@@ -93,7 +93,7 @@ def test_warmup_points_are_increasing_distinct_and_inside_the_bounds(name, prese
     # the preset's own count, and for the real budgets the authors' five and a fallback count
     counts = {load_config(preset).search.n_warmup} | ({3, 5} if preset != "smoke" else set())
     for n in sorted(counts):
-        points = warmup_design(setting, budget, n)
+        points = ChangepointSpace(setting, budget).warmup(n)
         assert len(points) == n and len({tuple(p) for p in points}) == n, (n, points)
         for p in points:
             assert all(isinstance(v, int) for v in p), p

@@ -15,7 +15,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from bocurriculum.curriculum import PAPER_EPISODES, Curriculum
+from bocurriculum.curriculum import PAPER_EPISODES, SPACES, Curriculum
 from bocurriculum.report.labels import (
     SCHEME_LABELS,
     SCHEME_ORDER,
@@ -204,8 +204,8 @@ def trial_rows(trials: Sequence[Any]) -> list[dict[str, Any]]:
 def trials_table(trials: Sequence[Any], best_id: int | None = None,
                  space: str = "changepoints") -> Table:
     """All trials (warm-up, BO and confirmation) with the mean and standard error of their
-    seeds' objectives. ``space``: the search space their points are in (in ``fractions`` a
-    point is ``u`` with changepoint ``i`` at ``u_i - i``, which the column's head says).
+    seeds' objectives. ``space``: the name of the search space their points are in (its
+    ``point_label`` heads their column).
 
     Args:
         trials: ``TrialRecord``-like objects (``id, phase, point, objective, status,
@@ -224,8 +224,7 @@ def trials_table(trials: Sequence[Any], best_id: int | None = None,
                      ",".join(str(v) for v in r["seeds"]),
                      _fmt(r["objective"], 1) + (se if r["objective"] is not None else ""),
                      r["status"], _fmt(r["duration"], 0), str(r["attempts"]), "; ".join(note)))
-    point = ("Point u (fractions space; changepoint i = u_i − i)" if space == "fractions"
-             else "Changepoints")
+    point = SPACES[space].point_label
     return Table(
         ("Trial", "Phase", point, "Seeds", "Objective (mean ± s.e.)", "Status",
          "Run time (s)", "Attempts", "Note"),

@@ -276,9 +276,7 @@ def describe_plan(cfg: StudyConfig, out: Path, measure: bool = True) -> str:
             (f"  2. BO search: {s.n_warmup} warm-up + {s.n_trials} trials x {len(p.search)} "
              f"seeds {list(p.search)} (first warm-up trial: {len(p.first)} seeds), batch "
              f"{s.batch}, objective {s.objective}; bounds "
-             f"{setting.space_bounds(s.space, cfg.train.episodes)}"
-             + (" (fractions space: every schedule of the stages)"
-                if s.space == "fractions" else "")),
+             f"{cfg.search_space.bounds()}{cfg.search_space.description}"),
             (f"     confirmation: top {s.confirm_top} by GP posterior mean x {len(p.confirm)} "
              f"fresh seeds {list(p.confirm)}, validation episodes only"
              + (f"; raced against the {s.incumbent} curriculum in rounds of "

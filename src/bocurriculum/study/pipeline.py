@@ -30,7 +30,6 @@ from bocurriculum.study.baselines import _train_scheme  # noqa: F401 - a worker 
 from bocurriculum.study.final import FinalStep
 from bocurriculum.study.schemes import default_curriculum  # noqa: F401 - re-exported
 from bocurriculum.study.search_step import SearchStep
-from bocurriculum.study.warmup import warmup_design  # noqa: F401 - re-exported
 
 #: Modules the local executor's fork server imports once, so that workers start with the
 #: training stack loaded (``torch._dynamo`` is what torch's optimisers import on first use,

@@ -16,7 +16,6 @@ from pathlib import Path
 
 from bocurriculum.config import StudyConfig, strip_not_results
 from bocurriculum.errors import ConfigError, ResumeError
-from bocurriculum.study.warmup import warmup_design
 from bocurriculum.utils import write_json_atomic
 
 
@@ -69,11 +68,12 @@ class StudyRecord:
         setting = self.cfg.setting_obj
         self.family.probe(setting.stages, self.cfg.env.kwargs())
         budget = self.cfg.train.episodes
-        bounds = setting.space_bounds(self.cfg.search.space, budget)
+        space = self.cfg.search_space
+        bounds = space.bounds()
         try:
             validate_bounds(bounds)
             setting.manual_curriculum(budget)
-            warmup_design(setting, budget, self.cfg.search.n_warmup, self.cfg.search.space)
+            space.warmup(self.cfg.search.n_warmup)
         except ValueError as err:
             raise ConfigError(
                 f"train.episodes = {budget} is too small for setting '{setting.name}' "

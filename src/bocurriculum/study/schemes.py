@@ -78,7 +78,7 @@ def scheme_curriculum(cfg: StudyConfig, scheme: str, point: list[int] | None = N
     budget = cfg.train.episodes
     stages = [dict(s) for s in setting.stages]
     if spec.searched:
-        curriculum = setting.space_curriculum(cfg.search.space, point, budget)
+        curriculum = cfg.search_space.curriculum(point)
     elif spec.sampling != "sequence":
         curriculum = Curriculum.drawn(stages, budget, spec.sampling)
     else:

@@ -15,7 +15,6 @@ import numpy as np
 
 from bocurriculum.study.record import StudyRecord, count_rows
 from bocurriculum.study.trial import CurriculumTrial
-from bocurriculum.study.warmup import warmup_design
 from bocurriculum.utils import write_json_atomic
 
 
@@ -46,9 +45,8 @@ class SearchStep(StudyRecord):
         if path.exists():
             self.say("random search: done before, reused")
             return json.loads(path.read_text())
-        setting = cfg.setting_obj
-        bounds = setting.space_bounds(s.space, cfg.train.episodes)
-        warm = warmup_design(setting, cfg.train.episodes, s.n_warmup, s.space)
+        bounds = cfg.search_space.bounds()
+        warm = cfg.search_space.warmup(s.n_warmup)
         plan = cfg.seed_plan()
         objective = CurriculumTrial(cfg.to_dict(), str(sdir))
 
@@ -124,9 +122,10 @@ class SearchStep(StudyRecord):
         if best_path.exists():
             self.say("search: done before, reused")
             return json.loads(best_path.read_text())
-        bounds = setting.space_bounds(s.space, cfg.train.episodes)
+        space = cfg.search_space
+        bounds = space.bounds()
         optimizer = self._optimizer(setting, bounds)
-        warm = warmup_design(setting, cfg.train.episodes, s.n_warmup, s.space)
+        warm = space.warmup(s.n_warmup)
         plan = cfg.seed_plan()
         t0, since = time.perf_counter(), time.time()
         objective = CurriculumTrial(cfg.to_dict(), str(sdir))
@@ -185,8 +184,7 @@ class SearchStep(StudyRecord):
                 "race": raced,
                 "warmup": [list(p) for p in warm],
                 "space": s.space,
-                "schedule": [list(r) for r in setting.space_curriculum(
-                    s.space, list(chosen.point), cfg.train.episodes).table()],
+                "schedule": [list(r) for r in space.curriculum(list(chosen.point)).table()],
                 "rule": (f"raced against the {s.incumbent} curriculum: the top "
                          f"{s.confirm_top} distinct by GP posterior mean on "
                          f"{list(self.cfg.race_rounds())} common fresh seeds, a candidate "
@@ -199,17 +197,6 @@ class SearchStep(StudyRecord):
         write_json_atomic(best_path, best)
         return best
 
-    def _incumbent_point(self) -> list[int]:
-        """``search.incumbent``'s curriculum as a point of the search space."""
-        cfg, s = self.cfg, self.cfg.search
-        setting, budget = cfg.setting_obj, cfg.train.episodes
-        k = len(setting.stages) - 1
-        if s.space == "changepoints":
-            return list(setting.manual_curriculum(budget).changepoints)
-        ends = {"manual": setting.manual_curriculum(budget).changepoints,
-                "default": [budget] * k, "hard": [0] * k}[s.incumbent]
-        return setting.to_fractions(ends)
-
     def _race(self, objective, journal, ex, top, phases: tuple[str, str], common: dict):
         """Race ``top`` against the incumbent (bocurriculum.study.race) on the confirmation
         seeds: the race's record and the trial of its pick."""
@@ -220,7 +207,7 @@ class SearchStep(StudyRecord):
             return run_confirmation(objective, journal, ex, points, seeds, phase=phase,
                                     by_seeds=phase.endswith("race"), **common)
 
-        record = race(run_round, journal, top, self._incumbent_point(),
+        record = race(run_round, journal, top, self.cfg.search_space.point_of(self.cfg.search.incumbent),
                       self.cfg.seed_plan().confirm, self.cfg.race_rounds(), phases, PHASES)
         record["incumbent_scheme"] = self.cfg.search.incumbent
         # the pick's trial: of this race's own phases first (it may have been trained by BO's)
@@ -249,7 +236,7 @@ class SearchStep(StudyRecord):
         s = self.cfg.search
         lam = setting.ucb_lambda if s.ucb_lambda is None else s.ucb_lambda
         return CurriculumBO(
-            bounds, setting.space_length_scales(s.space, self.cfg.train.episodes),
+            bounds, self.cfg.search_space.length_scales(),
             ucb_lambda=lam, seed=self.cfg.train.seed,
             fit_length_scales=s.fit_length_scales, prior_mean=s.prior_mean,
             seed_model=s.seed_model,

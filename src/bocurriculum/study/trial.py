@@ -88,8 +88,7 @@ class CurriculumTrial:
 
     def __call__(self, point: list[int], trial_id: int, seed: int, attempt: int) -> dict:
         cfg = from_dict(self.config)
-        curriculum = cfg.setting_obj.space_curriculum(cfg.search.space, point,
-                                                      cfg.train.episodes)
+        curriculum = cfg.search_space.curriculum(point)
         run_dir = self.run_dir(trial_id, seed)
         result = train(cfg, curriculum, run_dir, learning_rate=curriculum_lr(cfg),
                        scheme=f"bo-trial-{trial_id}", seed=seed, progress=False,
