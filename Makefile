@@ -16,7 +16,7 @@ SETTING ?= both
 OUT ?= runs/$(SETTING)-$(PRESET)
 LOCK ?= requirements.lock
 
-.PHONY: install demo test bench lint lock clean
+.PHONY: install demo test test-fast bench lint lock clean
 
 $(VENV)/.installed: pyproject.toml $(LOCK)
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -37,13 +37,17 @@ demo: install
 test: install
 	$(PY) -m pytest -q
 
+test-fast: install
+	$(PY) -m pytest -q -m "not slow"
+
 bench: install
 	$(PY) benchmarks/bench_env.py
 	$(PY) benchmarks/bench_training.py
 	$(PY) benchmarks/bench_executor.py
 
 lint: install
-	$(VENV)/bin/ruff check src tests benchmarks
+	$(VENV)/bin/ruff check src tests benchmarks scripts
+	$(PY) scripts/layers.py
 
 lock: install
 	{ sed -n '1,3p' requirements.lock; \

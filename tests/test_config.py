@@ -39,8 +39,8 @@ def test_a_race_is_validated():
             ({"race_seeds": 4, "confirm_seeds": 1}, "start with search.confirm_seeds >= 2"),
             ({"race_seeds": 4, "confirm_top": 0}, "set search.confirm_top >= 1"),
             ({"race_seeds": 4, "incumbent": "hard", "space": "changepoints"},
-             "not a point of the changepoints space .it holds .'manual'..; use "
-             "search.space = 'fractions'"),
+             ("not a point of the changepoints space .it holds .'manual'..; use "
+              "search.space = 'fractions'")),
             ({"race_seeds": 4, "incumbent": "uniform"}, "must be one of")):
         with pytest.raises(ConfigError, match=match):
             load_config("smoke", overrides={"search": {"confirm_seeds": 2, **search}})

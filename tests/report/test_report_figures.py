@@ -54,7 +54,7 @@ def test_empty_inputs_are_refused(tmp_path):
 
 def test_posterior_from_the_real_optimizer(tmp_path):
     # Imported here, not skipped: a change of the optimiser's API must fail this test.
-    from bocurriculum.search.optimizer import BOConfig, CurriculumBO, posterior_grid
+    from bocurriculum.search import BOConfig, CurriculumBO, posterior_grid
 
     bo = CurriculumBO.from_config(BOConfig(
         bounds=[(150, 250), (330, 450), (730, 830)], length_scales=[19.9, 26.5, 21.15]))

@@ -8,7 +8,7 @@ from sklearn.gaussian_process.kernels import Matern
 
 from bocurriculum.search import CurriculumBO, Journal, distinct_top, warmup_points
 from bocurriculum.search.journal import TrialRecord
-from bocurriculum.search.optimizer import additive_residual_variance
+from bocurriculum.search.model import additive_residual_variance
 
 BOUNDS = [[0, 100], [101, 200], [201, 300]]
 LS = [20.0, 20.0, 20.0]

@@ -411,7 +411,7 @@ def posterior_arrays(grids: Sequence[Any], X: Any | None = None, y: Any | None =
     ``bocurriculum.study.pipeline`` writes.)
 
     Args:
-        grids: :class:`bocurriculum.search.optimizer.PosteriorGrid` objects (or anything with
+        grids: :class:`bocurriculum.search.posterior.PosteriorGrid` objects (or anything with
             ``dims``, ``axis_i``, ``axis_j``, ``mean``, ``std``), one per pair of changepoints.
         X: evaluated points, shape ``(m, d)`` (default: none).
         y: their objectives, shape ``(m,)``.

@@ -14,7 +14,8 @@ from bocurriculum.search.loop import (
     select_confirmed,
     trial_noise,
 )
-from bocurriculum.search.optimizer import BOConfig, CurriculumBO, PosteriorGrid, posterior_grid
+from bocurriculum.search.optimizer import BOConfig, CurriculumBO
+from bocurriculum.search.posterior import PosteriorGrid, posterior_grid
 from bocurriculum.search.space import is_feasible, to_feasible, validate_bounds, warmup_points
 
 __all__ = [

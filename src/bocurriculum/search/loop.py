@@ -42,7 +42,8 @@ from tqdm.auto import tqdm
 from bocurriculum.executors.base import Executor, validate_parallel
 from bocurriculum.executors.files import write_files
 from bocurriculum.search.journal import Journal, TrialRecord
-from bocurriculum.search.optimizer import CurriculumBO, pooled_variance
+from bocurriculum.search.model import pooled_variance
+from bocurriculum.search.optimizer import CurriculumBO
 from bocurriculum.search.space import is_feasible, is_integer
 
 logger = logging.getLogger(__name__)

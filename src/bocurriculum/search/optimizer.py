@@ -37,43 +37,39 @@ units of ``y``), is the same for any positive scale. It keeps the output scale n
 inside the hyperparameter bounds, whatever the range of the objective.
 
 The acquisition is UCB, ``mu(x) + lambda * sigma(x)`` with ``sigma`` the posterior standard
-deviation of the latent function (observation noise excluded). Note ``lambda`` multiplies the
-standard deviation; BoTorch's ``UpperConfidenceBound(beta)`` uses ``sqrt(beta)``, so the
-default ``lambda = 1.9`` is ``beta = 3.61`` there.
+deviation of the latent function (observation noise excluded).
+
+This module is the ask/tell loop over the parts, divided as BoTorch divides them: the model
+(:mod:`.model`: the GP, its noise, the kriging believer), the acquisition and its
+maximisation over integer points (:mod:`.acquisition`), the test for a curriculum effect and
+the hyperparameters at a bound (:mod:`.diagnostics`), the posterior on a grid for figures
+(:mod:`.posterior`).
 """
 
 from __future__ import annotations
 
-import itertools
 import math
-import warnings
-from collections.abc import Iterable, Sequence
-from dataclasses import asdict, dataclass, field
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
-from scipy.optimize import minimize
-from sklearn.exceptions import ConvergenceWarning
-from sklearn.gaussian_process import GaussianProcessRegressor
-from sklearn.gaussian_process.kernels import ConstantKernel, Matern, WhiteKernel
+from sklearn.gaussian_process.kernels import ConstantKernel, Matern
 from threadpoolctl import threadpool_limits
 
+from bocurriculum.search.acquisition import maximise_ucb, unused_random_points
 from bocurriculum.search.diagnostics import hyperparameters_at_bound, point_effect_test
-from bocurriculum.search.kernels import NO_SEED, OnColumns, SeedOffset, find
-from bocurriculum.search.space import (
-    Point,
-    is_integer,
-    to_feasible,
-    validate_bounds,
-    validate_point,
+from bocurriculum.search.kernels import NO_SEED, SeedOffset, find
+from bocurriculum.search.model import (
+    JITTER,
+    GPModel,
+    additive_residual_variance,
+    condition,
+    fit_gp,
+    pooled_variance,
 )
+from bocurriculum.search.space import Point, is_integer, validate_bounds, validate_point
 
-_OUTPUT_SCALE_BOUNDS = (1e-4, 1e4)  # for C, in units of y_scale**2
-_LENGTH_SCALE_RANGE = 100.0  # fitted length scales may move this factor either way
-_JITTER = 1e-10  # added to the kernel diagonal for a stable Cholesky factor
-_FD_STEP = 1e-4  # central-difference step for the UCB gradient, in unit-box coordinates
-_NEIGHBOURHOOD_MAX = 20_000  # integer points scored around the continuous optimum at once
-_SEED_VARIANCE_BOUNDS = (1e-6, 1e4)  # for a seed offset's variance, units of y_scale**2
 _AT_BOUND = 0.01  # a fitted log-hyperparameter this close to a bound counts as at it
 FLAT_LEVEL = 0.05  # significance level of the test for a curriculum effect
 PRIOR_MEANS = ("mean", "zero")
@@ -196,35 +192,6 @@ class BOConfig:
         return out
 
 
-@dataclass(eq=False)
-class _Model:
-    """A fitted GP, the prior mean its targets were centred on and the constant they were
-    divided by; ``alpha`` is its per-sample diagonal (noise variance + jitter, scaled)."""
-
-    gp: GaussianProcessRegressor
-    scale: float
-    offset: float
-    alpha: np.ndarray
-    seeded: bool = False
-    noise: float = field(init=False)
-
-    def __post_init__(self) -> None:
-        white = find(self.gp.kernel_, WhiteKernel)
-        self.noise = 0.0 if white is None else float(white.noise_level)  # type: ignore[attr-defined]
-
-    def inputs(self, X: np.ndarray) -> np.ndarray:
-        """``X`` as the GP's inputs: with the "no seed" label column when seeded."""
-        return np.column_stack([X, np.full(len(X), NO_SEED)]) if self.seeded else X
-
-    def predict(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Latent posterior mean and std (no seed offset, no observation noise), in units of
-        ``(y - offset) / scale``."""
-        mean, std = self.gp.predict(self.inputs(X), return_std=True)
-        # sklearn's std includes a White kernel's observation noise (not the per-sample
-        # alpha); UCB wants the latent f.
-        return mean, np.sqrt(np.maximum(std**2 - self.noise, 0.0))
-
-
 class CurriculumBO:
     """Ask/tell Bayesian optimiser of a noisy score over strictly increasing integer vectors.
 
@@ -300,7 +267,7 @@ class CurriculumBO:
         self._y: list[float] = []
         self._noise: list[float | None] = []
         self._seeds: list[int | None] = []
-        self._model: _Model | None = None
+        self._model: GPModel | None = None
         self._fit_warnings: list[str] = []
 
     @classmethod
@@ -355,7 +322,7 @@ class CurriculumBO:
         (the fitted White noise for all when :attr:`noise_source` is ``"fitted"``)."""
         if self._model is None:
             return np.zeros(0)
-        return (self._model.alpha - _JITTER + self._model.noise) * self._model.scale**2
+        return (self._model.alpha - JITTER + self._model.noise) * self._model.scale**2
 
     @property
     def noise_source(self) -> str | None:
@@ -441,7 +408,9 @@ class CurriculumBO:
         self._noise.extend(None if v is None else float(v) for v in noises)
         self._seeds.extend(None if v is None else int(v) for v in seeds)
         with threadpool_limits(1):  # GP matrices are tiny: BLAS threads only add contention
-            self._model = self._fit()
+            self._model, self._source, self._fit_warnings = fit_gp(
+                self.config, self._design(), self._y, self._noise, self._seeded,
+                self._replicate_variance)
 
     @property
     def _seeded(self) -> bool:
@@ -458,55 +427,6 @@ class CurriculumBO:
         for k, v in zip(keys, self._y):
             groups.setdefault(k, []).append(v)
         return pooled_variance(groups.values())
-
-    def _fit(self) -> _Model:
-        cfg = self.config
-        y = np.asarray(self._y)
-        offset = float(np.mean(y)) if cfg.prior_mean == "mean" else 0.0
-        yc = y - offset
-        scale = cfg.y_scale if cfg.y_scale is not None else float(np.max(np.abs(yc))) or 1.0
-        ls = np.asarray(cfg.length_scales)
-        ls_bounds: Any = (
-            np.column_stack([ls / _LENGTH_SCALE_RANGE, ls * _LENGTH_SCALE_RANGE])
-            if cfg.fit_length_scales
-            else "fixed"
-        )
-        given = np.array([np.nan if v is None else v for v in self._noise], dtype=float)
-        missing = np.isnan(given)
-        self._source = "given"
-        if missing.any():
-            pooled = self._replicate_variance()
-            if pooled is not None:
-                given[missing] = pooled
-                missing[:] = False
-                self._source = "replicates"
-            else:
-                self._source = "fitted"
-        alpha = np.where(missing, 0.0, given) / scale**2 + _JITTER
-        seeded = self._seeded
-        matern = Matern(length_scale=ls, length_scale_bounds=ls_bounds, nu=2.5)
-        kernel: Any = ConstantKernel(1.0, _OUTPUT_SCALE_BOUNDS) * (
-            OnColumns(matern, cfg.dim) if seeded else matern)
-        if seeded:
-            kernel = kernel + SeedOffset(0.1, _SEED_VARIANCE_BOUNDS)
-        if self._source == "fitted":
-            kernel = kernel + WhiteKernel(cfg.noise, cfg.noise_bounds)
-        gp = GaussianProcessRegressor(
-            kernel=kernel,
-            alpha=alpha,
-            normalize_y=False,
-            n_restarts_optimizer=cfg.gp_restarts,
-            random_state=cfg.seed,
-        )
-        with warnings.catch_warnings(record=True) as caught:
-            # Hitting a bound (e.g. the noise floor on a noise-free objective, or the output
-            # scale's floor on a flat one) is expected; it is not hidden but reported, by
-            # diagnostics() (its "at_bound" and "warnings").
-            warnings.simplefilter("always", ConvergenceWarning)
-            gp.fit(self._design(), yc / scale)
-        self._fit_warnings = sorted({str(w.message) for w in caught
-                                     if issubclass(w.category, ConvergenceWarning)})
-        return _Model(gp, scale, offset, alpha, seeded)
 
     def _design(self) -> np.ndarray:
         """The GP's inputs: the points, and with seed labels a label column (-1: none)."""
@@ -697,134 +617,19 @@ class CurriculumBO:
         rng = np.random.default_rng([self.config.seed, len(self._y), len(pend), len(excl), n])
         base = self._model
         if base is None:
-            return self._random_points(n, used, rng)
+            return unused_random_points(self._box, n, used, rng)
         fantasies = list(pend)
         out: list[Point] = []
         with threadpool_limits(1):  # GP matrices are tiny: BLAS threads only add contention
             for _ in range(n):
-                model = self._conditioned(base, fantasies) if fantasies else base
-                point = self._maximise(model, used, rng)
+                model = condition(base, self._design(), fantasies) if fantasies else base
+                point = maximise_ucb(model, self._box, self.config.ucb_lambda,
+                                     self.config.n_candidates, self.config.n_restarts, used,
+                                     rng)
                 out.append(point)
                 used.add(tuple(point))
                 fantasies.append(np.asarray(point, dtype=float))
         return out
-
-    def _random_points(self, n: int, used: set[tuple[int, ...]], rng: np.random.Generator
-                       ) -> list[Point]:
-        lo, hi = self._box[:, 0], self._box[:, 1]
-        out: list[Point] = []
-        for _ in range(1000 * n):
-            p = to_feasible(lo + rng.random(len(lo)) * (hi - lo), self._box).tolist()
-            if tuple(p) not in used:
-                out.append(p)
-                used.add(tuple(p))
-                if len(out) == n:
-                    return out
-        raise RuntimeError(f"found only {len(out)} unused valid points of {n} asked for")
-
-    def _conditioned(self, base: _Model, fantasies: list[np.ndarray]) -> _Model:
-        """``base`` conditioned on fantasies at its posterior mean, hyperparameters kept."""
-        F = np.asarray(fantasies, dtype=float)
-        alpha = np.concatenate([base.alpha, np.full(len(F), _JITTER)])
-        gp = GaussianProcessRegressor(
-            kernel=base.gp.kernel_, alpha=alpha, normalize_y=False, optimizer=None
-        )
-        gp.fit(np.vstack([self._design(), base.inputs(F)]),
-               np.concatenate([base.gp.y_train_, base.gp.predict(base.inputs(F))]))
-        return _Model(gp, base.scale, base.offset, alpha, base.seeded)
-
-    def _maximise(self, model: _Model, used: set[tuple[int, ...]], rng: np.random.Generator
-                  ) -> Point:
-        cfg = self.config
-        lo = self._box[:, 0].astype(float)
-        width = (self._box[:, 1] - self._box[:, 0]).astype(float)
-        d = cfg.dim
-
-        def acq(U: np.ndarray) -> np.ndarray:
-            mean, std = model.predict(lo + U * width)
-            return mean + cfg.ucb_lambda * std
-
-        steps = np.vstack([np.zeros(d), _FD_STEP * np.eye(d), -_FD_STEP * np.eye(d)])
-
-        def neg_acq_and_grad(flat: np.ndarray) -> tuple[float, np.ndarray]:
-            # All starts at once (as BoTorch does): the sum of their UCBs is separable, so its
-            # gradient is each start's own, and one batched prediction at every start and its
-            # 2d central-difference neighbours serves them all.
-            U = flat.reshape(-1, d)
-            a = acq((U[:, None, :] + steps[None, :, :]).reshape(-1, d)).reshape(len(U), -1)
-            grad = (a[:, 1 : d + 1] - a[:, d + 1 :]) / (2 * _FD_STEP)
-            return -float(a[:, 0].sum()), -grad.ravel()
-
-        candidates = rng.random((cfg.n_candidates, d))
-        best_candidate = candidates[int(np.argmax(acq(candidates)))]
-        starts = np.vstack([rng.random((cfg.n_restarts, d)), best_candidate])
-        res = minimize(neg_acq_and_grad, starts.ravel(), jac=True, method="L-BFGS-B",
-                       bounds=[(0.0, 1.0)] * starts.size)
-        optima = np.vstack([best_candidate, np.clip(res.x.reshape(-1, d), 0.0, 1.0)])
-        centre = to_feasible(lo + optima[int(np.argmax(acq(optima)))] * width, self._box)
-        local = to_feasible(lo + optima * width, self._box)
-
-        radius = 1
-        while radius <= 2 * int(width.max()):
-            pool = np.unique(np.vstack([local, self._neighbours(centre, radius, rng)]), axis=0)
-            free = np.array([tuple(p) not in used for p in pool.tolist()], dtype=bool)
-            if free.any():
-                pool = pool[free]
-                values = acq((pool - lo) / width)
-                return pool[int(np.argmax(values))].tolist()
-            radius *= 2
-        raise RuntimeError(
-            "every valid point near the UCB maximum is observed, pending or excluded; the "
-            "search space is exhausted"
-        )
-
-    def _neighbours(self, centre: np.ndarray, radius: int, rng: np.random.Generator
-                    ) -> np.ndarray:
-        """Valid integer points within ``radius`` (per coordinate) of ``centre``."""
-        d = self.config.dim
-        if (2 * radius + 1) ** d <= _NEIGHBOURHOOD_MAX:
-            offsets = np.array(list(itertools.product(range(-radius, radius + 1), repeat=d)))
-        else:
-            offsets = rng.integers(-radius, radius + 1, size=(_NEIGHBOURHOOD_MAX, d))
-        return to_feasible(centre[None, :] + offsets, self._box)
-
-
-def pooled_variance(groups: Iterable[Sequence[float]]) -> float | None:
-    """The pooled within-group variance ``sum_g sum_i (y_gi - mean_g)^2 / sum_g (n_g - 1)``
-    of groups of repeated measurements; ``None`` when no group has two values."""
-    ss, dof = 0.0, 0
-    for g in groups:
-        if len(g) > 1:
-            m = math.fsum(g) / len(g)
-            ss += math.fsum((v - m) ** 2 for v in g)
-            dof += len(g) - 1
-    return ss / dof if dof else None
-
-
-def additive_residual_variance(groups: Sequence[Any], seeds: Sequence[int | None],
-                               values: Sequence[float]) -> float | None:
-    """The noise variance net of seed offsets: the residual mean square of the least-squares
-    fit ``value = a_group + b_seed`` (observations without a seed get no ``b``), over
-    ``n - rank`` degrees of freedom; ``None`` when no degree of freedom is left (e.g. every
-    group told once). Works for any unbalanced design."""
-    n = len(values)
-    if n == 0:
-        return None
-    gids = {g: i for i, g in enumerate(dict.fromkeys(groups))}
-    sids = {s: i for i, s in enumerate(dict.fromkeys(s for s in seeds if s is not None))}
-    A = np.zeros((n, len(gids) + len(sids)))
-    for row, (g, s) in enumerate(zip(groups, seeds)):
-        A[row, gids[g]] = 1.0
-        if s is not None:
-            A[row, len(gids) + sids[s]] = 1.0
-    y = np.asarray(values, dtype=float)
-    coef, _, rank, _ = np.linalg.lstsq(A, y, rcond=None)
-    dof = n - int(rank)
-    if dof <= 0:
-        return None
-    resid = y - A @ coef
-    return float(resid @ resid) / dof
-
 
 def _per_point(value: Any, n: int, name: str, what: str) -> list[Any]:
     """``value`` for each of ``n`` points: a sequence of ``n``, or one value for all."""
@@ -845,86 +650,3 @@ def _is_finite(value: Any) -> bool:
             and math.isfinite(float(value)))
 
 
-@dataclass(frozen=True, eq=False)
-class PosteriorGrid:
-    """GP posterior over a 2-D slice of the box, for plotting.
-
-    Attributes:
-        dims: the two coordinates ``(i, j)`` that vary.
-        axis_i: values of coordinate ``i``, shape ``(n,)``.
-        axis_j: values of coordinate ``j``, shape ``(n,)``.
-        mean: posterior mean, shape ``(n, n)``; ``mean[a, b]`` is at
-            ``x[i] = axis_i[a], x[j] = axis_j[b]``.
-        std: posterior standard deviation, same shape and layout.
-        fixed: the full point whose other coordinates are held at their values.
-        feasible: whether each grid point is strictly increasing (always true for boxes
-            whose ranges do not overlap), same shape.
-        observed: observed points projected on ``(i, j)``, shape ``(m, 2)``.
-        observed_y: their values, shape ``(m,)``.
-    """
-
-    dims: tuple[int, int]
-    axis_i: np.ndarray
-    axis_j: np.ndarray
-    mean: np.ndarray
-    std: np.ndarray
-    fixed: tuple[float, ...]
-    feasible: np.ndarray
-    observed: np.ndarray
-    observed_y: np.ndarray
-
-
-def posterior_grid(
-    optimizer: CurriculumBO,
-    dims: tuple[int, int] = (0, 1),
-    fixed: Sequence[float] | None = None,
-    n: int = 50,
-) -> PosteriorGrid:
-    """Posterior mean and std on an ``n x n`` grid over two coordinates of the box.
-
-    Args:
-        optimizer: the optimiser whose GP to read.
-        dims: the two distinct coordinates to vary.
-        fixed: a full point giving the values of the other coordinates (its values at
-            ``dims`` are ignored); default the recommended point (highest posterior mean),
-            or the box centre before any observation.
-        n: grid points per axis (>= 2).
-
-    Returns:
-        A :class:`PosteriorGrid`.
-
-    Raises:
-        ValueError: on invalid ``dims``, ``fixed`` or ``n``.
-    """
-    box = optimizer.bounds
-    d = len(box)
-    if (len(dims) != 2 or not all(is_integer(v) and 0 <= v < d for v in dims)
-            or dims[0] == dims[1]):
-        raise ValueError(f"dims must be two distinct coordinates in [0, {d}); got {dims!r}")
-    if not is_integer(n) or n < 2:
-        raise ValueError(f"n (grid points per axis) must be an integer >= 2; got {n!r}")
-    if fixed is None:
-        base = (np.asarray(optimizer.recommend(), dtype=float) if optimizer.n_observations
-                else box.mean(axis=1))
-    else:
-        base = np.asarray(fixed, dtype=float)
-        if base.shape != (d,) or not np.all(np.isfinite(base)):
-            raise ValueError(f"fixed must be a point of {d} finite numbers; got {fixed!r}")
-    i, j = int(dims[0]), int(dims[1])
-    axis_i = np.linspace(box[i, 0], box[i, 1], n)
-    axis_j = np.linspace(box[j, 0], box[j, 1], n)
-    gi, gj = np.meshgrid(axis_i, axis_j, indexing="ij")
-    pts = np.tile(base.astype(float), (n * n, 1))
-    pts[:, i], pts[:, j] = gi.ravel(), gj.ravel()
-    mean, std = optimizer.posterior(pts)
-    return PosteriorGrid(
-        dims=(i, j),
-        axis_i=axis_i,
-        axis_j=axis_j,
-        mean=mean.reshape(n, n),
-        std=std.reshape(n, n),
-        fixed=tuple(float(v) for v in base),
-        feasible=np.all(np.diff(pts, axis=1) > 0, axis=1).reshape(n, n),
-        observed=optimizer.X[:, [i, j]],
-        observed_y=optimizer.y,
-    )

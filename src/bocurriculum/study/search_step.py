@@ -245,7 +245,7 @@ class SearchStep(StudyRecord):
     def _save_posterior(self, bounds, setting, done, sdir: Path, n: int = 40) -> None:
         """GP posterior over each pair of changepoints (the others at the best point)."""
         from bocurriculum.search.loop import fit_optimizer
-        from bocurriculum.search.optimizer import posterior_grid
+        from bocurriculum.search.posterior import posterior_grid
 
         opt = fit_optimizer(self._optimizer(setting, bounds), done)
         X = np.array([t.point for t in done], dtype=float)
