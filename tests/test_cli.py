@@ -2,6 +2,7 @@ import re
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -99,3 +100,17 @@ def test_set_overrides_config_fields_after_the_config_file_and_validates_them(tm
                        ("episodes", "--set expects SECTION.KEY=VALUE")):
         with pytest.raises(ConfigError, match=re.escape(match)):
             _load(build_parser().parse_args(["run", "--preset", "smoke", "--set", bad]))
+
+
+def test_version_is_written_once_and_reported_by_the_cli(capsys):
+    from importlib import metadata
+
+    import bocurriculum
+
+    with pytest.raises(SystemExit) as exit_:
+        main(["--version"])
+    assert exit_.value.code == 0
+    assert capsys.readouterr().out == f"bocurriculum {bocurriculum.__version__}\n"
+    assert metadata.version("bocurriculum") == bocurriculum.__version__
+    pyproject = (Path(__file__).parents[1] / "pyproject.toml").read_text()
+    assert not re.search(r"^version\s*=\s*\"", pyproject, re.MULTILINE)  # dynamic

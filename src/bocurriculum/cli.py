@@ -150,7 +150,7 @@ def _load(args) -> object:
 def _merge_set(overrides: dict, item: str) -> None:
     """One ``--set section.key=value`` into ``overrides`` (the value read as TOML, else as a
     string); the config's own validation checks the key and the value."""
-    import tomllib
+    from bocurriculum.config import tomllib  # tomli before Python 3.11
 
     key, sep, raw = item.partition("=")
     parts = key.strip().split(".")
@@ -367,6 +367,9 @@ def build_parser() -> argparse.ArgumentParser:
         description="Curriculum learning for robust RL racing, with curricula found by "
                     "Bayesian optimization.")
     _debug_arg(parser, top=True)
+    from bocurriculum import __version__
+
+    parser.add_argument("--version", action="version", version=f"bocurriculum {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("run", help="the whole study: baselines, BO search, evaluation, report",

@@ -307,6 +307,10 @@ class EvalConfig:
     compare_stochastic: bool = True
     """Also evaluate the stochastic policy on the hard set and report both."""
     video: bool = True
+    """A GIF of the BO agent on a hard test track at the end of the study
+    (``eval/bo_hard.gif``). The study probes the env's rendering before any work; an env
+    that cannot render (no ``render_mode="rgb_array"``, no RGB frame) skips it with a
+    one-line note, and ``false`` turns it off."""
     seeds: int = 5
     """Fresh training seeds of every scheme in the final comparison (none used in the
     search); each is tested on the same paired test episodes."""

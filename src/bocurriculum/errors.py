@@ -35,6 +35,11 @@ class MissingExtraError(BocurriculumError, ImportError):
     """An optional dependency (an extra such as ``ray``) is needed but not installed."""
 
 
+class ScriptGuardError(BocurriculumError, RuntimeError):
+    """A script starts the package's worker processes without an
+    ``if __name__ == "__main__":`` guard (every worker imports the script again)."""
+
+
 class ClusterError(BocurriculumError, ConnectionError):
     """A Ray cluster does not answer at the given address."""
 

@@ -118,3 +118,35 @@ def alive(pid):
 def test_make_executor_validates(args, match):
     with pytest.raises(ValueError, match=match):
         make_executor(*args)
+
+
+SCRIPT = """
+import operator
+from bocurriculum.executors.local import LocalExecutor
+
+def run():
+    with LocalExecutor(1) as ex:
+        ex.submit("k", operator.add, 2, 3)
+        print("result", ex.wait()[0].value)
+{call}
+"""
+
+
+@pytest.mark.parametrize("call, ok", [
+    ("run()", False),
+    ('if __name__ == "__main__":\n    run()', True),
+])
+def test_a_script_without_a_main_guard_is_refused_in_one_line_naming_the_fix(tmp_path, call,
+                                                                             ok):
+    script = tmp_path / "study_script.py"
+    script.write_text(SCRIPT.format(call=call))
+    proc = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                          timeout=120, check=False)
+    if ok:
+        assert proc.returncode == 0 and "result 5" in proc.stdout, proc.stderr[-2000:]
+    else:
+        last = proc.stderr.strip().splitlines()[-1]
+        assert proc.returncode == 1
+        assert last.startswith("bocurriculum.errors.ScriptGuardError: ")
+        assert f"{script} starts bocurriculum's worker processes at its top level" in last
+        assert 'under `if __name__ == "__main__":`' in last

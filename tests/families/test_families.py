@@ -225,9 +225,12 @@ def _episodes(path: Path) -> list[dict]:
 def test_a_smoke_study_of_a_family_writes_a_report_naming_its_parameters(tmp_path, family,
                                                                           params):
     out = tmp_path / "study"
+    # the example family records the study's video (its env renders: probed before work)
+    video = [] if family.startswith("examples/") else ["--set", "eval.video=false"]
     proc = _run(["run", "--family", family, "--preset", "smoke", "--out", str(out), "--quiet",
-                 "--set", "eval.video=false"], ROOT)
+                 *video], ROOT)
     assert proc.returncode == 0, proc.stderr[-2000:]
+    assert (out / "eval" / "bo_hard.gif").exists() == bool(not video)
     report = (out / "report.md").read_text()
     assert f"parameters ψ = [{', '.join(params)}]" in report
     assert "## Test results" in report and "## Table I:" not in report
@@ -239,7 +242,7 @@ def test_a_smoke_study_of_a_family_writes_a_report_naming_its_parameters(tmp_pat
     assert set(summary) == {"default", "manual", "bo"}
     # rerunning the command resumes: nothing is trained again
     again = _run(["run", "--family", family, "--preset", "smoke", "--out", str(out), "--quiet",
-                  "--set", "eval.video=false"], ROOT)
+                  *video], ROOT)
     assert again.returncode == 0, again.stderr[-2000:]
     assert json.loads((out / "eval" / "summary.json").read_text()) == summary
 
@@ -267,3 +270,56 @@ def test_the_family_is_a_frozen_declaration():
     family = toy_family()
     with pytest.raises(dataclasses.FrozenInstanceError):
         family.name = "other"
+
+
+# ----------------------------------------------------------------- the video
+class _RenderingToy(ToyEnv):
+    """ToyEnv that takes a render mode and renders ``frame`` (a shape, or None)."""
+
+    frame: tuple | None = (6, 8, 3)
+
+    def __init__(self, render_mode=None, **kwargs):
+        super().__init__(**kwargs)
+        self.render_mode = render_mode
+
+    def render(self):
+        return None if self.frame is None else np.zeros(self.frame, np.uint8)
+
+
+class _GreyToy(_RenderingToy):
+    frame = (6, 8)
+
+
+class _BlankToy(_RenderingToy):
+    frame = None
+
+
+def test_the_render_probe_says_why_an_env_cannot_give_the_video():
+    level = {"level": 0.0}
+    assert toy_family(factory=_RenderingToy).probe_render(level) is None
+    why = toy_family().probe_render(level)  # ToyEnv takes no render_mode
+    assert why.startswith("family 'toy''s env does not build with render_mode='rgb_array' "
+                          "(TypeError:"), why
+    assert "rendered (6, 8) with render_mode='rgb_array', not an RGB frame" in \
+        toy_family(factory=_GreyToy).probe_render(level)
+    assert "rendered nothing" in toy_family(factory=_BlankToy).probe_render(level)
+    with pytest.raises(ConfigError, match="renders must be true, false or unset"):
+        toy_family(renders="yes")
+
+
+def test_a_study_whose_env_cannot_render_skips_its_video_before_any_work(tmp_path, capsys):
+    from bocurriculum.study.pipeline import Study
+
+    cfg = load_config("smoke", overrides={"env": {"family": "lunar-lander"}})
+    study = Study(cfg, tmp_path / "s")
+    assert study.video_skipped is None  # the lander renders: probed, and fine
+    for renders, why in ((False, "declares renders = False"), (None, "does not build")):
+        study = Study(cfg, tmp_path / "s")
+        # None: probed, and the env's factory refuses render_mode
+        study.family = dataclasses.replace(cfg.family, renders=renders, **(
+            {} if renders is False else {"factory": ToyEnv, "env_id": None}))
+        assert why in study.video_skipped
+        assert study.video() is None  # and nothing is recorded at the end
+    study = Study(load_config("smoke", overrides={"eval": {"video": False}}), tmp_path / "t")
+    assert study.video_skipped is None and not study.wants_video()
+    assert Study(load_config("smoke"), tmp_path / "u").video_skipped is None  # CarRacing: declared

@@ -164,6 +164,7 @@ FAMILY = EnvFamily(
     report="bocurriculum.envs.report:REPORT",  # Table I and Figure 1
     task_completion=_lap_fraction,
     unwrap=True,  # it checks its own actions and keeps its own time limit
+    renders=True,  # the fast renderer (probing it would compile it at every study's start)
 )
 
 

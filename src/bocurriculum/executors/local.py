@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
+import re
 import select
 import signal
 import sys
@@ -32,8 +33,10 @@ from collections.abc import Callable, Hashable
 from dataclasses import dataclass
 from multiprocessing.connection import Connection
 from multiprocessing.connection import wait as wait_any
+from pathlib import Path
 from typing import Any
 
+from bocurriculum.errors import ScriptGuardError
 from bocurriculum.executors.base import Executor, Outcome, validate_parallel
 
 _DRIVER_POLL_S = 0.5
@@ -58,6 +61,30 @@ def preload(*modules: str) -> None:
 def preloaded() -> tuple[str, ...]:
     """The modules registered for the fork server so far."""
     return tuple(_PRELOAD)
+
+
+_GUARD = re.compile(r"""__name__\s*==\s*['"]__main__['"]|['"]__main__['"]\s*==\s*__name__""")
+
+
+def check_main_guard() -> None:
+    """Refuse, in one line naming the fix, to start workers from a script whose top level
+    would start them again: multiprocessing's fork server and spawned workers run the script
+    that ``python script.py`` started (as ``__mp_main__``), so an unguarded ``run_study(...)``
+    at its top level runs in every worker too. A module run by ``python -m`` or by a console
+    script, or an interactive session, is not run again and is not checked."""
+    main = sys.modules.get("__main__")
+    path = getattr(main, "__file__", None)
+    if main is None or getattr(main, "__spec__", None) is not None or not path:
+        return
+    try:
+        source = Path(path).read_text(errors="replace")
+    except OSError:
+        return
+    if not _GUARD.search(source):
+        raise ScriptGuardError(
+            f"{path} starts bocurriculum's worker processes at its top level: put the call "
+            "(run_study, ...) under `if __name__ == \"__main__\":`, since every worker "
+            "process runs the script again (docs/api.md, 'A whole study')")
 
 
 def _context():
@@ -152,6 +179,7 @@ class LocalExecutor(Executor):
 
     def __init__(self, parallel: int) -> None:
         self.parallel = validate_parallel(parallel)
+        check_main_guard()
         self._ctx = _context()
         self._queue: deque[tuple[Hashable, Callable[..., Any], tuple]] = deque()
         self._running: dict[Hashable, _Job] = {}

@@ -111,6 +111,11 @@ class EnvFamily:
             Syllabus's learning progress is fed (0 without one).
         unwrap: strip every Gymnasium wrapper from the env (CarRacing's: it checks its own
             actions and keeps its own time limit).
+        renders: ``True`` when the family's env is known to give RGB frames with
+            ``render_mode="rgb_array"`` (CarRacing's fast renderer), so a study does not
+            probe it; ``False`` when it cannot (a study skips the video); ``None`` (the
+            default) probes it before any work (:meth:`probe_render`), and an env that
+            cannot render skips the video.
     """
 
     name: str
@@ -132,6 +137,7 @@ class EnvFamily:
     presets: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
     task_completion: Callable[[Mapping[str, Any]], float] | None = None
     unwrap: bool = False
+    renders: bool | None = None
 
     # ----------------------------------------------------------------- validation
     def __post_init__(self):
@@ -143,6 +149,9 @@ class EnvFamily:
         if self.apply not in APPLY_MODES:
             raise ConfigError(f"{where}: apply must be one of {list(APPLY_MODES)}; got "
                               f"{self.apply!r}")
+        if self.renders not in (True, False, None):
+            raise ConfigError(f"{where}: renders must be true, false or unset (probed); got "
+                              f"{self.renders!r}")
         if not self.params:
             raise ConfigError(f"{where}: declares no parameters (params is empty)")
         names = [p.name for p in self.params]
@@ -262,6 +271,32 @@ class EnvFamily:
                 spaces = now
             finally:
                 env.close()
+
+    def probe_render(self, params: Mapping[str, float], env_kwargs: Mapping | None = None,
+                     seed: int = 0) -> str | None:
+        """Why the env cannot give the study's video, or None when it can: made with
+        ``render_mode="rgb_array"`` at ``params``, reset with ``seed`` and rendered once, it
+        must return an RGB frame (an array of shape ``(H, W, 3)``)."""
+        import os
+
+        os.environ.setdefault("SDL_AUDIODRIVER", "dummy")  # pygame-rendered envs need no sound
+        try:
+            env, _ = self.open(self.check_params(params, f"family {self.name!r}"), env_kwargs,
+                               seed=seed, render_mode="rgb_array")
+        except Exception as err:  # noqa: BLE001 - any failure of the user's env
+            return (f"family {self.name!r}'s env does not build with render_mode='rgb_array' "
+                    f"({type(err).__name__}: {err})")
+        try:
+            frame = env.render()
+        except Exception as err:  # noqa: BLE001
+            return f"family {self.name!r}'s env failed to render ({type(err).__name__}: {err})"
+        finally:
+            env.close()
+        shape = None if frame is None else np.shape(frame)
+        if shape is None or len(shape) != 3 or shape[2] != 3:
+            return (f"family {self.name!r}'s env rendered {shape if shape else 'nothing'} "
+                    "with render_mode='rgb_array', not an RGB frame of shape (H, W, 3)")
+        return None
 
     def full_params(self, params: Mapping[str, float]) -> dict[str, float]:
         """``params`` completed with the defaults of the parameters it leaves out."""

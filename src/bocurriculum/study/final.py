@@ -207,15 +207,15 @@ class FinalStep(Baselines):
 
     def video(self, max_frames: int = 250) -> Path | None:
         """A GIF of the BO agent (the first final seed) on a hard test track
-        (:func:`~bocurriculum.evaluation.video.record_video`); None without a BO agent or
-        with ``eval.video`` off."""
+        (:func:`~bocurriculum.evaluation.video.record_video`); None without a BO agent,
+        with ``eval.video`` off, or when the env cannot render (the study said why when it
+        opened: :attr:`video_skipped`)."""
         path = self.dir / "eval" / "bo_hard.gif"
-        if path.exists() or not self.cfg.eval.video or "bo" not in self.cfg.study.schemes:
+        if path.exists() or not self.wants_video() or self.video_skipped:
             return path if path.exists() else None
         from bocurriculum.evaluation.video import record_video
 
-        spec = episode_specs(self.family.eval_set(self.sets.buckets[-1]), 1, "test")[0]
         model = self._model("bo", self.cfg.seed_plan().final[0])
         policy = ModelPolicy(path=model, mode=self.cfg.eval.policy_mode)
-        return record_video(policy, spec, path, self.cfg.env.kwargs(), self.family,
-                            max_frames=max_frames)
+        return record_video(policy, self.video_spec(), path, self.cfg.env.kwargs(),
+                            self.family, max_frames=max_frames)

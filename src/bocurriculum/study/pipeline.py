@@ -73,10 +73,14 @@ def run_study(cfg: StudyConfig, out: str | Path, progress: bool = True,
         study.final_seeds, study.round = seeds, study.round + 1
         study.baselines()
         study.final()
-    try:
-        study.video()
-    except ImportError as err:  # the fast renderer is needed for frames
-        study.say(f"video skipped: {err}")
+    if study.wants_video() and study.video_skipped:
+        study.say(f"video skipped: {study.video_skipped}")
+    else:
+        try:
+            study.video()
+        except Exception as err:  # noqa: BLE001 - the results are complete without it
+            study.say(f"video skipped: recording it failed ({type(err).__name__}: {err}); "
+                      "every result and the report are complete")
     from bocurriculum.training.prefixes import saving
 
     runs, held, forked = saving(study.dir)

@@ -9,6 +9,7 @@ and the reference of the report, the fingerprint, and each step's wall and busy 
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import threading
@@ -67,6 +68,9 @@ class StudyRecord:
                     "'rebuild'); drop learning-progress and plr from the schemes")
         setting = self.cfg.setting_obj
         self.family.probe(setting.stages, self.cfg.env.kwargs())
+        if self.video_skipped:
+            self.say(f"video skipped: {self.video_skipped}; the study runs without it "
+                     "(eval.video = false turns this check off)")
         budget = self.cfg.train.episodes
         space = self.cfg.search_space
         bounds = space.bounds()
@@ -204,6 +208,29 @@ class StudyRecord:
         return float(sum(r.duration for r in journal.runs()
                          if r.duration is not None and r.started is not None
                          and since <= r.started < until))
+
+    def wants_video(self) -> bool:
+        """Whether the study ends with the BO agent's video (``eval.video`` and a BO
+        scheme)."""
+        return self.cfg.eval.video and "bo" in self.cfg.study.schemes
+
+    def video_spec(self):
+        """The episode of the video: the first test episode of the last (hardest) level."""
+        from bocurriculum.evaluation.sets import episode_specs
+
+        return episode_specs(self.family.eval_set(self.sets.buckets[-1]), 1, "test")[0]
+
+    @functools.cached_property
+    def video_skipped(self) -> str | None:
+        """Why the study's video cannot be recorded (the env cannot render), or None: probed
+        once, when first asked (by :meth:`validate`, else at the video), and only when the
+        study wants the video of a family not declared to render (``EnvFamily.renders``)."""
+        if not self.wants_video() or self.family.renders:
+            return None
+        if self.family.renders is False:
+            return f"family {self.family.name!r} declares renders = False"
+        spec = self.video_spec()
+        return self.family.probe_render(spec.params, self.cfg.env.kwargs(), seed=spec.seed)
 
     def say(self, text: str) -> None:
         if self.progress:
