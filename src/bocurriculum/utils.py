@@ -46,13 +46,23 @@ def write_bytes_atomic(path: str | Path, data: bytes) -> None:
         tmp.write_bytes(data)
 
 
+def _fsync(path: Path) -> None:
+    """Flush ``path`` (a file or a directory) to disk."""
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | Path) -> Iterator[Path]:
     """The package's one way to write a file atomically: yields a temporary path beside
     ``path`` (``NAME.tmp.EXT``, so writers that go by the extension, such as a model's
     ``.zip`` or an image's ``.gif``, still see it) for the caller to write, then renames it
-    over ``path``. A kill at any moment leaves the old file or the new one, never half of one;
-    if the body raises, the temporary file is removed and ``path`` is untouched.
+    over ``path``. A kill at any moment leaves the old file or the new one, never half of one,
+    and so does a power loss: the file is flushed to disk before the rename and its directory
+    after it. If the body raises, the temporary file is removed and ``path`` is untouched.
 
     Raises:
         OutputError: if the file cannot be written (naming it and the reason).
@@ -61,7 +71,9 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     tmp = path.with_name(f"{path.stem}.tmp{path.suffix}")
     try:
         yield tmp
+        _fsync(tmp)  # the data on disk before the rename makes it the file
         os.replace(tmp, path)
+        _fsync(path.parent)  # the rename itself, through a power loss
     except OSError as err:
         raise OutputError(
             f"cannot write {path} ({_reason(err)}); make its directory writable and check "

@@ -143,6 +143,27 @@ def test_html_is_self_contained_with_the_same_content(built):
     for text in ("Table I: test results", "696 ± 113", "Schemes compared over training seeds",
                  "BO ≥ manual &gt; default holds for these networks"):
         assert text in html
+    # the report's Markdown is rendered, not shown: no bold or code marks left in the text
+    md = built["report.md"].read_text()
+    assert "**" in md and "`" in md
+    text = re.sub(r"<[^>]+>", "", re.sub(r'src="data:[^"]+"', "", html))
+    assert "**" not in text and "`" not in text
+    assert "<strong>" in html and "<code>" in html
+
+
+def test_the_html_renders_the_markdown_the_report_uses():
+    from bocurriculum.report.build import _Para, render_html
+    from bocurriculum.report.tables import Table
+
+    page = render_html([
+        _Para("**Verdict**: *not resolved* for `bo − manual`, see [search.md](search.md); "
+              "sd <= 80.7 & p < 0.05"),
+        Table(("Scheme", "**Δ**"), (("`bo`", "*+46.8*"),), "Caption with `code`")], "t")
+    assert ("<p><strong>Verdict</strong>: <em>not resolved</em> for <code>bo − manual</code>, "
+            'see <a href="search.md">search.md</a>; sd &lt;= 80.7 &amp; p &lt; 0.05</p>') in page
+    assert "<th><strong>Δ</strong></th>" in page and "<td><code>bo</code></td>" in page
+    assert "<td><em>+46.8</em></td>" in page
+    assert "<caption>Caption with <code>code</code></caption>" in page
 
 
 def test_report_is_deterministic(study_dir, built, tmp_path):

@@ -10,7 +10,6 @@ from __future__ import annotations
 import base64
 import html
 import json
-import re
 import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -99,25 +98,21 @@ def _data_uri(path: Path) -> str:
     return f"data:{mime};base64,{base64.b64encode(path.read_bytes()).decode('ascii')}"
 
 
-def _inline(text: str) -> str:
-    """Escaped text with Markdown code spans as ``<code>``."""
-    return re.sub(r"`([^`]+)`", r"<code>\1</code>", html.escape(text))
-
-
 def render_html(blocks: Sequence[Block], title: str) -> str:
-    """The blocks as one self-contained HTML page (images inlined as base64)."""
-    esc = html.escape
+    """The blocks as one self-contained HTML page (images inlined as base64), their Markdown
+    rendered by Python-Markdown (:func:`bocurriculum.report.tables.inline_html`)."""
+    esc, inline = html.escape, tables.inline_html
     body = []
     for b in blocks:
         if isinstance(b, _Heading):
-            body.append(f"<h{b.level}>{esc(b.text)}</h{b.level}>")
+            body.append(f"<h{b.level}>{inline(b.text)}</h{b.level}>")
         elif isinstance(b, _Para):
-            body.append(f"<p>{_inline(b.text)}</p>")
+            body.append(f"<p>{inline(b.text)}</p>")
         elif isinstance(b, _List):
-            body.append("<ul>" + "".join(f"<li>{_inline(i)}</li>" for i in b.items) + "</ul>")
+            body.append("<ul>" + "".join(f"<li>{inline(i)}</li>" for i in b.items) + "</ul>")
         elif isinstance(b, _Image):
             body.append(f'<figure><img src="{_data_uri(b.path)}" alt="{esc(b.alt)}">'
-                        f"<figcaption>{esc(b.caption)}</figcaption></figure>")
+                        f"<figcaption>{inline(b.caption)}</figcaption></figure>")
         elif isinstance(b, tables.Table):
             body.append(b.to_html())
     return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"

@@ -8,12 +8,13 @@ statistics of :mod:`bocurriculum.report.stats` (re-exported here: :func:`paired_
 
 from __future__ import annotations
 
-import html
 import math
 import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
+
+import markdown
 
 from bocurriculum.curriculum import PAPER_EPISODES, SPACES, Curriculum
 from bocurriculum.report.labels import (
@@ -82,8 +83,9 @@ class Table:
         return "\n".join(lines)
 
     def to_html(self) -> str:
-        """An HTML ``<table>`` with the caption as ``<caption>``."""
-        esc = html.escape
+        """An HTML ``<table>`` with the caption as ``<caption>``; the Markdown in its cells
+        (bold, italics, links, code) rendered as :func:`inline_html` renders it."""
+        esc = inline_html
         out = ["<table>"]
         if self.caption:
             out.append(f"<caption>{esc(self.caption)}</caption>")
@@ -93,6 +95,17 @@ class Table:
             out.append("<tr>" + "".join(f"<td>{esc(str(v))}</td>" for v in row) + "</tr>")
         out.append("</tbody></table>")
         return "\n".join(out)
+
+
+_MARKDOWN = markdown.Markdown(output_format="html")
+
+
+def inline_html(text: str) -> str:
+    """One line of the report's Markdown (bold, italics, links, code spans; ``<`` and ``&``
+    escaped) as HTML, by Python-Markdown, the library the Markdown files are written for."""
+    _MARKDOWN.reset()
+    out = _MARKDOWN.convert(text)
+    return out[3:-4] if out.startswith("<p>") and out.endswith("</p>") else out
 
 
 def _fmt(value: Any, digits: int) -> str:
