@@ -114,3 +114,13 @@ def test_version_is_written_once_and_reported_by_the_cli(capsys):
     assert metadata.version("bocurriculum") == bocurriculum.__version__
     pyproject = (Path(__file__).parents[1] / "pyproject.toml").read_text()
     assert not re.search(r"^version\s*=\s*\"", pyproject, re.MULTILINE)  # dynamic
+
+
+def test_the_help_of_run_and_tracks_says_what_they_do(capsys):
+    for command, said in (("run", "Train the study's schemes (study.schemes or --schemes"),
+                          ("tracks", "Render full-map images of CarRacing tracks")):
+        with pytest.raises(SystemExit):
+            build_parser().parse_args([command, "--help"])
+        text = " ".join(capsys.readouterr().out.split())
+        assert said in text, text
+        assert "all three" not in text

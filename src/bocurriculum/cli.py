@@ -373,9 +373,11 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("run", help="the whole study: baselines, BO search, evaluation, report",
-                       description="Train PPO-Default and the manual curriculum, search the BO "
-                                   "curriculum, evaluate all three on the same test episodes and "
-                                   "write report.md/html. Rerun the same command to resume.")
+                       description="Train the study's schemes (study.schemes or --schemes; "
+                                   "the preset's, e.g. PPO-Default, the manual curriculum and "
+                                   "BO), search the curriculum of the searched ones, test every "
+                                   "scheme's agents on the same test episodes and write "
+                                   "report.md/html. Rerun the same command to resume.")
     _common(p)
     _executor_args(p)
     p.add_argument("--schemes", metavar="A,B,...",
@@ -470,7 +472,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("name", nargs="?", default="quick", help="preset to show (default: quick)")
     p.set_defaults(func=cmd_presets)
 
-    p = sub.add_parser("tracks", help="render full-map images of sample tracks (Figure 1)")
+    p = sub.add_parser("tracks", help="render full-map images of sample tracks (Figure 1)",
+                       description="Render full-map images of CarRacing tracks (the paper's "
+                                   "Figure 1): one row per (turn rate, obstacle probability) "
+                                   "pair, one column per track seed, written to one PNG.")
     p.add_argument("--turn-rate", "--kappa", dest="kappa", type=float, nargs="+",
                    default=[0.31, 0.71],
                    help="turn rates kappa, paired with --obstacle-prob (default: 0.31 0.71)")
