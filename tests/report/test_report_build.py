@@ -157,10 +157,11 @@ def test_the_html_renders_the_markdown_the_report_uses():
 
     page = render_html([
         _Para("**Verdict**: *not resolved* for `bo − manual`, see [search.md](search.md); "
-              "sd <= 80.7 & p < 0.05"),
+              "sd <= 80.7 & p < 0.05 <script>x</script>"),
         Table(("Scheme", "**Δ**"), (("`bo`", "*+46.8*"),), "Caption with `code`")], "t")
     assert ("<p><strong>Verdict</strong>: <em>not resolved</em> for <code>bo − manual</code>, "
-            'see <a href="search.md">search.md</a>; sd &lt;= 80.7 &amp; p &lt; 0.05</p>') in page
+            'see <a href="search.md">search.md</a>; sd &lt;= 80.7 &amp; p &lt; 0.05 '
+            "&lt;script&gt;x&lt;/script&gt;</p>") in page
     assert "<th><strong>Δ</strong></th>" in page and "<td><code>bo</code></td>" in page
     assert "<td><em>+46.8</em></td>" in page
     assert "<caption>Caption with <code>code</code></caption>" in page

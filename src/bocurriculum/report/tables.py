@@ -98,11 +98,16 @@ class Table:
 
 
 _MARKDOWN = markdown.Markdown(output_format="html")
+# Text, never markup: raw HTML in a cell or a caption (a user's parameter name, an error
+# message) is escaped, not passed through as Python-Markdown does by default.
+_MARKDOWN.preprocessors.deregister("html_block")
+_MARKDOWN.inlinePatterns.deregister("html")
 
 
 def inline_html(text: str) -> str:
-    """One line of the report's Markdown (bold, italics, links, code spans; ``<`` and ``&``
-    escaped) as HTML, by Python-Markdown, the library the Markdown files are written for."""
+    """One line of the report's Markdown (bold, italics, links, code spans; raw HTML, ``<``
+    and ``&`` escaped) as HTML, by Python-Markdown, the library the Markdown files are
+    written for."""
     _MARKDOWN.reset()
     out = _MARKDOWN.convert(text)
     return out[3:-4] if out.startswith("<p>") and out.endswith("</p>") else out
