@@ -3,6 +3,8 @@
 import re
 from pathlib import Path
 
+import pytest
+
 DOC = Path(__file__).resolve().parents[1] / "docs" / "api.md"
 
 
@@ -10,6 +12,7 @@ def blocks() -> list[str]:
     return re.findall(r"```python\n(.*?)```", DOC.read_text(), flags=re.DOTALL)
 
 
+@pytest.mark.slow
 def test_every_example_of_the_api_page_runs(tmp_path, monkeypatch, capsys):
     code = blocks()
     assert len(code) >= 6, "docs/api.md lost its examples"

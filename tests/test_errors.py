@@ -230,6 +230,7 @@ def test_a_cut_off_json_of_a_finished_run_fails_and_touches_nothing(run_copy, na
     assert snapshot(run_copy) == before
 
 
+@pytest.mark.slow
 def test_a_failing_rerun_leaves_a_finished_run_untouched(run_copy):
     before = snapshot(run_copy)
     line = assert_one_line_error(

@@ -29,7 +29,7 @@ from pathlib import Path
 import cluster_tasks
 import pytest
 
-pytestmark = [pytest.mark.ray, pytest.mark.timeout(600)]
+pytestmark = [pytest.mark.slow, pytest.mark.ray, pytest.mark.timeout(600)]  # full studies: make test runs them, make test-fast leaves them out
 
 LOOPBACK = ("127.0.0.1", "::1", "0000:0000:0000:0000:0000:0000:0000:0001")
 

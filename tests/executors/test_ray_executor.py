@@ -7,7 +7,7 @@ import pytest
 
 from bocurriculum.executors import make_executor
 
-pytestmark = pytest.mark.ray
+pytestmark = [pytest.mark.slow, pytest.mark.ray]  # full studies: make test runs them, make test-fast leaves them out
 
 
 @pytest.fixture(scope="module")

@@ -218,6 +218,7 @@ def _episodes(path: Path) -> list[dict]:
         return list(csv.DictReader(f))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("family, params", [
     ("lunar-lander", ["gravity", "wind_power", "turbulence_power"]),
     ("examples/cartpole_family.py:FAMILY", ["pole_length", "force"]),

@@ -16,6 +16,8 @@ from bocurriculum.study.estimate import (
     search_width,
 )
 
+pytestmark = pytest.mark.slow  # full studies: make test runs them, make test-fast leaves them out
+
 RATES = {"train_s_per_step": 1e-3, "env_s_per_step": 1e-4}
 
 

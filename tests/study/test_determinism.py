@@ -48,7 +48,7 @@ from determinism_tools import (
 from bocurriculum.config import load_config
 from bocurriculum.study import Study
 
-pytestmark = pytest.mark.timeout(900)
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(900)]  # full studies: make test runs them, make test-fast leaves them out
 
 STUDY_TIMEOUT_S = 600
 

@@ -2,9 +2,13 @@
 
 import json
 
+import pytest
+
 from bocurriculum.cli import main
 from bocurriculum.config import load_config
 from bocurriculum.study import run_study
+
+pytestmark = pytest.mark.slow  # full studies: make test runs them, make test-fast leaves them out
 
 
 def test_a_study_without_bo_trains_the_fixed_schemes_and_compares_them_with_the_reference(

@@ -2,12 +2,15 @@
 
 import json
 
+import pytest
+
 from bocurriculum.config import load_config
 from bocurriculum.curriculum import Curriculum
 from bocurriculum.search import Journal
 from bocurriculum.study import run_study
 
 
+@pytest.mark.slow
 def test_a_fractions_search_trains_the_schedules_of_its_points(tmp_path):
     cfg = load_config("smoke", overrides={"search": {"space": "fractions"},
                                           "study": {"schemes": ["bo"]}})

@@ -35,6 +35,8 @@ from bocurriculum.study.schemes import scheme_curriculum
 from bocurriculum.study.trial import FINAL_EVAL_OFFSET, check_validation_only, validation_specs
 from bocurriculum.training import ModelPolicy
 
+pytestmark = pytest.mark.slow  # full studies: make test runs them, make test-fast leaves them out
+
 
 def _all_schemes() -> list[str]:
     """Every scheme; the Syllabus ones only where the optional extra is installed."""

@@ -15,6 +15,8 @@ from bocurriculum.config import load_config
 from bocurriculum.errors import ConfigError
 from bocurriculum.study.pipeline import Study, run_study
 
+pytestmark = pytest.mark.slow  # full studies: make test runs them, make test-fast leaves them out
+
 ROUNDS = {"study": {"schemes": ["default", "manual"], "max_seeds": 4}}
 
 

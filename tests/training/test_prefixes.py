@@ -41,6 +41,7 @@ def same_weights(a, b) -> bool:
     return all(np.array_equal(pa[k], pb[k]) for k in pa)
 
 
+@pytest.mark.slow
 def test_a_forked_run_equals_the_run_trained_alone(tmp_path):
     store = tmp_path / "prefixes"
     train(CFG, DEFAULT, tmp_path / "default", seed=4, progress=False, prefixes=store)
@@ -64,6 +65,7 @@ def test_a_forked_run_equals_the_run_trained_alone(tmp_path):
                                                             tmp_path / "alone")
 
 
+@pytest.mark.slow
 def test_only_runs_with_the_same_prefix_fork(tmp_path):
     store = tmp_path / "prefixes"
     train(CFG, DEFAULT, tmp_path / "default", seed=4, progress=False, prefixes=store)

@@ -152,6 +152,7 @@ train(cfg, Curriculum.drawn(stages, 40, sys.argv[2]), sys.argv[1], progress=Fals
 """
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sampling", ["learning-progress", "plr"])
 def test_a_killed_syllabus_run_resumes_to_the_uninterrupted_result(tmp_path, capsys,
                                                                    sampling):

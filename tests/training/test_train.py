@@ -93,6 +93,7 @@ def _kill_after_checkpoint(run, min_episodes: int) -> dict:
     return json.loads(state.read_text())
 
 
+@pytest.mark.slow
 def test_a_run_killed_mid_training_resumes_to_the_uninterrupted_result(tmp_path):
     """SIGKILL after a checkpoint (envs mid-episode, episodes logged after it), resume: the
     episode log, validations and final weights equal an uninterrupted run's bit for bit."""
@@ -112,6 +113,7 @@ def test_a_run_killed_mid_training_resumes_to_the_uninterrupted_result(tmp_path)
     assert all(np.array_equal(pa[k], pb[k]) for k in pa)
 
 
+@pytest.mark.slow
 def test_a_checkpoint_without_its_replay_state_resumes_on_fresh_tracks(tmp_path, capsys):
     """A lost replay file (or a checkpoint from before replay states) still resumes, with a
     warning, on other tracks: contiguous logs, the full budget."""
