@@ -73,7 +73,7 @@ def run_study(cfg: StudyConfig, out: str | Path, progress: bool = True,
         study.final_seeds, study.round = seeds, study.round + 1
         study.baselines()
         study.final()
-    if study.wants_video() and study.video_skipped:
+    if study.video_skipped:  # None when the study wants no video
         study.say(f"video skipped: {study.video_skipped}")
     else:
         try:
