@@ -17,7 +17,6 @@ the numbers: copy the file and change them for your environment.
 from __future__ import annotations
 
 from gymnasium.envs.classic_control.cartpole import CartPoleEnv
-from gymnasium.wrappers import TimeLimit
 
 from bocurriculum.curriculum import Setting
 from bocurriculum.evaluation import EvalSet, SettingSets, grid
@@ -40,8 +39,10 @@ class VariableCartPole(CartPoleEnv):
 
 
 def make_cartpole(**kwargs):
-    """The env, with CartPole-v1's time limit of 500 steps."""
-    return TimeLimit(VariableCartPole(**kwargs), max_episode_steps=500)
+    """The env. No time limit of its own: the package ends every episode after the nominal
+    ``env.max_steps // env.frame_skip`` steps that size a run's budget (``time_limit =
+    "package"``, the default; the smoke preset below: 50)."""
+    return VariableCartPole(**kwargs)
 
 
 def _set(name, points, description=""):

@@ -27,6 +27,7 @@ def test_every_example_of_the_api_page_runs(tmp_path, monkeypatch, capsys):
     assert "search.space must be one of" in said
     assert "not resolved" in said
     assert namespace["counter"].calls > 0  # the user's callback was called by train
+    assert "manual/seed_01 True" in said  # MLflow got every episode of the tracked run
     assert (tmp_path / "api-run" / "tb").is_dir()  # the TensorBoard logs the page points to
     assert (tmp_path / "api-study" / "report.md").exists()
 

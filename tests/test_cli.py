@@ -124,3 +124,20 @@ def test_the_help_of_run_and_tracks_says_what_they_do(capsys):
         text = " ".join(capsys.readouterr().out.split())
         assert said in text, text
         assert "all three" not in text
+
+
+def test_an_unexpected_error_asks_for_a_report_naming_the_version(monkeypatch, capsys):
+    import platform
+
+    import bocurriculum
+    from bocurriculum import cli
+
+    def broken(args):
+        raise RuntimeError("a bug")
+
+    monkeypatch.setattr(cli, "cmd_presets", broken)
+    assert cli.main(["presets", "list"]) == 1
+    err = capsys.readouterr().err
+    assert "RuntimeError: a bug" in err  # the traceback
+    assert (f"this line: bocurriculum {bocurriculum.__version__}, Python "
+            f"{platform.python_version()}") in err

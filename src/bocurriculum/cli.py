@@ -198,13 +198,13 @@ def cmd_run(args) -> int:
     out = Path(args.out or f"runs/{dt.date.today():%Y-%m-%d}-{cfg.setting}-{cfg.preset}")
     Study(cfg, out).validate()  # budget, setting and extras: before anything is written
     if args.dry_run:
-        print(describe_plan(cfg, out))
+        print(describe_plan(cfg, out, remeasure=args.remeasure))
         print("dry run: nothing was trained or written")
         return 0
     _check_study_dir(out)
     _check_executor(cfg)
     if not args.quiet:
-        print(describe_plan(cfg, out))
+        print(describe_plan(cfg, out, remeasure=args.remeasure))
     report = run_study(cfg, out, progress=not args.quiet, validated=True)
     print(f"report: {report}")
     return 0
@@ -343,6 +343,62 @@ def cmd_status(args) -> int:
     return 0
 
 
+#: The parameter names of an exported study's points, by search space (``search.space``):
+#: changepoints t1..tk, or the fractions space's shifted stage ends u1..uk.
+_EXPORT_PREFIX = {"changepoints": "t", "fractions": "u"}
+
+
+def cmd_export_optuna(args) -> int:
+    import shlex
+
+    from bocurriculum.search.export import export_optuna
+
+    d = Path(args.dir)
+    if not d.is_dir():
+        raise ConfigError(f"{str(d)!r} is not a directory; pass a study directory written by "
+                          "`bocurriculum run` or `bocurriculum search`")
+    journal = d / "search" / "journal.sqlite"
+    if not journal.is_file():
+        raise ConfigError(f"{str(d)!r} has no search journal (search/journal.sqlite): its "
+                          "search has not started, or it is not a study directory")
+    space = None
+    if (d / "study.json").is_file():  # the space names the points; the journal does not
+        node = read_json(d / "study.json", "the study's configuration and timings",
+                         "restore it")
+        for key in ("config", "search", "space"):
+            node = node.get(key) if isinstance(node, dict) else None
+        space = node
+    prefix = _EXPORT_PREFIX.get(space, "t") if isinstance(space, str) else "t"
+    name = export_optuna(journal, args.out, args.study_name, param_prefix=prefix, study_dir=d)
+    print(f"wrote the search journal's trials to {args.out} as Optuna study {name!r}")
+    print(f"view it: optuna-dashboard {shlex.quote(f'sqlite:///{args.out}')}")
+    return 0
+
+
+def cmd_push_to_hub(args) -> int:
+    from bocurriculum.study.hub import push, stage
+
+    out = Path(args.dir)
+    folder = Path(args.local_dir or out / "hub" / args.run.replace("/", "-"))
+    stage(out, args.run, folder, args.repo_id)
+    print(f"staged {args.run} of {out} in {folder}")
+    if not args.no_upload:
+        print(f"uploaded: {push(folder, args.repo_id, private=args.private)}")
+    return 0
+
+
+def cmd_new_family(args) -> int:
+    import shlex
+
+    from bocurriculum.families.template import write
+
+    path = write(args.name, args.out, force=args.force)
+    print(f"wrote {path}: edit the places marked '# CHANGE:', then try it with")
+    print(f"  bocurriculum run --family {shlex.quote(f'{path}:FAMILY')} --preset smoke --out "
+          f"runs/{args.name}")
+    return 0
+
+
 def cmd_presets(args) -> int:
     from bocurriculum.config import PRESETS, preset_text
 
@@ -388,17 +444,23 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the scheme the report compares every other one with (default: bo "
                         "when searched, else the first)")
     p.add_argument("--dry-run", action="store_true",
-                   help="print the plan and the measured time estimate, then exit without "
-                        "training")
+                   help="print the plan and the time estimate, then exit without training "
+                        "(the throughput is measured once per machine and configuration, "
+                        "then cached)")
+    p.add_argument("--remeasure", action="store_true",
+                   help="measure the throughput for the time estimate again instead of "
+                        "taking the cached rates")
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("train", help="one PPO training run",
-                       description="Train PPO on the default environment, the setting's manual "
-                                   "curriculum, or a curriculum with given changepoints.")
+                       description="Train PPO in the env family's default environment (the "
+                                   "setting's first stage), under the setting's manual "
+                                   "curriculum, or under a curriculum with given changepoints.")
     p.add_argument("--scheme", choices=[*FIXED_SCHEMES, "curriculum"], default="default",
-                   help="a scheme of the final comparison that needs no search (default: "
-                        "fixed (0.31, 0.05); manual: the authors' changepoints scaled to the "
-                        "budget; ...), or curriculum: the setting's stages at --changepoints")
+                   help="a scheme of the final comparison that needs no search (default: the "
+                        "setting's first stage throughout; manual: the setting's manual "
+                        "changepoints scaled to the budget; ...), or curriculum: the setting's "
+                        "stages at --changepoints (default: default)")
     p.add_argument("--changepoints", type=int, nargs="+", metavar="T",
                    help="changepoints in episodes for --scheme curriculum")
     _common(p)
@@ -406,12 +468,13 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("evaluate", help="evaluate a saved model on an evaluation set",
                        description="Run MODEL on a fixed list of test (or validation) episodes "
-                                   "and print the paper's metrics.")
+                                   "and print the return and the env family's metrics.")
     p.add_argument("model", metavar="MODEL", help="an SB3 model .zip (e.g. RUN/model_best.zip); "
                    "the env settings come from RUN/config.json when present, else --preset")
-    p.add_argument("--set", default="hard", help="an evaluation set of the model's env family; "
-                   "CarRacing's: easy, hard, bucket1..bucket5, kappa_easy, kappa_hard, p_easy, "
-                   "p_hard, x_easy, x_hard (default: hard)")
+    p.add_argument("--set", default="hard", help="an evaluation set of the model's env family "
+                   "(its eval_sets: the shipped families have easy, hard and the levels "
+                   "bucket1..bucket5, CarRacing also the other settings' kappa_*, p_* and x_* "
+                   "sets; default: hard)")
     p.add_argument("--episodes", type=int, default=500, help="episodes (default: 500)")
     p.add_argument("--split", default="test", choices=["test", "validation"],
                    help="which seed range (default: test)")
@@ -422,7 +485,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--preset", default="quick", choices=list(PRESETS),
                    help="env settings when MODEL has no config.json beside it")
     p.add_argument("--family", metavar="NAME",
-                   help="env family when MODEL has no config.json beside it (default: carracing)")
+                   help="env family when MODEL has no config.json beside it (default: the "
+                        "preset's, carracing for the shipped presets)")
     p.add_argument("--out", metavar="DIR", help="write per-episode CSV and summary JSON here")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_evaluate)
@@ -463,6 +527,62 @@ def build_parser() -> argparse.ArgumentParser:
                                    "trial so far and an estimate of the training time left.")
     p.add_argument("dir", metavar="DIR", help="a study directory written by `bocurriculum run`")
     p.set_defaults(func=cmd_status)
+
+    p = sub.add_parser("export-optuna", help="write a study's search trials into an Optuna "
+                                             "storage, for optuna-dashboard",
+                       description="Copy every trial of DIR/search/journal.sqlite (its point, "
+                                   "objective, state, phase and per-seed values) into the "
+                                   "Optuna RDB storage sqlite:///FILE as one new study, to "
+                                   "browse with optuna-dashboard or Optuna's plots. Reads the "
+                                   "journal without changing it, also while the study runs; "
+                                   "needs the optuna extra (pip install "
+                                   "\"bocurriculum[optuna]\").")
+    p.add_argument("dir", metavar="DIR", help="a study directory written by `bocurriculum run` "
+                                              "or `bocurriculum search`")
+    p.add_argument("--out", metavar="FILE.db", required=True,
+                   help="the Optuna storage file to write (created if missing; an existing "
+                        "Optuna file gets one more study)")
+    p.add_argument("--study-name", metavar="NAME",
+                   help="the Optuna study's name (default: DIR's name); refused if FILE.db "
+                        "already holds a study of that name")
+    p.set_defaults(func=cmd_export_optuna)
+
+    p = sub.add_parser("push-to-hub", help="share one trained agent of a study on the Hugging "
+                                           "Face Hub, with a model card",
+                       description="Stage the agent RUN of study DIR (its tested model, "
+                                   "curriculum, config, training log and test results, with a "
+                                   "model card in the layout huggingface_sb3 reads) into a "
+                                   "folder, then upload it to the model repository REPO_ID "
+                                   "(created if missing). Needs the hub extra (pip install "
+                                   "\"bocurriculum[hub]\") and a token (HF_TOKEN or "
+                                   "`huggingface-cli login`); --no-upload only stages.")
+    p.add_argument("dir", metavar="DIR", help="a finished study directory")
+    p.add_argument("--run", required=True, metavar="SCHEME/seed_NN",
+                   help="the agent, as its directory under DIR/runs (e.g. bo/seed_05)")
+    p.add_argument("--repo-id", required=True, metavar="OWNER/NAME",
+                   help="the Hub model repository")
+    p.add_argument("--local-dir", metavar="PATH",
+                   help="where to stage the files (default: DIR/hub/SCHEME-seed_NN)")
+    p.add_argument("--no-upload", action="store_true", help="stage the files only")
+    p.add_argument("--private", action="store_true", help="create the repository private")
+    p.set_defaults(func=cmd_push_to_hub)
+
+    p = sub.add_parser("new-family", help="write a new env family's skeleton file to edit",
+                       description="Write NAME_family.py (or --out PATH), a small, complete "
+                                   "env family around a tiny env of its own (a point reaching "
+                                   "a target, its distance and noise the curriculum's "
+                                   "parameters) whose smoke study runs as written: bocurriculum "
+                                   "run --family PATH:FAMILY --preset smoke. Edit the places "
+                                   "marked '# CHANGE:' for your environment; docs/api.md, "
+                                   "\"Bring your own environment\", explains each field.")
+    p.add_argument("name", metavar="NAME",
+                   help="the family's name, also the file's: a letter followed by letters, "
+                        "digits or underscores (e.g. my_env)")
+    p.add_argument("--out", metavar="PATH",
+                   help="the .py file to write, or a directory to write NAME_family.py in "
+                        "(default: ./NAME_family.py)")
+    p.add_argument("--force", action="store_true", help="overwrite the file if it exists")
+    p.set_defaults(func=cmd_new_family)
 
     p = sub.add_parser("presets", help="list or show the shipped presets",
                        description="The presets are TOML files shipped in the package; `show` "
@@ -515,9 +635,14 @@ def main(argv: list[str] | None = None) -> int:
         if args.debug:
             raise
         traceback.print_exc()
+        import platform
+
+        from bocurriculum import __version__
+
         print("error: unexpected error, most likely a bug in bocurriculum: please report it on "
-              "the project's issue tracker with the traceback above and the command you ran",
-              file=sys.stderr)
+              "the project's issue tracker with the traceback above, the command you ran and "
+              f"this line: bocurriculum {__version__}, Python {platform.python_version()}, "
+              f"{platform.platform()}", file=sys.stderr)
         return 1
 
 

@@ -135,6 +135,12 @@ class TrainConfig:
     n_envs: int = 1
     """Parallel environments, stepped in one process (exact curriculum switching)."""
     seed: int = 0
+    unit: str = "episodes"
+    """What a curriculum's changepoints count while training: ``episodes`` (the paper's) or
+    ``timesteps``: a changepoint at nominal episode ``t`` then switches at timestep
+    ``t * env.max_steps / env.frame_skip``, so that each stage keeps its share of the run's
+    timesteps, for families whose episodes vary in length (counting their episodes, the
+    stages switch early or late). Search spaces and reports keep nominal episodes."""
     eval_every: int = 50
     """Validation evaluation every this many training episodes."""
     eval_episodes: int = 10
@@ -147,6 +153,11 @@ class TrainConfig:
     are the same either way, only the compute differs. Not part of a study's identity."""
     torch_threads: int = 1
     device: str = "cpu"
+    callbacks: tuple[str, ...] = ()
+    """Your Stable-Baselines3 callback classes, ``"package.module:Class"`` or
+    ``"path/to/file.py:Class"``, in every training run of the study (each run its own
+    instance, made with no arguments: bocurriculum.training.callbacks; the trackers of
+    bocurriculum.training.tracking, say). Not part of a study's identity."""
     numerics: str = "portable"
     """``portable``: CPU code paths pinned so that any x86-64 CPU with AVX2 computes the same
     numbers (bocurriculum.numerics); ``native``: each library picks its fastest path for this
@@ -155,6 +166,7 @@ class TrainConfig:
     def __post_init__(self):
         _positive("train.episodes", self.episodes, 2)
         _positive("train.n_envs", self.n_envs)
+        _choice("train.unit", self.unit, ("episodes", "timesteps"))
         _at_most("train.n_envs", self.n_envs, TRACK_SEED_STRIDE,
                  "each training seed owns that many track seeds; more envs would share tracks "
                  "with the next seed")
@@ -167,6 +179,10 @@ class TrainConfig:
                  "more would reach the validation episodes kept for search.final_eval_episodes")
         _positive("train.checkpoint_every", self.checkpoint_every)
         _positive("train.torch_threads", self.torch_threads)
+        for i, spec in enumerate(self.callbacks):
+            if ":" not in spec or not spec.rpartition(":")[2]:
+                raise ConfigError(f"train.callbacks[{i}] must be 'package.module:Class' or "
+                                  f"'path/to/file.py:Class'; got {spec!r}")
         _choice("train.numerics", self.numerics, ("portable", "native"))
         if self.numerics == "portable" and self.torch_threads != 1:
             raise ConfigError(
@@ -646,7 +662,7 @@ def _build(cls, data: dict[str, Any], prefix: str = ""):
 #: (:meth:`StudyConfig.identity`).
 NOT_RESULTS = (("search", "parallel"), ("search", "executor"), ("search", "ray_address"),
                ("eval", "workers"), ("eval", "batch_size"), ("train", "device"),
-               ("train", "torch_threads"), ("train", "share_prefixes"), ("study", "schemes"), ("study", "reference"),
+               ("train", "torch_threads"), ("train", "share_prefixes"), ("train", "callbacks"), ("study", "schemes"), ("study", "reference"),
                ("study", "primary"), ("study", "estimand"), ("study", "max_seeds"),
                ("study", "spending"), ("study", "detect"), ("study", "detect_sd"))
 
@@ -661,6 +677,9 @@ def strip_not_results(data: dict) -> dict:
         del env["family"]  # the default family: as configs written before families
     if data.get("study") == {}:  # only what to compare: as configs written before [study]
         del data["study"]
+    train = data.get("train")
+    if isinstance(train, dict) and train.get("unit") == "episodes":
+        del train["unit"]  # the default: as configs written before train.unit
     return data
 
 def from_dict(data: dict[str, Any]) -> StudyConfig:
@@ -693,6 +712,46 @@ def preset_data(name: str) -> dict[str, Any]:
     return data
 
 
+#: The presets a family gets from its declared ``ppo`` and ``budget`` without naming them:
+#: their study design (seeds, trials, warm-up, confirmation, tests) with its PPO and budget.
+FAMILY_PRESETS = ("quick", "benchmark", "gate")
+
+
+def _family_preset(family, preset: str, data: dict, refuse: bool) -> dict:
+    """The shipped preset ``data`` adapted to ``family`` (not CarRacing). For quick,
+    benchmark and gate, where the family declares ``ppo`` and ``budget``: the preset's
+    CarRacing parts give way (its ``setting``, for the family's default; its ``[ppo]``, for
+    the family's ``ppo``; ``paper-bo``, where that setting has no published curriculum) and
+    the family's ``budget`` is merged over its ``[env]`` and ``[train]``. Then the family's
+    ``detect_sd`` (where declared) and its changes to the preset (``family.presets``). A
+    preset that is neither derived nor named is refused where ``refuse``."""
+    named = family.presets.get(preset)
+    derived = preset in FAMILY_PRESETS and family.ppo is not None
+    if named is None and not derived and refuse:
+        adapts = sorted({*family.presets, *(FAMILY_PRESETS if family.ppo is not None else ())})
+        declare = ("declare its EnvFamily's ppo (its [ppo] settings) and budget (env."
+                   "max_steps, env.frame_skip, train.episodes), or name the preset in its "
+                   "presets" if preset in FAMILY_PRESETS else "name the preset in its presets")
+        raise ConfigError(
+            f"preset {preset!r} is CarRacing's and family {family.name!r} does not adapt "
+            f"it; its presets: {adapts or 'none'}: {declare} (or pass --config FILE with "
+            "the whole configuration)")
+    if derived:
+        data = {k: v for k, v in data.items() if k not in ("setting", "ppo")}
+        data["ppo"] = dict(family.ppo)
+        for section, values in family.budget.items():
+            data[section] = {**data.get(section, {}), **values}
+        setting = (named or {}).get("setting") or family.default_setting or next(
+            iter(family.settings))
+        schemes = data.get("study", {}).get("schemes", ())
+        if "paper-bo" in schemes and family.settings[setting].paper_bo is None:
+            data["study"] = {**data["study"],
+                             "schemes": [n for n in schemes if n != "paper-bo"]}
+    if family.detect_sd is not None:
+        data["study"] = {**data.get("study", {}), "detect_sd": float(family.detect_sd)}
+    return _merge(data, named or {})
+
+
 def load_config(
     preset: str = "quick",
     config_file: str | Path | None = None,
@@ -700,9 +759,11 @@ def load_config(
 ) -> StudyConfig:
     """Resolve a preset, then a user TOML file, then explicit overrides (CLI flags).
 
-    An env family other than CarRacing (``env.family`` in the file or the overrides) merges
-    its own changes to the preset first (``family.presets[preset]``); a preset the
-    family does not adapt is refused, naming those it does."""
+    An env family other than CarRacing (``env.family`` in the file or the overrides) adapts
+    the preset first (:func:`_family_preset`): its declared PPO settings and budget for
+    quick, benchmark and gate, its measured ``detect_sd``, its own changes
+    (``family.presets[preset]``); a preset the family does not adapt is refused, naming
+    those it does and what to declare."""
     data = preset_data(preset)
     data["preset"] = preset
     user: dict[str, Any] = {}
@@ -719,14 +780,7 @@ def load_config(
     if spec is not None and spec != "carracing":
         from bocurriculum.families import get_family
 
-        family = get_family(spec)
-        presets = family.presets
-        if preset not in presets and not user:
-            raise ConfigError(
-                f"preset {preset!r} is CarRacing's and family {family.name!r} does not adapt "
-                f"it; its presets: {sorted(presets) or 'none'} (or pass --config FILE with "
-                "the whole configuration)")
-        data = _merge(data, presets.get(preset, {}))
+        data = _family_preset(get_family(spec), preset, data, refuse=not user)
     data = _merge(data, user)
     if overrides:
         data = _merge(data, overrides)

@@ -155,3 +155,75 @@ def read_json(path: str | Path, what: str, fix: str) -> Any:
         raise ResumeError(
             f"{path} ({what}) is damaged or cut off ({reason}); {fix}"
         ) from err
+
+
+def load_object(field: str, spec: str) -> Any:
+    """The object ``spec`` names, for the config field ``field`` (named in every error):
+    ``"package.module:ATTR"`` (an importable module; one in the working directory is found
+    too, as ``python -m`` would) or ``"path/to/file.py:ATTR"`` (a Python file, loaded once
+    per absolute path; relative paths are from the working directory). ``ATTR`` may be
+    dotted (``Outer.Inner``).
+
+    Raises:
+        ConfigError: naming ``field``, the value and what is wrong, in one line.
+    """
+    import importlib
+    import sys
+
+    from bocurriculum.errors import ConfigError
+
+    if not isinstance(spec, str) or spec.count(":") < 1 or not spec.rpartition(":")[2]:
+        raise ConfigError(f"{field} must be 'module:ATTR' (an importable module) or "
+                          f"'path/to/file.py:ATTR'; got {spec!r}")
+    module_name, _, attr = spec.rpartition(":")
+    if module_name.endswith(".py"):
+        module = _load_file(field, spec, module_name)
+    else:
+        try:
+            module = importlib.import_module(module_name)
+        except ModuleNotFoundError as err:
+            top, cwd = module_name.partition(".")[0], os.getcwd()
+            if err.name == top and cwd not in sys.path and (
+                    Path(cwd, f"{top}.py").is_file() or Path(cwd, top).is_dir()):
+                # a module of the working directory: a console script's sys.path starts at
+                # its own bin directory, not there
+                sys.path.append(cwd)
+                return load_object(field, spec)
+            raise ConfigError(f"{field} = {spec!r}: cannot import module {module_name!r} "
+                              f"({err}); is it installed or on PYTHONPATH?") from None
+        except ImportError as err:
+            raise ConfigError(f"{field} = {spec!r}: cannot import module {module_name!r} "
+                              f"({err}); is it installed or on PYTHONPATH?") from None
+    obj: Any = module
+    for part in attr.split("."):
+        if not hasattr(obj, part):
+            raise ConfigError(f"{field} = {spec!r}: {module_name!r} has no attribute {attr!r}")
+        obj = getattr(obj, part)
+    return obj
+
+
+def _load_file(field: str, spec: str, filename: str):
+    """The module of a Python file (``path/to/file.py``), loaded once per absolute path."""
+    import hashlib
+    import importlib.util
+    import sys
+
+    from bocurriculum.errors import ConfigError
+
+    path = Path(filename).resolve()
+    if not path.is_file():
+        raise ConfigError(f"{field} = {spec!r}: no file {filename!r} (relative paths are "
+                          f"from the working directory, {Path.cwd()})")
+    name = "bocurriculum_user_" + hashlib.sha1(str(path).encode()).hexdigest()[:12]
+    if name in sys.modules:
+        return sys.modules[name]
+    loader_spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(loader_spec)
+    sys.modules[name] = module
+    try:
+        loader_spec.loader.exec_module(module)
+    except Exception as err:  # noqa: BLE001 - any failure of the user's file, in one line
+        del sys.modules[name]
+        raise ConfigError(f"{field} = {spec!r}: {filename} failed to load: "
+                          f"{type(err).__name__}: {err}") from None
+    return module

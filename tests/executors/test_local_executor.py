@@ -1,4 +1,3 @@
-import os
 import signal
 import subprocess
 import sys
@@ -8,7 +7,6 @@ from pathlib import Path
 import executor_tasks as tasks
 import pytest
 
-import bocurriculum.study.pipeline  # noqa: F401  (registers the fork server's preload at import)
 from bocurriculum.executors import LocalExecutor, make_executor
 
 
@@ -69,21 +67,48 @@ def test_wait_times_out_and_keys_must_be_unique():
     assert ex.pending == 0  # shutdown dropped it
 
 
-def test_workers_start_with_the_training_stack_imported_by_the_fork_server():
-    from bocurriculum.executors.local import preloaded
-    from bocurriculum.study.pipeline import PRELOAD
+_PRELOAD_SCRIPT = """
+import json, os, sys
+import executor_tasks as tasks
+from bocurriculum.config import load_config
+from bocurriculum.executors import LocalExecutor
+from bocurriculum.study.pipeline import preload_modules, start_workers
 
-    assert set(PRELOAD) <= set(preloaded())  # the study registered its stack at import
-    names = [*PRELOAD, "torch", "stable_baselines3", "bocurriculum.training"]
-    with LocalExecutor(2) as ex:
-        for key in range(3):
-            ex.submit(key, tasks.preloaded, names)
-        ex.submit("parent", tasks.parent_pid)
-        out = drain(ex)
+cfg = load_config("smoke")
+mods = preload_modules(cfg)
+start_workers(cfg)  # registers them and starts the fork server in the background
+names = [*mods, "torch", "stable_baselines3", "bocurriculum.training"]
+out = {}
+with LocalExecutor(2) as ex:
     for key in range(3):
-        assert out[key].ok and all(out[key].value.values()), out[key].value
-    # forked by the fork server (a child of this process), not by the driver itself
-    assert out["parent"].ok and out["parent"].value != os.getpid()
+        ex.submit(key, tasks.preloaded, names)
+    ex.submit("parent", tasks.parent_pid)
+    while ex.pending:
+        for o in ex.wait(60):
+            out[str(o.key)] = o.value if o.ok else repr(o.error)
+print(json.dumps({"mods": mods, "out": out, "pid": os.getpid()}))
+"""
+
+
+def test_workers_start_with_the_training_stack_imported_by_the_fork_server():
+    # A process of its own: the fork server starts once per process, with the modules
+    # registered by then, and this one's may have started in an earlier test.
+    import json
+
+    from bocurriculum.config import EnvConfig
+    from bocurriculum.envs.family import FAMILY
+
+    assert "bocurriculum.envs.render" in FAMILY.preload(EnvConfig(obs_type="pixels"))
+    proc = subprocess.run([sys.executable, "-c", _PRELOAD_SCRIPT], capture_output=True, check=False,
+                          text=True, timeout=120, cwd=Path(tasks.__file__).parent)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    got = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert "bocurriculum.envs.car_racing" in got["mods"]  # the family's env
+    assert "bocurriculum.envs.render" not in got["mods"]  # its renderer only for pixels
+    for key in range(3):
+        assert all(got["out"][str(key)].values()), got["out"][str(key)]
+    # forked by the fork server (a child of that process), not by its driver itself
+    assert got["out"]["parent"] != got["pid"]
 
 
 def test_worker_exits_when_its_driver_is_killed(tmp_path):

@@ -158,7 +158,7 @@ def test_a_config_file_names_the_family_and_carracing_keeps_its_identity(tmp_pat
 
 def test_a_preset_the_family_does_not_adapt_is_refused():
     with pytest.raises(ConfigError, match="family 'lunar-lander' does not adapt it"):
-        load_config("gate", overrides={"env": {"family": "lunar-lander"}})
+        load_config("paper", overrides={"env": {"family": "lunar-lander"}})
     with pytest.raises(ConfigError, match="env.obs_type must be one of"):
         load_config("smoke", overrides={"env": {"family": "lunar-lander", "obs_type": "pixels"}})
 

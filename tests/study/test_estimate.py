@@ -100,3 +100,147 @@ def test_the_power_line_plans_seeds_from_the_directory_or_the_stated_sd(tmp_path
                                               "primary": ["bo", "hard"]}})
     with pytest.raises(ConfigError, match="study.detect must be a finite number >= 0"):
         from_dict({**cfg.to_dict(), "study": {**cfg.to_dict()["study"], "detect": -5}})
+
+
+# ------------------------------------------------------------------ the throughput cache
+@pytest.fixture(autouse=True)
+def _cache_dir(tmp_path, monkeypatch):
+    """Every test here caches in its own directory, never in the user's."""
+    monkeypatch.setenv("BOCURRICULUM_CACHE_DIR", str(tmp_path / "cache"))
+    return tmp_path / "cache"
+
+
+@pytest.fixture
+def measured(monkeypatch):
+    """The measurements made, in place of real ones (each returns different rates)."""
+    from bocurriculum.study import estimate
+
+    calls = []
+
+    def fake(cfg, processes=1):
+        calls.append((cfg, processes))
+        return {"train_s_per_step": 1e-3 * len(calls), "env_s_per_step": 1e-4 * len(calls)}
+
+    monkeypatch.setattr(estimate, "measure_throughput", fake)
+    return calls
+
+
+def test_the_rates_are_measured_once_then_read_from_the_cache(_cache_dir, measured):
+    import json
+
+    from bocurriculum.study.estimate import cached_throughput, throughput_fingerprint
+
+    cfg = load_config("smoke")
+    rates, when = cached_throughput(cfg, processes=1)
+    assert len(measured) == 1 and when is None  # measured now
+    data = json.loads((_cache_dir / "throughput.json").read_text())
+    (entry,) = data["entries"].values()
+    assert entry["rates"] == rates and entry["fingerprint"] == throughput_fingerprint(cfg, 1)
+    again, when = cached_throughput(cfg, processes=1)
+    assert len(measured) == 1 and again == rates and when == entry["measured"]
+    # the seed changes the tracks, not the speed: the same entry
+    assert cached_throughput(cfg.replace(train={"seed": 3}), 1)[1] == entry["measured"]
+    assert len(measured) == 1
+    # asked to, it measures again and replaces the entry
+    fresh, when = cached_throughput(cfg, processes=1, remeasure=True)
+    assert len(measured) == 2 and when is None and fresh != rates
+    assert cached_throughput(cfg, processes=1)[0] == fresh and len(measured) == 2
+
+
+def test_the_plan_says_its_rates_are_cached_and_when_they_were_measured(tmp_path, measured):
+    cfg = load_config("smoke", overrides={"study": {"schemes": ["default", "manual"]}})
+    first = describe_plan(cfg, tmp_path / "study").splitlines()[-1]
+    assert "1,000 training timesteps/s; estimate:" in first and "cached" not in first
+    second = describe_plan(cfg, tmp_path / "study").splitlines()[-1]
+    assert len(measured) == 1
+    assert "1,000 training timesteps/s (cached, measured 20" in second
+    assert second.split("; estimate:")[1] == first.split("; estimate:")[1]
+
+
+@pytest.mark.parametrize("change", ["processes", "n_envs", "frame_skip", "obs_type", "n_epochs",
+                                    "setting", "cpu", "torch"])
+def test_another_fingerprint_measures_again(change, measured, monkeypatch):
+    from bocurriculum.study import estimate
+
+    cfg = load_config("smoke")
+    processes = 1
+    estimate.cached_throughput(cfg, processes)
+    if change == "processes":
+        processes = 2
+    elif change == "n_envs":
+        cfg = cfg.replace(train={"n_envs": 3})
+    elif change == "frame_skip":
+        cfg = cfg.replace(env={"frame_skip": 2})
+    elif change == "obs_type":
+        cfg = cfg.replace(env={"obs_type": "pixels"})
+    elif change == "n_epochs":
+        cfg = cfg.replace(ppo={"n_epochs": 3})
+    elif change == "setting":
+        cfg = cfg.replace(setting="harder")
+    elif change == "cpu":
+        monkeypatch.setattr(estimate, "_cpu_model", lambda: "another CPU")
+    else:
+        from importlib import metadata
+
+        real = metadata.version
+        monkeypatch.setattr(metadata, "version",
+                            lambda d: "0.0-other" if d == "torch" else real(d))
+    rates, when = estimate.cached_throughput(cfg, processes)
+    assert len(measured) == 2 and when is None
+    assert rates == {"train_s_per_step": 2e-3, "env_s_per_step": 2e-4}
+    # both kept: the other one still comes from the cache
+    cache = estimate.throughput_cache_path().parent
+    monkeypatch.undo()
+    monkeypatch.setattr(estimate, "measure_throughput", lambda *a: pytest.fail("measured"))
+    monkeypatch.setenv("BOCURRICULUM_CACHE_DIR", str(cache))
+    assert estimate.cached_throughput(load_config("smoke"), 1)[0]["train_s_per_step"] == 1e-3
+
+
+@pytest.mark.parametrize("content", [
+    "{not json", "", "\x00\xff", "[1, 2]", '{"format": 99, "entries": {}}',
+    '{"format": 1, "entries": []}', "bad rates"])
+def test_a_corrupt_cache_is_ignored_and_replaced(content, _cache_dir, measured):
+    import json
+
+    from bocurriculum.study.estimate import (
+        _fingerprint_key,
+        cached_throughput,
+        throughput_fingerprint,
+    )
+
+    cfg = load_config("smoke")
+    _cache_dir.mkdir()
+    path = _cache_dir / "throughput.json"
+    if content == "bad rates":  # the right entry, with rates no measurement gives
+        fp = throughput_fingerprint(cfg, 1)
+        content = json.dumps({"format": 1, "entries": {_fingerprint_key(fp): {
+            "measured": "2020-01-01 00:00", "fingerprint": fp,
+            "rates": {"train_s_per_step": -1, "env_s_per_step": "fast"}}}})
+    path.write_bytes(content.encode("latin-1"))
+    rates, when = cached_throughput(cfg, 1)
+    assert len(measured) == 1 and when is None
+    data = json.loads(path.read_text())  # replaced by a good one
+    assert [e["rates"] for e in data["entries"].values()] == [rates]
+    assert cached_throughput(cfg, 1) == (rates, next(iter(data["entries"].values()))["measured"])
+
+
+def test_a_cache_it_cannot_read_or_write_still_gives_the_plan(tmp_path, _cache_dir, measured):
+    (_cache_dir / "throughput.json").mkdir(parents=True)  # a directory where the file goes
+    cfg = load_config("smoke", overrides={"study": {"schemes": ["default", "manual"]}})
+    for n in (1, 2):
+        assert "training timesteps/s; estimate:" in describe_plan(cfg, tmp_path / "s")
+        assert len(measured) == n  # measured each time, never broken
+
+
+def test_the_cache_lives_in_the_user_s_cache_directory(monkeypatch, tmp_path):
+    from pathlib import Path
+
+    from bocurriculum.study.estimate import throughput_cache_path
+
+    assert throughput_cache_path() == tmp_path / "cache" / "throughput.json"
+    monkeypatch.delenv("BOCURRICULUM_CACHE_DIR")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert throughput_cache_path() == tmp_path / "xdg" / "bocurriculum" / "throughput.json"
+    monkeypatch.setenv("XDG_CACHE_HOME", "relative")  # ignored, as the XDG spec says
+    monkeypatch.setenv("HOME", str(tmp_path / "home"))
+    assert throughput_cache_path() == Path(tmp_path / "home/.cache/bocurriculum/throughput.json")

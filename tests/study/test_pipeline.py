@@ -8,6 +8,7 @@ search objective is :class:`study_seed_recorder.RecordingTrial`, which records e
 each search and confirmation run evaluates.
 """
 
+import csv
 import itertools
 import json
 import os
@@ -49,6 +50,9 @@ def _all_schemes() -> list[str]:
 ALL_SCHEMES = _all_schemes()
 CFG = load_config("smoke", overrides={"study": {"schemes": ALL_SCHEMES}})
 PLAN = CFG.seed_plan()
+#: A user's callback, by file reference (tests/training/callback_probe.py): it writes what it
+#: saw into its run's directory.
+PROBE = f"{Path(__file__).parents[1] / 'training' / 'callback_probe.py'}:SeenEpisodes"
 VALIDATION = range(VALIDATION_SEED_BASE, VALIDATION_SEED_BASE + SPLIT_SIZE)
 
 
@@ -108,10 +112,10 @@ def study_dir(tmp_path_factory):
                                                        "summary.json")
                             for sc in ("default", "manual") for sd in PLAN.final},
               "runs": {k: r for k, r in _runs(out).items() if r.status == "done"},
-              "in_flight": _checkpointed_in_flight(out)}
+              "in_flight": _checkpointed_in_flight(out), "resumed_at": time.time()}
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr("bocurriculum.study.search_step.CurriculumTrial", RecordingTrial)
-        run_study(CFG, out, progress=False)
+        run_study(CFG, out, progress=False, callbacks=[PROBE])  # from the resume on
     return out, before
 
 
@@ -136,6 +140,62 @@ def test_every_scheme_and_final_seed_has_a_finished_run(study_dir):
                  "eval/bo_hard.gif", "figures/profile.png", "figures/sample_efficiency.png",
                  "figures/search_comparison.png"):
         assert (out / name).exists(), name
+
+
+def test_every_run_trained_after_the_resume_called_its_own_instance_of_the_callback(study_dir):
+    out, before = study_dir
+    called, instances = 0, set()
+    for summary in sorted(out.rglob("summary.json")):
+        run, seen = summary.parent, summary.parent / "callback_seen.json"
+        if not (run / "episodes.csv").exists():  # eval/summary.json, not a run's
+            continue
+        if summary.stat().st_mtime < before["resumed_at"]:  # finished before the kill
+            assert not seen.exists(), run
+            continue
+        got = json.loads(seen.read_text())
+        config = json.loads((run / "config.json").read_text())
+        assert got["run"]["dir"] == str(run) and got["run"]["seed"] == config["seed"]
+        assert got["run"]["scheme"] == config["scheme"]
+        with open(run / "episodes.csv") as f:  # the episodes it trained (not those it resumed
+            ends = [int(r["timestep"]) for r in csv.DictReader(f)]  # or forked from)
+        assert got["episodes"] == sum(t > got["run"]["start"] for t in ends) > 0, run
+        called += 1
+        instances.add(got["instance"])
+    assert called >= 10 and len(instances) == called
+
+
+def test_an_agent_of_the_study_stages_for_the_hub_and_offline_upload_fails_in_one_line(
+        study_dir, tmp_path):
+    pytest.importorskip("huggingface_hub")
+    from huggingface_hub import metadata_load
+    from stable_baselines3 import PPO
+
+    from bocurriculum.study.hub import stage
+
+    out, _ = study_dir
+    seed = PLAN.final[0]
+    folder = stage(out, f"bo/seed_{seed:02d}", tmp_path / "hub", "me/agent")
+    name = f"ppo-carracing-bo-seed{seed}"
+    assert {p.name for p in folder.iterdir()} == {
+        f"{name}.zip", "README.md", "curriculum.json", "config.json", "results.json",
+        "episodes.csv", "replay.gif"}  # the study's video is of this agent (its first seed)
+    meta = metadata_load(folder / "README.md")
+    tested = json.loads((out / "eval" / "summary.json").read_text())["bo"][str(seed)]["hard"]
+    assert meta["library_name"] == "stable-baselines3"
+    (metric,) = meta["model-index"][0]["results"][0]["metrics"]
+    assert metric["value"] == f"{tested['return_mean']:.2f} +/- {tested['return_std']:.2f}"
+    best = json.loads((out / "search" / "best.json").read_text())
+    assert json.loads((folder / "curriculum.json").read_text())["stages"] == \
+        CFG.search_space.curriculum(best["point"]).to_dict()["stages"]
+    PPO.load(folder / f"{name}.zip")  # the tested model, loadable as SB3's
+    proc = subprocess.run(  # the whole command, offline: staged, then refused in one line
+        [sys.executable, "-m", "bocurriculum", "push-to-hub", str(out), "--run",
+         f"bo/seed_{seed:02d}", "--repo-id", "me/agent", "--local-dir", str(folder)],
+        capture_output=True, text=True, check=False, env={**os.environ, "HF_HUB_OFFLINE": "1"})
+    assert proc.returncode == 2, proc.stderr
+    assert f"staged bo/seed_{seed:02d}" in proc.stdout
+    (line,) = proc.stderr.strip().splitlines()
+    assert "failed: OfflineModeIsEnabled" in line and "the staged files are kept" in line
 
 
 def test_study_json_and_the_report_say_how_full_the_training_slots_were(study_dir):

@@ -205,6 +205,16 @@ class Curriculum:
             tuple(Stage(s, st.params) for s, st in zip(starts, self.stages)), budget, self.unit
         )
 
+    def in_timesteps(self, timesteps: int) -> Curriculum:
+        """This episode curriculum counted in agent timesteps instead, for a run of
+        ``timesteps``: a changepoint at nominal episode ``t`` of ``budget`` becomes timestep
+        ``round(t * timesteps / budget)``, so that each stage keeps its share of the run
+        however long the episodes are. A timestep curriculum is returned as it is."""
+        if self.unit == "timesteps":
+            return self
+        scaled = self.scaled(int(timesteps))
+        return Curriculum(scaled.stages, scaled.budget, "timesteps", self.sampling)
+
     # ----------------------------------------------------------------- serialisation
     def to_dict(self) -> dict[str, Any]:
         out = {

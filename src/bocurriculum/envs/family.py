@@ -141,6 +141,13 @@ def _env_options(env) -> dict:
             "solid_obstacles": env.solid_obstacles, "max_steps": env.max_steps}
 
 
+def _preload(env) -> tuple[str, ...]:
+    """The env, and its renderer only where the agent sees pixels: compiling the renderer's
+    kernels takes ~20 s where Numba's cache is cold (a fresh install), in every study."""
+    return ("bocurriculum.envs.car_racing",
+            *(("bocurriculum.envs.render",) if env.obs_type == "pixels" else ()))
+
+
 FAMILY = EnvFamily(
     name="carracing",
     description="CarRacing with obstacles and a variable turn rate (the paper's)",
@@ -164,7 +171,9 @@ FAMILY = EnvFamily(
     report="bocurriculum.envs.report:REPORT",  # Table I and Figure 1
     task_completion=_lap_fraction,
     unwrap=True,  # it checks its own actions and keeps its own time limit
+    time_limit="own",  # env.max_steps physics steps (env_options)
     renders=True,  # the fast renderer (probing it would compile it at every study's start)
+    preload=_preload,
 )
 
 

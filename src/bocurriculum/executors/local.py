@@ -50,12 +50,24 @@ _PRELOAD: list[str] = ["bocurriculum"]
 
 def preload(*modules: str) -> None:
     """Ask the fork server to import ``modules`` once, so that workers start with them loaded.
-    Call it at import time: the fork server starts once per process, at the first call of any
-    local executor, with the modules registered by then (later ones are imported by each
-    worker as it needs them)."""
+    The fork server starts once per process (:func:`start_server`, or the first call of any
+    local executor) with the modules registered by then; later ones are imported by each
+    worker as it needs them."""
     for name in modules:
         if name not in _PRELOAD:
             _PRELOAD.append(name)
+
+
+def start_server() -> None:
+    """Start the fork server now, in the background, with the modules registered so far: it
+    imports them while the caller goes on (a study prints its plan and measures its
+    throughput meanwhile), and the first worker forks as soon as they are loaded. A no-op
+    once it runs, and where there is no fork server (``spawn``)."""
+    ctx = _context()
+    if ctx.get_start_method() == "forkserver":
+        from multiprocessing import forkserver
+
+        forkserver.ensure_running()
 
 
 def preloaded() -> tuple[str, ...]:

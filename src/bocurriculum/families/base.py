@@ -27,6 +27,11 @@ from bocurriculum.evaluation.sets import EvalSet, SettingSets
 
 #: How a stage's parameters reach the env.
 APPLY_MODES = ("reset", "rebuild")
+#: Agent steps :meth:`EnvFamily.probe` takes at each point it checks, with seeded actions.
+PROBE_STEPS = 20
+#: At most this many steps of stage 0's episode to find the metrics in its step infos (one
+#: an env reports only at an episode's end needs the whole episode).
+PROBE_MAX_STEPS = 5000
 #: Column names of the episode logs and results that no parameter or metric may take.
 RESERVED = frozenset({"seed", "episode", "timestep", "stage", "return", "length",
                       "episode_return", "psi", "evaluation", "return_mean", "return_std",
@@ -54,13 +59,24 @@ class Param:
         return float(value)
 
 
+#: Who ends long episodes (``EnvFamily.time_limit``).
+TIME_LIMITS = ("package", "own")
+#: The key of :meth:`EnvFamily.kwargs` that carries the package's episode limit to
+#: :meth:`EnvFamily.make` (never passed to the env).
+TIME_LIMIT_KEY = "bocurriculum_time_limit"
+
+
 @dataclass(frozen=True)
 class Metric:
-    """A per-episode metric read from the episode's last ``info`` (``key``), or derived from
-    the episode's other metrics (``derive``: ``metrics -> float``, e.g. a ratio); ``summary``
-    names its mean in an evaluation summary (default: the metric's name; ``""``: not
-    summarized). ``finite_only`` averages it over the episodes where it is finite (a ratio
-    that is NaN when its denominator is 0)."""
+    """A per-episode metric, one column of the episode logs and results.
+
+    Without ``derive`` it is read from the episode's last ``info`` under its ``name``
+    (``info[name]``, converted to ``kind``: ``"int"``, ``"float"`` or ``"bool"``);
+    :meth:`EnvFamily.probe` checks that the env's step infos give that key. With ``derive``
+    (``metrics -> float``, e.g. a ratio) it is computed from the metrics declared before it.
+    ``summary`` names its mean in an evaluation summary (default: the metric's name; ``""``:
+    not summarized). ``finite_only`` averages it over the episodes where it is finite (a
+    ratio that is NaN when its denominator is 0)."""
 
     name: str
     kind: str = "float"  # "int", "float" or "bool"
@@ -106,7 +122,19 @@ class EnvFamily:
         report: optional hooks for domain tables and figures (``report.tables(results)``).
         description: one line for ``--help`` and the report.
         presets: the changes this family makes to each shipped preset it adapts
-            (``{"smoke": {"setting": ..., "env": {...}}}``); other presets are refused.
+            (``{"smoke": {"setting": ..., "env": {...}}}``); other presets are refused,
+            but for quick, benchmark and gate where ``ppo`` and ``budget`` are declared.
+        ppo: the family's own PPO settings (``[ppo]`` keys: ``{"n_steps": 1024, ...}``):
+            quick, benchmark and gate take them in place of the preset's (CarRacing's),
+            the rest at :class:`~bocurriculum.config.PPOConfig`'s defaults; declared with
+            ``budget``. Default none: those presets must be named in ``presets``.
+        budget: the family's run length and its bookkeeping, ``{"env": {"max_steps": ...,
+            "frame_skip": ...}, "train": {"episodes": ..., ...}}`` (those three required),
+            merged over quick's, benchmark's and gate's ``[env]`` and ``[train]``, whose
+            study design (seeds, trials, warm-up, confirmation, tests) is kept.
+        detect_sd: the sd of one seed's paired difference of a run's score, measured in
+            the family's own studies: every preset's ``study.detect_sd`` (the power line,
+            ``study.detect``). Default none: CarRacing's 100, which the power line says.
         task_completion: ``info -> float`` in [0, 1], an episode's success so far, which
             Syllabus's learning progress is fed (0 without one).
         unwrap: strip every Gymnasium wrapper from the env (CarRacing's: it checks its own
@@ -116,6 +144,16 @@ class EnvFamily:
             probe it; ``False`` when it cannot (a study skips the video); ``None`` (the
             default) probes it before any work (:meth:`probe_render`), and an env that
             cannot render skips the video.
+        time_limit: who ends an episode that runs long: ``"package"`` (the default) makes
+            every env end after ``env.max_steps // env.frame_skip`` agent steps (Gymnasium's
+            ``max_episode_steps`` for an id, its ``TimeLimit`` around a factory's env), the
+            nominal episode length that sizes a run's budget; ``"own"``: the env keeps its
+            own limit (CarRacing's, which reads ``env.max_steps``; Lunar Lander's 1000
+            steps), and a family whose episodes then vary in length should count its
+            curricula in timesteps (``train.unit``).
+        preload: ``env_config -> module names`` that a study's worker processes import
+            once, in the local executor's fork server, before they are forked (the env's
+            own module, say): each worker then starts with them loaded. Default none.
     """
 
     name: str
@@ -138,6 +176,11 @@ class EnvFamily:
     task_completion: Callable[[Mapping[str, Any]], float] | None = None
     unwrap: bool = False
     renders: bool | None = None
+    preload: Callable[[Any], tuple[str, ...]] | None = None
+    time_limit: str = "package"
+    ppo: Mapping[str, Any] | None = None
+    budget: Mapping[str, Mapping[str, Any]] | None = None
+    detect_sd: float | None = None
 
     # ----------------------------------------------------------------- validation
     def __post_init__(self):
@@ -149,6 +192,9 @@ class EnvFamily:
         if self.apply not in APPLY_MODES:
             raise ConfigError(f"{where}: apply must be one of {list(APPLY_MODES)}; got "
                               f"{self.apply!r}")
+        if self.time_limit not in TIME_LIMITS:
+            raise ConfigError(f"{where}: time_limit must be one of {list(TIME_LIMITS)}; got "
+                              f"{self.time_limit!r}")
         if self.renders not in (True, False, None):
             raise ConfigError(f"{where}: renders must be true, false or unset (probed); got "
                               f"{self.renders!r}")
@@ -193,6 +239,29 @@ class EnvFamily:
                 if set_name not in self.eval_sets:
                     raise ConfigError(f"{where}: setting {sname!r} names {role} set "
                                       f"{set_name!r}, which is not in eval_sets")
+        if (self.ppo is None) != (self.budget is None):
+            raise ConfigError(f"{where}: declare ppo and budget together (quick, benchmark and "
+                              f"gate take both); got only {'budget' if self.ppo is None else 'ppo'}")
+        if self.ppo is not None and not (isinstance(self.ppo, Mapping) and all(
+                isinstance(k, str) for k in self.ppo)):
+            raise ConfigError(f"{where}: ppo must be a mapping of [ppo] settings, e.g. "
+                              f"{{'n_steps': 1024, 'learning_rate': 3e-4}}; got {self.ppo!r}")
+        if self.budget is not None:
+            if not isinstance(self.budget, Mapping) or set(self.budget) - {"env", "train"} or \
+                    not all(isinstance(v, Mapping) for v in self.budget.values()):
+                raise ConfigError(f"{where}: budget must map 'env' and 'train' to their "
+                                  f"settings, e.g. {{'env': {{'max_steps': 250, 'frame_skip': "
+                                  f"1}}, 'train': {{'episodes': 800}}}}; got {self.budget!r}")
+            lacks = [f"{s}.{k}" for s, k in (("train", "episodes"), ("env", "max_steps"),
+                                            ("env", "frame_skip")) if k not in self.budget.get(s, {})]
+            if lacks:
+                raise ConfigError(f"{where}: budget must give {', '.join(lacks)} (a run is "
+                                  "train.episodes x env.max_steps / env.frame_skip timesteps)")
+        if self.detect_sd is not None and (
+                isinstance(self.detect_sd, bool) or not isinstance(self.detect_sd, numbers.Real)
+                or not (math.isfinite(self.detect_sd) and self.detect_sd > 0)):
+            raise ConfigError(f"{where}: detect_sd must be a finite number > 0 (the sd of a "
+                              f"seed's paired difference in its studies); got {self.detect_sd!r}")
         if self.default_setting and self.default_setting not in self.settings:
             raise ConfigError(f"{where}: default_setting {self.default_setting!r} is not one of "
                               f"its settings {sorted(self.settings)}")
@@ -246,12 +315,32 @@ class EnvFamily:
             self.check_params(stage.params, f"stage {i} psi" if where == "curriculum"
                               else f"{where} stage {i} psi")
 
-    def probe(self, stages, env_kwargs: Mapping | None = None, seed: int = 0) -> None:
-        """Make and reset the env at each of ``stages`` (parameter points) before any
-        training: an env that fails to build or reset, returns a non-finite observation or
-        one outside its space, or whose observation or action space changes between stages
-        fails here, in one line naming the stage and what is wrong."""
+    def probe(self, stages, env_kwargs: Mapping | None = None, seed: int = 0,
+              warn: Callable[[str], None] | None = None) -> list[str]:
+        """Make and reset the env at each of ``stages`` (parameter points) and step it a few
+        times before any training (in under a second for the built-in families).
+
+        Fails in one line (:class:`ConfigError`) naming the stage and what is wrong where the
+        env fails to build, reset or step, returns a non-finite observation, changes its
+        observation or action space between stages, or where a metric read from ``info``
+        (:class:`Metric` without ``derive``) is in none of the step infos of stage 0's
+        episode (stepped with seeded actions until every such metric has been seen, or to
+        the episode's end; at most :data:`PROBE_MAX_STEPS` steps, after which a metric not
+        yet seen is warned about instead).
+
+        Warns, without failing, about each parameter whose values change nothing the env
+        gives: made and reset with the same ``seed`` and stepped with the same seeded
+        actions for :data:`PROBE_STEPS` steps at two of its values (its declared ``low``
+        and ``high``, or, where the env fails at one of them, the lowest and highest of the
+        stages; the other parameters at their defaults), the observations, rewards and
+        ``info`` values (those keyed by a parameter's name aside: they may only echo it) all
+        agree. Such a parameter is most likely not read by the env.
+
+        ``warn(line)`` is given each warning (default: printed as ``warning: ...`` to
+        stderr, as the package's other warnings outside a study's progress lines); the
+        lines are also returned."""
         spaces = None
+        lines: list[str] = []
         for i, params in enumerate(stages):
             params = self.check_params(params, f"family {self.name!r}, stage {i}")
             where = f"family {self.name!r}, stage {i} {params}"
@@ -269,17 +358,119 @@ class EnvFamily:
                     raise ConfigError(f"{where}: observation or action space {now} differs "
                                       f"from stage 0's {spaces}; every stage must keep them")
                 spaces = now
+                if i == 0:
+                    lines += self._probe_metrics(env, where, seed)
             finally:
                 env.close()
+        lines += self._probe_params(stages, env_kwargs, seed)
+        for line in lines:
+            (warn or _warn_stderr)(line)
+        return lines
+
+    def _probe_metrics(self, env, where: str, seed: int) -> list[str]:
+        """``env`` (just reset) steps, and every metric read from ``info`` is a key of a
+        step info of its episode: stepped with seeded actions until each has been seen (one
+        step where the family has none), to the episode's end at most (and at most
+        :data:`PROBE_MAX_STEPS` steps), so that a metric the env reports only at an
+        episode's end passes. A ConfigError naming the missing ones and the keys the env
+        gave otherwise; a warning (returned) where the episode had not ended."""
+        wanted = [m.name for m in self.metrics if m.derive is None]
+        actions = _seeded_actions(env.action_space, seed)
+        keys: set = set()
+        ended = False
+        steps = 0
+        while steps < PROBE_MAX_STEPS:
+            _, _, terminated, truncated, info = _step(env, next(actions), where)
+            steps += 1
+            keys.update(info)
+            if terminated or truncated:
+                ended = True
+                break
+            if all(n in keys for n in wanted):
+                break
+        missing = [n for n in wanted if n not in keys]
+        if not missing:
+            return []
+        what = (f"metric{'s' if len(missing) > 1 else ''} {', '.join(map(repr, missing))} "
+                f"{'are' if len(missing) > 1 else 'is'} in no info the env gave over")
+        given = f"(its info keys: {sorted(map(str, keys))})"
+        if not ended:  # it may still come at the episode's end: said, not refused
+            return [(f"{where}: {what} the first {steps} steps of an episode that had not "
+                     f"ended {given}; a metric without derive is read as info[name] at each "
+                     "episode's end")]
+        raise ConfigError(f"{where}: {what} its {steps}-step episode {given}; a metric "
+                          "without derive is read as info[name] at each episode's end: fix "
+                          "its name, or have the env report it")
+
+    def _probe_params(self, stages, env_kwargs: Mapping | None, seed: int) -> list[str]:
+        """The probe's warnings about parameters that change nothing (see :meth:`probe`)."""
+        stages = [dict(s) for s in stages]
+        how = ("apply = 'reset' passes it as reset(options=...)" if self.apply == "reset"
+               else "apply = 'rebuild' passes it as a constructor argument")
+        lines = []
+        for p in self.params:
+            # its declared range's ends, the widest contrast; where the env fails at one,
+            # the lowest and highest of the stages, which have just built and reset
+            seen = sorted({float(s[p.name]) for s in stages if p.name in s})
+            pairs = [(float(p.low), float(p.high))]
+            if len(seen) > 1 and (seen[0], seen[-1]) != pairs[0]:
+                pairs.append((seen[0], seen[-1]))
+            failed = None
+            for a, b in pairs:
+                if a == b:  # a parameter with a one-point range has nothing to change
+                    break
+                runs = []
+                for v in (a, b):
+                    try:
+                        runs.append(self._probe_run({**self.defaults, p.name: v}, env_kwargs,
+                                                    seed))
+                    except Exception as err:  # noqa: BLE001 - any failure of the user's env
+                        failed = failed or f"{v}: {type(err).__name__}: {err}"
+                        break
+                if len(runs) < 2:
+                    continue
+                failed = None
+                if _same_run(*runs):
+                    lines.append(
+                        f"family {self.name!r}: parameter {p.name!r} changed neither "
+                        f"observations, rewards nor info over {len(runs[0]) - 1} seeded steps "
+                        f"at {a} and {b}: does the env read it ({how})?")
+                break
+            if failed:
+                lines.append(f"family {self.name!r}: could not check that parameter "
+                             f"{p.name!r} reaches the env: at {p.name} = {failed} (the "
+                             "others at their defaults)")
+        return lines
+
+    def _probe_run(self, params: Mapping[str, float], env_kwargs: Mapping | None,
+                   seed: int) -> list:
+        """What the env gives at ``params``, reset with ``seed`` and stepped with the seeded
+        actions for :data:`PROBE_STEPS` steps (or to its episode's end): one entry per
+        reset and step, ``(observation, reward, terminated, truncated, info)`` flattened to
+        comparable values, the info values keyed by a parameter's name left out."""
+        skip = set(self.param_names)
+        env, obs = self.open(params, env_kwargs, seed=seed)
+        try:
+            out = [(_flat(obs), 0.0, False, False, ())]
+            actions = _seeded_actions(env.action_space, seed)
+            for _ in range(PROBE_STEPS):
+                obs, reward, terminated, truncated, info = env.step(next(actions))
+                out.append((_flat(obs), float(reward), bool(terminated), bool(truncated),
+                            _flat({k: v for k, v in info.items() if k not in skip})))
+                if terminated or truncated:
+                    break
+        finally:
+            env.close()
+        return out
 
     def probe_render(self, params: Mapping[str, float], env_kwargs: Mapping | None = None,
                      seed: int = 0) -> str | None:
         """Why the env cannot give the study's video, or None when it can: made with
         ``render_mode="rgb_array"`` at ``params``, reset with ``seed`` and rendered once, it
         must return an RGB frame (an array of shape ``(H, W, 3)``)."""
-        import os
+        from bocurriculum.evaluation.video import quiet_sdl
 
-        os.environ.setdefault("SDL_AUDIODRIVER", "dummy")  # pygame-rendered envs need no sound
+        quiet_sdl()  # no sound device, and no SDL complaint about XDG_RUNTIME_DIR
         try:
             env, _ = self.open(self.check_params(params, f"family {self.name!r}"), env_kwargs,
                                seed=seed, render_mode="rgb_array")
@@ -321,28 +512,46 @@ class EnvFamily:
 
     # ----------------------------------------------------------------- environments
     def kwargs(self, env_config) -> dict:
-        """The constructor arguments the ``[env]`` section gives this family."""
-        return dict(self.env_options(env_config)) if self.env_options else {}
+        """The constructor arguments the ``[env]`` section gives this family, and, where the
+        package keeps the time (``time_limit = "package"``), the episode limit that
+        :meth:`make` applies."""
+        out = dict(self.env_options(env_config)) if self.env_options else {}
+        if self.time_limit == "package":
+            out[TIME_LIMIT_KEY] = self.episode_steps(env_config)
+        return out
+
+    def episode_steps(self, env_config) -> int:
+        """The nominal episode length in agent steps: ``env.max_steps // env.frame_skip``
+        (where ``time_limit = "package"``, no episode is longer)."""
+        return max(1, env_config.max_steps // env_config.frame_skip)
 
     def make(self, params: Mapping[str, float] | None = None, env_kwargs: Mapping | None = None,
              render_mode: str | None = None):
         """A new env with ``env_kwargs``; for a ``rebuild`` family also with ``params``
         (completed with the defaults) as constructor arguments. A ``reset`` family gets its
         parameters at each reset instead. A Gymnasium id is made without the passive env
-        checker, keeping its time limit; a factory's env is used as it returns it, and
-        ``unwrap`` strips every wrapper."""
+        checker; a factory's env is used as it returns it, and ``unwrap`` strips every
+        wrapper. Where the package keeps the time (``time_limit``), ``env_kwargs`` from
+        :meth:`kwargs` carry the episode limit: an id is made with it as its
+        ``max_episode_steps``, any other env wrapped in Gymnasium's ``TimeLimit``."""
         kwargs = dict(env_kwargs or {})
+        limit = kwargs.pop(TIME_LIMIT_KEY, None)
         if self.apply == "rebuild":
             kwargs.update(self.full_params(params or {}))
         if render_mode is not None:
             kwargs["render_mode"] = render_mode
+        import gymnasium as gym
+
         if self.factory is not None:
             env = self.factory(**kwargs)
         else:
-            import gymnasium as gym
-
+            if limit is not None:
+                kwargs["max_episode_steps"] = limit  # replaces the id's registered limit
             env = gym.make(self.env_id, disable_env_checker=True, **kwargs)
-        return env.unwrapped if self.unwrap else env
+        env = env.unwrapped if self.unwrap else env
+        if limit is not None and (self.factory is not None or self.unwrap):
+            env = gym.wrappers.TimeLimit(env, max_episode_steps=limit)
+        return env
 
     def open(self, params: Mapping[str, float], env_kwargs: Mapping | None = None, *,
              seed: int | None = None, render_mode: str | None = None):
@@ -394,6 +603,71 @@ class EnvFamily:
 
     def metric_kinds(self) -> dict[str, str]:
         return {m.name: ("float" if m.derive is not None else m.kind) for m in self.metrics}
+
+
+def _warn_stderr(line: str) -> None:
+    import sys
+
+    print(f"warning: {line}", file=sys.stderr, flush=True)
+
+
+def _seeded_actions(space, seed: int):
+    """An endless stream of actions of ``space``, the same for the same space and seed
+    (drawn from a copy, so that the env's own space keeps its generator)."""
+    import copy
+
+    space = copy.deepcopy(space)
+    space.seed(seed)
+    while True:
+        yield space.sample()
+
+
+def _step(env, action, where: str):
+    try:
+        return env.step(action)
+    except Exception as err:  # noqa: BLE001 - any failure of the user's env
+        raise ConfigError(f"{where}: the env failed to step: {type(err).__name__}: "
+                          f"{err}") from None
+
+
+def _flat(value: Any, prefix: str = "") -> tuple:
+    """``value`` (an observation or an info: arrays, numbers, dicts, tuples of them) as a
+    tuple of ``(path, leaf)`` pairs, each leaf a NumPy array or another comparable value."""
+    if isinstance(value, Mapping):
+        return tuple(pair for k in sorted(value, key=str)
+                     for pair in _flat(value[k], f"{prefix}/{k}"))
+    if isinstance(value, (tuple, list)):
+        return tuple(pair for i, v in enumerate(value) for pair in _flat(v, f"{prefix}/{i}"))
+    if isinstance(value, (str, bytes)) or value is None:
+        return ((prefix, value),)
+    try:
+        arr = np.asarray(value)
+    except Exception:  # noqa: BLE001 - something that is no array: not compared
+        return ()
+    return ((prefix, arr),) if arr.dtype.kind in "biufc" else ()
+
+
+def _same_leaf(a: Any, b: Any) -> bool:
+    if isinstance(a, np.ndarray) and isinstance(b, np.ndarray):
+        return a.shape == b.shape and bool(np.allclose(a, b, equal_nan=True))
+    return type(a) is type(b) and a == b
+
+
+def _same_run(a: list, b: list) -> bool:
+    """Two :meth:`EnvFamily._probe_run` records agree: as many steps, and at each the same
+    observation, reward, episode end and info (numbers compared with ``np.allclose``)."""
+    if len(a) != len(b):
+        return False
+    for (obs_a, r_a, term_a, trunc_a, info_a), (obs_b, r_b, term_b, trunc_b, info_b) in zip(
+            a, b):
+        if (term_a, trunc_a) != (term_b, trunc_b) or not np.isclose(r_a, r_b, equal_nan=True):
+            return False
+        for flat_a, flat_b in ((obs_a, obs_b), (info_a, info_b)):
+            if [k for k, _ in flat_a] != [k for k, _ in flat_b]:
+                return False
+            if not all(_same_leaf(x, y) for (_, x), (_, y) in zip(flat_a, flat_b)):
+                return False
+    return True
 
 
 def _as_kind(value: Any, kind: str):

@@ -78,17 +78,25 @@ FAMILY = EnvFamily(
     setting_sets={"wind": SettingSets("easy", "hard", tuple(f"bucket{i + 1}" for i in range(5)))},
     default_setting="wind",
     obs_types=("state",),
-    # The base preset's fields this family changes. The budget in timesteps is
-    # train.episodes x env.max_steps / env.frame_skip: here max_steps is the nominal episode
-    # length that sizes it (the env keeps Gymnasium's limit of 1000 steps).
+    # The env keeps Gymnasium's limit of 1000 steps, and a lander's episodes vary in length
+    # (a crash ends one early): the curricula count timesteps, so that each stage keeps its
+    # share of the run. The budget in timesteps is train.episodes x env.max_steps /
+    # env.frame_skip: here max_steps is the nominal episode length that sizes it.
+    time_limit="own",
     presets={
-        "smoke": {"setting": "wind", "env": {"frame_skip": 1, "max_steps": 100}},
-        # 800 nominal episodes of 250 steps: 200,000 timesteps per run, where PPO-Default's
-        # training return rises from about -190 to +20 (docs/results.md)
-        "quick": {"setting": "wind", "env": {"frame_skip": 1, "max_steps": 250},
-                  "train": {"episodes": 800, "eval_every": 100, "checkpoint_every": 100},
-                  "ppo": {"n_steps": 1024, "batch_size": 64, "n_epochs": 4,
-                          "learning_rate": 3e-4, "curriculum_learning_rate": 3e-4,
-                          "ent_coef": 0.01, "gamma": 0.999}},
+        "smoke": {"setting": "wind", "env": {"frame_skip": 1, "max_steps": 100},
+                  "train": {"unit": "timesteps"}},
     },
+    # quick, benchmark and gate: their study design with these PPO settings and this budget
+    # (the measured lander study of docs/results.md ran quick with them). 800 nominal
+    # episodes of 250 steps: 200,000 timesteps per run, where PPO-Default's training return
+    # rises from about -190 to +20.
+    ppo={"n_steps": 1024, "batch_size": 64, "n_epochs": 4, "learning_rate": 3e-4,
+         "curriculum_learning_rate": 3e-4, "ent_coef": 0.01, "gamma": 0.999,
+         "net_arch": [64, 64], "log_std_init": -0.5},
+    budget={"env": {"frame_skip": 1, "max_steps": 250},
+            "train": {"episodes": 800, "eval_every": 100, "checkpoint_every": 100,
+                      "unit": "timesteps"}},
+    # the sd of a seed's paired difference measured in that study (docs/results.md)
+    detect_sd=87.1,
 )

@@ -22,24 +22,39 @@ see validation episodes, and the test episodes are used once, at the end.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 from bocurriculum.config import StudyConfig
 from bocurriculum.executors import local as _local_executor
 from bocurriculum.study.baselines import _train_scheme  # noqa: F401 - a worker entry point
+from bocurriculum.study.checks import check_runs
 from bocurriculum.study.final import FinalStep
 from bocurriculum.study.schemes import default_curriculum  # noqa: F401 - re-exported
 from bocurriculum.study.search_step import SearchStep
 
 #: Modules the local executor's fork server imports once, so that workers start with the
 #: training stack loaded (``torch._dynamo`` is what torch's optimisers import on first use,
-#: ~1.4 s; the env module brings Box2D and the compiled kernels of ``envs.kernels``, ~0.7 s
-#: from Numba's cache).
-PRELOAD = (
-    "bocurriculum.study.pipeline", "bocurriculum.search.loop", "bocurriculum.envs.car_racing",
-    "bocurriculum.envs.render", "stable_baselines3", "torch._dynamo",
-)
-_local_executor.preload(*PRELOAD)
+#: ~1.4 s); the family adds its env's (:func:`preload_modules`).
+PRELOAD = ("bocurriculum.study.pipeline", "bocurriculum.search.loop", "stable_baselines3",
+           "torch._dynamo")
+
+
+def preload_modules(cfg: StudyConfig) -> tuple[str, ...]:
+    """What the study's workers import once, in the fork server: :data:`PRELOAD` and the
+    family's own (``EnvFamily.preload``; CarRacing's renderer only for pixel observations)."""
+    family = cfg.env.family_obj
+    return (*PRELOAD, *(family.preload(cfg.env) if family.preload else ()))
+
+
+def start_workers(cfg: StudyConfig) -> None:
+    """Register the study's modules with the local executor's fork server and start it in the
+    background (it loads them while the driver plans); nothing for Ray."""
+    _local_executor.preload(*preload_modules(cfg))
+    if cfg.search.executor == "local":
+        _local_executor.start_server()
 
 
 
@@ -58,14 +73,25 @@ class Study(SearchStep, FinalStep):
 
 
 def run_study(cfg: StudyConfig, out: str | Path, progress: bool = True,
-              validated: bool = False) -> Path:
+              validated: bool = False, callbacks: Sequence[Any] = ()) -> Path:
     """Run (or resume) the whole study into ``out``; returns the report path.
-    ``validated``: the caller has run ``Study(cfg, out).validate()`` already."""
+    ``validated``: the caller has run ``Study(cfg, out).validate()`` already.
+    ``callbacks``: Stable-Baselines3 callback classes (or ``"module:Class"`` references)
+    added to ``cfg.train.callbacks``: every training run of the study makes its own instance
+    (:mod:`bocurriculum.training.callbacks`)."""
+    if callbacks:
+        from bocurriculum.training.callbacks import callback_spec
+
+        specs = tuple(callback_spec(c, f"callbacks[{i}]") for i, c in enumerate(callbacks))
+        cfg = replace(cfg, train=replace(cfg.train, callbacks=(*cfg.train.callbacks, *specs)))
+        validated = False  # they load here, before any work
+    start_workers(cfg)
     study = Study(cfg, out, progress)
     study.open(validate=not validated)
     with study.baselines_beside_search():
         if "bo" in cfg.study.schemes:
             study.search()
+    check_runs(cfg, study.dir)  # budgets and parameters that reach the env, before more work
     if "bo" in cfg.study.schemes:  # random search requires bo (its warm-up and journal)
         study.random_search()
     study.final()
@@ -87,5 +113,6 @@ def run_study(cfg: StudyConfig, out: str | Path, progress: bool = True,
     if forked:
         study.say(f"shared training prefixes: {forked:,} of {held:,} episodes ({forked / held:.1%}) "
                   f"over {runs} runs were forked, not trained again")
+    check_runs(cfg, study.dir)  # and the final runs', before the report says anything
     paths = study.report()
     return Path(paths.get("report.md", study.dir / "report.md"))

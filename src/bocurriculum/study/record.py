@@ -66,6 +66,10 @@ class StudyRecord:
                     f"study.schemes: Syllabus's samplings pass a stage's parameters at reset, "
                     f"and family {self.family.name!r} rebuilds its env for them (apply = "
                     "'rebuild'); drop learning-progress and plr from the schemes")
+        if self.cfg.train.callbacks:  # they load and construct here, not in a worker later
+            from bocurriculum.training.callbacks import load_callbacks
+
+            load_callbacks(self.cfg.train.callbacks)
         setting = self.cfg.setting_obj
         self.family.probe(setting.stages, self.cfg.env.kwargs())
         if self.video_skipped:

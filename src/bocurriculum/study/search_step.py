@@ -135,7 +135,12 @@ class SearchStep(StudyRecord):
                 objective, optimizer, journal, ex, warm, s.n_trials, seeds=plan.search,
                 first_seeds=plan.first, batch=s.batch, parallel=self.width,
                 max_retries=s.max_retries, progress=self.progress,
-                config={"train": d["train"], "ppo": d["ppo"], "env": d["env"],
+                # train.callbacks watch (not part of the identity): a study resumed with
+                # other callbacks is the same search; train.unit's default is left out, as
+                # in journals written before it
+                config={"train": {k: v for k, v in d["train"].items() if k != "callbacks"
+                                  and (k, v) != ("unit", "episodes")},
+                        "ppo": d["ppo"], "env": d["env"],
                         "objective": s.objective, "objective_k": s.objective_k,
                         "final_eval_episodes": s.final_eval_episodes, "model": cfg.eval.model,
                         "policy_mode": cfg.eval.policy_mode},

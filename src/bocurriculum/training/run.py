@@ -588,9 +588,12 @@ def train(
         progress: show a progress bar.
         callbacks: your Stable-Baselines3 callbacks (``BaseCallback`` instances), called
             after the package's own at every step (which switches the curriculum stages,
-            logs episodes, validates and checkpoints). They are not part of the run's
-            identity: a resumed run calls them from the resume on. One that stops training
-            early (``_on_step`` returning ``False``) ends the run short of its budget.
+            logs episodes, validates and checkpoints), and after those that
+            ``config.train.callbacks`` names (one fresh instance each). They are not part
+            of the run's identity: a resumed run calls them from the resume on. One that
+            stops training early (``_on_step`` returning ``False``) ends the run short of
+            its budget. One with a ``set_run`` method is given the run's
+            :class:`~bocurriculum.training.callbacks.RunInfo` before training starts.
         prefixes: a prefix store (a study's ``STUDY/prefixes``): with
             ``train.share_prefixes`` the run starts from the checkpoint of another run that
             trained identically so far, and offers its own first-stage checkpoints to others
@@ -600,9 +603,13 @@ def train(
         TypeError: if a callback is not a Stable-Baselines3 ``BaseCallback``.
     """
     require_syllabus(curriculum.sampling)  # a missing extra fails before anything is written
+    if config.train.unit == "timesteps":  # the stages keep their share of the timesteps
+        curriculum = curriculum.in_timesteps(config.total_timesteps)
     config.family.check_curriculum(curriculum)  # names and ranges: the env family's
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback
+
+    from bocurriculum.training.callbacks import RunInfo, bind, load_callbacks
 
     extra = list(callbacks or [])
     for i, cb in enumerate(extra):
@@ -702,6 +709,10 @@ def train(
         venv.seed(track_seed_base(seed, run.resumed, config.train.n_envs))
     run.open_logs()
     run._t0 = time.perf_counter()
+    extra = [*load_callbacks(config.train.callbacks), *extra]  # each run its own instances
+    bind(extra, RunInfo(run_dir=str(run_dir), scheme=scheme, seed=seed,
+                        curriculum=resolved["curriculum"], config=resolved["study"],
+                        start_timestep=int(model.num_timesteps)))
     callback: Any = _callback_class()(run)
     if syl is not None and curriculum.sampling == "plr":
         callback = [callback, plr_callback(syl)]  # PLR's scores come from PPO's rollouts
