@@ -141,3 +141,17 @@ def test_an_unexpected_error_asks_for_a_report_naming_the_version(monkeypatch, c
     assert "RuntimeError: a bug" in err  # the traceback
     assert (f"this line: bocurriculum {bocurriculum.__version__}, Python "
             f"{platform.python_version()}") in err
+
+
+@pytest.mark.parametrize("command, said", [
+    ("train", "the setting's first stage throughout"),
+    ("evaluate", "print the return and the env family's metrics"),
+])
+def test_the_help_of_train_and_evaluate_speaks_of_any_family(command, said, capsys):
+    """CarRacing's numbers and its paper are not every family's defaults."""
+    with pytest.raises(SystemExit):
+        build_parser().parse_args([command, "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert said in text, text
+    for carracing in ("0.31", "0.05", "paper's metrics", "authors'"):
+        assert carracing not in text, carracing

@@ -115,3 +115,15 @@ def test_the_mean_rule_splits_the_spending_and_inputs_are_checked():
         spent(0.5, spending="linear")
     with pytest.raises(ValueError, match="need 2 <= first <= cap"):
         rounds_between(8, 4)
+
+
+def test_the_mean_rule_without_spread_needs_the_seeds_the_sign_rule_needs():
+    """Every seed's difference the same: the t interval is a point at any look; 2 agreeing
+    seeds resolve nothing (the sign rule's boundary at 2 seeds rejects nothing)."""
+    few = sequential_compare(dict.fromkeys(range(2), 1.0), dict.fromkeys(range(2), 2.0), (2,),
+                             estimand="mean")
+    assert few.verdict == "not resolved" and few.looks[0].decision == "not resolved"
+    many = sequential_compare(dict.fromkeys(range(10), 1.0), dict.fromkeys(range(10), 2.0),
+                              (5, 10), estimand="mean")
+    assert many.verdict == "lower"
+    assert sign_boundaries((5, 10))[len(many.looks) - 1] >= 0

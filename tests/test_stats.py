@@ -124,6 +124,34 @@ def test_the_median_interval_is_the_sign_tests_order_statistics():
     assert compare({0: 1.0, 1: 1.0}, {0: 2.0, 1: 2.0}).verdict.startswith("not resolved")
 
 
+@pytest.mark.parametrize("estimand", ["median", "mean"])
+def test_a_difference_without_spread_is_judged_by_its_seed_count_not_its_zero_width(estimand):
+    """Every seed's difference the same: Student's t interval would be a single point (and
+    its p 0) at any seed count; the sign test's stands in, so 2 agreeing seeds say "not
+    resolved", as they do for the median, and 6 say "lower" (p = 2 / 2^6)."""
+    two = compare({0: 1.0, 1: 1.0}, {0: 2.0, 1: 2.0}, estimand=estimand)
+    assert two.verdict.startswith("not resolved (2 seeds give"), two.verdict
+    assert not two.resolved and two.p_value == pytest.approx(0.5)
+    assert two.difference == -1.0 and two.estimand == estimand
+    six = compare(dict.fromkeys(range(6), 1.0), dict.fromkeys(range(6), 2.0), estimand=estimand)
+    assert six.verdict == "lower" and six.p_value == pytest.approx(2 / 64)
+    # Holm's adjustment of such a p cannot resolve it either
+    assert not two.adjusted(two.p_value).resolved
+    # no difference at all: never resolved
+    assert compare(dict.fromkeys(range(6), 1.0), dict.fromkeys(range(6), 1.0),
+                   estimand=estimand).verdict.startswith("not resolved")
+
+
+def test_two_constant_schemes_unpaired_need_enough_seeds_for_a_verdict():
+    """Unpaired, both schemes constant: Welch's interval is a point; the exact permutation
+    test of the separation (p = 2 / C(n_a + n_b, n_a)) decides instead."""
+    small = compare({0: 1.0, 1: 1.0}, {5: 2.0, 6: 2.0})
+    assert not small.paired and small.verdict.startswith("not resolved")
+    assert small.p_value == pytest.approx(2 / 6)
+    big = compare(dict.fromkeys(range(5), 1.0), {s: 2.0 for s in range(10, 15)})
+    assert big.verdict == "lower" and big.p_value == pytest.approx(2 / 252)
+
+
 def test_the_paired_probability_of_improvement_has_an_exact_interval():
     c = compare(dict(enumerate([1.0, 2, 3, -1, 0])), dict.fromkeys(range(5), 0.0))
     assert c.p_improvement == pytest.approx(3.5 / 5)  # 3 wins, 1 tie

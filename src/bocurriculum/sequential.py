@@ -209,8 +209,10 @@ def sequential_compare(a: Mapping[int, float], b: Mapping[int, float], rounds: S
             half = float(bounds[k]) * se
             lo, hi = est - half, est + half
             higher, lower = lo > 0, hi < 0
-            if se == 0:
-                higher, lower = est > 0, est < 0
+            if se == 0:  # every seed the same: no t interval; the sign rule's boundary
+                # says whether n seeds that all agree are enough (2 are not)
+                bk = int(_boundaries(r, alpha, spending, "median")[k])
+                higher, lower = bk >= 0 and est > 0, bk >= 0 and est < 0
         decision = "higher" if higher else "lower" if lower else (
             "not resolved" if last else "continue")
         looks.append(Look(n, est, lo, hi, decision))

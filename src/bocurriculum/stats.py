@@ -19,10 +19,14 @@ means over the same test tracks, so does the tracks' difficulty. Two estimands:
 - ``estimand="mean"``: the mean per-seed difference with Student's t interval. Exact for
   normal differences and fine for heavy tails, but it covers only about 82-85% for
   right-skewed (lognormal) differences at 5-10 seeds and about 90% when one seed in ten
-  collapses (tests/test_stats.py simulates every case at 2,000 repetitions).
+  collapses (tests/test_stats.py simulates every case at 2,000 repetitions). Where every
+  seed's difference is the same (no spread) the t interval has width 0 at any seed count,
+  so the sign test's interval, coverage and p-value stand in for it: 2 seeds that agree give
+  no verdict, as they do for the median.
 
 Unpaired (no shared seeds, or ``paired=False``) the comparison is of means, by Welch's t with
-Welch-Satterthwaite degrees of freedom, whatever the estimand asked for.
+Welch-Satterthwaite degrees of freedom, whatever the estimand asked for; two schemes
+constant over their seeds get the exact permutation test of their separation instead.
 
 ``p_improvement`` is the chance that ``a`` beats ``b`` on a training seed both trained with:
 paired, the share of shared seeds where it did (ties one half), with the exact
@@ -233,16 +237,18 @@ def compare(a: Mapping[int, float | Sequence[float]], b: Mapping[int, float | Se
         common = {"p_improvement": p_win, "paired": True, "n": n, "correlation": corr, "level": level,
                       "mean_difference": mean, "p_improvement_low": win_lo,
                       "p_improvement_high": win_hi}
-        if estimand == "median":
+        sd = d.std(ddof=1)
+        if estimand == "median" or sd == 0:
+            # Without spread (every seed's difference the same) Student's t has no interval:
+            # its width is 0 whatever the seed count. The sign test's needs no spread: it
+            # says how far n seeds that all agree go (2 seeds: 50%, no verdict).
             j, coverage = sign_interval_index(n, level)
             o = np.sort(d)
-            return Comparison(float(np.median(d)), float(o[j - 1]), float(o[n - j]),
-                              estimand="median", coverage=coverage, p_value=_sign_p(d),
-                              **common)
-        sd = d.std(ddof=1)
+            centre = float(np.median(d)) if estimand == "median" else mean
+            return Comparison(centre, float(o[j - 1]), float(o[n - j]), estimand=estimand,
+                              coverage=coverage, p_value=_sign_p(d), **common)
         half = _t(level, n - 1) * sd / math.sqrt(n)
-        p = (float(2 * special.stdtr(n - 1, -abs(mean) / (sd / math.sqrt(n)))) if sd > 0
-             else (1.0 if mean == 0 else 0.0))
+        p = float(2 * special.stdtr(n - 1, -abs(mean) / (sd / math.sqrt(n))))
         return Comparison(mean, mean - half, mean + half, estimand="mean", coverage=level,
                           p_value=p, **common)
     x, y = np.array(list(sa.values())), np.array(list(sb.values()))
@@ -255,7 +261,12 @@ def compare(a: Mapping[int, float | Sequence[float]], b: Mapping[int, float | Se
     va, vb = x.var(ddof=1) / x.size, y.var(ddof=1) / y.size
     se = math.sqrt(va + vb)
     if se == 0:
-        return Comparison(mean, mean, mean, p_value=1.0 if mean == 0 else 0.0, **common)
+        # Both schemes constant: Welch's interval has width 0 at any seed count. The exact
+        # permutation (Mann-Whitney) test of the complete separation needs no spread:
+        # p = 2 / C(n_a + n_b, n_a), the point interval's coverage 1 - p (2 + 2 seeds: 67%).
+        p = 1.0 if mean == 0 else min(1.0, 2.0 / math.comb(x.size + y.size, x.size))
+        return Comparison(mean, mean, mean, p_value=p,
+                          **{**common, "coverage": 1.0 - p if mean != 0 else level})
     df = (va + vb) ** 2 / (va ** 2 / (x.size - 1) + vb ** 2 / (y.size - 1))
     half = _t(level, df) * se
     return Comparison(mean, mean - half, mean + half,

@@ -7,6 +7,7 @@ from __future__ import annotations
 import csv
 import dataclasses
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -208,9 +209,9 @@ def test_a_discrete_policy_acts_greedily_and_its_stochastic_mode_is_seeded(tmp_p
 
 
 # ----------------------------------------------------------------- smoke studies
-def _run(args, cwd):
+def _run(args, cwd, env=None):
     return subprocess.run([sys.executable, "-m", "bocurriculum", *args], cwd=cwd,
-                          capture_output=True, text=True, check=False)
+                          capture_output=True, text=True, check=False, env=env)
 
 
 def _episodes(path: Path) -> list[dict]:
@@ -228,13 +229,22 @@ def test_a_smoke_study_of_a_family_writes_a_report_naming_its_parameters(tmp_pat
     out = tmp_path / "study"
     # the example family records the study's video (its env renders: probed before work)
     video = [] if family.startswith("examples/") else ["--set", "eval.video=false"]
+    # no XDG_RUNTIME_DIR, as on a headless machine: SDL's complaint must not reach the output
+    env = {k: v for k, v in os.environ.items() if k != "XDG_RUNTIME_DIR"}
     proc = _run(["run", "--family", family, "--preset", "smoke", "--out", str(out), "--quiet",
-                 *video], ROOT)
+                 *video], ROOT, env)
     assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "XDG_RUNTIME_DIR" not in proc.stderr + proc.stdout
     assert (out / "eval" / "bo_hard.gif").exists() == bool(not video)
     report = (out / "report.md").read_text()
     assert f"parameters ψ = [{', '.join(params)}]" in report
     assert "## Test results" in report and "## Table I:" not in report
+    # the paper, its tables' columns, its ordering and a racing domain's words are
+    # CarRacing's (its report hook), not this family's
+    for absent in ("Banerjee", "Table II", "(paper)", "paper's ordering", "track", "kappa", "κ",
+                   "ψ = [κ"):
+        assert absent not in report, absent
+    assert "## Curricula" in report
     rows = _episodes(out / "runs" / "manual" / "seed_03" / "episodes.csv")
     assert list(rows[0])[3:3 + len(params)] == params
     stages = {r["stage"] for r in rows}
@@ -306,6 +316,39 @@ def test_the_render_probe_says_why_an_env_cannot_give_the_video():
     assert "rendered nothing" in toy_family(factory=_BlankToy).probe_render(level)
     with pytest.raises(ConfigError, match="renders must be true, false or unset"):
         toy_family(renders="yes")
+
+
+PYGAME_RENDER = """
+from bocurriculum.families import get_family
+family = get_family({example!r} + ":FAMILY")
+assert family.probe_render(family.defaults) is None
+print("rendered")
+"""
+
+
+def test_a_pygame_render_prints_no_sdl_complaint_about_xdg_runtime_dir():
+    """SDL prints "error: XDG_RUNTIME_DIR is invalid or not set" when it is unset (a headless
+    machine): a line that looks like the package's own error. The render probe and the video
+    give SDL a private one instead; a usable one is left as it is."""
+    env = {k: v for k, v in os.environ.items() if k != "XDG_RUNTIME_DIR"}
+    proc = subprocess.run([sys.executable, "-c", PYGAME_RENDER.format(example=str(EXAMPLE))],
+                          capture_output=True, text=True, check=False, env=env, cwd=ROOT)
+    assert proc.returncode == 0 and "rendered" in proc.stdout, proc.stderr[-2000:]
+    assert "XDG_RUNTIME_DIR" not in proc.stderr + proc.stdout
+
+
+def test_a_usable_xdg_runtime_dir_is_kept(tmp_path, monkeypatch):
+    from bocurriculum.evaluation.video import quiet_sdl
+
+    mine = tmp_path / "xdg"
+    mine.mkdir(mode=0o700)
+    monkeypatch.setenv("XDG_RUNTIME_DIR", str(mine))
+    quiet_sdl()
+    assert os.environ["XDG_RUNTIME_DIR"] == str(mine)
+    mine.chmod(0o755)  # open to others: not usable, replaced by a private one
+    quiet_sdl()
+    private = Path(os.environ["XDG_RUNTIME_DIR"])
+    assert private != mine and private.is_dir() and private.stat().st_mode & 0o077 == 0
 
 
 def test_a_study_whose_env_cannot_render_skips_its_video_before_any_work(tmp_path, capsys):

@@ -73,6 +73,48 @@ def test_build_report_writes_everything(study_dir, built):
     assert "| BO curriculum | bo/seed_03 |" in md  # runs: the first final seed
 
 
+CARRACING_ONLY = ("Banerjee et al.", "Table II", "(paper)", "paper's ordering", "track",
+                  "kappa", "κ", "Figure 1", "Figure 2", "Figure 3")
+"""What only CarRacing's report hook puts in a report: the paper, its tables' and figures'
+names and columns, its ordering, a racing domain's words and symbols."""
+
+
+def test_carracing_s_report_keeps_the_paper_and_its_words(built):
+    md = built["report.md"].read_text()
+    for said in CARRACING_ONLY:
+        assert said in md or said == "kappa", said  # κ, the symbol, in its captions
+    assert "Reference: Banerjee et al. (2023), Bayesian optimization of curricula" in md
+    assert "| ψ | Manual range (this run) | BO range (this run) | Manual range (paper) |" in md
+    assert "(ψ = [κ, p])" in md and "tested on the same tracks" in md
+
+
+def test_a_family_without_a_report_hook_gets_a_report_in_its_own_words(study_dir, tmp_path):
+    import json
+    from pathlib import Path
+
+    root = shutil.copytree(study_dir, tmp_path / "plain")
+    meta = json.loads((root / "study.json").read_text())
+    meta["config"]["env"]["family"] = f"{Path(__file__).with_name('plain_family.py')}:FAMILY"
+    (root / "study.json").write_text(json.dumps(meta))
+    md = build_report(root, n_boot=200, track_seeds=(1,))["report.md"].read_text()
+    assert "env family: plain (a family without a report hook)" in md
+    for absent in CARRACING_ONLY:
+        assert absent not in md, absent
+    # the family's parameters by their names and descriptions, in captions as well
+    assert ("parameters ψ = [turn_rate, obstacle_prob] (turn_rate: the turn_rate knob; "
+            "obstacle_prob: the obstacle_prob knob)") in md
+    assert "(ψ = [turn_rate, obstacle_prob])" in md
+    assert "tested on the same test episodes" in md
+    # this run's curricula, no paper's columns; no ordering section; its own results table
+    curricula = _section(md, "## Curricula")
+    assert "| ψ | Manual range | BO range |" in curricula and "paper" not in curricula
+    assert "## Test results" in md and "## Table I" not in md
+    assert "Does the" not in md and "ordering" not in md
+    assert "![Training return](figures/training.png)" in md
+    assert "*Training return per episode of the first final seed's run" in md
+    assert "figures/tracks.png" not in md  # Figure 1 is CarRacing's
+
+
 def test_one_network_table_is_labelled_as_a_claim_about_networks(built):
     md = built["report.md"].read_text()
     paired = _section(md, "## Paired differences between one network per scheme")
@@ -206,7 +248,7 @@ def test_video_is_embedded_when_present(tmp_path):
     (root / "eval" / "bo_hard.gif").write_bytes(gif)
     out = build_report(root, n_boot=100, track_seeds=())
     assert out["eval/bo_hard.gif"] == root / "eval" / "bo_hard.gif"
-    assert "](eval/bo_hard.gif)" in out["report.md"].read_text()
+    assert "](eval/bo_hard.gif)\n\n*The BO agent on a hard test track.*" in out["report.md"].read_text()
     assert "data:image/gif;base64," in out["report.html"].read_text()
 
 

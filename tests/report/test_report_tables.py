@@ -123,6 +123,27 @@ def test_ordering_statement_is_not_resolved_when_an_interval_holds_zero(bm, md, 
     assert why in text and "does not hold" not in text
 
 
+def test_an_interval_from_too_few_episodes_gives_no_verdict():
+    """Below MIN_PAIRS paired episodes a bootstrap interval excludes 0 whenever every
+    difference has the same sign (2 equal differences: a single point), which chance alone
+    does too often: "not resolved", and the ordering with it."""
+    from bocurriculum.report.stats import MIN_PAIRS
+
+    few = PairedDifference("hard", "bo", "manual", "episode_return", 2, -3.0, -3.0, -3.0)
+    assert not few.resolved
+    assert few.verdict == f"not resolved (too few episodes: 2 paired, a verdict needs {MIN_PAIRS})"
+    enough = PairedDifference("hard", "bo", "manual", "episode_return", MIN_PAIRS, -3.0, -4.0,
+                              -2.0)
+    assert enough.resolved and enough.verdict == "Manual curriculum higher"
+    # an interval holding 0 says so, whatever the count
+    assert _diff("bo", "manual", 1, -1, 3).verdict == "not resolved (CI contains 0)"
+    small = [PairedDifference("hard", "bo", "manual", "episode_return", 4, 30, 10, 50),
+             PairedDifference("hard", "manual", "default", "episode_return", 4, 80, 60, 100)]
+    text = ordering_statement(small)
+    assert "is not resolved (too few paired episodes) for these networks" in text
+    assert "4 paired episodes are too few for a verdict" in text and "holds for" not in text
+
+
 def test_ordering_statement_needs_both_comparisons():
     text = ordering_statement([_diff("manual", "default", 5, 1, 9)])
     assert "cannot be checked" in text and "BO − manual" in text

@@ -39,6 +39,45 @@ def test_steps_without_runs_cost_nothing_and_the_others_scale_with_their_runs():
     assert doubled["training_run"] == 2 * est["training_run"]
 
 
+THREE_LEVELS = """
+import dataclasses
+import importlib.util
+
+from bocurriculum.evaluation import EvalSet, SettingSets
+
+spec = importlib.util.spec_from_file_location("cartpole_example", {example!r})
+cp = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(cp)
+LEVELS = {{"short": (0.5, 10.0), "middling": (1.1, 7.0), "long": (1.7, 4.0)}}
+FAMILY = dataclasses.replace(
+    cp.FAMILY, name="three-levels",
+    eval_sets={{**{{k: v for k, v in cp.FAMILY.eval_sets.items() if not k.startswith("bucket")}},
+               **{{k: EvalSet(k, cp.NAMES, (p,)) for k, p in LEVELS.items()}}}},
+    setting_sets={{"pole": SettingSets("easy", "hard", tuple(LEVELS))}})
+"""
+
+
+def test_the_plan_counts_and_names_the_family_s_own_levels(tmp_path):
+    from pathlib import Path
+
+    example = Path(__file__).resolve().parents[2] / "examples" / "cartpole_family.py"
+    path = tmp_path / "three_levels.py"
+    path.write_text(THREE_LEVELS.format(example=str(example)))
+    cfg = load_config("smoke", overrides={"env": {"family": f"{path}:FAMILY"}})
+    text = describe_plan(cfg, tmp_path / "study", measure=False)
+    e, seeds = cfg.eval, len(cfg.seed_plan().final)
+    assert (f"(easy, hard, hard stochastic: {e.test_episodes} episodes; 3 levels (short, "
+            f"middling, long) x {e.bucket_episodes})") in text, text
+    assert "5 levels" not in text
+    per_agent = 3 * e.test_episodes + 3 * e.bucket_episodes
+    assert plan_counts(cfg)["test_episodes"] == 3 * seeds * per_agent
+    # CarRacing's five levels; another setting's sets by their own names
+    kappa = describe_plan(load_config("smoke", overrides={"setting": "turn_rate"}),
+                          tmp_path / "study", measure=False)
+    assert ("(kappa_easy, kappa_hard, kappa_hard stochastic: 4 episodes; 5 levels "
+            "(kappa_bucket1..kappa_bucket5) x 2)") in kappa
+
+
 def test_the_pixels_preset_is_the_quick_study_on_the_paper_s_observation():
     quick, pixels = load_config("quick"), load_config("pixels")
     assert pixels.env.obs_type == "pixels" and quick.env.obs_type == "state"

@@ -1,13 +1,16 @@
 """The CarRacing family's part of the report: the paper's Table I (with the paper's own
-numbers for each setting) and Figure 1 (sample tracks). The report calls them through the
-family's ``report`` hook (:data:`REPORT`); every other table and figure is the package's own.
+numbers for each setting), Figure 1 (sample tracks), the paper's reference, its curricula
+beside this run's in Table II, its ordering BO ≥ manual > default, its figure numbers and the
+words of a racing domain (tracks, ψ = [κ, p]). The report calls them through the family's
+``report`` hook (:data:`REPORT`); every other table and figure is the package's own, in
+words of no domain.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -212,9 +215,30 @@ def plot_tracks(turn_rates: Sequence[float], obstacle_probs: Sequence[float],
 
 # ----------------------------------------------------------------------------- the hook
 class CarRacingReport:
-    """The report hook of the CarRacing family (``EnvFamily.report``)."""
+    """The report hook of the CarRacing family (``EnvFamily.report``); its words are the
+    ones :data:`bocurriculum.report.labels.GENERIC_WORDS` gives a family without them."""
 
     title = "Table I: test results"
+    reference = ("Banerjee et al. (2023), Bayesian optimization of curricula for robust "
+                 "racing (Tables I-II, Figures 1-3)")
+    curricula_title = "Table II: curricula"
+    paper_curricula = True  # the paper's manual and BO ranges beside this run's
+    symbols = "[κ, p]"
+    same_episodes = "the same tracks"
+    episode_key = "track seed and ψ"
+    video_caption = "The BO agent on a hard test track."
+    figure_numbers: ClassVar[dict[str, tuple[str, str]]] = {
+        "training": ("Figure 2 left (training return)", "Figure 2 (left)"),
+        "validation": ("Figure 2 right (validation return)", "Figure 2 (right)"),
+        "buckets": ("Figure 3 (difficulty levels)", "Figure 3"),
+    }
+
+    def ordering(self, diffs, set_name: str) -> tuple[str, str]:
+        """The section on the paper's ordering BO ≥ manual > default on ``set_name``:
+        ``(heading, paragraph)``."""
+        from bocurriculum.report.stats import ordering_statement
+
+        return "Does the paper's ordering hold?", ordering_statement(diffs, set_name)
 
     def tables(self, eval_summary, setting: str) -> list[Table]:
         """Table I in place of the package's generic results table."""

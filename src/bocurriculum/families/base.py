@@ -564,9 +564,12 @@ class EnvFamily:
 
     def report_hook(self):
         """The family's report hook, or None: an object with ``title``, ``tables(
-        eval_summary, setting) -> [Table]`` (in place of the generic results table) and
-        ``figures(add, setting, track_seeds)``, each optional; ``report`` may name it as
-        ``"module:ATTR"``, loaded when a report is built."""
+        eval_summary, setting) -> [Table]`` (in place of the generic results table),
+        ``figures(add, setting, track_seeds)``, ``ordering(diffs, set_name) -> (heading,
+        paragraph)`` and the words of :data:`bocurriculum.report.labels.GENERIC_WORDS`
+        (a paper's reference, its curricula's columns, the parameters' symbols...), each
+        optional; ``report`` may name it as ``"module:ATTR"``, loaded when a report is
+        built."""
         hook = self.report
         if isinstance(hook, str):
             import importlib

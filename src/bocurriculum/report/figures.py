@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from bocurriculum.report import style
-from bocurriculum.report.labels import bucket_names, set_label
+from bocurriculum.report.labels import bucket_names, report_words, set_label
 from bocurriculum.report.study import PosteriorPair, RunData
 
 
@@ -161,7 +161,7 @@ def plot_buckets(rows: Mapping[str, Sequence[tuple[str, float, float, float, int
     ax.set_xticklabels([set_label(n, setting).replace(" [", "\n[") for n in names], fontsize=8)
     ax.axhline(0, color="black", linewidth=0.6)
     ax.set_ylabel("mean test return (95% CI)")
-    ax.set_title("Test return per difficulty level ψ = [κ, p]")
+    ax.set_title(f"Test return per difficulty level ψ = {report_words('symbols')}")
     ax.grid(axis="y", alpha=0.3)
     fig.legend(loc="outside lower center", ncols=min(len(schemes), 3), fontsize=style.FONT_SIZE,
                frameon=False)

@@ -32,6 +32,37 @@ def report_family() -> EnvFamily:
     return _FAMILY[-1] if _FAMILY else get_family()
 
 
+GENERIC_WORDS: dict[str, object] = {
+    "reference": "",
+    "curricula_title": "Curricula",
+    "paper_curricula": False,
+    "symbols": None,
+    "same_episodes": "the same test episodes",
+    "episode_key": "seed and ψ",
+    "video_caption": "The BO agent on a hard test episode.",
+    "figure_numbers": {},
+}
+"""The report's words where a family's report hook gives none (every family but CarRacing):
+``reference`` (the work the report follows, empty: none), ``curricula_title``,
+``paper_curricula`` (the curricula table shows a paper's ranges beside this run's),
+``symbols`` (ψ's parameters as captions write them; None: the family's parameter names),
+``same_episodes`` (what paired schemes were tested on), ``episode_key`` (what makes two test
+episodes the same one), ``video_caption`` and ``figure_numbers`` (``{figure: (its name, its
+caption's prefix)}``, the figures a paper numbers)."""
+
+
+def report_words(name: str):
+    """The report family's word for ``name`` (a key of :data:`GENERIC_WORDS`): its report
+    hook's attribute of that name, else the generic one (``symbols``: ``[its parameter
+    names]``)."""
+    family = report_family()
+    hook = family.report_hook()
+    value = getattr(hook, name, GENERIC_WORDS[name]) if hook is not None else GENERIC_WORDS[name]
+    if name == "symbols" and value is None:
+        return "[" + ", ".join(family.param_names) + "]"
+    return value
+
+
 def set_roles(setting: str) -> dict[str, str]:
     """Names of the evaluation sets of a setting by role: ``easy``, ``hard``, ``bucket1..5``.
 

@@ -24,6 +24,11 @@ from bocurriculum.report.labels import (
 
 COMPARISONS = (("bo", "manual"), ("bo", "default"), ("manual", "default"))
 """Paired comparisons ``(first, second)``: differences are ``first - second``."""
+MIN_PAIRS = 6
+"""Fewest paired episodes whose bootstrap interval gives a verdict. Below it an interval can
+exclude 0 by chance far more often than 5%: it does whenever every difference has the same
+sign (often a single repeated value), which ``n`` symmetric differences do with chance
+``2^(1-n)`` (5 episodes: 6.25%)."""
 
 
 def _generator(seed: int | np.random.Generator) -> np.random.Generator:
@@ -118,13 +123,28 @@ class PairedDifference:
     hi: float
 
     @property
+    def resolved(self) -> bool:
+        """The CI excludes 0 and rests on at least :data:`MIN_PAIRS` paired episodes."""
+        return self.n >= MIN_PAIRS and (self.lo > 0 or self.hi < 0)
+
+    @property
+    def why_not(self) -> str:
+        """Why an unresolved difference is not resolved (empty where it is resolved)."""
+        if self.resolved:
+            return ""
+        if self.lo <= 0 <= self.hi:
+            return "CI contains 0"
+        return f"too few episodes: {self.n} paired, a verdict needs {MIN_PAIRS}"
+
+    @property
     def verdict(self) -> str:
-        """``first better``, ``second better`` (the CI excludes 0) or ``not resolved``."""
+        """``first higher``, ``second higher`` (:attr:`resolved`) or ``not resolved`` and
+        why."""
+        if not self.resolved:
+            return f"not resolved ({self.why_not})"
         if self.lo > 0:
             return f"{SCHEME_LABELS.get(self.first, self.first)} higher"
-        if self.hi < 0:
-            return f"{SCHEME_LABELS.get(self.second, self.second)} higher"
-        return "not resolved (CI contains 0)"
+        return f"{SCHEME_LABELS.get(self.second, self.second)} higher"
 
 
 def pair_episodes(a: Sequence[EpisodeResult], b: Sequence[EpisodeResult]
@@ -202,7 +222,8 @@ def ordering_statement(diffs: Sequence[PairedDifference], set_name: str = "hard"
     """Whether the paper's ordering BO ≥ manual > default holds on ``set_name``, from the CIs.
 
     The ordering "holds" only when both the BO − manual and the manual − default intervals
-    lie above 0, "does not hold" when either lies below 0, and is "not resolved" otherwise.
+    lie above 0, "does not hold" when either lies below 0 (each on at least :data:`MIN_PAIRS`
+    paired episodes, :attr:`PairedDifference.resolved`), and is "not resolved" otherwise.
     The intervals are over test episodes of one network per scheme, so this is a claim about
     those networks; the run-level comparison (:mod:`.runstats`) is the one about curricula.
     """
@@ -216,28 +237,40 @@ def ordering_statement(diffs: Sequence[PairedDifference], set_name: str = "hard"
     def ci(d: PairedDifference) -> str:
         return f"{fmt_signed(d.mean_diff)} [{fmt_signed(d.lo)}, {fmt_signed(d.hi)}] over {d.n} episodes"
 
-    if bm.lo > 0:
+    def why(d: PairedDifference) -> str:  # why an unresolved interval gives no verdict
+        return ("the interval contains 0" if d.lo <= 0 <= d.hi else
+                f"{d.n} paired episodes are too few for a verdict (it needs {MIN_PAIRS})")
+
+    def above(d: PairedDifference) -> bool:
+        return d.resolved and d.lo > 0
+
+    def below(d: PairedDifference) -> bool:
+        return d.resolved and d.hi < 0
+
+    if above(bm):
         first = f"BO ≥ manual holds, and BO is higher beyond the interval (BO − manual {ci(bm)})"
-    elif bm.hi < 0:
+    elif below(bm):
         first = f"BO ≥ manual does not hold: manual is higher (BO − manual {ci(bm)})"
     else:
         lead = ("the point estimates are equal" if bm.mean_diff == 0 else
                 f"the point estimate favours {'BO' if bm.mean_diff > 0 else 'manual'}")
-        first = (f"BO ≥ manual is not contradicted, but the interval contains 0, so the data "
+        first = (f"BO ≥ manual is not contradicted, but {why(bm)}, so the data "
                  f"do not resolve the order (BO − manual {ci(bm)}; {lead})")
-    if md.lo > 0:
+    if above(md):
         second = f"manual > default holds (manual − default {ci(md)})"
-    elif md.hi < 0:
+    elif below(md):
         second = f"manual > default does not hold: default is higher (manual − default {ci(md)})"
     else:
-        second = (f"manual > default is not established: the interval contains 0 "
+        second = (f"manual > default is not established: {why(md)} "
                   f"(manual − default {ci(md)})")
-    if bm.lo > 0 and md.lo > 0:
+    if above(bm) and above(md):
         verdict = "holds"
-    elif bm.hi < 0 or md.hi < 0:
+    elif below(bm) or below(md):
         verdict = "does not hold"
-    else:
+    elif any(d.lo <= 0 <= d.hi for d in (bm, md) if not d.resolved):
         verdict = "is not resolved (an interval contains 0)"
+    else:
+        verdict = "is not resolved (too few paired episodes)"
     text = (f"On the {set_name} set the paper's ordering BO ≥ manual > default {verdict} for "
             f"these networks (one trained network per scheme, intervals over test episodes: a "
             f"claim about these networks, not about curricula): {first}; {second}.")

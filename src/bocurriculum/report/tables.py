@@ -22,6 +22,7 @@ from bocurriculum.report.labels import (
     SCHEME_ORDER,
     bucket_names,
     fmt_signed,
+    report_words,
     scheme_rank,
     set_label,
     set_roles,
@@ -124,25 +125,30 @@ def _fmt(value: Any, digits: int) -> str:
 
 
 # ----------------------------------------------------------------------------- Table II
-def table2(curricula: Mapping[str, Curriculum | None], setting: str = "both") -> Table:
-    """Table II: the manual and BO curricula as episode ranges per psi, with the paper's.
+def table2(curricula: Mapping[str, Curriculum | None], setting: str = "both",
+           paper: bool = True) -> Table:
+    """Table II: the manual and BO curricula as episode ranges per psi, with the paper's
+    (``paper``).
 
     Args:
         curricula: ``{"manual": ..., "bo": ...}``; missing or None entries give ``–`` cells.
         setting: the curriculum setting (gives the paper's ranges, for 1000 episodes).
+        paper: show the paper's ranges beside this run's (CarRacing's report); False: this
+            run's curricula alone (a family no paper reports).
     """
     from bocurriculum.report.labels import report_family
 
     setting_obj = report_family().setting(setting)
-    paper = {
+    published = {
         "manual": setting_obj.curriculum(setting_obj.manual, PAPER_EPISODES),
         "bo": (None if setting_obj.paper_bo is None
                else setting_obj.curriculum(setting_obj.paper_bo, PAPER_EPISODES)),
     }
     ours = {k: curricula.get(k) for k in ("manual", "bo")}
-    reference = ours["manual"] or ours["bo"] or paper["manual"]
-    columns = [ours["manual"], ours["bo"], paper["manual"], paper["bo"]]
-    n = max(len(c.stages) for c in columns if c is not None)
+    reference = ours["manual"] or ours["bo"] or published["manual"]
+    columns = [ours["manual"], ours["bo"], *((published["manual"], published["bo"])
+                                               if paper else ())]
+    n = max((len(c.stages) for c in columns if c is not None), default=len(reference.stages))
     ref_rows = reference.table()
     rows = []
     for i in range(n):
@@ -158,6 +164,10 @@ def table2(curricula: Mapping[str, Curriculum | None], setting: str = "both") ->
     unit = reference.unit
     budget = (ours["manual"] or ours["bo"]).budget if (ours["manual"] or ours["bo"]) else None
     caption = f"Ranges in training {unit}, inclusive."
+    if not paper:
+        if budget is not None:
+            caption += f" This run trains for {budget} {unit}."
+        return Table(("ψ", "Manual range", "BO range"), tuple(rows), caption)
     if budget is not None:
         caption += f" This run trains for {budget} {unit}; the paper for {PAPER_EPISODES}."
     if ours["bo"] is not None and budget is not None and budget != PAPER_EPISODES:
@@ -184,7 +194,8 @@ def paired_table(diffs: Sequence[PairedDifference], setting: str = "both",
     return Table(
         ("Test setting", "Difference", "Paired episodes", "Mean difference", "95% CI", "Verdict"),
         rows,
-        f"Differences of {metric} on the very same test episodes (track seed and ψ); 95% "
+        f"Differences of {metric} on the very same test episodes "
+        f"({report_words('episode_key')}); 95% "
         f"percentile-bootstrap intervals over {boot}resamples of the episodes.",
     )
 
@@ -200,7 +211,8 @@ def bucket_table(rows: Mapping[str, Sequence[tuple[str, float, float, float, int
         ("Difficulty level", "Episodes", *(SCHEME_LABELS.get(s, s) for s in schemes)),
         tuple((set_label(n, setting), str(counts[n]), *(cells.get((s, n), "–") for s in schemes))
               for n in names),
-        "Mean test return per difficulty level (ψ = [κ, p]), bootstrap 95% CI in brackets.",
+        f"Mean test return per difficulty level (ψ = {report_words('symbols')}), bootstrap "
+        "95% CI in brackets.",
     )
 
 
