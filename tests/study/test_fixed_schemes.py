@@ -44,7 +44,8 @@ def test_the_gate_presets_dry_run_prints_its_plan_and_trains_nothing(tmp_path, c
     out = tmp_path / "gate"
     assert main(["run", "--preset", "gate", "--out", str(out), "--dry-run"]) == 0
     said = capsys.readouterr().out
-    assert "250,000 timesteps (~1000 episodes)" in said and "10 seeds each" in said
+    assert "250,000 timesteps (~1000 nominal episodes of 250 steps, the env keeps its own time " \
+        "limit; curricula count episodes)" in said and "10 seeds each" in said
     assert "dry run: nothing was trained or written" in said and not out.exists()
 
 
