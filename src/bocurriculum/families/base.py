@@ -572,10 +572,9 @@ class EnvFamily:
         built."""
         hook = self.report
         if isinstance(hook, str):
-            import importlib
+            from bocurriculum.utils import load_object
 
-            module, _, attr = hook.partition(":")
-            hook = getattr(importlib.import_module(module), attr)
+            hook = load_object(f"family {self.name!r}'s report", hook)
         return hook
 
     # ----------------------------------------------------------------- metrics
