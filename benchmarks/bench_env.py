@@ -35,8 +35,10 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 
-import bocurriculum  # noqa: F401
-from bocurriculum.envs import ENV_ID
+from bocurriculum import numerics
+
+numerics.apply()  # the pins before the env's Numba kernels load
+from bocurriculum.envs import ENV_ID  # registers the env
 from bocurriculum.envs.scripted import TrackFollower
 
 SEED = 0

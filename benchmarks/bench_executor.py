@@ -24,7 +24,10 @@ import platform
 import statistics
 import time
 
-import bocurriculum.study.pipeline  # noqa: F401  (registers the fork server's preload)
+from bocurriculum import numerics
+
+numerics.apply()  # the pins before NumPy and torch load
+import bocurriculum.study.pipeline  # noqa: F401  (the study's modules, as its driver has them)
 from bocurriculum.executors import LocalExecutor
 
 

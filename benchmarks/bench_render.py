@@ -15,6 +15,9 @@ import math
 import cv2
 import numpy as np
 
+from bocurriculum import numerics
+
+numerics.apply()  # the pins before the renderer's Numba kernels load
 from bocurriculum.envs.render import FrameRenderer
 
 

@@ -1,4 +1,4 @@
-"""The cost of a report's run-level statistics (bocurriculum.report.runstats).
+"""The cost of a report's run-level statistics (bocurriculum.stats.runs).
 
 Times, on synthetic data shaped like a study (``--schemes`` schemes x ``--seeds`` training
 seeds x ``--episodes`` test episodes, and validation curves of ``--seeds`` seeds x
@@ -26,7 +26,7 @@ from types import ModuleType
 
 import numpy as np
 
-from bocurriculum.report import runstats
+from bocurriculum.stats import runs
 
 
 def study_like(n_schemes: int = 5, n_seeds: int = 10, n_episodes: int = 100,
@@ -50,7 +50,7 @@ def study_like(n_schemes: int = 5, n_seeds: int = 10, n_episodes: int = 100,
 
 def report_stats(rs: ModuleType, returns, curves, n_boot: int, seed: int = 0) -> None:
     """The bootstrapped run-level statistics of one report, computed by module ``rs`` (a
-    module with :mod:`bocurriculum.report.runstats`'s functions)."""
+    module with :mod:`bocurriculum.stats.runs`'s functions)."""
     reference = next(iter(returns))
     rs.aggregate(returns, n_boot=n_boot, seed=seed)
     for scheme, r in returns.items():
@@ -81,7 +81,7 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=5)
     args = ap.parse_args()
     returns, curves = study_like(args.schemes, args.seeds, args.episodes, args.points)
-    times = time_stats(runstats, returns, curves, args.n_boot, args.rounds)
+    times = time_stats(runs, returns, curves, args.n_boot, args.rounds)
     print(f"run-level statistics: {args.schemes} schemes x {args.seeds} seeds x "
           f"{args.episodes} episodes, curves {args.seeds} x {args.points}, "
           f"n_boot={args.n_boot}: median {statistics.median(times):.4f} s over "

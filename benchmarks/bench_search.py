@@ -126,7 +126,9 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=5, help="repeats of ask/tell timings")
     parser.add_argument("--executors", default="local,ray", help="comma-separated")
     args = parser.parse_args()
+    from bocurriculum import numerics
 
+    numerics.apply()  # before NumPy loads; the workers inherit the pins (docs/numerics.md)
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
           f"load average {os.getloadavg()[0]:.2f} at start")
     print(f"\n## Optimiser overhead (median of {args.repeats}, seconds)\n")

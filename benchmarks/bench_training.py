@@ -186,8 +186,7 @@ def section_quick(args) -> None:
 def _cnn_env(recipe: str):
     import gymnasium as gym
 
-    import bocurriculum  # noqa: F401  (registers the env)
-    from bocurriculum.envs import ENV_ID
+    from bocurriculum.envs import ENV_ID  # registers the env
 
     if recipe == "nature96":
         return gym.make(ENV_ID, obs_type="pixels", frame_skip=1)
@@ -320,8 +319,7 @@ def section_layouts(args) -> None:
     import gymnasium as gym
     from stable_baselines3 import PPO
 
-    import bocurriculum  # noqa: F401  (registers the env)
-    from bocurriculum.envs import ENV_ID
+    from bocurriculum.envs import ENV_ID  # registers the env
 
     with tempfile.TemporaryDirectory() as tmp:
         env = gym.make(ENV_ID, obs_type="state", frame_skip=4)
@@ -335,6 +333,9 @@ def section_layouts(args) -> None:
 
 
 def main() -> None:
+    from bocurriculum import numerics
+
+    numerics.apply()  # before torch loads; the runs' subprocesses inherit the pins
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--timesteps", type=int, default=8192)
     ap.add_argument("--rounds", type=int, default=3)

@@ -19,8 +19,10 @@ import hashlib
 import gymnasium as gym
 import numpy as np
 
-import bocurriculum  # noqa: F401  (registers the env)
-from bocurriculum.envs import ENV_ID
+from bocurriculum import numerics
+
+numerics.apply()  # the pins before the env's Numba kernels load
+from bocurriculum.envs import ENV_ID  # registers the env
 from bocurriculum.envs.scripted import TrackFollower
 
 SETTINGS = (  # (turn rate, obstacle probability, solid obstacles, frame skip)

@@ -2,7 +2,7 @@
 code's own imports, and drawn.
 
 A *room* is a sub-package (``bocurriculum/search/``) or a top-level module
-(``bocurriculum/stats.py``). :data:`LAYERS` lists the rooms from the bottom up; a room may
+(``bocurriculum/seeds.py``). :data:`LAYERS` lists the rooms from the bottom up; a room may
 import rooms of its own layer's left or of lower layers only, so the import graph has no
 cycle and nothing imports upward. Every import counts, the ones inside functions included
 (``if TYPE_CHECKING:`` blocks excepted: they never run).
@@ -22,30 +22,30 @@ from pathlib import Path
 
 #: The rooms from the bottom layer up; within a layer, a room may import those on its left.
 LAYERS: tuple[tuple[str, ...], ...] = (
-    ("errors", "seeds", "presets", "schemes", "stats", "sequential"),
-    ("utils",),
+    ("errors", "seeds", "presets", "schemes", "stats"),
+    ("utils", "artefacts"),
     ("numerics", "executors"),
     ("search", "curriculum", "evaluation"),
-    ("families",),
+    ("envs", "families"),
     ("config",),
     ("training",),
     ("report",),
-    ("envs", "study"),
+    ("study",),
     ("cli",),
     ("__main__",),
 )
 
 #: What each layer is, for the picture and docs/architecture.md.
 LAYER_NAMES = (
-    "foundations: errors, seeds, presets, the scheme registry, verdicts",
-    "small helpers (atomic writes, logs)",
+    "foundations: errors, seeds, presets, the scheme registry, statistics",
+    "small helpers (atomic writes, logs); the study directory's layout and artefacts",
     "numerics and where trials run",
     "the optimiser; curricula and their spaces; evaluation sets",
-    "env families",
+    "the CarRacing env; env families (CarRacing's, the lander's)",
     "the validated config",
     "one training run",
-    "the report",
-    "the CarRacing family; the study's steps",
+    "the report (CarRacing's report hook too)",
+    "the study's steps",
     "the command line",
     "python -m bocurriculum",
 )

@@ -19,6 +19,9 @@ import itertools
 import sys
 from pathlib import Path
 
+from bocurriculum import numerics
+
+numerics.apply()  # the pins before NumPy loads (importing bocurriculum pins nothing)
 from bocurriculum.report.labels import SCHEME_LABELS
 from bocurriculum.stats import compare_family
 

@@ -1,7 +1,10 @@
 import os
 import tempfile
 
-import bocurriculum  # noqa: F401  (first: it pins the numerics before NumPy and torch load)
+from bocurriculum import numerics
+
+numerics.apply()  # first: the pins before NumPy and torch load (importing the package
+# changes nothing: docs/numerics.md)
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 os.environ.setdefault("MPLBACKEND", "Agg")

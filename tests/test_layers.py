@@ -22,7 +22,7 @@ def test_an_upward_import_and_an_unlisted_room_are_caught(tmp_path):
     shutil.copytree(ROOT / "src" / "bocurriculum", src / "bocurriculum",
                     ignore=shutil.ignore_patterns("__pycache__", "*.toml"))
     # an import inside a function counts; one under TYPE_CHECKING does not
-    stats = src / "bocurriculum" / "stats.py"
+    stats = src / "bocurriculum" / "stats" / "paired.py"
     stats.write_text(stats.read_text() + "\n\ndef _up():\n"
                      "    from bocurriculum.study import pipeline  # noqa\n")
     seeds = src / "bocurriculum" / "seeds.py"
@@ -32,4 +32,4 @@ def test_an_upward_import_and_an_unlisted_room_are_caught(tmp_path):
     got = layers.violations(src)
     assert len(got) == 2, got
     assert got[0] == "room 'extra' is in no layer of scripts/layers.py: add it to LAYERS"
-    assert "bocurriculum/stats.py:" in got[1] and "stats imports study" in got[1]
+    assert "bocurriculum/stats/paired.py:" in got[1] and "stats imports study" in got[1]

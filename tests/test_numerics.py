@@ -126,3 +126,74 @@ def test_libraries_imported_under_inherited_pins_are_not_late():
     out = subprocess.run([sys.executable, "-c", code], env=bare, capture_output=True,
                          text=True, check=True).stdout.split()
     assert out[-1] == "portable-late"  # imported before the pins: reported as such
+
+
+def _bare_env() -> dict[str, str]:
+    """This process's environment without the pins and the mode: a shell's, as a user has."""
+    return {k: v for k, v in os.environ.items()
+            if k not in numerics.PORTABLE_ENV and k != numerics.ENV_VAR}
+
+
+def _run_python(code: str) -> list[str]:
+    import subprocess
+    import sys
+
+    proc = subprocess.run([sys.executable, "-c", code], env=_bare_env(), capture_output=True,
+                          text=True, timeout=300, check=False)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    return proc.stdout.split()
+
+
+def test_importing_the_package_changes_no_environment_variable_and_loads_no_numerics():
+    # The package and the command line's module (its main pins first: nothing at its top may
+    # load NumPy) change nothing at all; no module of the package, imported one by one, sets
+    # a variable of the numerics (the libraries they load set their own: torch, OpenCV).
+    code = ("import importlib, os, pkgutil, sys; before = dict(os.environ)\n"
+            "import bocurriculum, bocurriculum.cli, bocurriculum.numerics as n\n"
+            "print([m for m in ('numpy', 'torch', 'numba') if m in sys.modules])\n"
+            "print(sorted(set(os.environ.items()) ^ set(before.items())))\n"
+            "mods = [m.name for m in pkgutil.walk_packages(bocurriculum.__path__, "
+            "'bocurriculum.') if m.name != 'bocurriculum.__main__']\n"
+            "for m in mods: importlib.import_module(m)\n"
+            "keys = {*n.PORTABLE_ENV, n.ENV_VAR, n.ALLOW_VAR}\n"
+            "print(len(mods), [k for k in sorted(keys) if os.environ.get(k) != before.get(k)])")
+    loaded, changed, count, numerics_changed = _run_python(code)
+    assert loaded == "[]", loaded
+    assert changed == "[]", changed
+    assert int(count) > 50 and numerics_changed == "[]", (count, numerics_changed)
+
+
+def test_the_command_line_pins_before_numpy_loads():
+    code = ("import os\n"
+            "from bocurriculum.cli import main\n"
+            "assert main(['presets', 'list']) == 0\n"
+            "from bocurriculum import numerics\n"
+            "numerics.configure_torch('portable')\n"
+            "print(all(os.environ.get(k) == v for k, v in numerics.PORTABLE_ENV.items()), "
+            "numerics.fingerprint()['numerics'])")
+    assert _run_python(code)[-2:] == ["True", "portable"]
+
+
+def test_local_workers_start_with_the_pins_of_a_driver_that_never_pinned():
+    # The fork server imports NumPy (preloaded): only pins already in the environment it
+    # started with make its workers' NumPy portable; the executor puts them there.
+    code = ("from bocurriculum import numerics\n"
+            "from bocurriculum.executors import LocalExecutor, local\n"
+            "local.preload('numpy')\n"
+            "with LocalExecutor(1) as ex:\n"
+            "    ex.submit(0, numerics.fingerprint)\n"
+            "    out = []\n"
+            "    while not out:\n"
+            "        out = ex.wait(120)\n"
+            "(o,) = out\n"
+            "print(o.value['numerics'] if o.ok else 'failed', o.value['machine']['late_imports']"
+            " if o.ok else o.value)")
+    assert _run_python(code)[-2:] == ["portable", "[]"]
+
+
+def test_a_process_that_never_pinned_reports_its_libraries_late():
+    code = ("import numpy, bocurriculum.numerics as n\n"
+            "n.configure_torch('portable')\n"
+            "fp = n.fingerprint()\n"
+            "print(fp['numerics'], ','.join(fp['machine']['late_imports']))")
+    assert _run_python(code)[-2:] == ["portable-late", "numpy,torch"]

@@ -1,11 +1,12 @@
-"""bocurriculum: robust deep RL through curricula found by Bayesian optimization."""
+"""bocurriculum: robust deep RL through curricula found by Bayesian optimization.
 
-# First of all: pin the CPU code paths of NumPy, torch and Numba before they are imported
-# (bocurriculum.numerics; BOCURRICULUM_NUMERICS=native leaves them to the machine).
-from bocurriculum import numerics as _numerics
-
-_numerics.apply()
-
-from bocurriculum import envs  # noqa: F401  (registers the Gymnasium environments)
+Importing the package changes nothing in the process: no environment variable is set and no
+environment is registered with Gymnasium. The numerics pins (:mod:`bocurriculum.numerics`)
+are put in place where processes start: the command line, the executors' worker processes,
+and the calls that run work in this process (``run_study``, ``train``); a script that wants
+portable numbers calls ``bocurriculum.numerics.apply()`` before it imports NumPy or torch
+(docs/numerics.md). ``import bocurriculum.envs`` registers
+``bocurriculum/CarRacingObstacles-v0``.
+"""
 
 __version__ = "0.1.0"

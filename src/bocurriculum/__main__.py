@@ -1,4 +1,5 @@
-"""``python -m bocurriculum``: the command line."""
+"""``python -m bocurriculum``: the command line (:func:`bocurriculum.cli.main` pins the
+numerics before anything loads NumPy or torch)."""
 
 import sys
 

@@ -1,5 +1,9 @@
 """The command line: parses, validates, calls the package. ``bocurriculum --help`` lists the
-commands; each has its own ``--help``."""
+commands; each has its own ``--help``.
+
+:func:`main` pins the numerics first of all (:mod:`bocurriculum.numerics`), so this module
+imports nothing at its top that loads NumPy, torch or Numba (``tests/test_numerics.py``
+checks): the rest is imported where a command needs it."""
 
 from __future__ import annotations
 
@@ -10,9 +14,8 @@ import sys
 import traceback
 from pathlib import Path
 
-from bocurriculum.config import PRESETS, SCHEME_NAMES
 from bocurriculum.errors import BocurriculumError, ConfigError, MissingExtraError
-from bocurriculum.schemes import SCHEMES
+from bocurriculum.schemes import SCHEME_NAMES, SCHEMES
 from bocurriculum.utils import check_writable_dir, read_json
 
 #: The schemes ``bocurriculum train --scheme`` trains (the ones that need no search).
@@ -27,6 +30,8 @@ FAMILY_HELP = ("env family: carracing (default), lunar-lander, or MODULE:ATTR, a
 
 
 def _common(p: argparse.ArgumentParser, out_required: bool = False) -> None:
+    from bocurriculum.config import PRESETS
+
     p.add_argument("--family", metavar="NAME", help=FAMILY_HELP)
     p.add_argument("--setting",
                    help=SETTINGS_HELP + " (default: the preset's or --config's, else the "
@@ -85,28 +90,17 @@ def _check_study_dir(out: Path) -> None:
     check_writable_dir(out, "--out directory")
     if not out.is_dir():
         return
+    from bocurriculum.artefacts import StudyLayout
     from bocurriculum.training.run import check_run_dir
 
-    files = [
-        ("study.json", "the study's configuration and timings", (dict,),
-         "restore it, or use a new --out directory"),
-        ("search/best.json", "the curriculum the search picked", (dict,),
-         ("move it away and rerun: the pick is recomputed from search/journal.sqlite, whose "
-          "finished trials are reused")),
-        ("eval/summary.json", "the summary of the final evaluation", (dict,),
-         "move it away and rerun: the evaluation is redone with the trained models"),
-    ]
-    for name, what, types, fix in files:
-        path = out / name
-        if path.exists() and not isinstance(read_json(path, what, fix), types):
-            raise ConfigError(f"{path} ({what}) does not hold what it should; {fix}")
-    for run_dir in sorted(out.glob("runs/*/seed_*")) + sorted(out.glob("search/trials/*/seed_*")):
+    layout = StudyLayout(out)
+    layout.check()  # study.json, the picks, the test summary: read through their classes
+    for run_dir in layout.run_dirs() + layout.trial_run_dirs():
         check_run_dir(run_dir)
-    journal = out / "search" / "journal.sqlite"
-    if journal.exists() and not (out / "search" / "best.json").exists():
+    if layout.journal.exists() and not layout.best.exists():
         from bocurriculum.search.journal import Journal
 
-        Journal(journal).close()
+        Journal(layout.journal).close()
 
 
 def _executor_args(p: argparse.ArgumentParser) -> None:
@@ -309,16 +303,18 @@ def cmd_search(args) -> int:
     from bocurriculum.report.build import build_report
 
     build_report(out)
-    print(json.dumps(best, indent=2))
+    print(json.dumps(best.to_json(), indent=2))
     return 0
 
 
 def cmd_report(args) -> int:
+    from bocurriculum.artefacts import StudyLayout
     from bocurriculum.report.build import build_report, build_run_figures
 
     d = Path(args.dir)
-    is_run = not (d / "study.json").exists() and (d / "episodes.csv").exists()
-    if not is_run and not (d / "study.json").exists():
+    has_study = StudyLayout(d).study_json.exists()
+    is_run = not has_study and (d / "episodes.csv").exists()
+    if not is_run and not has_study:
         raise BocurriculumError(f"{str(d)!r} is neither a study directory (no study.json) nor "
                                 "a training run (no episodes.csv)")
     check_writable_dir(d, "run directory" if is_run else "study directory")
@@ -357,17 +353,16 @@ def cmd_export_optuna(args) -> int:
     if not d.is_dir():
         raise ConfigError(f"{str(d)!r} is not a directory; pass a study directory written by "
                           "`bocurriculum run` or `bocurriculum search`")
-    journal = d / "search" / "journal.sqlite"
+    from bocurriculum.artefacts import StudyLayout
+
+    layout = StudyLayout(d)
+    journal = layout.journal
     if not journal.is_file():
         raise ConfigError(f"{str(d)!r} has no search journal (search/journal.sqlite): its "
                           "search has not started, or it is not a study directory")
-    space = None
-    if (d / "study.json").is_file():  # the space names the points; the journal does not
-        node = read_json(d / "study.json", "the study's configuration and timings",
-                         "restore it")
-        for key in ("config", "search", "space"):
-            node = node.get(key) if isinstance(node, dict) else None
-        space = node
+    meta = layout.read_meta()  # the space names the points; the journal does not
+    node = meta.config.get("search") if meta is not None else None
+    space = node.get("space") if isinstance(node, dict) else None
     prefix = _EXPORT_PREFIX.get(space, "t") if isinstance(space, str) else "t"
     name = export_optuna(journal, args.out, args.study_name, param_prefix=prefix, study_dir=d)
     print(f"wrote the search journal's trials to {args.out} as Optuna study {name!r}")
@@ -410,7 +405,7 @@ def cmd_presets(args) -> int:
 
 
 def cmd_tracks(args) -> int:
-    from bocurriculum.envs.report import plot_tracks
+    from bocurriculum.report.carracing import plot_tracks
 
     path = plot_tracks(args.kappa, args.p, args.seeds, args.out)
     print(f"wrote {path}")
@@ -424,6 +419,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "Bayesian optimization.")
     _debug_arg(parser, top=True)
     from bocurriculum import __version__
+    from bocurriculum.config import PRESETS
 
     parser.add_argument("--version", action="version", version=f"bocurriculum {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -618,7 +614,18 @@ def _one_line(err: BaseException) -> str:
 def main(argv: list[str] | None = None) -> int:
     """Run one command. Known errors (bad input, damaged files, missing extras) print one
     ``error:`` line and exit 2; ``--debug`` adds their traceback. Anything else is a bug: its
-    traceback is shown, with where to report it, and the exit status is 1."""
+    traceback is shown, with where to report it, and the exit status is 1.
+
+    The numerics are pinned first of all, before anything imports NumPy or torch
+    (:func:`bocurriculum.numerics.apply`, in the mode of ``BOCURRICULUM_NUMERICS``); a config
+    asking for the other mode restarts the command in it (:func:`_numerics_mode`)."""
+    from bocurriculum import numerics
+
+    try:
+        numerics.apply()
+    except ConfigError as err:  # BOCURRICULUM_NUMERICS holds no mode
+        print(f"error: {_one_line(err)}", file=sys.stderr)
+        return 2
     args = build_parser().parse_args(argv)
     args._argv = argv
     try:

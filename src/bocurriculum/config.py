@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import sys
 import typing
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -63,15 +64,17 @@ class EnvConfig:
     """``"pixels"`` (96x96 RGB, CNN policy) or ``"state"`` (float vector, MLP policy)."""
     frame_skip: int = 2
     """Action repeat (physics steps per agent step)."""
-    solid_obstacles: bool = False
-    """Obstacles the car bumps into instead of passing through (the paper: pass through)."""
     max_steps: int = 1000
     """Episode time limit in physics steps (1000 = 20 s)."""
+    options: dict[str, Any] = field(default_factory=dict)
+    """The env family's own options (``[env.options]``), each one the family declares
+    (``EnvFamily.options``, with its default), e.g. CarRacing's ``solid_obstacles``."""
 
     def __post_init__(self):
         _choice("env.obs_type", self.obs_type, ("pixels", "state"))
         _positive("env.frame_skip", self.frame_skip)
         _positive("env.max_steps", self.max_steps)
+        object.__setattr__(self, "options", dict(self.options))
 
     def kwargs(self) -> dict[str, Any]:
         """The constructor arguments this section gives the family's env."""
@@ -349,6 +352,52 @@ SCHEME_LABELS = {name: spec.label for name, spec in SCHEMES.items()}
 
 
 @dataclass(frozen=True)
+class Score:
+    """What scores a run (``study.score``, ``study.score_direction``): the return or a
+    metric's summary column, and whether higher or lower is better.
+
+    :attr:`key` is its column in an evaluation summary and in ``evaluations.csv``
+    (``return_mean`` for the return); :meth:`oriented` turns a value into what the search
+    maximises."""
+
+    name: str = "return"
+    direction: str = "maximize"
+
+    @classmethod
+    def of(cls, name: str | None = None, direction: str | None = None) -> Score:
+        return cls(name or "return", direction or "maximize")
+
+    @classmethod
+    def from_config(cls, config: Mapping[str, Any] | None) -> Score:
+        """The score of a stored config (``StudyConfig.to_dict()``; configs written before
+        ``study.score`` scored the return)."""
+        study = (config or {}).get("study") if isinstance(config, Mapping) else None
+        study = study if isinstance(study, Mapping) else {}
+        return cls.of(study.get("score"), study.get("score_direction"))
+
+    @property
+    def key(self) -> str:
+        return "return_mean" if self.name == "return" else self.name
+
+    @property
+    def sign(self) -> float:
+        return 1.0 if self.direction == "maximize" else -1.0
+
+    def oriented(self, value: float) -> float:
+        """``value`` as the search maximises it (negated when minimised)."""
+        return self.sign * float(value)
+
+    @property
+    def better(self) -> str:
+        """``"higher"`` or ``"lower"``: which way is better."""
+        return "higher" if self.sign > 0 else "lower"
+
+    @property
+    def is_return(self) -> bool:
+        return self.name == "return"
+
+
+@dataclass(frozen=True)
 class StudySection:
     """What the study compares (``[study]`` in a config file)."""
 
@@ -374,7 +423,7 @@ class StudySection:
     """The cap of the final comparison's rounds: > ``eval.seeds`` adds paired seeds in rounds
     (``eval.seeds``, then doubling, then the cap) to every scheme until the primary
     comparison is resolved either way by the group-sequential rule
-    (:mod:`bocurriculum.sequential`) or the cap is reached; 0 (the default): one round of
+    (:mod:`bocurriculum.stats.sequential`) or the cap is reached; 0 (the default): one round of
     ``eval.seeds``. Not part of a study's identity (raising it on a finished study trains
     only the new rounds)."""
     spending: str = "obrien-fleming"
@@ -388,8 +437,21 @@ class StudySection:
     detect_sd: float = 100.0
     """The sd of one seed's paired difference that ``detect`` plans for (the default is
     between the spreads measured at the quick budget and at the gate's; docs/results.md)."""
+    score: str = "return"
+    """What scores a run: ``"return"`` (the mean episode return) or the summary column of
+    one of the env family's metrics (``Metric.summary_name``, e.g. ``"success_rate"``). The
+    search optimises it (``search.objective`` says over which validations), ``model_best``
+    is the validation best by it, and the final comparison ranks and compares the schemes
+    by it on the test episodes. Part of a study's identity."""
+    score_direction: str = "maximize"
+    """``"maximize"`` or ``"minimize"`` :attr:`score`. The search always maximises its
+    objective: the score, negated when minimised."""
 
     def __post_init__(self):
+        if not isinstance(self.score, str) or not self.score:
+            raise ConfigError(f"study.score must be 'return' or the summary name of one of "
+                              f"the env family's metrics; got {self.score!r}")
+        _choice("study.score_direction", self.score_direction, ("maximize", "minimize"))
         for name in ("detect", "detect_sd"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
@@ -492,6 +554,12 @@ class StudyConfig:
                                family.default_setting or next(iter(family.settings)))
         _choice("setting", self.setting, sorted(family.settings))
         _choice("env.obs_type", self.env.obs_type, family.obs_types)
+        family.score_metric(self.study.score)  # a name the family summarizes, or an error
+        family.check_options(self.env.options)
+        # an option at its family's default is left out: one identity whether written or not
+        kept = {k: v for k, v in self.env.options.items() if v != family.options[k]}
+        if kept != self.env.options:
+            object.__setattr__(self, "env", dataclasses.replace(self.env, options=kept))
         if "paper-bo" in self.study.schemes and family.settings[self.setting].paper_bo is None:
             with_bo = sorted(n for n, st in family.settings.items() if st.paper_bo is not None)
             raise ConfigError(
@@ -532,6 +600,11 @@ class StudyConfig:
         return self.env.family_obj
 
     @property
+    def score(self) -> Score:
+        """What scores a run (``study.score`` and ``study.score_direction``)."""
+        return Score.of(self.study.score, self.study.score_direction)
+
+    @property
     def setting_obj(self):
         """The curriculum setting (:class:`bocurriculum.curriculum.Setting`) in use."""
         return self.family.setting(self.setting)
@@ -559,7 +632,7 @@ class StudyConfig:
     def race_rounds(self) -> tuple[int, ...]:
         """The seed counts of the confirmation race's rounds (``search.confirm_seeds`` alone
         without a race)."""
-        from bocurriculum.sequential import rounds_between
+        from bocurriculum.stats import rounds_between
 
         s = self.search
         if s.race_seeds <= s.confirm_seeds:
@@ -569,7 +642,7 @@ class StudyConfig:
     def final_rounds(self) -> tuple[int, ...]:
         """The seed counts of the final comparison's rounds: ``eval.seeds`` alone, or
         doubling from it to ``study.max_seeds``."""
-        from bocurriculum.sequential import rounds_between
+        from bocurriculum.stats import rounds_between
 
         if self.study.max_seeds <= self.eval.seeds:
             return (self.eval.seeds,)
@@ -627,6 +700,14 @@ def _coerce(path: str, value: Any, tp: Any) -> Any:
         if not isinstance(value, str):
             raise ConfigError(f"{path} must be a string; got {value!r}")
         return value
+    if origin is dict:  # a table of scalars (a family's own options)
+        if not isinstance(value, dict):
+            raise ConfigError(f"{path} must be a table; got {value!r}")
+        for key, item in value.items():
+            if not isinstance(item, (bool, int, float, str)):
+                raise ConfigError(f"{path}.{key} must be true/false, a number or a string; "
+                                  f"got {item!r}")
+        return dict(value)
     if origin is tuple:
         item = args[0] if args else int
         kind = "strings" if item is str else "integers"
@@ -673,8 +754,18 @@ def strip_not_results(data: dict) -> dict:
     for section, key in NOT_RESULTS:
         data.get(section, {}).pop(key, None)
     env = data.get("env")
+    if isinstance(env, dict):
+        env = data["env"] = migrate_env(env)
+        if not env.get("options"):
+            env.pop("options", None)  # none set: as configs written before env.options
     if isinstance(env, dict) and env.get("family") == "carracing":
         del env["family"]  # the default family: as configs written before families
+    study = data.get("study")
+    if isinstance(study, dict):  # the defaults: as configs written before study.score
+        if study.get("score") == "return":
+            del study["score"]
+        if study.get("score_direction") == "maximize":
+            del study["score_direction"]
     if data.get("study") == {}:  # only what to compare: as configs written before [study]
         del data["study"]
     train = data.get("train")
@@ -682,8 +773,33 @@ def strip_not_results(data: dict) -> dict:
         del train["unit"]  # the default: as configs written before train.unit
     return data
 
+#: ``[env]`` keys that became a family's own options (``[env.options]``), by family.
+MOVED_ENV_OPTIONS = {"solid_obstacles": "carracing"}
+
+
+def migrate_env(env: dict) -> dict:
+    """An ``[env]`` table as this version writes it, from one a version before
+    ``env.options`` wrote (``solid_obstacles`` was a key of ``[env]``): a moved key that is
+    not its default (false) goes into ``options``."""
+    if not any(k in env for k in MOVED_ENV_OPTIONS):
+        return env
+    env = dict(env)
+    options = dict(env.get("options") or {})
+    for key in MOVED_ENV_OPTIONS:
+        if key in env:
+            value = env.pop(key)
+            if value:
+                options.setdefault(key, value)
+    env["options"] = options
+    return env
+
+
 def from_dict(data: dict[str, Any]) -> StudyConfig:
-    """Build and validate a :class:`StudyConfig` from nested dicts."""
+    """Build and validate a :class:`StudyConfig` from nested dicts: a user's (checked) or
+    a stored configuration (``StudyConfig.to_dict()`` of this or an older version,
+    migrated: :func:`migrate_env`)."""
+    if isinstance(data, dict) and isinstance(data.get("env"), dict):
+        data = {**data, "env": migrate_env(data["env"])}
     return _build(StudyConfig, data)
 
 
@@ -781,6 +897,14 @@ def load_config(
         from bocurriculum.families import get_family
 
         data = _family_preset(get_family(spec), preset, data, refuse=not user)
+    for source, given in (("--config file", user), ("overrides", overrides or {})):
+        env = given.get("env") if isinstance(given, dict) else None
+        for key, family in MOVED_ENV_OPTIONS.items():
+            if isinstance(env, dict) and key in env:
+                raise ConfigError(
+                    f"env.{key} (in the {source}) is now an option of the {family} family: "
+                    f"write it under [env.options] ({key} = {str(env[key]).lower()}), or "
+                    f"--set env.options.{key}=...")
     data = _merge(data, user)
     if overrides:
         data = _merge(data, overrides)

@@ -16,12 +16,25 @@ Numba (env kernels)   the host CPU, Intel SVML if present    ``NUMBA_CPU_NAME=ha
 threads               the machine's cores                    one intra-op thread
 ====================  =====================================  ==============================
 
-The variables must be in the environment before NumPy, torch and Numba are imported, which
-is why ``import bocurriculum`` calls :func:`apply` first of all, and why every worker process
-(the local executor's fork server, Ray's workers) is started with :func:`environment`. The
-mode comes from ``BOCURRICULUM_NUMERICS`` (``portable``, the default, or ``native``); a
-study's ``train.numerics`` sets it for its workers, and the command line restarts itself when
-the config asks for the other mode.
+The variables must be in the environment before NumPy, torch and Numba are imported, so
+:func:`apply` is called where processes start, never at import (``import bocurriculum``
+changes no environment variable):
+
+- the command line (``bocurriculum``, ``python -m bocurriculum``): first of all in
+  :func:`bocurriculum.cli.main`, before anything imports NumPy;
+- worker processes: the local executor puts the pins into the driver's environment before it
+  starts its fork server or a spawned worker (they inherit it), Ray tasks get
+  :func:`environment` through their ``runtime_env``, and each worker calls :func:`apply` as it
+  starts a call;
+- the calls that run work in the caller's process (``run_study``, ``train``), where NumPy and
+  torch may already be loaded: their pins then come late, and :func:`fingerprint` says so
+  (``portable-late``) unless the process started with them in its environment.
+
+A script that wants portable numbers in its own process calls :func:`apply` before it
+imports NumPy, torch or any module of the package that does (docs/numerics.md). The mode comes
+from ``BOCURRICULUM_NUMERICS`` (``portable``, the default, or ``native``); a study's
+``train.numerics`` sets it for its workers, and the command line restarts itself when the
+config asks for the other mode.
 
 ``native`` leaves every library to choose (faster on some machines, see docs/benchmarks.md)
 and makes the CPU's model part of the fingerprint, since MKL's path depends on it.
@@ -57,6 +70,8 @@ VERSIONED = ("torch", "numpy", "gymnasium", "box2d", "stable-baselines3", "sciki
              "numba", "opencv-python-headless", "scipy")
 
 _NUMERIC_MODULES = ("numpy", "torch", "numba")
+#: This process's mode once :func:`apply` ran (None before), and the numerical libraries it
+#: had loaded by then without the pins in its environment.
 _state: dict = {"mode": None, "late": ()}
 
 
@@ -87,8 +102,7 @@ def apply(mode: str | None = None) -> str:
         raise ConfigError(f"train.numerics must be one of {list(MODES)}; got {mode!r}")
     # Libraries imported under an environment that already held the pins (a worker started
     # with them: the fork server's children, Ray tasks with their runtime_env) are pinned.
-    inherited = mode == "portable" and all(os.environ.get(k) == v
-                                           for k, v in PORTABLE_ENV.items())
+    inherited = _pins_in_environment(mode)
     os.environ[ENV_VAR] = mode
     if mode == "portable":
         os.environ.update(PORTABLE_ENV)
@@ -101,6 +115,22 @@ def apply(mode: str | None = None) -> str:
         _state["late"] = () if inherited else tuple(m for m in _NUMERIC_MODULES
                                                     if m in sys.modules)
     return mode
+
+
+def _pins_in_environment(mode: str) -> bool:
+    """Whether this process's environment holds ``mode``'s pins (portable mode only)."""
+    return mode == "portable" and all(os.environ.get(k) == v for k, v in PORTABLE_ENV.items())
+
+
+def _late(mode: str) -> tuple[str, ...]:
+    """The numerical libraries loaded without the pins: as :func:`apply` found them, or, in a
+    process that never called it, every one loaded unless its environment holds the pins
+    (a process started with them: they took effect at each library's import)."""
+    if _state["mode"] is not None:
+        return _state["late"]
+    if _pins_in_environment(mode):
+        return ()
+    return tuple(m for m in _NUMERIC_MODULES if m in sys.modules)
 
 
 def configure_torch(mode: str, threads: int = 1) -> None:
@@ -139,17 +169,18 @@ def fingerprint(device: str = "cpu") -> dict:
     same numbers from the same config; :func:`differences` compares two.
 
     ``mode`` is ``portable`` only where the pins took effect: NumPy, torch and Numba imported
-    after :func:`apply` (else ``portable-late``), torch's capability AVX2 and no GPU. The
+    after :func:`apply` or under pins the process started with (else ``portable-late``; a
+    process that never pinned is late too), torch's capability AVX2 and no GPU. The
     CPU model is part of it in ``native`` mode only (MKL's path follows it); ``machine``
     records it always and is not compared."""
     import torch
 
     mode = _state["mode"] or current_mode()
+    late = _late(mode)
     capability = torch.backends.cpu.get_cpu_capability()
     effective = mode
-    if mode == "portable" and (_state["late"] or capability != "AVX2"
-                               or not device.startswith("cpu")):
-        effective = "portable-late" if _state["late"] else "portable-unavailable"
+    if mode == "portable" and (late or capability != "AVX2" or not device.startswith("cpu")):
+        effective = "portable-late" if late else "portable-unavailable"
     out = {
         "numerics": effective,
         "arch": platform.machine(),
@@ -163,7 +194,7 @@ def fingerprint(device: str = "cpu") -> dict:
     if mode == "native":
         out["cpu"] = _cpu_model()
     out["machine"] = {"cpu": _cpu_model(), "python": platform.python_version(),
-                      "system": platform.system(), "late_imports": list(_state["late"])}
+                      "system": platform.system(), "late_imports": list(late)}
     return out
 
 
@@ -188,9 +219,10 @@ def warnings_for(fp: dict) -> list[str]:
     out = []
     if fp.get("numerics") == "portable-late":
         late = ", ".join(fp.get("machine", {}).get("late_imports", []))
-        out.append(f"numerics: {late} imported before bocurriculum, so their CPU code paths "
-                   "are not pinned; import bocurriculum first (or use the command line) for "
-                   "numbers that repeat on other machines")
+        out.append(f"numerics: {late} imported before the numerics were pinned, so their CPU "
+                   "code paths are not pinned; call bocurriculum.numerics.apply() before "
+                   "importing them (or use the command line) for numbers that repeat on other "
+                   "machines")
     elif fp.get("numerics") == "portable-unavailable":
         out.append(f"numerics: portable mode pins x86-64 AVX2 CPU code paths, which this "
                    f"{fp.get('arch')} {fp.get('device')} run (capability "

@@ -1,9 +1,9 @@
 import pytest
 
 from bocurriculum.curriculum import Curriculum, Stage
-from bocurriculum.envs.family import FAMILY as CR
 from bocurriculum.errors import ConfigError
 from bocurriculum.families import get_setting
+from bocurriculum.families.carracing import FAMILY as CR
 
 BOTH = get_setting("both")
 

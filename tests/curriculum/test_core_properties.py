@@ -14,9 +14,9 @@ from hypothesis import strategies as st
 
 from bocurriculum.curriculum import Curriculum, Stage
 from bocurriculum.curriculum.core import UNITS
-from bocurriculum.envs.family import FAMILY as CR
 from bocurriculum.envs.params import PARAM_RANGES
 from bocurriculum.errors import ConfigError
+from bocurriculum.families.carracing import FAMILY as CR
 
 NAMES = sorted(PARAM_RANGES)
 MAX_BUDGET = 10**12  # well inside TOML's 64-bit integers

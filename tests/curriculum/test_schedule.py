@@ -1,9 +1,8 @@
 import gymnasium as gym
 import numpy as np
-import pytest
 from stable_baselines3.common.vec_env import DummyVecEnv
 
-from bocurriculum.curriculum import Curriculum, CurriculumSchedule, CurriculumWrapper
+from bocurriculum.curriculum import Curriculum, CurriculumSchedule, CurriculumWrapper, build_sampler
 from bocurriculum.envs import ENV_ID
 
 
@@ -61,7 +60,7 @@ def test_timestep_unit():
 def test_state_dict_round_trip():
     cur = Curriculum.from_changepoints([2], [{"turn_rate": 0.31}, {"turn_rate": 0.5}], 5)
     a = CurriculumSchedule(cur, episodes=3, timesteps=40)
-    a.current_params()
+    _draws(a, 1)
     b = CurriculumSchedule(cur)
     b.load_state_dict(a.state_dict())
     assert b.state_dict() == a.state_dict()
@@ -72,9 +71,13 @@ STAGES = [{"turn_rate": k, "obstacle_prob": p} for k, p in
 
 
 def _draws(schedule, n):
+    """``n`` episodes' parameters and stages, as the run's wrappers draw them."""
+    sampler = build_sampler(schedule)
     out = []
     for _ in range(n):
-        out.append((schedule.current_params(), schedule.stage))
+        stage, params = sampler.draw()
+        schedule.start_episode(stage, sampler.logs_changes)
+        out.append((params, schedule.stage))
         schedule.episodes += 1
     return out
 
@@ -109,9 +112,3 @@ def test_a_restored_schedule_continues_the_same_draws():
     b = CurriculumSchedule(cur, seed=7)
     b.load_state_dict(a.state_dict())
     assert _draws(a, 30) == _draws(b, 30)
-
-
-def test_a_syllabus_sampling_has_no_schedule_of_its_own():
-    cur = Curriculum.drawn(STAGES, 100, "plr")
-    with pytest.raises(ValueError, match="picks its stages itself"):
-        CurriculumSchedule(cur).current_params()

@@ -3,10 +3,10 @@ import math
 import numpy as np
 import pytest
 
-from bocurriculum.envs.family import FAMILY as CR
-from bocurriculum.envs.family import episode_result
 from bocurriculum.envs.scripted import TrackFollower
 from bocurriculum.evaluation import episode_specs, evaluate, read_csv, summarize, write_csv
+from bocurriculum.families.carracing import FAMILY as CR
+from bocurriculum.families.carracing import episode_result
 
 ENV = {"obs_type": "state", "frame_skip": 2}
 

@@ -1,11 +1,11 @@
 import pytest
 
 from bocurriculum.config import PRESETS, load_config
-from bocurriculum.envs.family import EVAL_SETS, H_KAPPA, H_P, SETTING_SETS
-from bocurriculum.envs.family import FAMILY as CR
 from bocurriculum.errors import ConfigError
 from bocurriculum.evaluation import episode_specs
 from bocurriculum.evaluation.sets import SPLIT_SIZE, SPLITS
+from bocurriculum.families.carracing import EVAL_SETS, H_KAPPA, H_P, SETTING_SETS
+from bocurriculum.families.carracing import FAMILY as CR
 
 
 def _seeds(specs):
@@ -19,8 +19,12 @@ def test_every_sets_test_and_validation_lists_are_disjoint_and_in_their_ranges()
         for split, specs in lists.items():
             seeds = _seeds(specs)
             assert len(set(seeds)) == n, (name, split)
-            assert all(SPLITS[split] <= x < SPLITS[split] + SPLIT_SIZE for x in seeds)
-            assert {(s.turn_rate, s.obstacle_prob) for s in specs} <= set(eval_set.params)
+            assert SPLITS[split] <= min(seeds) and max(seeds) < SPLITS[split] + SPLIT_SIZE
+            # every episode's psi is one of the set's points, read by name: the distinct psi
+            # of the list first (two attribute reads of each of its 20 000 specs took seconds)
+            points = {(psi["turn_rate"], psi["obstacle_prob"])
+                      for psi in map(dict, {s.psi for s in specs})}
+            assert points <= set(eval_set.params)
         assert not set(_seeds(lists["test"])) & set(_seeds(lists["validation"])), name
 
 

@@ -96,7 +96,7 @@ def test_workers_start_with_the_training_stack_imported_by_the_fork_server():
     import json
 
     from bocurriculum.config import EnvConfig
-    from bocurriculum.envs.family import FAMILY
+    from bocurriculum.families.carracing import FAMILY
 
     assert "bocurriculum.envs.render" in FAMILY.preload(EnvConfig(obs_type="pixels"))
     proc = subprocess.run([sys.executable, "-c", _PRELOAD_SCRIPT], capture_output=True, check=False,

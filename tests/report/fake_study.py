@@ -29,11 +29,11 @@ import numpy as np
 
 from bocurriculum.config import load_config
 from bocurriculum.curriculum import Curriculum
-from bocurriculum.envs.family import FAMILY as CR
-from bocurriculum.envs.family import episode_result
 from bocurriculum.evaluation.metrics import EpisodeResult, summarize, write_csv
 from bocurriculum.evaluation.sets import episode_specs
 from bocurriculum.families import get_setting
+from bocurriculum.families.carracing import FAMILY as CR
+from bocurriculum.families.carracing import episode_result
 from bocurriculum.search.journal import Journal
 from bocurriculum.training.run import EPISODE_FIELDS, EVAL_FIELDS
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from bocurriculum.envs.family import FAMILY as CR
+from bocurriculum.families.carracing import FAMILY as CR
 
 FAMILY = dataclasses.replace(
     CR, name="plain", description="a family without a report hook", report=None,

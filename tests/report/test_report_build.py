@@ -272,8 +272,9 @@ def test_load_study_reads_the_pieces(study_dir):
     assert [t.id for t in study.trials] == [1, 2, 3, 4, 5, 6, 7]
     assert [t.phase for t in study.trials].count("confirm") == 2
     assert study.trials[0].seeds == (0, 1)
-    assert study.best["trial"] == BEST_TRIAL and study.best["point"] == list(BEST_POINT)
-    assert {"mean_01", "std_12", "grid_01_i", "X", "y"} <= set(study.posterior)
+    assert study.best.trial == BEST_TRIAL and study.best.point == tuple(BEST_POINT)
+    assert [p.dims for p in study.posterior.pairs] == [(0, 1), (0, 2), (1, 2)]
+    assert study.posterior.X is not None and study.posterior.y is not None
     # per seed, one network, pooled
     assert sorted(study.eval_runs[("bo", "hard")]) == list(FINAL)
     assert study.eval_episodes[("bo", "hard")] == study.eval_runs[("bo", "hard")][FINAL[0]]

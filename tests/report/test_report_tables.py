@@ -1,4 +1,5 @@
-"""Tables and statistics of the report (pure functions)."""
+"""Tables of the report and the paired differences of one network per scheme (pure
+functions)."""
 
 from __future__ import annotations
 
@@ -8,14 +9,13 @@ import numpy as np
 import pytest
 
 from bocurriculum.curriculum import Curriculum
-from bocurriculum.envs.family import episode_result
-from bocurriculum.envs.report import PAPER_TABLE1, table1, table1_rows
 from bocurriculum.families import get_setting
+from bocurriculum.families.carracing import episode_result
+from bocurriculum.report.carracing import PAPER_TABLE1, table1, table1_rows
 from bocurriculum.report.labels import set_role
 from bocurriculum.report.tables import (
     PairedDifference,
     Table,
-    bootstrap_mean,
     ordering_statement,
     paired_bootstrap,
     paired_differences,
@@ -24,39 +24,6 @@ from bocurriculum.report.tables import (
     trials_table,
 )
 from bocurriculum.search.journal import RunRecord, TrialRecord
-
-
-def test_paired_bootstrap_covers_known_difference_and_is_deterministic():
-    rng = np.random.default_rng(1)
-    base = rng.normal(400, 150, size=300)  # large shared per-episode variation
-    a = base + 25.0 + rng.normal(0, 10, size=300)
-    b = base + rng.normal(0, 10, size=300)
-    mean, lo, hi = paired_bootstrap(a, b, n_boot=4000, seed=3)
-    assert lo < 25.0 < hi
-    assert lo < mean < hi
-    assert hi - lo < 5.0  # pairing removes the shared variation
-    assert paired_bootstrap(a, b, n_boot=4000, seed=3) == (mean, lo, hi)
-    assert paired_bootstrap(a, b, n_boot=4000, seed=4) != (mean, lo, hi)
-    # a Generator is accepted as well
-    g1 = paired_bootstrap(a, b, 500, np.random.default_rng(9))
-    assert g1 == paired_bootstrap(a, b, 500, np.random.default_rng(9))
-
-
-def test_paired_bootstrap_rejects_bad_input():
-    with pytest.raises(ValueError, match="same length"):
-        paired_bootstrap([1, 2, 3], [1, 2])
-    with pytest.raises(ValueError, match="empty"):
-        paired_bootstrap([], [])
-    with pytest.raises(ValueError, match="finite"):
-        paired_bootstrap([1.0, np.nan], [0.0, 0.0])
-    with pytest.raises(ValueError, match="n_boot"):
-        paired_bootstrap([1.0], [0.0], n_boot=0)
-    with pytest.raises(ValueError, match="seed"):
-        paired_bootstrap([1.0], [0.0], seed=-1)
-
-
-def test_bootstrap_mean_single_value_is_degenerate():
-    assert bootstrap_mean([5.0], 100, 0) == (5.0, 5.0, 5.0)
 
 
 def _episodes(returns, seeds=None):
@@ -127,7 +94,7 @@ def test_an_interval_from_too_few_episodes_gives_no_verdict():
     """Below MIN_PAIRS paired episodes a bootstrap interval excludes 0 whenever every
     difference has the same sign (2 equal differences: a single point), which chance alone
     does too often: "not resolved", and the ordering with it."""
-    from bocurriculum.report.stats import MIN_PAIRS
+    from bocurriculum.stats import MIN_PAIRS
 
     few = PairedDifference("hard", "bo", "manual", "episode_return", 2, -3.0, -3.0, -3.0)
     assert not few.resolved
@@ -277,18 +244,8 @@ def test_timings_table_shows_how_full_the_training_slots_were():
     assert side.rows[-1] == ("total", "300", "0:05:00", "86%")  # 600 of 700 slot-seconds
 
 
-def test_bootstrap_mean_interval_is_95_percent_wide():
-    # Independent reference: for n = 400 normal values the percentile-bootstrap interval of
-    # the mean is about mean +- 1.96 s / sqrt(n) (s with ddof 0); 80% would be 0.65x as wide.
-    x = np.random.default_rng(5).normal(0.0, 10.0, size=400)
-    mean, lo, hi = bootstrap_mean(x, n_boot=20_000, seed=0)
-    half = 1.959964 * x.std() / np.sqrt(x.size)
-    assert (hi - lo) / 2 == pytest.approx(half, rel=0.05)
-    assert mean == pytest.approx(x.mean())
-
-
 def test_bucket_rows_give_each_schemes_mean_per_level_easiest_first():
-    from bocurriculum.report.tables import bucket_rows
+    from bocurriculum.report.tables import bootstrap_mean, bucket_rows
 
     eps = {("manual", "bucket3"): _episodes([30, 50], seeds=[1, 2]),
            ("manual", "bucket1"): _episodes([10, 20, 30], seeds=[1, 2, 3]),

@@ -1,3 +1,4 @@
+from bocurriculum.artefacts import SearchPick
 from bocurriculum.report.signal import diagnostics_table, signal_sentences
 
 DIAG = {"signal_sd": 0.01, "signal_sd_at_bound": True, "seed_sd": 40.0, "noise_sd": 90.0,
@@ -13,9 +14,11 @@ OLD = {k: v for k, v in DIAG.items() if k not in ("test", "statistic", "df", "ef
 
 
 def best(point, **kw):
-    return {"point": point, "phase": "confirm", "objective": 517.2, "diagnostics": DIAG,
-            "warmup": WARM, "confirmed": [{"mean": 517.2}, {"mean": 440.0}, {"mean": 444.7}],
-            **kw}
+    return SearchPick(**{"trial": 3, "point": tuple(point), "phase": "confirm",
+                         "objective": 517.2, "diagnostics": DIAG,
+                         "warmup": tuple(tuple(p) for p in WARM),
+                         "confirmed": ({"mean": 517.2}, {"mean": 440.0}, {"mean": 444.7}),
+                         **kw})
 
 
 def test_a_flat_search_gives_its_bound_and_power_not_no_effect():
@@ -41,7 +44,9 @@ def test_a_signal_is_reported_and_a_proposed_pick_is_not_called_a_warmup_point()
 
 
 def test_untested_and_old_searches_are_named_and_the_tables_render():
-    text = " ".join(signal_sentences({"point": [1, 2, 3]}, {}))
+    # a best.json from before the GP's diagnostics, read through its migration
+    old = SearchPick.from_json({"trial": 1, "point": [1, 2, 3], "objective": 5.0}, 0)
+    text = " ".join(signal_sentences(old, {}))
     assert "before the GP reported its diagnostics" in text
     text = " ".join(signal_sentences(best([1, 2, 3], diagnostics=OLD), {}))
     assert "predate the calibrated test" in text and "p = " not in text

@@ -1,5 +1,10 @@
 """The study's confirmation picks its candidates with the configured spacing
-(search.confirm_spacing reaches distinct_top), not with a default."""
+(search.confirm_spacing reaches distinct_top), not with a default.
+
+A whole search step of the smoke study (its warm-up and BO trials on two seeds each, then the
+confirmation of two candidates, every one a real training run): `slow`, as the other tests
+that run a study's steps are, so `make test` runs it and `make test-fast` leaves it out.
+"""
 
 import pytest
 
@@ -8,6 +13,7 @@ from bocurriculum.search import loop
 from bocurriculum.study.pipeline import Study
 
 
+@pytest.mark.slow  # a whole smoke search step (about 40 s on 2 cores)
 @pytest.mark.parametrize("spacing", [2.5])  # not the default (1.0), which a constant would pass
 def test_the_search_step_passes_its_spacing_to_the_candidate_choice(tmp_path, monkeypatch,
                                                                      spacing):

@@ -25,11 +25,11 @@ import study_seed_recorder
 from study_seed_recorder import RecordingTrial, log_path
 
 from bocurriculum.config import PRESETS, SCHEME_LABELS, SCHEME_NAMES, load_config
-from bocurriculum.envs.family import FAMILY as CR
-from bocurriculum.envs.family import SETTING_SETS
 from bocurriculum.errors import ConfigError, ResumeError
 from bocurriculum.evaluation import episode_specs, evaluate, read_csv, summarize
 from bocurriculum.evaluation.sets import SPLIT_SIZE, TEST_SEED_BASE, VALIDATION_SEED_BASE
+from bocurriculum.families.carracing import FAMILY as CR
+from bocurriculum.families.carracing import SETTING_SETS
 from bocurriculum.search.journal import Journal
 from bocurriculum.study import Study, run_study
 from bocurriculum.study.schemes import scheme_curriculum

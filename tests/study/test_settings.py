@@ -7,9 +7,9 @@ import pytest
 
 from bocurriculum.config import load_config
 from bocurriculum.curriculum import PAPER_EPISODES, ChangepointSpace
-from bocurriculum.envs.family import FAMILY as _CR
-from bocurriculum.envs.family import SETTINGS
 from bocurriculum.families import get_setting
+from bocurriculum.families.carracing import FAMILY as _CR
+from bocurriculum.families.carracing import SETTINGS
 
 get_set = _CR.eval_set
 from bocurriculum.study.pipeline import Study, default_curriculum

@@ -29,7 +29,12 @@ def test_status_counts_runs_reads_the_journal_and_changes_nothing(tmp_path, caps
     final = cfg.seed_plan().final
     done = tmp_path / "runs" / "default" / f"seed_{final[0]:02d}"
     done.mkdir(parents=True)
-    (done / "summary.json").write_text(json.dumps({"wall_seconds": 30.0}))
+    (done / "summary.json").write_text(json.dumps({  # read as a TrainResult
+        "run_dir": str(done), "scheme": "default", "curriculum": {}, "learning_rate": 3e-4,
+        "seed": final[0], "timesteps": 600, "episodes": cfg.train.episodes,
+        "wall_seconds": 30.0, "final_model": "", "best_model": "", "best_validation": 1.0,
+        "evaluations": [], "switches": [], "resumed": 0, "fingerprint": {},
+        "forked_episodes": 0}))
     half = tmp_path / "runs" / "manual" / f"seed_{final[0]:02d}"
     half.mkdir(parents=True)
     (half / "episodes.csv").write_text("episode\n" + "".join(f"{i}\n" for i in range(6)))

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from bocurriculum.config import load_config
-from bocurriculum.curriculum import Curriculum
-from bocurriculum.errors import MissingExtraError
+from bocurriculum.curriculum import SAMPLERS, Curriculum, sampler_class
+from bocurriculum.errors import ConfigError, MissingExtraError
 from bocurriculum.families import get_setting
 from bocurriculum.training import syllabus as syl
 from bocurriculum.training import train
@@ -36,22 +36,25 @@ def read(path):
 
 @pytest.fixture
 def recorder(monkeypatch):
-    """Records the run's SyllabusCurriculum, every task its curriculum draws (in draw order)
-    and every env reset's stage (in reset order)."""
+    """Records the run's sampler (a SyllabusCurriculum), every task its curriculum draws (in
+    draw order) and every env reset's stage (in reset order)."""
     rec = {"owners": [], "drawn": [], "resets": []}
 
-    class Recording(syl.SyllabusCurriculum):
-        def __init__(self, *args, **kwargs):
-            super().__init__(*args, **kwargs)
-            rec["owners"].append(self)
-            sample = self.unwrapped.sample
+    def recording(cls):
+        class Recording(cls):
+            def __init__(self, *args, **kwargs):
+                super().__init__(*args, **kwargs)
+                rec["owners"].append(self)
+                sample = self.unwrapped.sample
 
-            def recorded(k=1):
-                tasks = sample(k)
-                rec["drawn"].extend(tasks)
-                return tasks
+                def recorded(k=1):
+                    tasks = sample(k)
+                    rec["drawn"].extend(tasks)
+                    return tasks
 
-            self.unwrapped.sample = recorded  # the thread calls curriculum.sample(k=1)
+                self.unwrapped.sample = recorded  # the thread calls curriculum.sample(k=1)
+
+        return Recording
 
     reset = syl.SyllabusEnv.reset
 
@@ -61,7 +64,8 @@ def recorder(monkeypatch):
         rec["resets"].append((info["stage"], u.turn_rate, u.obstacle_prob))
         return obs, info
 
-    monkeypatch.setattr("bocurriculum.training.run.SyllabusCurriculum", Recording)
+    for sampling in SAMPLINGS:  # the registry builds each run's sampler
+        monkeypatch.setitem(SAMPLERS, sampling, recording(SAMPLERS[sampling]))
     monkeypatch.setattr(syl.SyllabusEnv, "reset", recorded_reset)
     return rec
 
@@ -132,9 +136,10 @@ def test_without_the_extra_these_samplings_fail_fast(tmp_path, monkeypatch):
     monkeypatch.setitem(sys.modules, "syllabus", None)
     for sampling in SAMPLINGS:
         with pytest.raises(MissingExtraError) as err:
-            syl.require_syllabus(sampling)
+            sampler_class(sampling).check(CFG.family)
         assert syl.INSTALL in str(err.value) and "\n" not in str(err.value)
-    syl.require_syllabus("uniform")  # the other samplings need nothing
+    for sampling in ("sequence", "uniform", "box"):  # the other samplings need nothing
+        sampler_class(sampling).check(CFG.family)
     with pytest.raises(MissingExtraError, match=r"pip install -e \"\.\[syllabus\]\""):
         train(CFG, curriculum("plr"), tmp_path / "run", progress=False)
     assert not (tmp_path / "run").exists()  # nothing written, nothing trained
@@ -205,24 +210,33 @@ def test_make_env_needs_the_runs_syllabus_curriculum():
     from bocurriculum.curriculum import CurriculumSchedule
     from bocurriculum.training import make_env
 
-    with pytest.raises(ValueError, match="SyllabusCurriculum"):
+    with pytest.raises(ValueError, match="build its sampler once with the run's config"):
         make_env(CFG, CurriculumSchedule(curriculum("plr")))
+
+
+def test_a_family_that_rebuilds_its_env_is_refused_before_training():
+    import types
+
+    family = types.SimpleNamespace(name="rebuilder", apply="rebuild")
+    for sampling in SAMPLINGS:
+        with pytest.raises(ConfigError, match="rebuilds its env"):
+            sampler_class(sampling).check(family)
 
 
 def test_a_failing_curriculum_thread_fails_the_reset_at_once():
     """An error in the curriculum's thread reaches the env's reset (not a 60 s hang)."""
-    from bocurriculum.curriculum import CurriculumSchedule
+    from bocurriculum.curriculum import CurriculumSchedule, build_sampler
     from bocurriculum.training import make_env
 
-    cur = curriculum("learning-progress")
-    schedule = CurriculumSchedule(cur)
-    owner = syl.SyllabusCurriculum(CFG, cur, schedule)
+    schedule = CurriculumSchedule(curriculum("learning-progress"))
+    owner = build_sampler(schedule, CFG)
+    assert isinstance(owner, syl.LearningProgressSampler)
 
     def broken(k=1):
         raise FloatingPointError("underflow")
 
     owner.unwrapped.sample = broken
-    env = make_env(CFG, schedule, owner)
+    env = make_env(CFG, owner)
     t0 = time.time()
     with pytest.raises(RuntimeError, match="failed in its thread.*underflow"):
         env.reset(seed=0)

@@ -1,6 +1,7 @@
 import csv
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -24,18 +25,33 @@ def read(path):
 CUR = get_setting("both").manual_curriculum(CFG.train.episodes)
 ARTEFACTS = ["config.json", "curriculum.json", "episodes.csv", "evaluations.csv", "switches.json",
              "model_best.zip", "model_final.zip", "summary.json", "checkpoint/state.json"]
+SEED = 5  # the shared run's
 
 
-def test_smoke_training_writes_every_artefact(tmp_path):
-    res = train(CFG, CUR, tmp_path / "run", scheme="manual", progress=False)
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory):
+    """One finished smoke run (manual scheme, seed 5), trained once for the module: the tests
+    that read a finished run read it, the ones that rerun a finished run rerun a copy of it
+    (``finished_copy``), and the determinism test trains its twin."""
+    run = tmp_path_factory.mktemp("finished") / "run"
+    return run, train(CFG, CUR, run, scheme="manual", seed=SEED, progress=False)
+
+
+@pytest.fixture
+def finished_copy(finished, tmp_path):
+    return shutil.copytree(finished[0], tmp_path / "run")
+
+
+def test_smoke_training_writes_every_artefact(finished):
+    run, res = finished
     for name in ARTEFACTS:
-        assert (tmp_path / "run" / name).exists(), name
-    state = json.loads((tmp_path / "run" / "checkpoint" / "state.json").read_text())
+        assert (run / name).exists(), name
+    state = json.loads((run / "checkpoint" / "state.json").read_text())
     # Exactly the checkpoint's model and best model are kept, named by their timestep.
-    assert sorted(p.name for p in (tmp_path / "run" / "checkpoint").glob("*.zip")) == sorted(
+    assert sorted(p.name for p in (run / "checkpoint").glob("*.zip")) == sorted(
         [state["model"], state["best"]])
-    assert any((tmp_path / "run" / "tb").rglob("events.out.tfevents*"))
-    eps = read(tmp_path / "run" / "episodes.csv")
+    assert any((run / "tb").rglob("events.out.tfevents*"))
+    eps = read(run / "episodes.csv")
     assert [int(r["episode"]) for r in eps] == list(range(len(eps)))
     assert len(eps) == res.episodes >= 12
     # Each episode ran on the psi of the stage that was in force when it started.
@@ -45,25 +61,24 @@ def test_smoke_training_writes_every_artefact(tmp_path):
         assert (float(row["turn_rate"]), float(row["obstacle_prob"])) == (
             psi["turn_rate"], psi["obstacle_prob"])
     assert [s["episode"] for s in res.switches][1:] == CUR.changepoints
-    evals = read(tmp_path / "run" / "evaluations.csv")
+    evals = read(run / "evaluations.csv")
     assert len(evals) == len(res.evaluations) >= 3
     assert res.best_validation == pytest.approx(max(float(e["return_mean"]) for e in evals))
-    assert TrainResult.load(tmp_path / "run") == res
+    assert TrainResult.load(run) == res
 
 
-def test_rerun_of_a_finished_run_does_nothing(tmp_path, capsys):
-    train(CFG, CUR, tmp_path / "run", progress=False)
-    mtime = os.path.getmtime(tmp_path / "run" / "model_final.zip")
-    res = train(CFG, CUR, tmp_path / "run", progress=True)
+def test_rerun_of_a_finished_run_does_nothing(finished_copy, capsys):
+    mtime = os.path.getmtime(finished_copy / "model_final.zip")
+    res = train(CFG, CUR, finished_copy, scheme="manual", seed=SEED, progress=True)
     assert "already finished" in capsys.readouterr().out
-    assert os.path.getmtime(tmp_path / "run" / "model_final.zip") == mtime
+    assert os.path.getmtime(finished_copy / "model_final.zip") == mtime
     assert res.episodes >= 12
 
 
-def test_other_config_in_the_same_dir_is_refused(tmp_path):
-    train(CFG, CUR, tmp_path / "run", progress=False)
+def test_other_config_in_the_same_dir_is_refused(finished_copy):
     with pytest.raises(ResumeError, match="different configuration"):
-        train(CFG, CUR, tmp_path / "run", learning_rate=1e-3, progress=False)
+        train(CFG, CUR, finished_copy, scheme="manual", seed=SEED, learning_rate=1e-3,
+              progress=False)
 
 
 SCRIPT = """
@@ -157,22 +172,24 @@ def _params(path):
     return {k: v.detach().numpy().copy() for k, v in model.policy.state_dict().items()}
 
 
-def test_training_is_deterministic_for_a_fixed_seed(tmp_path):
+def test_training_is_deterministic_for_a_fixed_seed(finished, tmp_path):
     """The same config and seed give the same episodes, validations and weights; another seed
-    gives other ones (so the check can fail)."""
-    a = train(CFG, CUR, tmp_path / "a", seed=5, progress=False)
-    b = train(CFG, CUR, tmp_path / "b", seed=5, progress=False)
-    train(CFG, CUR, tmp_path / "c", seed=6, progress=False)
+    gives other ones (so the check can fail). Run a is the module's shared run, trained
+    earlier in this process: b, trained now, must not depend on what ran in between."""
+    runs = {"a": finished[0], "b": tmp_path / "b", "c": tmp_path / "c"}
+    a = finished[1]
+    b = train(CFG, CUR, runs["b"], scheme="manual", seed=SEED, progress=False)
+    train(CFG, CUR, runs["c"], scheme="manual", seed=SEED + 1, progress=False)
     strip = ("run_dir", "wall_seconds", "final_model", "best_model")
     cols = ("episode", "timestep", "stage", "return", "length", "tiles_visited", "collisions")
 
     def table(run):
-        return [tuple(r[k] for k in cols) for r in read(tmp_path / run / "episodes.csv")]
+        return [tuple(r[k] for k in cols) for r in read(runs[run] / "episodes.csv")]
 
     assert table("a") == table("b")
     assert {k: v for k, v in vars(a).items() if k not in strip} == \
         {k: v for k, v in vars(b).items() if k not in strip}
-    pa, pb, pc = (_params(tmp_path / r / "model_final.zip") for r in "abc")
+    pa, pb, pc = (_params(runs[r] / "model_final.zip") for r in "abc")
     assert all(np.array_equal(pa[k], pb[k]) for k in pa)
     assert table("a") != table("c")
     assert not all(np.array_equal(pa[k], pc[k]) for k in pa)
@@ -192,19 +209,20 @@ def test_track_seeds_never_repeat_across_resumes_and_stay_below_evaluation_seeds
             assert 0 <= b and b + n_envs <= TEST_SEED_BASE
 
 
-def test_the_lockstep_vec_env_trains_exactly_as_sb3_s_dummy_vec_env(tmp_path, monkeypatch):
+def test_the_lockstep_vec_env_trains_exactly_as_sb3_s_dummy_vec_env(finished, tmp_path,
+                                                                   monkeypatch):
     """LockstepVecEnv only drops DummyVecEnv's deep copy of the infos: same episodes, same
-    weights."""
+    weights. The lockstep run is the module's shared run (trained on LockstepVecEnv)."""
     from stable_baselines3.common.vec_env import DummyVecEnv
 
     from bocurriculum.training import vec_env
 
-    a = train(CFG, CUR, tmp_path / "lockstep", seed=3, progress=False)
+    lockstep, a = finished
     monkeypatch.setattr(vec_env, "LockstepVecEnv", DummyVecEnv)
-    b = train(CFG, CUR, tmp_path / "dummy", seed=3, progress=False)
-    assert read(tmp_path / "lockstep" / "episodes.csv") == read(tmp_path / "dummy" / "episodes.csv")
+    b = train(CFG, CUR, tmp_path / "dummy", scheme="manual", seed=SEED, progress=False)
+    assert read(lockstep / "episodes.csv") == read(tmp_path / "dummy" / "episodes.csv")
     assert a.evaluations == b.evaluations
-    pa, pb = _params(tmp_path / "lockstep" / "model_final.zip"), _params(tmp_path / "dummy" / "model_final.zip")
+    pa, pb = _params(lockstep / "model_final.zip"), _params(tmp_path / "dummy" / "model_final.zip")
     assert all(np.array_equal(pa[k], pb[k]) for k in pa)
 
 

@@ -25,17 +25,10 @@ else:  # pragma: no cover
 
 import itertools
 
+from bocurriculum.curriculum.sampler import sampling_names
 from bocurriculum.errors import ConfigError
 
 UNITS = ("episodes", "timesteps")
-# How each episode's stage is chosen. "sequence": by the changepoints (a curriculum proper);
-# "uniform": every episode draws one of the stages uniformly (domain randomization over the
-# stages); "box": every episode draws each parameter uniformly between its smallest and
-# largest value over the stages (domain randomization over the box they span);
-# "learning-progress" and "plr": Syllabus's automatic curricula pick a stage per episode
-# (bocurriculum.training.syllabus). Only "sequence" uses the stages' starts; the others
-# need every stage to start at 0.
-SAMPLINGS = ("sequence", "uniform", "box", "learning-progress", "plr")
 
 
 def _integer(value: Any, what: str) -> int:
@@ -84,9 +77,10 @@ class Curriculum:
         budget: the length of training in ``unit`` (for episodes: the nominal episode count),
             a positive whole number.
         unit: ``"episodes"`` (default) or ``"timesteps"``.
-        sampling: how each episode's stage is chosen, one of :data:`SAMPLINGS`; the default
-            ``"sequence"`` follows the changepoints, the others draw a stage (or a point of
-            the stages' box) for every episode and need every stage to start at 0.
+        sampling: how each episode's stage is chosen, a sampler's name (built in or
+            registered: :mod:`bocurriculum.curriculum.sampler`); the default ``"sequence"``
+            follows the changepoints, the others draw a stage (or a point of the stages' box)
+            for every episode and need every stage to start at 0.
 
     Raises:
         ConfigError (a ``ValueError``): on construction (and in :meth:`from_dict`,
@@ -101,8 +95,9 @@ class Curriculum:
     def __post_init__(self):
         if self.unit not in UNITS:
             raise ConfigError(f"unit must be one of {UNITS}; got {self.unit!r}")
-        if self.sampling not in SAMPLINGS:
-            raise ConfigError(f"sampling must be one of {SAMPLINGS}; got {self.sampling!r}")
+        if self.sampling not in sampling_names():  # the built-in and registered samplers
+            raise ConfigError(f"sampling must be one of {sampling_names()}; got "
+                              f"{self.sampling!r}")
         if (isinstance(self.budget, bool) or not isinstance(self.budget, numbers.Integral)
                 or self.budget < 1):
             raise ConfigError(f"budget must be a positive integer; got {self.budget!r}")

@@ -1,7 +1,7 @@
 """Curriculum settings: which parameters change, their stages, the manual and published BO
 changepoints, the BO bounds and hyperparameters (the search spaces over them:
 :mod:`bocurriculum.curriculum.spaces`). Each env family declares its own settings (CarRacing's
-are the paper's: ``bocurriculum.envs.family``).
+are the paper's: ``bocurriculum.families.carracing``).
 
 All changepoints of a setting are for its reference budget of ``PAPER_EPISODES`` episodes;
 presets with a smaller budget scale them (and the bounds and length scales) proportionally.

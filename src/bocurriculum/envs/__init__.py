@@ -1,7 +1,13 @@
 """Racing environments: CarRacing with obstacles and a variable turn rate.
 
-``bocurriculum/CarRacingObstacles-v0`` is registered with Gymnasium when ``bocurriculum`` (or
-``bocurriculum.envs``) is imported; the heavy modules load only at ``gymnasium.make``.
+``bocurriculum/CarRacingObstacles-v0`` is registered with Gymnasium when ``bocurriculum.envs``
+is imported (``import bocurriculum`` alone registers nothing); the heavy modules load only at
+``gymnasium.make``.
+
+The env alone: physics, track, obstacles, sensors and renderer, importing nothing of the
+package but its errors, so that it stands low in the layers (``scripts/layers.py``). What the
+study knows of it, its family declaration, is :mod:`bocurriculum.families.carracing`; its part
+of the report, :mod:`bocurriculum.report.carracing`.
 """
 
 from __future__ import annotations

@@ -2,7 +2,8 @@
 
 An :class:`EpisodeResult` holds what every env gives (seed, parameters, return, length) and
 the metrics its family reads from the episode's last ``info`` (CarRacing's: tiles visited,
-the track driven, obstacles hit, time off the road, the lap; ``bocurriculum.envs.family``).
+the track driven, obstacles hit, time off the road, the lap:
+:mod:`bocurriculum.families.carracing`).
 A metric or parameter reads as an attribute too (``result.length``, ``result.gravity``).
 """
 

@@ -57,6 +57,7 @@ def run_batch(
 def _run_chunks(chunks, factory, env_kwargs, family):
     from bocurriculum import numerics
 
+    numerics.apply()  # a spawned worker: started with the driver's pins (see evaluate)
     numerics.configure_torch(numerics.current_mode())  # one thread; oneDNN off if portable
     out = []
     for chunk in chunks:
@@ -84,7 +85,13 @@ def evaluate(
         workers: processes; ``1`` runs here.
         batch_size: envs stepped in lockstep per batch.
         progress: called with the number of episodes just finished.
+
+    The numerics of this process's mode are pinned first (:func:`bocurriculum.numerics.apply`),
+    so that the spawned workers start with them.
     """
+    from bocurriculum import numerics
+
+    numerics.apply()
     env_kwargs = dict(env_kwargs or {})
     specs = list(specs)
     batches = [specs[i : i + batch_size] for i in range(0, len(specs), batch_size)]

@@ -13,6 +13,12 @@ every training run and test of a study. Where the fork server is not available t
 falls back to ``spawn``. The fork server keeps the environment the driver had when it started
 (at the first call): later changes to ``os.environ`` in the driver do not reach the workers.
 
+Workers start with the numerics pinned (:mod:`bocurriculum.numerics`): before the fork server
+or a spawned worker starts, the executor puts the pins of the driver's mode
+(``BOCURRICULUM_NUMERICS``, default ``portable``) into the driver's environment, which they
+inherit, so NumPy, torch and Numba load under them there; each worker then records its mode
+(:func:`~bocurriculum.numerics.apply`) before it runs its call.
+
 A worker watches its driver through its result pipe: if the driver dies (e.g. ``kill -9``)
 the worker exits within a second instead of training on as an orphan next to the trial that
 a resumed search redoes (the fork server exits once the driver and its workers are gone).
@@ -36,6 +42,7 @@ from multiprocessing.connection import wait as wait_any
 from pathlib import Path
 from typing import Any
 
+from bocurriculum import numerics
 from bocurriculum.errors import ScriptGuardError
 from bocurriculum.executors.base import Executor, Outcome, validate_parallel
 
@@ -43,8 +50,8 @@ _DRIVER_POLL_S = 0.5
 _EXIT_GRACE_S = 2.0  # how long a worker may take to exit after sending its result / SIGTERM
 
 
-#: Modules the fork server imports once: the package (it pins the numerics first) and what its
-#: users registered with :func:`preload` (the study registers its training stack).
+#: Modules the fork server imports once: the package and what its users registered with
+#: :func:`preload` (the study registers its training stack).
 _PRELOAD: list[str] = ["bocurriculum"]
 
 
@@ -65,6 +72,7 @@ def start_server() -> None:
     once it runs, and where there is no fork server (``spawn``)."""
     ctx = _context()
     if ctx.get_start_method() == "forkserver":
+        numerics.apply()  # the fork server starts with the pins in its environment
         from multiprocessing import forkserver
 
         forkserver.ensure_running()
@@ -138,6 +146,7 @@ def _worker_main(conn: Connection, fn: Callable[..., Any], args: tuple) -> None:
     # workers on shutdown) rather than every worker reporting a spurious failure.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     sending = _watch_driver(conn)
+    numerics.apply()  # inherited from the driver: records them (see the module docstring)
     # The worker inherits its parent's start method (forkserver) as the default, so implicit
     # multiprocessing objects (e.g. tqdm's lock) would be semaphores registered with the
     # driver's resource tracker, which reports them as leaked at the driver's exit. With the
@@ -192,6 +201,7 @@ class LocalExecutor(Executor):
     def __init__(self, parallel: int) -> None:
         self.parallel = validate_parallel(parallel)
         check_main_guard()
+        numerics.apply()  # the pins into the environment the workers inherit
         self._ctx = _context()
         self._queue: deque[tuple[Hashable, Callable[..., Any], tuple]] = deque()
         self._running: dict[Hashable, _Job] = {}

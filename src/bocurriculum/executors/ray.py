@@ -64,6 +64,11 @@ def check_address(address: str, timeout: float = ADDRESS_TIMEOUT) -> None:
 
 
 def _call(fn: Callable[..., Any], *args: Any) -> Any:
+    """A task: ``fn(*args)`` in a worker whose numerics are pinned first (the worker started
+    with the pins of its ``runtime_env``; :func:`bocurriculum.numerics.apply` records them)."""
+    from bocurriculum import numerics
+
+    numerics.apply()
     return fn(*args)
 
 

@@ -18,7 +18,7 @@ from bocurriculum.utils import load_object
 DEFAULT_FAMILY = "carracing"
 #: The built-in families: name -> "module:ATTR" (loaded when first asked for).
 BUILTIN = {
-    "carracing": "bocurriculum.envs.family:FAMILY",
+    "carracing": "bocurriculum.families.carracing:FAMILY",
     "lunar-lander": "bocurriculum.families.lunar_lander:FAMILY",
 }
 

@@ -13,6 +13,7 @@ This module imports nothing heavy: declaring a family loads no env.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import numbers
 from collections.abc import Callable, Mapping
@@ -113,7 +114,9 @@ class EnvFamily:
         validation_metrics: summary columns logged at every periodic validation, after the
             return's mean and std.
         env_options: ``EnvConfig -> dict`` of constructor arguments from the ``[env]``
-            section (observation type, frame skip...); default none.
+            section (observation type, frame skip, the family's own ``env.options``...);
+            default none. Its ``env.options`` holds every one of :attr:`options`, the
+            config's value or the default.
         obs_types: the ``env.obs_type`` values the family supports (``pixels``: a CNN
             policy).
         default_setting: the setting a config without ``setting`` takes.
@@ -135,6 +138,9 @@ class EnvFamily:
         detect_sd: the sd of one seed's paired difference of a run's score, measured in
             the family's own studies: every preset's ``study.detect_sd`` (the power line,
             ``study.detect``). Default none: CarRacing's 100, which the power line says.
+        options: the family's own ``[env.options]`` with their defaults (CarRacing's:
+            ``{"solid_obstacles": False}``); a config may set each, with a value of its
+            default's type, and :attr:`env_options` reads them from ``env.options``.
         task_completion: ``info -> float`` in [0, 1], an episode's success so far, which
             Syllabus's learning progress is fed (0 without one).
         unwrap: strip every Gymnasium wrapper from the env (CarRacing's: it checks its own
@@ -181,6 +187,7 @@ class EnvFamily:
     ppo: Mapping[str, Any] | None = None
     budget: Mapping[str, Mapping[str, Any]] | None = None
     detect_sd: float | None = None
+    options: Mapping[str, Any] = field(default_factory=dict)
 
     # ----------------------------------------------------------------- validation
     def __post_init__(self):
@@ -200,6 +207,10 @@ class EnvFamily:
                               f"{self.renders!r}")
         if not self.params:
             raise ConfigError(f"{where}: declares no parameters (params is empty)")
+        for key, default in dict(self.options).items():
+            if not isinstance(key, str) or not isinstance(default, (bool, int, float, str)):
+                raise ConfigError(f"{where}: options maps names to defaults that are "
+                                  f"true/false, numbers or strings; got {key!r}: {default!r}")
         names = [p.name for p in self.params]
         if len(set(names)) != len(names):
             raise ConfigError(f"{where}: a parameter is declared twice in {names}")
@@ -515,10 +526,37 @@ class EnvFamily:
         """The constructor arguments the ``[env]`` section gives this family, and, where the
         package keeps the time (``time_limit = "package"``), the episode limit that
         :meth:`make` applies."""
-        out = dict(self.env_options(env_config)) if self.env_options else {}
+        if self.env_options is None:
+            out = {}
+        else:
+            full = env_config
+            if dataclasses.is_dataclass(env_config) and hasattr(env_config, "options"):
+                full = dataclasses.replace(
+                    env_config, options={**self.options, **dict(env_config.options or {})})
+            out = dict(self.env_options(full))
         if self.time_limit == "package":
             out[TIME_LIMIT_KEY] = self.episode_steps(env_config)
         return out
+
+    def check_options(self, given: Mapping[str, Any]) -> None:
+        """``env.options`` of a config: each one of :attr:`options`, of its default's type.
+
+        Raises:
+            ConfigError: naming the option, the rule and the value.
+        """
+        for key, value in given.items():
+            if key not in self.options:
+                raise ConfigError(
+                    f"env.options.{key}: family {self.name!r} has no option {key!r}; its "
+                    f"options: {sorted(self.options) or 'none'}")
+            default = self.options[key]
+            kind = type(default)
+            ok = (isinstance(value, bool) if kind is bool else
+                  isinstance(value, (int, float)) and not isinstance(value, bool)
+                  if kind in (int, float) else isinstance(value, kind))
+            if not ok:
+                raise ConfigError(f"env.options.{key} must be of the type of its default "
+                                  f"{default!r} ({kind.__name__}); got {value!r}")
 
     def episode_steps(self, env_config) -> int:
         """The nominal episode length in agent steps: ``env.max_steps // env.frame_skip``
@@ -602,6 +640,29 @@ class EnvFamily:
                 vals = [v for v in vals if math.isfinite(v)]
             out[m.summary_name] = float(np.mean(vals)) if vals else math.nan
         return out
+
+    def score_metric(self, score: str) -> str | None:
+        """The per-episode metric behind ``study.score``: None for ``"return"``, else the
+        name of the metric whose summary column is ``score`` (a metric averaged over every
+        episode: one that is summarized and not ``finite_only``).
+
+        Raises:
+            ConfigError: if no such metric is declared, naming the ones that can score.
+        """
+        if score == "return":
+            return None
+        for m in self.metrics:
+            if m.summary_name and m.summary_name == score and not m.finite_only:
+                return m.name
+        allowed = ["return", *(m.summary_name for m in self.metrics
+                               if m.summary_name and not m.finite_only)]
+        hint = ""
+        if any(m.summary_name == score for m in self.metrics):
+            hint = (" (that metric is finite_only: its mean skips episodes, so it cannot "
+                    "score a run)")
+        raise ConfigError(f"study.score must be one of {allowed} (the return or a metric of "
+                          f"family {self.name!r} averaged over every episode); got "
+                          f"{score!r}{hint}")
 
     def metric_kinds(self) -> dict[str, str]:
         return {m.name: ("float" if m.derive is not None else m.kind) for m in self.metrics}

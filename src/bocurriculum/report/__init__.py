@@ -1,11 +1,12 @@
 """Tables and figures of a study (the only part of the package that imports matplotlib).
 
 :func:`build_report` turns a study directory into ``report.md``, ``report.html`` and
-``figures/*.png``. :mod:`.study` reads a study directory, :mod:`.tables` builds the tables,
-:mod:`.stats` the bootstrap intervals and paired comparisons, :mod:`.figures` draws the
-figures, :mod:`.labels` names schemes and sets; all but :mod:`.build` and :mod:`.study` are
-pure functions of data. An env family adds its own tables and figures through its report hook
-(CarRacing's Table I and track figure: ``bocurriculum.envs.report``).
+``figures/*.png``. :mod:`.study` reads a study directory, :mod:`.tables` builds the tables
+(and the paired differences of one network per scheme), :mod:`.figures` draws the figures,
+:mod:`.labels` names schemes and sets; all but :mod:`.build` and :mod:`.study` are pure
+functions of data. The numbers (verdicts, bootstrap intervals, run-level aggregates) come
+from :mod:`bocurriculum.stats`; the report only words and draws them. An env family adds its own tables and figures through its report hook
+(CarRacing's Table I and track figure: ``bocurriculum.report.carracing``).
 """
 
 from bocurriculum.report.build import build_report

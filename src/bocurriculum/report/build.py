@@ -18,8 +18,9 @@ from typing import Any
 
 import numpy as np
 
+from bocurriculum import stats
 from bocurriculum.errors import BocurriculumError
-from bocurriculum.report import figures, runstats, signal, stats, tables
+from bocurriculum.report import figures, signal, tables
 from bocurriculum.report.labels import (
     SCHEME_LABELS,
     SCHEME_ORDER,
@@ -27,7 +28,7 @@ from bocurriculum.report.labels import (
     report_words,
     set_roles,
 )
-from bocurriculum.report.study import StudyResults, load_run, load_study, posterior_pairs
+from bocurriculum.report.study import StudyResults, load_run, load_study
 from bocurriculum.training.prefixes import saving as prefix_saving
 from bocurriculum.utils import write_text_atomic
 
@@ -166,12 +167,13 @@ def _summary_blocks(study: StudyResults) -> list[Block]:
     if study.trials:
         facts.append(f"trials in the journal: {len(study.trials)} ({done} done, {failed} failed)")
     if study.best is not None:
-        facts.append(f"chosen BO curriculum: trial {study.best.get('trial')}, changepoints "
-                     f"{list(study.best.get('point', []))}, objective "
-                     f"{float(study.best.get('objective', float('nan'))):.1f}")
+        objective = study.best.objective
+        facts.append(f"chosen BO curriculum: trial {study.best.trial}, changepoints "
+                     f"{list(study.best.point)}, objective "
+                     f"{float('nan') if objective is None else float(objective):.1f}")
     blocks: list[Block] = [_Heading(2, "What ran"), _List(tuple(facts))]
     if study.runs:
-        blocks.append(tables.runs_table(study.runs))
+        blocks.append(tables.runs_table(study.runs, study.score_words))
     if study.timings:
         text = "Wall-clock time per step"
         if study.busy:
@@ -187,8 +189,9 @@ RUN_BOOT_MAX = 2000
 
 
 def run_matrices(study: StudyResults, label: str) -> dict[str, np.ndarray]:
-    """``{scheme: (n_seeds, n_episodes)}`` test returns of ``label`` (e.g. ``"hard"``) over the
-    episodes every (scheme, seed) agent met, in track-seed order (paired columns)."""
+    """``{scheme: (n_seeds, n_episodes)}`` test scores of ``label`` (e.g. ``"hard"``): each
+    episode's return, or its metric of ``study.score``, over the episodes every (scheme,
+    seed) agent met, in track-seed order (paired columns)."""
     per = {sc: study.eval_runs[(sc, label)] for sc in SCHEME_ORDER
            if (sc, label) in study.eval_runs}
     common = None
@@ -203,28 +206,30 @@ def run_matrices(study: StudyResults, label: str) -> dict[str, np.ndarray]:
     for sc, seeds in per.items():
         rows = []
         for sd in sorted(seeds):
-            by = {r.seed: r.episode_return for r in seeds[sd]}
+            by = {r.seed: study.episode_score(r) for r in seeds[sd]}
             rows.append([by[c] for c in cols])
         out[sc] = np.asarray(rows, dtype=float)
     return out
 
 
 def validation_curves(study: StudyResults) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """``{scheme: (episode, (n_seeds, n_points) validation return)}`` of the final runs."""
+    """``{scheme: (episode, (n_seeds, n_points) validation score)}`` of the final runs (the
+    validations' mean return, or mean of the metric of ``study.score``)."""
+    key = study.score.key
     out = {}
     for sc in SCHEME_ORDER:
         runs = [r for _, r in sorted(study.seed_runs.get(sc, {}).items())
-                if len(r.evaluations.get("return_mean", ())) > 0]
+                if len(r.evaluations.get(key, ())) > 0]
         if not runs:
             continue
-        n = min(len(r.evaluations["return_mean"]) for r in runs)
+        n = min(len(r.evaluations[key]) for r in runs)
         x = np.asarray(runs[0].evaluations["episode"][:n], dtype=float)
-        out[sc] = (x, np.stack([r.evaluations["return_mean"][:n] for r in runs]))
+        out[sc] = (x, np.stack([r.evaluations[key][:n] for r in runs]))
     return out
 
 
 def seed_scores(study: StudyResults, label: str) -> dict[str, dict[int, float]]:
-    """``{scheme: {seed: run score}}``: each (scheme, seed) agent's mean test return over the
+    """``{scheme: {seed: run score}}``: each (scheme, seed) agent's mean test score over the
     ``label`` episodes every agent met (the columns of :func:`run_matrices`)."""
     data = run_matrices(study, label)
     return {sc: {int(sd): float(row.mean()) for sd, row in
@@ -286,7 +291,7 @@ def _paired_blocks(study: StudyResults, label: str, ref: str,
                           f"primary, {len(sequential.looks)} of {len(study.rounds)} rounds",
                           str(look.n), f"{look.estimate:.1f} [{look.low:.1f}, {look.high:.1f}]",
                           "repeated 95%", f"{c.mean_difference:.1f}", "", "",
-                          c.formatted_improvement(2),
+                          _improvement(c, study.score),
                           "" if c.correlation is None else f"{c.correlation:.2f}", verdict))
             lines.append(f"**Primary comparison**, {_label(a)} − {_label(b)}: **{verdict}** "
                          f"(group-sequential over the rounds below: paired {c.estimand} "
@@ -300,7 +305,7 @@ def _paired_blocks(study: StudyResults, label: str, ref: str,
         adj = "" if c.p_adjusted is None else f"{c.p_adjusted:.3g}"
         cells.append((name, role, str(c.n), c.formatted(1), f"{c.coverage:.1%}",
                       f"{c.mean_difference:.1f}", f"{c.p_value:.3g}", adj,
-                      c.formatted_improvement(2), corr, c.verdict))
+                      _improvement(c, study.score), corr, c.verdict))
         what = f"paired {c.estimand} difference over {c.n} seeds: {c.formatted(1)}"
         if first:
             lines.append(f"**Primary comparison**, {name}: **{c.verdict}** ({what}, "
@@ -335,8 +340,28 @@ def _paired_blocks(study: StudyResults, label: str, ref: str,
     rows = tuple((_label(sc), *(f"{by[s]:.1f}" if s in by else "–" for s in seeds))
                  for sc, by in scores.items())
     blocks.append(tables.Table(("Scheme", *(f"seed {s}" for s in seeds)), rows,
-                               f"Run scores (mean {label} test return) per training seed."))
+                               f"Run scores (mean {label} test {study.score_words}) per "
+                               "training seed."))
     return blocks
+
+
+def objective_words(study: StudyResults) -> str:
+    """The search objective's axis label: the validation score, negated when minimised."""
+    score = study.score
+    sign = "" if score.sign > 0 else "− "
+    return f"objective ({sign}validation {study.score_words})"
+
+
+def _improvement(c, score) -> str:
+    """P(first beats second on a seed) [95% CI] of a comparison: the chance of a higher
+    score, or of a lower one where the score is minimised (ties count one half either way,
+    so it is one minus the chance of a higher one)."""
+    if score.sign > 0:
+        return c.formatted_improvement(2)
+    if c.p_improvement_low is None or c.p_improvement_high is None:
+        return f"{1 - c.p_improvement:.2f}"
+    return (f"{1 - c.p_improvement:.2f} [{1 - c.p_improvement_high:.2f}, "
+            f"{1 - c.p_improvement_low:.2f}]")
 
 
 SPENDING_NAMES = {"obrien-fleming": "O'Brien-Fleming", "pocock": "Pocock"}
@@ -346,8 +371,8 @@ def _rounds_blocks(study: StudyResults, scores: dict, primary: tuple[str, str] |
                    estimand: str) -> tuple[list[Block], Any] | None:
     """The primary comparison's rounds (``study.rounds``, more than one): each look's paired
     seeds, estimate, repeated confidence interval and decision, and why the rounds stopped;
-    with the :class:`~bocurriculum.sequential.SequentialResult`. None for one round."""
-    from bocurriculum.sequential import sequential_compare
+    with the :class:`~bocurriculum.stats.SequentialResult`. None for one round."""
+    from bocurriculum.stats import sequential_compare
 
     if len(study.rounds) < 2 or primary is None or not all(p in scores for p in primary):
         return None
@@ -368,7 +393,7 @@ def _rounds_blocks(study: StudyResults, scores: dict, primary: tuple[str, str] |
         f"The primary comparison {_label(a)} − {_label(b)} over the rounds "
         f"{', '.join(map(str, study.rounds))} of paired seeds, {why}. Group-sequential rule "
         f"({SPENDING_NAMES.get(study.spending, study.spending)} alpha spending, "
-        "bocurriculum.sequential): "
+        "bocurriculum.stats.sequential): "
         "the error over all rounds stays at 5%; each round's interval is a repeated "
         "confidence interval (simultaneous over the rounds).")
     return [table], res
@@ -383,7 +408,8 @@ def _run_level_blocks(study: StudyResults, n_boot: int, seed: int,
                  and any((sc, "hard") in study.eval_runs for sc in SCHEME_ORDER)), "hard")
     data = run_matrices(study, "hard")
     blocks: list[Block] = [_Heading(2, "Schemes compared over training seeds")]
-    # Studies from before study.reference (no "reference" in study.json) all compared BO.
+    # study.json's reference (BO in studies from before study.reference: its migration);
+    # without a study.json, BO
     ref = reference or study.reference or "bo"
     name = _label(ref)
     if len(data) < 2 or ref not in data:
@@ -391,15 +417,21 @@ def _run_level_blocks(study: StudyResults, n_boot: int, seed: int,
                             f"hard.csv for the {name} and at least one other scheme)."))
         return blocks
     boot = min(n_boot, RUN_BOOT_MAX)
-    aggregates = runstats.aggregate(data, n_boot=boot, seed=seed)
+    aggregates = stats.aggregate(data, n_boot=boot, seed=seed)
     n_eps = next(iter(data.values())).shape[1]
     cells = [(_label(sc), str(data[sc].shape[0]), str(agg["mean"]), str(agg["iqm"]))
              for sc, agg in aggregates.items()]
+    words, score = study.score_words, study.score
+    scored = "" if score.is_return else (
+        f" The study's score is `{score.name}` (study.score), {score.better} is better: a "
+        f"paired difference {'above' if score.sign > 0 else 'below'} 0 favours the first "
+        "scheme.")
     blocks.append(tables.Table(
-        ("Scheme", "Seeds", "Mean return [95% CI]", "IQM [95% CI]"), tuple(cells),
-        f"Run score = mean test return of one training seed's agent over the same {n_eps} "
-        f"{hard} test episodes. Mean and IQM over seeds with stratified-bootstrap 95% CIs "
-        f"({boot} resamples; bocurriculum.report.runstats). Each scheme on its own: the "
+        ("Scheme", "Seeds", f"Mean {words} [95% CI]", "IQM [95% CI]"), tuple(cells),
+        f"Run score = mean test {words} of one training seed's agent over the same {n_eps} "
+        f"{hard} test episodes.{scored} Mean and IQM over seeds with stratified-bootstrap "
+        "95% CIs "
+        f"({boot} resamples; bocurriculum.stats). Each scheme on its own: the "
         "comparisons between schemes are the paired ones below.",
     ))
     blocks += _paired_blocks(study, hard, ref, primary_of(study, ref, primary),
@@ -408,17 +440,17 @@ def _run_level_blocks(study: StudyResults, n_boot: int, seed: int,
     add("profile", "Performance profile",
         "Performance profile: fraction of training seeds whose run score exceeds τ, with "
         "95% bootstrap bands.",
-        lambda p: runstats.plot_performance_profile(data, p, n_boot=boot, seed=seed,
-                                                    labels=labels))
+        lambda p: figures.plot_performance_profile(data, p, n_boot=boot, seed=seed,
+                                                   labels=labels))
     curves = validation_curves(study)
     if curves:
         add("sample_efficiency", "Sample efficiency",
-            "Sample efficiency: validation return against training episode, IQM over "
+            f"Sample efficiency: validation {words} against training episode, IQM over "
             "training seeds with 95% stratified-bootstrap bands.",
-            lambda p: runstats.plot_sample_efficiency(curves, p, n_boot=boot, seed=seed,
-                                                      labels=labels,
-                                                      xlabel="training episode",
-                                                      ylabel="validation return"))
+            lambda p: figures.plot_sample_efficiency(curves, p, n_boot=boot, seed=seed,
+                                                     labels=labels,
+                                                     xlabel="training episode",
+                                                     ylabel=f"validation {words}"))
     return blocks
 
 
@@ -571,7 +603,7 @@ def _build(study, n_boot, seed, track_seeds, reference, primary, estimand) -> di
         "The first final seed's agent of each scheme on the same test episodes. Intervals "
         "over episodes describe these three networks, not the curricula; the comparison over "
         "training seeds above is the one about curricula."))
-    diffs = stats.paired_differences(study.eval_episodes, setting, n_boot=n_boot, seed=seed)
+    diffs = tables.paired_differences(study.eval_episodes, setting, n_boot=n_boot, seed=seed)
     hard = set_roles(setting)
     hard_name = next((n for n, r in hard.items() if r == "hard"
                       and any(d.set_name == n for d in diffs)), "hard")
@@ -584,29 +616,29 @@ def _build(study, n_boot, seed, track_seeds, reference, primary, estimand) -> di
         blocks += [_Heading(3, heading), _Para(text)]
 
     # ---------------------------------------------------------------- signal
-    if study.best:
+    if study.best is not None:
         blocks.append(_Heading(2, "Did the search find a signal?"))
         baselines = {k: run.curriculum.changepoints for k, run in study.runs.items()
                      if k != "bo" and run.curriculum is not None
                      and run.curriculum.sampling == "sequence"}
         blocks += [_Para(s) for s in signal.signal_sentences(study.best, baselines)]
-        if study.best.get("diagnostics"):
-            blocks.append(signal.diagnostics_table(study.best["diagnostics"]))
+        if study.best.diagnostics:
+            blocks.append(signal.diagnostics_table(study.best.diagnostics))
 
     # ---------------------------------------------------------------- trials
     blocks.append(_Heading(2, "Search and confirmation trials"))
-    if study.best and study.best.get("confirmed"):
+    if study.best is not None and study.best.confirmed:
         conf = "; ".join(
             f"trial {c['trial']} {list(c['point'])}: "
             + ("failed" if c.get("mean") is None else f"{c['mean']:.1f} ± {c['stderr']:.1f}")
-            for c in study.best["confirmed"])
+            for c in study.best.confirmed)
         blocks.append(_Para(
-            f"Selection: {study.best.get('rule', '')}. Confirmed (mean ± s.e. over fresh "
-            f"seeds, validation episodes): {conf}. Chosen: {list(study.best['point'])}"
-            + (f" in the {study.best['space']} space" if study.best.get("space") else "")
-            + (", schedule " + ", ".join(f"{r} {p}" for r, p in study.best["schedule"])
-               if study.best.get("schedule") else "") + "."))
-    best_id = study.best.get("trial") if study.best else None
+            f"Selection: {study.best.rule}. Confirmed (mean ± s.e. over fresh "
+            f"seeds, validation episodes): {conf}. Chosen: {list(study.best.point)}"
+            + (f" in the {study.best.space} space" if study.best.space else "")
+            + (", schedule " + ", ".join(f"{r} {p}" for r, p in study.best.schedule)
+               if study.best.schedule else "") + "."))
+    best_id = study.best.trial if study.best is not None else None
     if study.trials:
         blocks.append(tables.trials_table(study.trials, best_id,
                                           study.section("search").get("space", "changepoints")))
@@ -646,36 +678,37 @@ def _build(study, n_boot, seed, track_seeds, reference, primary, estimand) -> di
                  "validation return during training, mean ± std over the validation "
                  "episodes of each evaluation.",
                  lambda p: figures.plot_validation(study.runs, p))
-    buckets = stats.bucket_rows(study.eval_episodes, setting, n_boot=n_boot, seed=seed)
+    buckets = tables.bucket_rows(study.eval_episodes, setting, n_boot=n_boot, seed=seed)
     add_numbered("buckets", "Difficulty levels",
                  "mean test return per difficulty level of one network per scheme (the first "
                  "final seed), 95% bootstrap CI error bars over its episodes.",
                  lambda p: figures.plot_buckets(buckets, p, setting))
     if buckets:
         fig_blocks.append(tables.bucket_table(buckets, setting))
+    objective_label = objective_words(study)
     if study.searched or study.trials:
         add("bo_progress", "BO progress",
             "Search progress: objective (mean ± s.e. over its seeds) of every finished trial, "
             "warm-up, BO and confirmation trials marked apart, with the search's best mean so far.",
-            lambda p: figures.plot_bo_progress(study.trials, p, best_id))
+            lambda p: figures.plot_bo_progress(study.trials, p, best_id, objective_label))
     if any(t.phase == "random" for t in study.trials):
-        picks = {name: float(b["objective"]) for name, b in (("bo", study.best),
-                                                            ("random", study.random_best))
-                 if b and b.get("objective") is not None}
+        picks = {name: float(b.objective) for name, b in (("bo", study.best),
+                                                         ("random", study.random_best))
+                 if b is not None and b.objective is not None}
         n_warm = sum(t.phase == "warmup" for t in study.trials)
         add("search_comparison", "BO against random search",
             "BO against random search with the same trials and seeds per trial: each search's "
             "best observed mean so far against its trial number (the warm-up is shared), and "
             "the confirmed mean of each search's pick on fresh seeds as a diamond.",
-            lambda p: figures.plot_search_comparison(study.trials, p, picks, n_warm))
+            lambda p: figures.plot_search_comparison(study.trials, p, picks, n_warm,
+                                                     objective_label))
     if study.posterior is not None:
-        pairs = posterior_pairs(study.posterior)
+        pairs = list(study.posterior.pairs)
         add("posterior", "GP posterior",
             "GP posterior mean (left) and std (right) of the objective over each pair of "
             "changepoints (the other changepoint held at the best point), evaluated points "
             "in white, the best as a star.",
-            lambda p: figures.plot_posterior(pairs, p, study.posterior.get("X"),
-                                             study.posterior.get("y")))
+            lambda p: figures.plot_posterior(pairs, p, study.posterior.X, study.posterior.y))
     elif study.searched:
         skipped.append("GP posterior figure skipped: no search/posterior.npz")
     if study.video is not None:

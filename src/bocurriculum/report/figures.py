@@ -16,6 +16,7 @@ import numpy as np
 from bocurriculum.report import style
 from bocurriculum.report.labels import bucket_names, report_words, set_label
 from bocurriculum.report.study import PosteriorPair, RunData
+from bocurriculum.stats import Band, performance_profiles, sample_efficiency
 
 
 def smooth(y: Sequence[float] | np.ndarray, window: int) -> np.ndarray:
@@ -189,7 +190,8 @@ def search_curves(trials: Sequence[Any]) -> dict[str, tuple[np.ndarray, np.ndarr
 
 def plot_search_comparison(trials: Sequence[Any], out_path: str | Path,
                            picks: Mapping[str, float] | None = None,
-                           n_warmup: int | None = None) -> Path:
+                           n_warmup: int | None = None,
+                           ylabel: str = "objective (validation return)") -> Path:
     """BO against random search with the same budget: each search's best-so-far observed
     mean against trial number (:func:`search_curves`), and the confirmed mean of each
     search's pick (fresh seeds) as a marker after its last trial.
@@ -222,7 +224,7 @@ def plot_search_comparison(trials: Sequence[Any], out_path: str | Path,
                 transform=ax.get_xaxis_transform(), ha="center", va="bottom", fontsize=8,
                 color="gray", bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.8})
     ax.set_xlabel("trial of the search")
-    ax.set_ylabel("objective (validation return)")
+    ax.set_ylabel(ylabel)
     ax.set_title("BO against random search, same budget")
     style.legend(ax, loc="lower right")
     ax.grid(alpha=0.3)
@@ -230,7 +232,8 @@ def plot_search_comparison(trials: Sequence[Any], out_path: str | Path,
 
 
 def plot_bo_progress(trials: Sequence[Any], out_path: str | Path,
-                     best_id: int | None = None) -> Path:
+                     best_id: int | None = None,
+                     ylabel: str = "objective (validation return)") -> Path:
     """Objective (mean ± standard error over seeds) of each trial, warm-up, BO and
     confirmation trials marked apart, with the search's best-so-far line.
 
@@ -280,7 +283,7 @@ def plot_bo_progress(trials: Sequence[Any], out_path: str | Path,
         ax.scatter([best_id], [y], marker="*", s=220, color="gold", edgecolor="black",
                    zorder=4, label=f"chosen (trial {best_id})")
     ax.set_xlabel("trial")
-    ax.set_ylabel("objective (validation return)")
+    ax.set_ylabel(ylabel)
     ax.set_title("Curriculum search progress")
     ax.xaxis.get_major_locator().set_params(integer=True)
     ax.grid(alpha=0.3)
@@ -329,4 +332,103 @@ def plot_posterior(pairs: Sequence[PosteriorPair], out_path: str | Path,
             ax.set_title(f"{title}: t{i + 1} × t{j + 1}", fontsize=10)
     if X is not None:
         fig.legend(loc="outside upper center", ncols=2, fontsize=8, frameon=False)
+    return style.save_figure(fig, out_path)
+
+
+# ------------------------------------------------------- run-level figures (over seeds)
+
+
+def _display_names(schemes: list[str], labels: Mapping[str, str] | None) -> dict[str, str]:
+    if labels is not None and not isinstance(labels, Mapping):
+        raise ValueError(f"labels must be a mapping scheme -> display name or None; "
+                         f"got {type(labels).__name__}")
+    names = {s: str((labels or {}).get(s, s)) for s in schemes}
+    if len(set(names.values())) != len(names):
+        raise ValueError(f"labels must give distinct display names; got {names}")
+    return names
+
+
+_BAND_ALPHA = 0.15
+"""Opacity of the shaded 95% bands."""
+
+
+def _band_axes(bands: Mapping[str, Band], labels: Mapping[str, str] | None, *,
+               step: bool) -> tuple[Any, Any]:
+    """A figure with each scheme's ``band.point`` as a line (a post step with ``step``;
+    without, its points marked when it has at most 30) over its shaded 95% band."""
+    names = _display_names(list(bands), labels)
+    colors = style.colors(list(bands))
+    fig, ax = style.new_axes((7.0, 4.5))
+    where = {"step": "post"} if step else {}
+    for scheme, band in bands.items():
+        color, label = colors[scheme], names[scheme]
+        if step:
+            ax.step(band.x, band.point, where="post", color=color, linewidth=1.8, label=label)
+        else:
+            ax.plot(band.x, band.point, color=color, linewidth=1.8, markersize=4, label=label,
+                    marker=style.marker(scheme) if band.x.size <= 30 else "")
+        ax.fill_between(band.x, band.low, band.high, color=color, alpha=_BAND_ALPHA,
+                        linewidth=0, **where)
+    return fig, ax
+
+
+def plot_performance_profile(returns_by_scheme: Mapping[str, np.ndarray],
+                             out_path: str | Path, n_boot: int = 2000, seed: int = 0,
+                             labels: Mapping[str, str] | None = None) -> Path:
+    """Figure of the run-score distributions of
+    :func:`bocurriculum.stats.performance_profiles`.
+
+    One step curve per scheme (the fraction of runs above each ``tau``) over its shaded 95%
+    band, in the report's style (:mod:`bocurriculum.report.style`).
+
+    Args:
+        returns_by_scheme: scheme -> ``(n_seeds, n_episodes)`` test returns.
+        out_path: the PNG to write.
+        n_boot: bootstrap resamples (>= 1).
+        seed: seed of the resampling (non-negative).
+        labels: scheme -> display name; default the scheme.
+
+    Returns:
+        The path written.
+    """
+    bands = performance_profiles(returns_by_scheme, n_boot=n_boot, seed=seed)
+    fig, ax = _band_axes(bands, labels, step=True)
+    ax.set_xlabel(r"run score $\tau$ (mean test return of a training seed)")
+    ax.set_ylabel(r"fraction of runs with score $> \tau$")
+    ax.set_yticks([0.0, 0.25, 0.5, 0.75, 1.0])
+    ax.set_ylim(-0.03, 1.03)
+    ax.grid(alpha=0.3)
+    style.legend(ax)
+    return style.save_figure(fig, out_path)
+
+
+def plot_sample_efficiency(curves: Mapping[str, tuple[np.ndarray, np.ndarray]],
+                           out_path: str | Path, n_boot: int = 2000, seed: int = 0,
+                           labels: Mapping[str, str] | None = None,
+                           xlabel: str = "training episode",
+                           ylabel: str = "IQM of validation return over seeds") -> Path:
+    """Figure of the IQM curves of :func:`bocurriculum.stats.sample_efficiency` with their
+    95% bands.
+
+    One line per scheme over its shaded band, on one axes (the ``x`` may differ between
+    schemes), in the report's style; points are marked when a curve has at most 30.
+
+    Args:
+        curves: scheme -> ``(x, values)``, see
+            :func:`bocurriculum.stats.sample_efficiency`.
+        out_path: the PNG to write.
+        n_boot: bootstrap resamples (>= 1).
+        seed: seed of the resampling (non-negative).
+        labels: scheme -> display name; default the scheme.
+        xlabel, ylabel: axis labels.
+
+    Returns:
+        The path written.
+    """
+    bands = sample_efficiency(curves, n_boot=n_boot, seed=seed)
+    fig, ax = _band_axes(bands, labels, step=False)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.grid(alpha=0.3)
+    style.legend(ax)
     return style.save_figure(fig, out_path)

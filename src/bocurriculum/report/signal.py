@@ -7,20 +7,22 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+from bocurriculum.artefacts import SearchPick
 from bocurriculum.report.labels import SCHEME_LABELS
 from bocurriculum.report.tables import Table
 
 
-def signal_sentences(best: Mapping[str, Any], baselines: Mapping[str, Sequence[int]]
+def signal_sentences(best: SearchPick, baselines: Mapping[str, Sequence[int]]
                      ) -> list[str]:
     """Plain sentences about what the search found.
 
     Args:
-        best: the study's ``search/best.json``.
+        best: the study's ``search/best.json`` (its diagnostics None where the search ran
+            before the GP reported them).
         baselines: changepoints of the study's fixed curricula by scheme (e.g. ``manual``).
     """
     out: list[str] = []
-    diag = best.get("diagnostics")
+    diag = best.diagnostics
     if not diag:
         out.append("This search ran before the GP reported its diagnostics: rerun the study "
                    "with this version to test for a signal.")
@@ -38,22 +40,22 @@ def signal_sentences(best: Mapping[str, Any], baselines: Mapping[str, Sequence[i
                       "is a limit, not an estimate)."
                       if any(b.startswith("constant_value=lower") for b in diag["at_bound"])
                       else "."))
-    point = [int(v) for v in best.get("point", [])]
-    warm = [[int(v) for v in p] for p in best.get("warmup", [])]
+    point = [int(v) for v in best.point]
+    warm = [[int(v) for v in p] for p in best.warmup]
     if point and point in warm:
         out.append(f"The pick {point} is warm-up point {warm.index(point) + 1} of "
                    f"{len(warm)}, not a point the GP proposed.")
-    elif point and best.get("phase") == "warmup":
+    elif point and best.phase == "warmup":
         out.append(f"The pick {point} is a warm-up point, not a point the GP proposed.")
     for scheme, cps in baselines.items():
         if point and [int(v) for v in cps] == point:
             out.append(f"The pick {point} is the {SCHEME_LABELS.get(scheme, scheme)}'s "
                        "curriculum itself: BO's line in the figures is that curriculum's.")
-    confirmed = [c for c in best.get("confirmed", []) if c.get("mean") is not None]
-    if len(confirmed) > 1 and best.get("objective") is not None:
+    confirmed = [c for c in best.confirmed if c.get("mean") is not None]
+    if len(confirmed) > 1 and best.objective is not None:
         pooled = sum(c["mean"] for c in confirmed) / len(confirmed)
         out.append(
-            f"The pick's confirmed mean is {best['objective']:.1f}, the best of "
+            f"The pick's confirmed mean is {best.objective:.1f}, the best of "
             f"{len(confirmed)} confirmed candidates whose mean is {pooled:.1f}: a best of "
             f"{len(confirmed)} overstates its candidate (the winner's curse), so the fresh "
             "seeds of the final comparison, not this value, measure the pick.")

@@ -1,19 +1,14 @@
 """Reading a study directory into one in-memory :class:`StudyResults` (the only I/O of ``report/``
 besides writing the report itself).
 
-Layout read (written by the pipeline)::
-
-    STUDY/
-      study.json                 {"config": {...}, "setting": "both", "timings": {step: seconds}}
-      runs/{scheme}/seed_SS/     final-comparison training runs (bocurriculum.training.run)
-      search/journal.sqlite      the trials and their runs (bocurriculum.search.journal)
-      search/trials/trial_NNN/seed_SS/   training run dir of each run of a trial
-      search/best.json           {"trial": id, "point": [...], "objective": y, "confirmed": ...}
-      search/posterior.npz       optional, see :func:`posterior_arrays`
-      eval/summary.json          {scheme: {seed: {label: summary}}}
-      eval/{scheme}/seed_SS/{label}.csv   per-episode results, the same track seeds in the same
-                                 order for every scheme and seed
-      eval/bo_hard.gif           optional video of the BO agent
+The directory's layout and its artefacts are :mod:`bocurriculum.artefacts`'s
+(:class:`~bocurriculum.artefacts.StudyLayout`): ``study.json``, ``search/best.json``,
+``search/random_best.json`` and ``search/posterior.npz`` are read through their classes
+(older files through their migrations), the training runs' ``summary.json`` as
+:class:`~bocurriculum.training.TrainResult`, the search journal with
+:mod:`bocurriculum.search.journal`, and the per-episode test results
+``eval/{scheme}/seed_SS/{label}.csv`` (the same track seeds in the same order for every
+scheme and seed) one by one.
 
 Every piece is optional: what is missing or unreadable is left empty and described in
 :attr:`StudyResults.notes`, so that a report can be built from a study that is still running.
@@ -22,9 +17,7 @@ Every piece is optional: what is missing or unreadable is left empty and describ
 from __future__ import annotations
 
 import csv
-import json
 import math
-import re
 import sqlite3
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -33,10 +26,19 @@ from typing import Any
 
 import numpy as np
 
-from bocurriculum.config import DEFAULT_SCHEMES, SCHEME_NAMES
+from bocurriculum.artefacts import (
+    Posterior,
+    PosteriorPair,
+    RandomPick,
+    SearchPick,
+    StudyLayout,
+    StudyMeta,
+)
+from bocurriculum.config import DEFAULT_SCHEMES, SCHEME_NAMES, Score
 from bocurriculum.curriculum import Curriculum
 from bocurriculum.errors import BocurriculumError, ConfigError
 from bocurriculum.evaluation.metrics import EpisodeResult, read_csv, summarize
+from bocurriculum.training import TrainResult
 
 SCHEMES = DEFAULT_SCHEMES
 """The schemes every study has (a missing one is noted); others are read where present."""
@@ -47,12 +49,8 @@ def study_schemes(root: Path, listed: Sequence[str] | None = None) -> tuple[str,
     (``study.json``'s ``schemes``; without them the default ones), and every other known
     scheme with training runs or evaluation results there."""
     expected = set(listed) if listed else set(SCHEMES)
-    found = {d.name for sub in ("runs", "eval") if (root / sub).is_dir()
-             for d in (root / sub).iterdir() if d.is_dir()}
+    found = StudyLayout(root).schemes_found()
     return tuple(n for n in SCHEME_NAMES if n in expected or n in found)
-
-_SEED_DIR = re.compile(r"^seed_(\d+)$")
-_PAIR_KEY = re.compile(r"^mean_(\d+)_?(\d+)$")
 
 
 @dataclass(frozen=True)
@@ -66,19 +64,20 @@ class RunData:
             ``return``, ...), one entry per training episode.
         evaluations: columns of ``evaluations.csv`` (``episode``, ``return_mean``,
             ``return_std``, ...), one entry per validation.
-        summary: ``summary.json`` (empty while the run is unfinished).
+        summary: ``summary.json``, None while the run is unfinished (or when it cannot be
+            read).
     """
 
     path: Path
     curriculum: Curriculum | None
     episodes: Mapping[str, np.ndarray]
     evaluations: Mapping[str, np.ndarray]
-    summary: Mapping[str, Any]
+    summary: TrainResult | None
 
     @property
     def finished(self) -> bool:
         """Whether the run wrote its ``summary.json``."""
-        return bool(self.summary)
+        return self.summary is not None
 
 
 @dataclass(frozen=True)
@@ -94,7 +93,7 @@ class StudyResults:
         seed_runs: every final-comparison training run, ``{scheme: {seed: RunData}}``.
         trials: every BO trial in the journal, in id order (``TrialRecord`` objects).
         best: ``search/best.json`` or, without it, the best done trial; None if no trial is done.
-        posterior: arrays of ``search/posterior.npz`` (see :func:`posterior_arrays`), or None.
+        posterior: ``search/posterior.npz``, or None.
         eval_summary: ``{scheme: {label: summary}}`` over the episodes of all seeds pooled,
             summaries as :func:`bocurriculum.evaluation.metrics.summarize` returns.
         eval_episodes: per-episode results of one network per scheme (the first seed) by
@@ -117,14 +116,14 @@ class StudyResults:
     runs: Mapping[str, RunData]
     seed_runs: Mapping[str, Mapping[int, RunData]]
     trials: tuple[Any, ...]
-    best: Mapping[str, Any] | None
-    posterior: Mapping[str, np.ndarray] | None
+    best: SearchPick | None
+    posterior: Posterior | None
     eval_summary: Mapping[str, Mapping[str, Mapping[str, float]]]
     eval_episodes: Mapping[tuple[str, str], list[EpisodeResult]]
     eval_runs: Mapping[tuple[str, str], Mapping[int, list[EpisodeResult]]]
     video: Path | None
     notes: tuple[str, ...] = field(default_factory=tuple)
-    random_best: Mapping[str, Any] | None = None
+    random_best: RandomPick | None = None
     """``search/random_best.json`` (the random-search baseline's pick), or None."""
     busy: Mapping[str, tuple[float, float]] = field(default_factory=dict)
     beside: Mapping[str, str] = field(default_factory=dict)
@@ -150,6 +149,24 @@ class StudyResults:
         """One section of the stored configuration (``train``, ``search``, ...), or ``{}``."""
         value = self.config.get(name, {})
         return value if isinstance(value, Mapping) else {}
+
+    @property
+    def score(self) -> Score:
+        """What scored the study's runs (``study.score``; the return for studies written
+        before it)."""
+        return Score.from_config(self.config)
+
+    @property
+    def score_words(self) -> str:
+        """The score as the report names it: ``return`` or ``mean success_rate``."""
+        return "return" if self.score.is_return else self.score.name
+
+    def episode_score(self, result: EpisodeResult) -> float:
+        """One test episode's value of the study's score (its return, or its metric)."""
+        score = self.score
+        if score.is_return or self.family is None:
+            return result.episode_return
+        return float(getattr(result, self.family.score_metric(score.name)))
 
 
 def _read_columns(path: Path, notes: list[str] | None = None) -> dict[str, np.ndarray]:
@@ -181,19 +198,21 @@ def _read_columns(path: Path, notes: list[str] | None = None) -> dict[str, np.nd
     return {k: np.array([num(r.get(k)) for r in rows]) for k in rows[0]}
 
 
-def _read_json(path: Path, notes: list[str]) -> Any:
-    if not path.exists():
-        return None
+def _read(path: Path, read, notes: list[str], omitted: str = "ignored") -> Any:
+    """``read()`` (an artefact through its class, None when missing); a damaged file gives
+    None and a note."""
     try:
-        return json.loads(path.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
-        notes.append(f"{path} could not be read ({err}); ignored")
+        return read()
+    except (OSError, ValueError, RuntimeError, BocurriculumError) as err:
+        notes.append(f"{path} could not be read ({err}); {omitted}")
         return None
 
 
-def load_run(run_dir: str | Path, notes: list[str] | None = None) -> RunData:
+def load_run(run_dir: str | Path, notes: list[str] | None = None,
+             summary_format: int = 0) -> RunData:
     """Reads one training run directory (missing files give empty fields; so do damaged or
-    cut-off ones, each with a note in ``notes`` when given).
+    cut-off ones, each with a note in ``notes`` when given). ``summary_format``: the format
+    of its ``summary.json`` (a study's ``formats``; 0 reads every one).
 
     Raises:
         FileNotFoundError: if ``run_dir`` is not a directory.
@@ -208,9 +227,8 @@ def load_run(run_dir: str | Path, notes: list[str] | None = None) -> RunData:
             curriculum = Curriculum.load(path / "curriculum.json")
         except (OSError, ValueError, KeyError, TypeError) as err:
             notes.append(f"{path / 'curriculum.json'} could not be read ({err}); ignored")
-    summary = _read_json(path / "summary.json", notes)
-    if not isinstance(summary, dict):
-        summary = {}
+    summary = (_read(path / "summary.json", lambda: TrainResult.load(path, summary_format),
+                     notes) if (path / "summary.json").exists() else None)
     return RunData(
         path=path,
         curriculum=curriculum,
@@ -220,8 +238,7 @@ def load_run(run_dir: str | Path, notes: list[str] | None = None) -> RunData:
     )
 
 
-def _load_trials(search: Path, notes: list[str]) -> tuple[Any, ...]:
-    path = search / "journal.sqlite"
+def _load_trials(path: Path, notes: list[str]) -> tuple[Any, ...]:
     if not path.exists():
         notes.append("no BO search journal (search/journal.sqlite): the BO search has not run")
         return ()
@@ -235,37 +252,17 @@ def _load_trials(search: Path, notes: list[str]) -> tuple[Any, ...]:
         return ()
 
 
-def _best_from_trials(trials: Sequence[Any]) -> dict[str, Any] | None:
+def _best_from_trials(trials: Sequence[Any]) -> SearchPick | None:
     done = [t for t in trials if t.status == "done" and t.objective is not None]
     if not done:
         return None
     best = max(done, key=lambda t: (t.objective, -t.id))
-    return {"trial": best.id, "point": list(best.point), "objective": best.objective}
-
-
-def _seed_dirs(path: Path) -> dict[int, Path]:
-    out = {}
-    if path.is_dir():
-        for d in sorted(path.iterdir()):
-            m = _SEED_DIR.match(d.name)
-            if m and d.is_dir():
-                out[int(m.group(1))] = d
-    return out
-
-
-def _load_posterior(path: Path, notes: list[str]) -> dict[str, np.ndarray] | None:
-    if not path.exists():
-        return None
-    try:
-        with np.load(path) as data:
-            return {k: np.asarray(data[k]) for k in data.files}
-    except (OSError, ValueError) as err:
-        notes.append(f"{path} could not be read ({err}); posterior figure omitted")
-        return None
+    return SearchPick(trial=best.id, point=tuple(best.point), objective=best.objective)
 
 
 def _load_eval(root: Path, notes: list[str], family):
-    eval_dir = root / "eval"
+    layout = StudyLayout(root)
+    eval_dir = layout.eval
     summary: dict[str, dict[str, dict[str, float]]] = {}
     episodes: dict[tuple[str, str], list[EpisodeResult]] = {}
     by_seed: dict[tuple[str, str], dict[int, list[EpisodeResult]]] = {}
@@ -273,7 +270,7 @@ def _load_eval(root: Path, notes: list[str], family):
         notes.append("no evaluation results (eval/): the final evaluation has not run")
         return summary, episodes, by_seed
     for scheme in study_schemes(root):
-        for seed, d in _seed_dirs(eval_dir / scheme).items():
+        for seed, d in layout.eval_seeds(scheme).items():
             for path in sorted(d.glob("*.csv")):
                 try:
                     results = read_csv(path, family)
@@ -321,48 +318,46 @@ def load_study(study_dir: str | Path) -> StudyResults:
     if not root.is_dir():
         raise FileNotFoundError(f"study directory {root} does not exist")
     notes: list[str] = []
-    meta = _read_json(root / "study.json", notes)
-    if meta is None:
+    layout = StudyLayout(root)
+    meta: StudyMeta | None = _read(layout.study_json, layout.read_meta, notes)
+    if meta is None and not layout.study_json.exists():
         notes.append("no study.json: configuration and timings unknown")
-        meta = {}
-    config = meta.get("config") or {}
+    config = meta.config if meta is not None else {}
     family = _family(config, notes)
-    setting = str(meta.get("setting") or config.get("setting") or family.default_setting)
-    timings = {str(k): float(v) for k, v in (meta.get("timings") or {}).items()
-               if isinstance(v, (int, float)) and not isinstance(v, bool)}
-    busy = {str(k): (float(v[0]), float(v[1])) for k, v in (meta.get("busy") or {}).items()
-            if isinstance(v, list) and len(v) == 2
-            and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v)}
-    beside = {str(k): str(v) for k, v in (meta.get("beside") or {}).items()
-              if isinstance(v, str) and k in timings}
+    setting = str((meta.setting if meta is not None else "") or config.get("setting")
+                  or family.default_setting)
+    timings = dict(meta.timings) if meta is not None else {}
+    busy = dict(meta.busy) if meta is not None else {}
+    beside = ({k: v for k, v in meta.beside.items() if k in timings} if meta is not None
+              else {})
+    summary_format = meta.format_of("run_summary") if meta is not None else 0
 
     runs: dict[str, RunData] = {}
     seed_runs: dict[str, dict[int, RunData]] = {}
-    listed = [n for n in meta.get("schemes") or () if n in SCHEME_NAMES] or None
+    listed = [n for n in (meta.schemes if meta is not None else ()) if n in SCHEME_NAMES] or None
     searched = listed is None or "bo" in listed  # a study without bo ran no search
     for scheme in study_schemes(root, listed):
-        dirs = _seed_dirs(root / "runs" / scheme)
+        dirs = layout.run_seeds(scheme)
         if dirs:
-            seed_runs[scheme] = {sd: load_run(d, notes) for sd, d in dirs.items()}
+            seed_runs[scheme] = {sd: load_run(d, notes, summary_format)
+                                 for sd, d in dirs.items()}
             runs[scheme] = seed_runs[scheme][min(dirs)]
         else:
             notes.append(f"no {scheme} training runs (runs/{scheme}/seed_*)")
 
-    search = root / "search"
     search_notes = notes if searched else []  # nothing of a search is missing without one
-    trials = _load_trials(search, search_notes)
-    best = _read_json(search / "best.json", search_notes)
+    trials = _load_trials(layout.journal, search_notes)
+    best = _read(layout.best, layout.read_best, search_notes)
     if best is None:
         best = _best_from_trials(trials)
         if best is not None:
             search_notes.append("no search/best.json: the best done trial of the journal is "
                                 "shown")
 
-    random_best = (_read_json(search / "random_best.json", notes)
-                   if (search / "random_best.json").exists() else None)
-    posterior = _load_posterior(search / "posterior.npz", notes)
+    random_best = _read(layout.random_best, layout.read_random_best, notes)
+    posterior = _read(layout.posterior, layout.read_posterior, notes, "posterior figure omitted")
     eval_summary, eval_episodes, eval_runs = _load_eval(root, notes, family)
-    video = root / "eval" / "bo_hard.gif"
+    video = layout.video
 
     if not (meta or runs or trials or eval_summary):
         raise BocurriculumError(
@@ -371,11 +366,11 @@ def load_study(study_dir: str | Path) -> StudyResults:
         )
     return StudyResults(
         root=root,
-        reference=str(meta.get("reference") or ""),
-        primary=tuple(str(v) for v in meta.get("primary") or ()),
-        estimand=str(meta.get("estimand") or ""),
-        rounds=tuple(int(v) for v in meta.get("rounds") or ()),
-        spending=str(meta.get("spending") or "obrien-fleming"),
+        reference=meta.reference if meta is not None else "",
+        primary=meta.primary if meta is not None else (),
+        estimand=meta.estimand if meta is not None else "",
+        rounds=meta.rounds if meta is not None else (),
+        spending=meta.spending if meta is not None else StudyMeta.spending,
         searched=searched,
         config=config,
         setting=setting,
@@ -407,8 +402,8 @@ def posterior_arrays(grids: Sequence[Any], X: Any | None = None, y: Any | None =
         grids = [posterior_grid(bo, (i, j)) for i, j in pairs]
         np.savez(path, **posterior_arrays(grids, bo.X, bo.y))
 
-    (:func:`posterior_pairs` also reads the ``grid_ij_i``/``grid_ij_j`` names that
-    ``bocurriculum.study.pipeline`` writes.)
+    (:func:`posterior_pairs` also reads the ``grid_ij_i``/``grid_ij_j`` names that the study
+    writes, :meth:`bocurriculum.artefacts.Posterior.to_arrays`.)
 
     Args:
         grids: :class:`bocurriculum.search.posterior.PosteriorGrid` objects (or anything with
@@ -444,52 +439,12 @@ def posterior_arrays(grids: Sequence[Any], X: Any | None = None, y: Any | None =
     return out
 
 
-@dataclass(frozen=True)
-class PosteriorPair:
-    """One 2-D slice of the GP posterior, ready to plot.
-
-    Attributes:
-        dims: the coordinates ``(i, j)``.
-        grid_i, grid_j: axis values, shapes ``(n_i,)`` and ``(n_j,)``.
-        mean, std: shape ``(n_i, n_j)``; ``[a, b]`` is at ``grid_i[a], grid_j[b]``.
-    """
-
-    dims: tuple[int, int]
-    grid_i: np.ndarray
-    grid_j: np.ndarray
-    mean: np.ndarray
-    std: np.ndarray
-
-
-def _first(arrays: Mapping[str, np.ndarray], *keys: str) -> np.ndarray | None:
-    for key in keys:
-        if key in arrays:
-            return arrays[key]
-    return None
-
-
 def posterior_pairs(arrays: Mapping[str, np.ndarray]) -> list[PosteriorPair]:
-    """The pairs stored in ``posterior.npz`` arrays (see :func:`posterior_arrays`).
+    """The pairs stored in ``posterior.npz`` arrays (see :func:`posterior_arrays`), read as a
+    file of any version (:meth:`bocurriculum.artefacts.Posterior.from_arrays`, format 0).
 
     Keys ``mean_ij``/``mean_i_j`` are accepted, and axes as ``grid_ij_i``/``grid_ij_j``
     (the pipeline's names), ``grid_ij_<i>`` or ``grid_<i>``. Pairs whose arrays are missing or
     inconsistent are skipped.
     """
-    pairs = []
-    for key in sorted(arrays):
-        match = _PAIR_KEY.match(key)
-        if not match:
-            continue
-        i, j = int(match.group(1)), int(match.group(2))
-        tag = key[len("mean_"):]
-        std = arrays.get(f"std_{tag}")
-        gi = _first(arrays, f"grid_{tag}_i", f"grid_{tag}_{i}", f"grid_{i}")
-        gj = _first(arrays, f"grid_{tag}_j", f"grid_{tag}_{j}", f"grid_{j}")
-        mean = np.asarray(arrays[key], float)
-        if std is None or gi is None or gj is None:
-            continue
-        gi, gj, std = np.ravel(gi).astype(float), np.ravel(gj).astype(float), np.asarray(std, float)
-        if mean.shape != (len(gi), len(gj)) or std.shape != mean.shape:
-            continue
-        pairs.append(PosteriorPair((i, j), gi, gj, mean, std))
-    return pairs
+    return list(Posterior.from_arrays(arrays, 0).pairs)

@@ -1,7 +1,7 @@
 """The report's one style: each scheme's colour, marker and label, and how every figure is made
-and saved. Every figure of :mod:`~bocurriculum.report.figures` and
-:mod:`~bocurriculum.report.runstats` is drawn through these, so that a scheme looks the same in
-all of them and no legend is cut off.
+and saved. Every figure of :mod:`~bocurriculum.report.figures` (the run-level ones of
+:mod:`bocurriculum.stats` too) is drawn through these, so that a scheme looks the same in all
+of them and no legend is cut off.
 
 Colours and markers come from the scheme registry (:mod:`bocurriculum.schemes`); a curve that
 is no scheme of the registry (a user's label) gets the next of

@@ -19,6 +19,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from bocurriculum.artefacts import StudyLayout
 from bocurriculum.errors import ConfigError, MissingExtraError, OutputError
 from bocurriculum.search.journal import Journal, TrialRecord
 
@@ -44,10 +45,8 @@ def _optuna():
 def default_study_name(journal_path: str | Path) -> str:
     """The study name :func:`export_optuna` uses by default: the study directory's name
     (``STUDY`` of ``STUDY/search/journal.sqlite``), else the journal file's stem."""
-    path = Path(journal_path).resolve()
-    if path.parent.name == "search" and path.parent.parent.name:
-        return path.parent.parent.name
-    return path.stem
+    layout = StudyLayout.of_journal(journal_path)
+    return layout.root.name if layout is not None else Path(journal_path).resolve().stem
 
 
 def _check_out(out: Path, journal: Path) -> None:
@@ -192,8 +191,8 @@ def export_optuna(journal_path: str | Path, out_path: str | Path, study_name: st
     distributions = {n: optuna.distributions.IntDistribution(lo, hi)
                      for n, (lo, hi) in zip(names, bounds)}
     frozen = [_frozen(optuna, t, names, distributions) for t in trials]
-    if study_dir is None and journal_path.resolve().parent.name == "search":
-        study_dir = journal_path.resolve().parent.parent
+    if study_dir is None and (layout := StudyLayout.of_journal(journal_path)) is not None:
+        study_dir = layout.root
     storage = f"sqlite:///{out}"
     verbosity = optuna.logging.get_verbosity()
     optuna.logging.set_verbosity(optuna.logging.WARNING)  # no "A new study created" line

@@ -11,13 +11,13 @@ import threading
 import time
 from pathlib import Path
 
+from bocurriculum.artefacts import StudyLayout
 from bocurriculum.config import from_dict
 from bocurriculum.executors.files import shipped_files, write_files
 from bocurriculum.study.estimate import BESIDE_STEP, beside_search_width
 from bocurriculum.study.record import StudyRecord, count_rows
 from bocurriculum.study.schemes import SCHEMES, scheme_curriculum
 from bocurriculum.training import train
-from bocurriculum.training.prefixes import STORE
 
 
 def _train_scheme(config: dict, scheme: str, seed: int, run_dir: str,
@@ -30,7 +30,8 @@ def _train_scheme(config: dict, scheme: str, seed: int, run_dir: str,
     cfg = from_dict(config)
     curriculum, lr = scheme_curriculum(cfg, scheme, point)
     res = train(cfg, curriculum, run_dir, learning_rate=lr, scheme=scheme, seed=seed,
-                progress=False, prefixes=Path(root) / STORE if root is not None else None)
+                progress=False,
+                prefixes=StudyLayout(root).prefixes if root is not None else None)
     files = shipped_files(Path(run_dir), Path(root)) if root is not None else {}
     # busy_seconds: this call's time in the worker (wall_seconds adds earlier sessions')
     return {"run_dir": res.run_dir, "wall_seconds": res.wall_seconds, "files": files,
@@ -44,7 +45,7 @@ class Baselines(StudyRecord):
     def _untrained(self, schemes) -> list[tuple[str, int]]:
         """The (scheme, final seed) runs of ``schemes`` not finished yet."""
         return [(sc, sd) for sc in schemes for sd in self.final_seeds
-                if not (self.run_dir(sc, sd) / "summary.json").exists()]
+                if not self.layout.run_summary(sc, sd).exists()]
 
     def _submit_run(self, ex, key, scheme: str, seed: int, point: list[int] | None) -> None:
         """One final-comparison run as a unit on ``ex``; its outcome goes to
@@ -139,7 +140,7 @@ class Baselines(StudyRecord):
         is a step of its own."""
         fixed = self._fixed_schemes()
         todo = self._untrained(fixed)
-        begun = (self.dir / "search" / "journal.sqlite").exists()
+        begun = self.layout.journal.exists()
         width = 0 if begun else beside_search_width(self.cfg, len(todo))
         if not width:
             self.baselines()

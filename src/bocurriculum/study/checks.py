@@ -14,23 +14,25 @@ import csv
 import json
 from pathlib import Path
 
+from bocurriculum.artefacts import StudyLayout
 from bocurriculum.config import StudyConfig
 from bocurriculum.errors import ConfigError
+from bocurriculum.training import TrainResult
 
 
-def _summaries(study_dir: Path):
-    for summary in sorted(study_dir.glob("runs/*/seed_*/summary.json")):
-        yield summary.parent, json.loads(summary.read_text())
-    for summary in sorted(study_dir.glob("search/trials/*/seed_*/summary.json")):
-        yield summary.parent, json.loads(summary.read_text())
+def _summaries(layout: StudyLayout):
+    """Every finished run of the study (final comparison, then search) and its summary."""
+    version = layout.format_of("run_summary")
+    for summary in layout.run_summaries():
+        yield summary.parent, TrainResult.load(summary.parent, version)
 
 
 def short_runs(cfg: StudyConfig, study_dir: str | Path) -> list[tuple[Path, int]]:
     """The finished runs of ``study_dir`` that trained fewer than half their nominal
     episodes (``train.episodes``), with their episode counts."""
     nominal = cfg.train.episodes
-    return [(run, int(s["episodes"])) for run, s in _summaries(Path(study_dir))
-            if int(s["episodes"]) * 2 < nominal]
+    return [(run, int(s.episodes)) for run, s in _summaries(StudyLayout(study_dir))
+            if int(s.episodes) * 2 < nominal]
 
 
 def _trace(run_dir: Path) -> tuple[tuple[str, str], ...]:
@@ -42,15 +44,16 @@ def identical_schemes(study_dir: str | Path, schemes) -> tuple[int, list[str]] |
     """``(seed, schemes)`` where two or more schemes of different curricula trained, with the
     same seed, exactly the same episodes (returns and lengths), every one of them; None when
     they differ (or fewer than two finished runs share a seed)."""
-    runs = Path(study_dir) / "runs"
+    layout = StudyLayout(study_dir)
+    version = layout.format_of("run_summary")
     by_seed: dict[int, dict[str, Path]] = {}
     for scheme in schemes:
-        for run in sorted((runs / scheme).glob("seed_*")):
-            if (run / "summary.json").exists():
-                by_seed.setdefault(int(run.name.removeprefix("seed_")), {})[scheme] = run
+        for seed, run in layout.run_seeds(scheme).items():
+            if layout.run_summary(scheme, seed).exists():
+                by_seed.setdefault(seed, {})[scheme] = run
     for seed, of_seed in sorted(by_seed.items()):
-        curricula = {json.dumps(json.loads((r / "summary.json").read_text())["curriculum"],
-                                sort_keys=True) for r in of_seed.values()}
+        curricula = {json.dumps(TrainResult.load(r, version).curriculum, sort_keys=True)
+                     for r in of_seed.values()}
         if len(of_seed) < 2 or len(curricula) < 2:
             continue
         if len({_trace(r) for r in of_seed.values()}) == 1:

@@ -383,24 +383,23 @@ def measured_difference_sd(cfg: StudyConfig, out: Path) -> tuple[float, int] | N
     """The sd of a seed's paired difference (each scheme against the study's reference, on
     the hard test set) measured from the tested runs already in ``out``, with its degrees
     of freedom; ``None`` when ``out`` has none."""
-    import json
-
+    from bocurriculum.artefacts import StudyLayout
     from bocurriculum.stats import difference_sd
 
-    path = Path(out) / "eval" / "summary.json"
     try:
-        summary = json.loads(path.read_text())
-    except (OSError, ValueError):
+        summary = StudyLayout(out).read_eval_summary()
+    except (OSError, ValueError, RuntimeError):  # damaged: the run's own check says so
+        return None
+    if summary is None:
         return None
     hard = "hard"  # the summary's label of the setting's hard set (kappa_hard, x_hard...)
+    key = cfg.score.key  # the run score: the mean return, or study.score's metric
     scores: dict[str, dict[int, float]] = {}
-    for scheme, by_seed in summary.items() if isinstance(summary, dict) else ():
-        if not isinstance(by_seed, dict):
-            continue
+    for scheme, by_seed in summary.agents.items():
         for seed, sets in by_seed.items():
-            value = sets.get(hard, {}).get("return_mean") if isinstance(sets, dict) else None
-            if isinstance(value, (int, float)) and seed.isdigit():
-                scores.setdefault(scheme, {})[int(seed)] = float(value)
+            value = sets.get(hard, {}).get(key)
+            if isinstance(value, (int, float)):
+                scores.setdefault(scheme, {})[seed] = float(value)
     return difference_sd(scores, cfg.study.compared_with)
 
 
@@ -485,7 +484,9 @@ def describe_plan(cfg: StudyConfig, out: Path, measure: bool = True,
             else "the env keeps its own time limit")
          + f"; curricula count {cfg.train.unit}), {cfg.env.obs_type} observations, "
          f"{cfg.train.n_envs} envs, validation every {cfg.train.eval_every} episodes"),
-        (f"  schemes: {', '.join(cfg.study.schemes)}"),
+        (f"  schemes: {', '.join(cfg.study.schemes)}"
+         + ("" if cfg.score.is_return else
+            f"; runs scored by {cfg.score.name} ({cfg.score.direction}d: study.score)")),
         ("  1. baselines: " + ", ".join(
             f"{SCHEMES[f].label}" + (f" {rules[f]}" if f in rules else "") for f in fixed)
          + f"; {len(p.final)} seeds each {list(p.final)}") if fixed else "  1. baselines: none",

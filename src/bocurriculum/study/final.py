@@ -10,6 +10,7 @@ import json
 import time
 from pathlib import Path
 
+from bocurriculum.artefacts import EvalSummary
 from bocurriculum.config import from_dict
 from bocurriculum.evaluation import episode_specs, evaluate, summarize, write_csv
 from bocurriculum.study.baselines import Baselines
@@ -50,7 +51,8 @@ class FinalStep(Baselines):
 
     def _model(self, scheme: str, seed: int) -> str:
         run_dir = self.run_dir(scheme, seed)
-        TrainResult.load(run_dir)  # the run finished (raises if its summary is missing)
+        # the run finished (raises if its summary is missing)
+        TrainResult.load(run_dir, self.layout.format_of("run_summary"))
         return str(run_dir / model_file(self.cfg))
 
     def evaluation_jobs(self) -> list[tuple[str, int, str, str, int]]:
@@ -71,13 +73,17 @@ class FinalStep(Baselines):
         """The curricula the searches chose: ``{"bo": point, "random": point}`` (the searched
         schemes of the study)."""
         chosen = {}
-        for scheme, name in (("bo", "best.json"), ("random", "random_best.json")):
+        for scheme, read in (("bo", self.layout.read_best),
+                             ("random", self.layout.read_random_best)):
             if scheme in self.cfg.study.schemes:
-                best = json.loads((self.dir / "search" / name).read_text())
-                chosen[scheme] = list(best["point"])
+                pick = read()
+                if pick is None:
+                    raise FileNotFoundError(f"{self.dir}: the {scheme} search has picked no "
+                                            "curriculum yet (run its search first)")
+                chosen[scheme] = list(pick.point)
         return chosen
 
-    def final(self) -> dict:
+    def final(self) -> EvalSummary:
         """Train the curricula the searches chose (BO, random search) with every final seed,
         and test every (scheme, seed) agent on the same test episodes, as one batch of units
         on the executor: an agent's test starts as soon as its training is done and a slot
@@ -91,16 +97,15 @@ class FinalStep(Baselines):
         step = self._in_round(f"{' and '.join(chosen)} runs and evaluation" if chosen
                               else "evaluation")
         train_todo = self._untrained(chosen)
-        edir = self.dir / "eval"
-        edir.mkdir(exist_ok=True)
-        summary_path = edir / "summary.json"
-        summary = json.loads(summary_path.read_text()) if summary_path.exists() else {}
-        prints_path = edir / "fingerprints.json"  # {scheme: {seed: the tester's fingerprint}}
+        layout = self.layout
+        layout.eval.mkdir(exist_ok=True)
+        summary = layout.read_eval_summary() or EvalSummary()
+        prints_path = layout.fingerprints  # {scheme: {seed: the tester's fingerprint}}
         prints = json.loads(prints_path.read_text()) if prints_path.exists() else {}
         e = self.cfg.eval
         todo: dict[tuple[str, int], list[tuple[str, str, int, str]]] = {}
         for scheme, seed, set_name, label, n in self.evaluation_jobs():
-            if label not in summary.get(scheme, {}).get(str(seed), {}):
+            if label not in summary.labels(scheme, seed):
                 mode = "stochastic" if label == "hard_stochastic" else e.policy_mode
                 todo.setdefault((scheme, seed), []).append((label, set_name, n, mode))
         if not train_todo and not todo:
@@ -145,17 +150,19 @@ class FinalStep(Baselines):
                     scheme, seed = agent
                     fp = outcome.value.get("fingerprint")
                     self._check_test_fingerprint(fp, prints, f"the test of {scheme} seed {seed}")
-                    out = edir / scheme / f"seed_{seed:02d}"
+                    out = layout.eval_dir(scheme, seed)
                     out.mkdir(parents=True, exist_ok=True)
+                    labels = {}
                     for label, set_name, _n, mode in todo[agent]:
                         results = outcome.value["results"][label]
                         write_csv(results, out / f"{label}.csv")
-                        summary.setdefault(scheme, {}).setdefault(str(seed), {})[label] = {
-                            "set": set_name, "mode": mode, **summarize(results, self.family)}
+                        labels[label] = {"set": set_name, "mode": mode,
+                                         **summarize(results, self.family)}
+                    summary = summary.with_agent(scheme, seed, labels)
                     # after each agent: a kill loses the agents in flight at most
                     prints.setdefault(scheme, {})[str(seed)] = fp
                     write_json_atomic(prints_path, prints)
-                    write_json_atomic(summary_path, summary)
+                    layout.write_eval_summary(summary)
                     tested += sum(j[2] for j in todo[agent])
                 bar.n = tested + self._episodes_done(train_todo)
                 bar.refresh()
@@ -164,26 +171,26 @@ class FinalStep(Baselines):
         return summary
 
     def primary_scores(self) -> tuple[tuple[str, str], dict, dict] | None:
-        """The primary comparison's two schemes and their run scores by seed (the mean hard
-        test return, ``eval/summary.json``); None without a primary comparison."""
+        """The primary comparison's two schemes and their run scores by seed (the hard
+        test episodes' mean of ``study.score``, ``eval/summary.json``); None without a
+        primary comparison."""
         pair = self.cfg.study.primary_comparison()
-        path = self.dir / "eval" / "summary.json"
-        if pair is None or not path.exists():
+        summary = self.layout.read_eval_summary() if pair is not None else None
+        if summary is None:
             return None
-        summary = json.loads(path.read_text())
 
         def scores(scheme: str) -> dict[int, float]:
-            return {int(sd): float(sets["hard"]["return_mean"])
-                    for sd, sets in summary.get(scheme, {}).items() if "hard" in sets}
+            return {sd: float(sets["hard"][self.cfg.score.key])
+                    for sd, sets in summary.agents.get(scheme, {}).items() if "hard" in sets}
         return pair, scores(pair[0]), scores(pair[1])
 
     def next_round(self) -> tuple[int, ...] | None:
         """The seeds of the final comparison's next round, or None when it stops: the primary
-        comparison, tested by the group-sequential rule (:func:`bocurriculum.sequential.
+        comparison, tested by the group-sequential rule (:func:`bocurriculum.stats.
         sequential_compare`) on the rounds so far, is resolved, or the cap is reached (or the
         study has one round). Depends only on the test results, so a resumed study takes the
         same rounds."""
-        from bocurriculum.sequential import sequential_compare
+        from bocurriculum.stats import sequential_compare
 
         rounds = self.cfg.final_rounds()
         found = self.primary_scores() if len(rounds) > 1 else None
@@ -210,7 +217,7 @@ class FinalStep(Baselines):
         (:func:`~bocurriculum.evaluation.video.record_video`); None without a BO agent,
         with ``eval.video`` off, or when the env cannot render (the study said why when it
         opened: :attr:`video_skipped`)."""
-        path = self.dir / "eval" / "bo_hard.gif"
+        path = self.layout.video
         if path.exists() or not self.wants_video() or self.video_skipped:
             return path if path.exists() else None
         from bocurriculum.evaluation.video import record_video

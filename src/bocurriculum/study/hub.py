@@ -20,6 +20,7 @@ import re
 import shutil
 from pathlib import Path
 
+from bocurriculum.artefacts import StudyLayout
 from bocurriculum.errors import ConfigError, MissingExtraError, OutputError
 from bocurriculum.utils import write_json_atomic, write_text_atomic
 
@@ -53,27 +54,28 @@ def stage(study_dir: str | Path, run: str, folder: str | Path, repo_id: str) -> 
             ``repo_id``.
     """
     _check_repo_id(repo_id)
+    from bocurriculum.training import TrainResult
+
     study_dir, folder = Path(study_dir), Path(folder)
-    run_dir = study_dir / "runs" / run
+    layout = StudyLayout(study_dir)
+    run_dir = layout.runs / run
     if not (run_dir / "summary.json").exists():
-        held = sorted(str(p.parent.relative_to(study_dir / "runs"))
-                      for p in (study_dir / "runs").glob("*/seed_*/summary.json"))
+        held = sorted(str(p.parent.relative_to(layout.runs))
+                      for p in layout.run_summaries() if p.is_relative_to(layout.runs))
         raise ConfigError(f"--run {run!r}: {study_dir} holds no finished run there; finished "
                           f"runs: {held or 'none'}")
     scheme, _, seed_dir = run.partition("/")
     seed = int(seed_dir.removeprefix("seed_"))
-    summary = json.loads((run_dir / "summary.json").read_text())
+    summary = TrainResult.load(run_dir, layout.format_of("run_summary"))
     config = json.loads((run_dir / "config.json").read_text())
-    tests = {}
-    eval_path = study_dir / "eval" / "summary.json"
-    if eval_path.exists():
-        tests = json.loads(eval_path.read_text()).get(scheme, {}).get(str(seed), {})
+    evaluated = layout.read_eval_summary()
+    tests = dict(evaluated.labels(scheme, seed)) if evaluated is not None else {}
     if "hard" not in tests:
         raise ConfigError(f"--run {run!r}: the study has not tested this agent yet (no "
-                          f"{scheme} seed {seed} in {eval_path}); share it once its study has "
-                          "finished")
-    which = (json.loads((study_dir / "study.json").read_text())["config"]
-             .get("eval", {}).get("model", "final"))
+                          f"{scheme} seed {seed} in {layout.eval_summary}); share it once its "
+                          "study has finished")
+    meta = layout.read_meta()
+    which = (meta.config if meta is not None else {}).get("eval", {}).get("model", "final")
     model = run_dir / f"model_{which}.zip"
     family = (config["study"].get("env") or {}).get("family", "carracing")
     name = f"ppo-{family}-{scheme}-seed{seed}".replace("/", "-").replace(":", "-")
@@ -82,9 +84,8 @@ def stage(study_dir: str | Path, run: str, folder: str | Path, repo_id: str) -> 
     shutil.copyfile(model, folder / f"{name}.zip")
     for file in ("curriculum.json", "config.json", "episodes.csv"):
         shutil.copyfile(run_dir / file, folder / file)
-    gif = study_dir / "eval" / f"{scheme}_hard.gif"
-    if gif.exists() and seed == min(int(p.name.removeprefix("seed_"))
-                                    for p in (study_dir / "runs" / scheme).glob("seed_*")):
+    gif = layout.video_of(scheme)
+    if gif.exists() and seed == min(layout.run_seeds(scheme)):
         shutil.copyfile(gif, folder / "replay.gif")
     write_json_atomic(folder / "results.json", {"scheme": scheme, "seed": seed,
                                                 "model": which, "tests": tests})
@@ -106,7 +107,7 @@ def _card(repo_id, name, scheme, seed, family, which, summary, tests, gif) -> st
                 "tags": ["reinforcement-learning", "stable-baselines3",
                          "deep-reinforcement-learning", "curriculum-learning", "bocurriculum",
                          family], **result}
-    stages = summary["curriculum"]["stages"]
+    stages = summary.curriculum["stages"]
     rows = "\n".join(f"| {i} | {s.get('start', 0)} | "
                      f"{', '.join(f'{k} = {v:g}' for k, v in s['params'].items())} |"
                      for i, s in enumerate(stages))
@@ -117,12 +118,12 @@ def _card(repo_id, name, scheme, seed, family, which, summary, tests, gif) -> st
 # {name}
 
 A PPO agent (Stable-Baselines3) trained by bocurriculum under the **{scheme}** curriculum, training seed {seed}, on the `{family}` environment family;
-the model the study tested (`model_{which}`), {summary['timesteps']:,} timesteps,
-{summary['episodes']:,} episodes.
+the model the study tested (`model_{which}`), {summary.timesteps:,} timesteps,
+{summary.episodes:,} episodes.
 
 ## Curriculum
 
-| stage | starts at ({summary['curriculum'].get('unit', 'episodes')}) | parameters |
+| stage | starts at ({summary.curriculum.get('unit', 'episodes')}) | parameters |
 |---|---|---|
 {rows}
 

@@ -6,14 +6,9 @@ with fresh seeds to confirm the pick, trains the confirmed BO curriculum with th
 seeds as the baselines while it tests every (scheme, seed) agent on the same test episodes
 (one batch of units on the executor's slots), and writes the report with run-level
 statistics. Each step leaves its results in the study directory and is skipped when they
-are there, so rerunning the same command continues where it stopped::
-
-    STUDY/study.json                 the configuration (a different one is refused), timings
-    STUDY/runs/{scheme}/seed_SS/     final-comparison training runs (default, manual, bo)
-    STUDY/search/                    journal.sqlite, trials/, best.json, posterior.npz
-    STUDY/eval/{scheme}/seed_SS/     {set}.csv per-episode test results
-    STUDY/eval/summary.json          {scheme: {seed: {set: summary}}}; bo_hard.gif
-    STUDY/report.md, report.html, figures/
+are there, so rerunning the same command continues where it stopped. The directory's layout
+and what each of its files holds are :mod:`bocurriculum.artefacts`'s
+(:class:`~bocurriculum.artefacts.StudyLayout`, one class per artefact).
 
 Seeds (:meth:`StudyConfig.seed_plan`): the search, the confirmation and the final comparison
 use disjoint training seeds, all below the evaluation seeds; scores for selection only ever
@@ -78,7 +73,14 @@ def run_study(cfg: StudyConfig, out: str | Path, progress: bool = True,
     ``validated``: the caller has run ``Study(cfg, out).validate()`` already.
     ``callbacks``: Stable-Baselines3 callback classes (or ``"module:Class"`` references)
     added to ``cfg.train.callbacks``: every training run of the study makes its own instance
-    (:mod:`bocurriculum.training.callbacks`)."""
+    (:mod:`bocurriculum.training.callbacks`).
+
+    The config's numerics are pinned first (:func:`bocurriculum.numerics.apply`), so that the
+    workers start with them; in this process they hold only where NumPy and torch were not
+    loaded yet (else its fingerprint says ``portable-late``: docs/numerics.md)."""
+    from bocurriculum import numerics
+
+    numerics.apply(cfg.train.numerics)
     if callbacks:
         from bocurriculum.training.callbacks import callback_spec
 

@@ -2,22 +2,24 @@
 of the machines it runs on, the timings of its steps, and the executors its steps use.
 
 :class:`StudyRecord` is the base every step of the study builds on (``baselines``,
-``search_step``, ``final``); it trains nothing itself. ``STUDY/study.json`` holds what it
-records: the configuration's identity (a different one is refused on resume), the schemes
-and the reference of the report, the fingerprint, and each step's wall and busy seconds.
+``search_step``, ``final``); it trains nothing itself. ``STUDY/study.json``
+(:class:`~bocurriculum.artefacts.StudyMeta`) holds what it records: the configuration's
+identity (a different one is refused on resume), the schemes and the reference of the report,
+the fingerprint, each step's wall and busy seconds, and the formats of the study's other
+artefacts. Every path of the study directory is its :class:`~bocurriculum.artefacts.
+StudyLayout`'s (:attr:`StudyRecord.layout`).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import functools
-import json
 import math
-import threading
 from pathlib import Path
 
+from bocurriculum.artefacts import StudyLayout, StudyMeta
 from bocurriculum.config import StudyConfig, strip_not_results
 from bocurriculum.errors import ConfigError, ResumeError
-from bocurriculum.utils import write_json_atomic
 
 
 def count_rows(path: Path) -> int:
@@ -36,12 +38,13 @@ class StudyRecord:
     def __init__(self, cfg: StudyConfig, out: str | Path, progress: bool = True):
         self.cfg = cfg
         self.dir = Path(out)
+        #: where every file of the study lives; it reads and writes the artefacts
+        self.layout = StudyLayout(self.dir)
         self.progress = progress
         self.family = cfg.family
         self.sets = self.family.sets_of(cfg.setting)
         #: slots the steps of this thread may use (fewer while the baselines train beside)
         self.width = cfg.search.parallel
-        self._lock = threading.Lock()  # study.json: the baselines may write it from a thread
         self._fingerprint: dict = {}  # the workers' numerics, once checked (check_numerics)
         #: the final comparison's seeds of the round in progress (``seed_plan().final`` the
         #: first; :meth:`bocurriculum.study.final.FinalStep.next_round` the later ones)
@@ -49,23 +52,21 @@ class StudyRecord:
         #: the round in progress, 1-based: steps of later rounds are timed apart
         self.round = 1
 
-    def _meta(self) -> dict:
-        path = self.dir / "study.json"
-        return json.loads(path.read_text()) if path.exists() else {}
-
     def validate(self) -> None:
         """Checks that need the setting and the budget together, before any work starts."""
+        import bocurriculum.training  # noqa: F401 - its import registers Syllabus's samplers
+        from bocurriculum.curriculum import sampler_class
         from bocurriculum.schemes import SCHEMES
         from bocurriculum.search.space import validate_bounds
-        from bocurriculum.training.syllabus import is_syllabus, require_syllabus
 
-        if any(is_syllabus(SCHEMES[n].sampling) for n in self.cfg.study.schemes):
-            require_syllabus()  # the optional extra: fail now, with the install command
-            if self.family.apply == "rebuild":
-                raise ConfigError(
-                    f"study.schemes: Syllabus's samplings pass a stage's parameters at reset, "
-                    f"and family {self.family.name!r} rebuilds its env for them (apply = "
-                    "'rebuild'); drop learning-progress and plr from the schemes")
+        # each scheme's sampler: an optional extra missing fails now, with the install
+        # command; so does a family it cannot drive
+        for sampling, name in {SCHEMES[n].sampling: n for n in self.cfg.study.schemes}.items():
+            try:
+                sampler_class(sampling).check(self.family)
+            except ConfigError as err:
+                raise ConfigError(f"study.schemes: {name!r}: {err}; drop the schemes of "
+                                  f"sampling {sampling!r}") from err
         if self.cfg.train.callbacks:  # they load and construct here, not in a worker later
             from bocurriculum.training.callbacks import load_callbacks
 
@@ -95,26 +96,28 @@ class StudyRecord:
         if validate:
             self.validate()
         self.dir.mkdir(parents=True, exist_ok=True)
-        meta = self._meta()
         config = self.cfg.identity()
-        if meta and strip_not_results(meta["config"]) != config:
-            diff = sorted(k for k in config if meta["config"].get(k) != config[k])
-            raise ResumeError(
-                f"{self.dir} holds a study with another configuration (differs in {diff}); "
-                "use another --out directory, or the same preset and --config as before"
-            )
-        if not meta:
-            meta = {"config": config, "setting": self.cfg.setting, "timings": {}}
-        said = {"reference": self.cfg.study.compared_with,  # the report's reference
-                "primary": list(self.cfg.study.primary_comparison() or ()),
-                "estimand": self.cfg.study.estimand,
-                "rounds": list(self.cfg.final_rounds()),  # the final comparison's rounds
-                "spending": self.cfg.study.spending,
-                "schemes": list(self.cfg.study.schemes),  # for `bocurriculum status`
-                "parallel": self.cfg.search.parallel}
-        if any(meta.get(k) != v for k, v in said.items()):
-            meta.update(said)
-            write_json_atomic(self.dir / "study.json", meta)
+
+        def opened(meta: StudyMeta | None) -> StudyMeta:
+            if meta is not None and strip_not_results(meta.config) != config:
+                diff = sorted(k for k in config if meta.config.get(k) != config[k])
+                raise ResumeError(
+                    f"{self.dir} holds a study with another configuration (differs in "
+                    f"{diff}); use another --out directory, or the same preset and --config "
+                    "as before")
+            if meta is None:
+                meta = StudyMeta(config=config, setting=self.cfg.setting)
+            meta = dataclasses.replace(
+                meta, reference=self.cfg.study.compared_with,  # the report's reference
+                primary=tuple(self.cfg.study.primary_comparison() or ()),
+                estimand=self.cfg.study.estimand,
+                rounds=tuple(self.cfg.final_rounds()),  # the final comparison's rounds
+                spending=self.cfg.study.spending,
+                schemes=tuple(self.cfg.study.schemes),  # for `bocurriculum status`
+                parallel=self.cfg.search.parallel)
+            return self.layout.record_formats(meta)  # of the artefacts not written yet
+
+        self.layout.update_meta(opened)
 
     def check_numerics(self, ex=None) -> dict:
         """Every place work runs (each Ray node, or one local worker) reports its numerics
@@ -149,16 +152,18 @@ class StudyRecord:
         if not self._fingerprint:  # said once, not again with every result
             for line in numerics.warnings_for(fp):
                 self.say(f"warning: {line}")
-        with self._lock:
-            meta = self._meta()
-            stored = meta.get("fingerprint")
-            if stored is not None:
-                diffs = numerics.differences(stored, fp)
-                if diffs and not numerics.mixing_allowed():
-                    raise numerics.mixed_error(f"the study in {self.dir}", diffs)
-            else:
-                meta["fingerprint"] = fp
-                write_json_atomic(self.dir / "study.json", meta)
+
+        def checked(meta: StudyMeta | None) -> StudyMeta | None:
+            if meta is None:  # not opened (no study.json): nothing to compare or keep
+                return None
+            if meta.fingerprint is None:
+                return dataclasses.replace(meta, fingerprint=fp)
+            diffs = numerics.differences(meta.fingerprint, fp)
+            if diffs and not numerics.mixing_allowed():
+                raise numerics.mixed_error(f"the study in {self.dir}", diffs)
+            return meta
+
+        self.layout.update_meta(checked)
         self._fingerprint = fp
         return fp
 
@@ -185,17 +190,21 @@ class StudyRecord:
         attempt's time and a step that fails are not counted. ``beside``: the step this one
         ran beside (its time overlaps that one's and is not added to the total); ``slots``:
         its slot-seconds, where not ``self.width`` x ``seconds``."""
-        with self._lock:
-            meta = self._meta()
-            meta["timings"][step] = round(seconds + meta["timings"].get(step, 0.0), 1)
+
+        def timed(meta: StudyMeta | None) -> StudyMeta:
+            if meta is None:
+                raise ResumeError(f"{self.layout.study_json} is missing: open the study first")
+            timings = {**meta.timings, step: round(seconds + meta.timings.get(step, 0.0), 1)}
+            kept, besides = dict(meta.busy), dict(meta.beside)
             if busy is not None:
-                kept = meta.setdefault("busy", {})
                 used, kept_slots = kept.get(step, (0.0, 0.0))
                 had = self.width * seconds if slots is None else slots
-                kept[step] = [round(used + busy, 1), round(kept_slots + had, 1)]
+                kept[step] = (round(used + busy, 1), round(kept_slots + had, 1))
             if beside is not None:
-                meta.setdefault("beside", {})[step] = beside
-            write_json_atomic(self.dir / "study.json", meta)
+                besides[step] = beside
+            return dataclasses.replace(meta, timings=timings, busy=kept, beside=besides)
+
+        self.layout.update_meta(timed)
 
     def _check_journal(self, journal) -> None:
         """The search runs' fingerprints (their journal metrics) against the study's: where
@@ -258,4 +267,4 @@ class StudyRecord:
 
     def run_dir(self, scheme: str, seed: int) -> Path:
         """The final-comparison training run of one scheme and seed."""
-        return self.dir / "runs" / scheme / f"seed_{seed:02d}"
+        return self.layout.run_dir(scheme, seed)

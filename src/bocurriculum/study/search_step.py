@@ -1,27 +1,27 @@
 """The search step: the BO curriculum search and the confirmation of its pick
-(``search/best.json``, ``posterior.npz``), and the random-search baseline on the same journal
-(``search/random_best.json``). Every trial is a :class:`~bocurriculum.study.trial.CurriculumTrial`
-on the study's executor; the loop itself is :mod:`bocurriculum.search.loop`.
+(``search/best.json``, :class:`~bocurriculum.artefacts.SearchPick`; ``posterior.npz``,
+:class:`~bocurriculum.artefacts.Posterior`), and the random-search baseline on the same
+journal (``search/random_best.json``, :class:`~bocurriculum.artefacts.RandomPick`). Every
+trial is a :class:`~bocurriculum.study.trial.CurriculumTrial` on the study's executor; the
+loop itself is :mod:`bocurriculum.search.loop`.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import json
 import time
-from pathlib import Path
 
 import numpy as np
 
+from bocurriculum.artefacts import Posterior, PosteriorPair, RandomPick, SearchPick
 from bocurriculum.study.record import StudyRecord, count_rows
 from bocurriculum.study.trial import CurriculumTrial
-from bocurriculum.utils import write_json_atomic
 
 
 class SearchStep(StudyRecord):
     """The BO search, its confirmation, and random search."""
 
-    def random_search(self) -> dict | None:
+    def random_search(self) -> RandomPick | None:
         """The random-search baseline, on the search's journal: the BO search's warm-up
         trials, then ``n_trials`` feasible points drawn uniformly (as many as BO's; seeded by
         ``train.seed``), each with the search's seeds, a trial that fails for good replaced by
@@ -40,11 +40,10 @@ class SearchStep(StudyRecord):
         from bocurriculum.search.space import random_points
 
         cfg, s = self.cfg, self.cfg.search
-        sdir = self.dir / "search"
-        path = sdir / "random_best.json"
-        if path.exists():
+        sdir = self.layout.search
+        if self.layout.random_best.exists():
             self.say("random search: done before, reused")
-            return json.loads(path.read_text())
+            return self.layout.read_random_best()
         bounds = cfg.search_space.bounds()
         warm = cfg.search_space.warmup(s.n_warmup)
         plan = cfg.seed_plan()
@@ -57,7 +56,7 @@ class SearchStep(StudyRecord):
         common = {"parallel": self.width, "max_retries": s.max_retries,
                   "progress": self.progress, "status": self._trial_status(objective),
                   "files_root": sdir}
-        with Journal(sdir / "journal.sqlite") as journal, self._executor() as ex:
+        with Journal(self.layout.journal) as journal, self._executor() as ex:
             trials = run_random_search(objective, journal, ex, draw, s.n_trials,
                                        plan.search, **common)
             pool = journal.completed("warmup") + [t for t in trials if t.status == "done"]
@@ -89,21 +88,22 @@ class SearchStep(StudyRecord):
             busy = self._journal_busy(journal, since)
             self._check_journal(journal)
         self._timing("random search", time.perf_counter() - t0, busy)
-        best = {"trial": chosen.id, "point": list(chosen.point), "objective": chosen.objective,
-                "stderr": chosen.stderr, "phase": chosen.phase,
-                "ranked": [{"trial": t.id, "point": list(t.point), "mean": t.objective,
-                            "stderr": t.stderr} for t in ranked],
-                "confirmed": [{"trial": t.id, "point": list(t.point), "mean": t.objective,
-                               "stderr": t.stderr, "values": list(t.values),
-                               "status": t.status, "phase": t.phase} for t in confirmed],
-                "race": raced,
-                "rule": (f"raced against the {s.incumbent} curriculum like BO's" if raced
-                         else f"best confirmed mean among the top {s.confirm_top} by observed "
-                         "mean" if s.confirm_top else "highest observed mean")}
-        write_json_atomic(path, best)
+        best = RandomPick(
+            trial=chosen.id, point=tuple(chosen.point), objective=chosen.objective,
+            stderr=chosen.stderr, phase=chosen.phase,
+            ranked=tuple({"trial": t.id, "point": list(t.point), "mean": t.objective,
+                          "stderr": t.stderr} for t in ranked),
+            confirmed=tuple({"trial": t.id, "point": list(t.point), "mean": t.objective,
+                             "stderr": t.stderr, "values": list(t.values),
+                             "status": t.status, "phase": t.phase} for t in confirmed),
+            race=raced,
+            rule=(f"raced against the {s.incumbent} curriculum like BO's" if raced
+                  else f"best confirmed mean among the top {s.confirm_top} by observed "
+                  "mean" if s.confirm_top else "highest observed mean"))
+        self.layout.write_random_best(best)
         return best
 
-    def search(self):
+    def search(self) -> SearchPick:
         """The BO curriculum search and the confirmation of its pick; writes
         ``search/best.json`` and ``posterior.npz``."""
         from bocurriculum.search.journal import Journal
@@ -116,12 +116,11 @@ class SearchStep(StudyRecord):
 
         cfg, s = self.cfg, self.cfg.search
         setting = cfg.setting_obj
-        sdir = self.dir / "search"
+        sdir = self.layout.search
         sdir.mkdir(parents=True, exist_ok=True)
-        best_path = sdir / "best.json"
-        if best_path.exists():
+        if self.layout.best.exists():
             self.say("search: done before, reused")
-            return json.loads(best_path.read_text())
+            return self.layout.read_best()
         space = cfg.search_space
         bounds = space.bounds()
         optimizer = self._optimizer(setting, bounds)
@@ -130,7 +129,7 @@ class SearchStep(StudyRecord):
         t0, since = time.perf_counter(), time.time()
         objective = CurriculumTrial(cfg.to_dict(), str(sdir))
         d = cfg.to_dict()
-        with Journal(sdir / "journal.sqlite") as journal, self._executor() as ex:
+        with Journal(self.layout.journal) as journal, self._executor() as ex:
             result = run_search(
                 objective, optimizer, journal, ex, warm, s.n_trials, seeds=plan.search,
                 first_seeds=plan.first, batch=s.batch, parallel=self.width,
@@ -181,25 +180,26 @@ class SearchStep(StudyRecord):
                              self._journal_busy(journal, until))
             done = [t for t in journal.completed() if t.phase in ("warmup", "bo")]
             self._check_journal(journal)
-        self._save_posterior(bounds, setting, done, sdir)
-        best = {"trial": chosen.id, "point": list(chosen.point), "objective": chosen.objective,
-                "stderr": chosen.stderr, "phase": chosen.phase,
-                "recommended": ranked[0], "ranked": ranked, "confirmed": confirmed,
-                "diagnostics": result.diagnostics,
-                "race": raced,
-                "warmup": [list(p) for p in warm],
-                "space": s.space,
-                "schedule": [list(r) for r in space.curriculum(list(chosen.point)).table()],
-                "rule": (f"raced against the {s.incumbent} curriculum: the top "
-                         f"{s.confirm_top} distinct by GP posterior mean on "
-                         f"{list(self.cfg.race_rounds())} common fresh seeds, a candidate "
-                         "resolved worse dropped after each round, the best mean paired "
-                         "difference picked" if s.race_seeds and s.confirm_top else
-                         "best confirmed mean among the top "
-                         f"{s.confirm_top} distinct (spacing {s.confirm_spacing:g} length "
-                         "scales) by GP posterior mean" if s.confirm_top else
-                         "highest GP posterior mean among the told points")}
-        write_json_atomic(best_path, best)
+        self._save_posterior(bounds, setting, done)
+        best = SearchPick(
+            trial=chosen.id, point=tuple(chosen.point), objective=chosen.objective,
+            stderr=chosen.stderr, phase=chosen.phase,
+            recommended=ranked[0], ranked=tuple(ranked), confirmed=tuple(confirmed),
+            diagnostics=result.diagnostics,
+            race=raced,
+            warmup=tuple(tuple(p) for p in warm),
+            space=s.space,
+            schedule=tuple(tuple(r) for r in space.curriculum(list(chosen.point)).table()),
+            rule=(f"raced against the {s.incumbent} curriculum: the top "
+                  f"{s.confirm_top} distinct by GP posterior mean on "
+                  f"{list(self.cfg.race_rounds())} common fresh seeds, a candidate "
+                  "resolved worse dropped after each round, the best mean paired "
+                  "difference picked" if s.race_seeds and s.confirm_top else
+                  "best confirmed mean among the top "
+                  f"{s.confirm_top} distinct (spacing {s.confirm_spacing:g} length "
+                  "scales) by GP posterior mean" if s.confirm_top else
+                  "highest GP posterior mean among the told points"))
+        self.layout.write_best(best)
         return best
 
     def _race(self, objective, journal, ex, top, phases: tuple[str, str], common: dict):
@@ -247,22 +247,19 @@ class SearchStep(StudyRecord):
             seed_model=s.seed_model,
         )
 
-    def _save_posterior(self, bounds, setting, done, sdir: Path, n: int = 40) -> None:
+    def _save_posterior(self, bounds, setting, done, n: int = 40) -> None:
         """GP posterior over each pair of changepoints (the others at the best point)."""
         from bocurriculum.search.loop import fit_optimizer
         from bocurriculum.search.posterior import posterior_grid
 
         opt = fit_optimizer(self._optimizer(setting, bounds), done)
-        X = np.array([t.point for t in done], dtype=float)
-        y = np.array([t.objective for t in done], dtype=float)
-        arrays = {"X": X, "y": y, "bounds": np.array(bounds, dtype=float),
-                  "noise_var": opt.noise_var}
         d = len(bounds)
+        pairs = []
         for i in range(d):
             for j in range(i + 1, d):
                 g = posterior_grid(opt, (i, j), n=n)  # others fixed at the recommended point
-                arrays[f"mean_{i}{j}"] = g.mean
-                arrays[f"std_{i}{j}"] = g.std
-                arrays[f"grid_{i}{j}_i"] = g.axis_i
-                arrays[f"grid_{i}{j}_j"] = g.axis_j
-        np.savez(sdir / "posterior.npz", **arrays)
+                pairs.append(PosteriorPair((i, j), g.axis_i, g.axis_j, g.mean, g.std))
+        self.layout.write_posterior(Posterior(
+            tuple(pairs), X=np.array([t.point for t in done], dtype=float),
+            y=np.array([t.objective for t in done], dtype=float),
+            bounds=np.array(bounds, dtype=float), noise_var=opt.noise_var))

@@ -1,13 +1,14 @@
 """Where a study stands (``bocurriculum status DIR``), read from its files and its journal
-without changing anything, so it works while the study runs."""
+without changing anything, so it works while the study runs. The files are read through
+their classes (:mod:`bocurriculum.artefacts`), as the study and the report read them."""
 
 from __future__ import annotations
 
 import csv
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from bocurriculum.artefacts import StudyLayout
 from bocurriculum.config import SCHEME_LABELS, SCHEME_NAMES, from_dict
 from bocurriculum.errors import BocurriculumError
 
@@ -58,10 +59,13 @@ def _rows(path: Path) -> int:
         return 0
 
 
-def _wall(summary: Path) -> float | None:
+def _wall(run_dir: Path, version: int) -> float | None:
+    """The wall seconds of a finished run (None when its summary cannot be read)."""
+    from bocurriculum.training import TrainResult
+
     try:
-        return float(json.loads(summary.read_text())["wall_seconds"])
-    except (OSError, ValueError, KeyError, TypeError):
+        return float(TrainResult.load(run_dir, version).wall_seconds)
+    except (OSError, ValueError, RuntimeError, TypeError):
         return None
 
 
@@ -72,33 +76,35 @@ def study_status(root: str | Path) -> StudyStatus:
         BocurriculumError: if ``root`` holds no study (no ``study.json``).
     """
     root = Path(root)
-    path = root / "study.json"
+    layout = StudyLayout(root)
+    path = layout.study_json
     if not path.is_file():
         raise BocurriculumError(f"{str(root)!r} holds no study (no study.json); pass the "
                                 "directory of `bocurriculum run --out DIR`")
     try:
-        meta = json.loads(path.read_text())
-        cfg = from_dict(meta["config"])
-    except (OSError, ValueError, KeyError, TypeError) as err:
+        meta = layout.read_meta()
+        cfg = from_dict(meta.config)
+    except (OSError, ValueError, KeyError, TypeError, RuntimeError) as err:
         raise BocurriculumError(f"{path} is not a readable study configuration ({err})") from err
-    found = [d.name for d in sorted((root / "runs").glob("*")) if d.is_dir()]
-    schemes = [s for s in SCHEME_NAMES if s in (meta.get("schemes") or found)]
-    st = StudyStatus(root, cfg.preset, cfg.setting, schemes, str(meta.get("reference") or ""),
-                     cfg.train.episodes, int(meta.get("parallel") or cfg.search.parallel),
+    found = [d.name for d in sorted(layout.runs.glob("*")) if d.is_dir()]
+    schemes = [s for s in SCHEME_NAMES if s in (meta.schemes or found)]
+    st = StudyStatus(root, cfg.preset, cfg.setting, schemes, meta.reference,
+                     cfg.train.episodes, int(meta.parallel or cfg.search.parallel),
                      family=cfg.family.name)
     eps = cfg.train.episodes
     final = cfg.seed_plan().final
+    version = meta.format_of("run_summary")
     # the final comparison's later rounds (study.json's rounds): their seeds once begun
-    cap = max([len(final), *(int(n) for n in meta.get("rounds") or ())])
+    cap = max([len(final), *meta.rounds])
     later = [sd for sd in range(final[-1] + 1, final[0] + cap)
-             if any((root / "runs" / sc / f"seed_{sd:02d}").exists() for sc in schemes)]
+             if any(layout.run_dir(sc, sd).exists() for sc in schemes)]
     for sc in schemes:
         counts = {"done": 0, "running": 0, "left": 0}
         for seed in (*final, *later):
-            run = root / "runs" / sc / f"seed_{seed:02d}"
-            if (run / "summary.json").exists():
+            run = layout.run_dir(sc, seed)
+            if layout.run_summary(sc, seed).exists():
                 counts["done"] += 1
-                wall = _wall(run / "summary.json")
+                wall = _wall(run, version)
                 if wall is not None:
                     st.run_seconds.append(wall)
             elif (run / "episodes.csv").exists():
@@ -110,7 +116,7 @@ def study_status(root: str | Path) -> StudyStatus:
                 counts["left"] += 1
                 st.runs_left += 1
         st.final[sc] = counts
-    journal = root / "search" / "journal.sqlite"
+    journal = layout.journal
     if journal.exists():
         from bocurriculum.search.journal import Journal
 
@@ -129,8 +135,8 @@ def study_status(root: str | Path) -> StudyStatus:
             b = max(done, key=lambda t: t.objective)
             st.best = {"trial": b.id, "point": list(b.point), "mean": b.objective,
                        "stderr": b.stderr, "seeds": len(b.seeds), "phase": b.phase}
-    st.tests_done = (root / "eval" / "summary.json").exists()
-    st.agents_tested = len({p.parent for p in (root / "eval").glob("*/seed_*/*.csv")})
+    st.tests_done = layout.eval_summary.exists()
+    st.agents_tested = len({p.parent for p in layout.eval.glob("*/seed_*/*.csv")})
     return st
 
 

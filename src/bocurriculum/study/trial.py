@@ -17,15 +17,16 @@ from pathlib import Path
 
 import numpy as np
 
+from bocurriculum.artefacts import StudyLayout
+
 # FINAL_EVAL_OFFSET: validation episodes of the final-evaluation objective, an offset that
 # never meets the periodic validation episodes (offset 0; config bounds eval_episodes).
-from bocurriculum.config import FINAL_EVAL_OFFSET, StudyConfig, from_dict
+from bocurriculum.config import FINAL_EVAL_OFFSET, Score, StudyConfig, from_dict
 from bocurriculum.evaluation import EpisodeSpec, EvalSet, episode_specs, evaluate, summarize
 from bocurriculum.evaluation.sets import SPLIT_SIZE, VALIDATION_SEED_BASE
 from bocurriculum.executors.files import shipped_files
 from bocurriculum.study.schemes import curriculum_lr
 from bocurriculum.training import ModelPolicy, TrainResult, train
-from bocurriculum.training.prefixes import STORE
 
 
 def model_file(cfg: StudyConfig) -> str:
@@ -33,9 +34,13 @@ def model_file(cfg: StudyConfig) -> str:
     return f"model_{cfg.eval.model}.zip"
 
 
-def objective_from(result: TrainResult, kind: str, k: int) -> float:
-    """The periodic-validation objectives: ``max_last`` or ``mean_last`` of the last ``k``."""
-    last = result.validation_means()[-k:]
+def objective_from(result: TrainResult, kind: str, k: int, score: Score | None = None
+                   ) -> float:
+    """The periodic-validation objectives: ``max_last`` or ``mean_last`` of the last ``k``
+    validations' ``score`` (default: the return), oriented (:meth:`Score.oriented`: the
+    search maximises it)."""
+    score = score or Score()
+    last = [score.oriented(v) for v in result.validation_scores(score.key)[-k:]]
     if not last:
         raise RuntimeError(f"{result.run_dir}: no validation evaluations to score")
     return float(np.max(last) if kind == "max_last" else np.mean(last))
@@ -61,16 +66,17 @@ def check_validation_only(specs: list[EpisodeSpec]) -> None:
 
 
 def score_run(cfg: StudyConfig, result: TrainResult, run_dir: Path) -> float:
-    """The search objective of one finished training run (validation episodes only)."""
-    s = cfg.search
+    """The search objective of one finished training run (validation episodes only): its
+    score (``study.score``), negated when the score is minimised."""
+    s, score = cfg.search, cfg.score
     if s.objective == "final_eval":
         family = cfg.family
         specs = validation_specs(family.eval_set(family.sets_of(cfg.setting).hard),
                                  s.final_eval_episodes, FINAL_EVAL_OFFSET)
         policy = ModelPolicy(path=run_dir / model_file(cfg), mode=cfg.eval.policy_mode)
         results = evaluate(specs, policy, cfg.env.kwargs(), family)
-        return float(summarize(results, family)["return_mean"])
-    return objective_from(result, s.objective, s.objective_k)
+        return score.oriented(summarize(results, family)[score.key])
+    return objective_from(result, s.objective, s.objective_k, score)
 
 
 @dataclass(frozen=True)
@@ -80,11 +86,16 @@ class CurriculumTrial:
     config: dict
     search_dir: str
 
+    @property
+    def layout(self) -> StudyLayout:
+        """The layout of the study whose search directory is ``search_dir``."""
+        return StudyLayout(Path(self.search_dir).parent)
+
     def trial_dir(self, trial_id: int) -> Path:
-        return Path(self.search_dir) / "trials" / f"trial_{trial_id:03d}"
+        return self.layout.trial_dir(trial_id)
 
     def run_dir(self, trial_id: int, seed: int) -> Path:
-        return self.trial_dir(trial_id) / f"seed_{seed:02d}"
+        return self.layout.trial_run_dir(trial_id, seed)
 
     def __call__(self, point: list[int], trial_id: int, seed: int, attempt: int) -> dict:
         cfg = from_dict(self.config)
@@ -92,7 +103,7 @@ class CurriculumTrial:
         run_dir = self.run_dir(trial_id, seed)
         result = train(cfg, curriculum, run_dir, learning_rate=curriculum_lr(cfg),
                        scheme=f"bo-trial-{trial_id}", seed=seed, progress=False,
-                       prefixes=Path(self.search_dir).parent / STORE)
+                       prefixes=self.layout.prefixes)
         value = score_run(cfg, result, run_dir)
         # The directories computed here, not the ones stored in a summary: a study resumed
         # from another working directory stores other (equivalent) strings.

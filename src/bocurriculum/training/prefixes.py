@@ -10,16 +10,16 @@ can start from such a checkpoint of another run instead of from scratch, and its
 validations and weights equal those it would have trained itself (``tests/training/
 test_prefixes.py`` compares their digests).
 
-The store (``STUDY/prefixes/KEY/`` with ``KEY`` the digest of the seed, the configuration
-identity, the learning rate and the first stage's parameters) holds, per key, one entry per
-checkpoint a run took while every episode it had started was in its first stage:
-``ep-EEEEEE/`` with the checkpoint's files, its episode and validation logs and
-``state.json``. An entry is written once (a second run with the same prefix has the same
-files) into a temporary directory and renamed, so a kill leaves none half-written. Disk use
-is bounded: at most ``train.episodes / train.checkpoint_every`` entries per seed and first
-stage (one per checkpoint of the run that stays longest in it), each a model, its best model
-and a replay record; deleting ``STUDY/prefixes`` is always safe (runs then train from the
-start).
+The store (``STUDY/prefixes/KEY/``, :attr:`bocurriculum.artefacts.StudyLayout.prefixes`, with
+``KEY`` the digest of the seed, the configuration identity, the learning rate and the first
+stage's parameters) holds, per key, one entry per checkpoint a run took while every episode it
+had started was in its first stage: ``ep-EEEEEE/`` with the checkpoint's files, its episode
+and validation logs and ``state.json``. An entry is written once (a second run with the same
+prefix has the same files) into a temporary directory and renamed, so a kill leaves none
+half-written. Disk use is bounded: at most ``train.episodes / train.checkpoint_every`` entries
+per seed and first stage (one per checkpoint of the run that stays longest in it), each a
+model, its best model and a replay record; deleting ``STUDY/prefixes`` is always safe (runs
+then train from the start).
 
 A run forks from the entry with the highest episode count below its own first changepoint
 (the schedule picks an episode's stage by the count of finished episodes when it begins, so
@@ -42,11 +42,10 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+from bocurriculum.artefacts import StudyLayout
 from bocurriculum.curriculum import Curriculum
 from bocurriculum.utils import write_json_atomic
 
-STORE = "prefixes"
-"""The store's directory name under a study directory."""
 LOGS = ("episodes.csv", "evaluations.csv", "switches.json")
 
 
@@ -157,10 +156,8 @@ def saving(root: str | Path) -> tuple[int, int, int]:
     directory (``runs/*/seed_*`` and ``search/trials/*/seed_*``) that were trained by a
     version that shares prefixes: the runs' logged episodes, and how many of them came from
     another run's checkpoint (runs from before report no saving, and are not counted)."""
-    root = Path(root)
     runs = held = forked = 0
-    for path in (*root.glob("runs/*/seed_*/summary.json"),
-                 *root.glob("search/trials/*/seed_*/summary.json")):
+    for path in StudyLayout(root).run_summaries():
         try:
             data = json.loads(path.read_text())
             if "forked_episodes" not in data:

@@ -37,25 +37,20 @@ import time
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
 from bocurriculum import numerics
-from bocurriculum.config import StudyConfig, strip_not_results
-from bocurriculum.curriculum import Curriculum, CurriculumSchedule, CurriculumWrapper
+from bocurriculum.artefacts import RUN_SUMMARY_FORMAT, run_summary_from_json
+from bocurriculum.config import Score, StudyConfig, strip_not_results
+from bocurriculum.curriculum import Curriculum, CurriculumSchedule, StageSampler
+from bocurriculum.curriculum.sampler import build_sampler, sampler_class
 from bocurriculum.errors import ModelError, ResumeError
 from bocurriculum.evaluation import episode_specs, run_batch, summarize
 from bocurriculum.seeds import TRACK_SEED_STRIDE, TRAINING_TRACKS_END
 from bocurriculum.training.policy import ModelPolicy, check_model_file, unchecked_distributions
 from bocurriculum.training.prefixes import PrefixStore
-from bocurriculum.training.syllabus import (
-    SyllabusCurriculum,
-    is_syllabus,
-    plr_callback,
-    require_syllabus,
-    warn_resume,
-)
 from bocurriculum.utils import (
     atomic_path,
     ensure_dir,
@@ -73,11 +68,13 @@ def episode_fields(family) -> list[str]:
             *(m.name for m in family.metrics if m.derive is None)]
 
 
-def eval_fields(family) -> list[str]:
+def eval_fields(family, score: str = "return") -> list[str]:
     """The columns of ``evaluations.csv``: counters, the return's mean and std, then the
-    family's validation metrics."""
+    family's validation metrics, then the run's score (``study.score``) where it is a metric
+    not among them."""
+    extra = () if score in ("return", *family.validation_metrics) else (score,)
     return ["evaluation", "episode", "timestep", "return_mean", "return_std",
-            *family.validation_metrics]
+            *family.validation_metrics, *extra]
 
 
 def _default_family():
@@ -93,7 +90,11 @@ EVAL_FIELDS = eval_fields(_default_family())
 
 @dataclass
 class TrainResult:
-    """What a finished run returns (and stores as ``summary.json``)."""
+    """What a finished run returns (and stores as ``summary.json``; its format is the study's
+    to record, ``study.json``'s ``formats``, and its migrations are
+    :func:`bocurriculum.artefacts.run_summary_from_json`'s)."""
+
+    FORMAT: ClassVar[int] = RUN_SUMMARY_FORMAT
 
     run_dir: str
     scheme: str
@@ -119,9 +120,21 @@ class TrainResult:
     def validation_means(self) -> list[float]:
         return [e["return_mean"] for e in self.evaluations]
 
+    def validation_scores(self, key: str = "return_mean") -> list[float]:
+        """Every periodic validation's value of ``key`` (``Score.key``: the return's mean or
+        a metric's summary column)."""
+        return [e[key] for e in self.evaluations]
+
     @classmethod
-    def load(cls, run_dir: str | Path) -> TrainResult:
-        """The stored result of a finished run.
+    def from_json(cls, data: Any, format: int = 0) -> TrainResult:
+        """A ``summary.json`` of version ``format`` (0: written before formats, or by a run
+        outside a study: read in every shape this package wrote)."""
+        return cls(**run_summary_from_json(data, format))
+
+    @classmethod
+    def load(cls, run_dir: str | Path, format: int = 0) -> TrainResult:
+        """The stored result of a finished run, its ``summary.json`` of version ``format``
+        (a study's runs: ``StudyLayout.format_of("run_summary")``).
 
         Raises:
             FileNotFoundError: if the run has no ``summary.json`` (it is not finished).
@@ -132,8 +145,8 @@ class TrainResult:
                "run is never retrained over)")
         data = read_json(path, "the summary of a finished training run", fix)
         try:
-            return cls(**data)
-        except TypeError as err:
+            return cls.from_json(data, format)
+        except (TypeError, ValueError) as err:
             raise ResumeError(f"{path} is not the summary of a training run ({err}); {fix}"
                               ) from err
 
@@ -196,13 +209,15 @@ def track_seed_base(seed: int, resumed: int, n_envs: int) -> int:
     return int(state % np.uint64(TRAINING_TRACKS_END - n_envs))
 
 
-def make_env(config: StudyConfig, schedule: CurriculumSchedule,
-             syllabus: SyllabusCurriculum | None = None):
-    """The training env stack: the family's env, driven by the curriculum schedule (for the
-    Syllabus samplings by ``syllabus``, the run's Syllabus curriculum, which then picks every
-    episode's stage: bocurriculum.training.syllabus)."""
+def make_env(config: StudyConfig, sampler: StageSampler | CurriculumSchedule):
+    """The training env stack: the family's env, wrapped by the run's ``sampler``
+    (:meth:`StageSampler.wrap`), which picks every episode's stage. A
+    :class:`CurriculumSchedule` given instead stands for its curriculum's sampler, built on
+    it without a run (Syllabus's refuse: they are built once per run, with its config)."""
+    if isinstance(sampler, CurriculumSchedule):
+        sampler = build_sampler(sampler)
     family = config.family
-    params = schedule.curriculum.params_at(0)
+    params = sampler.curriculum.params_at(0)
     kwargs = config.env.kwargs()
     # The env itself, without the passive checker and order enforcer gym.make puts around
     # it (the registration adds no time limit): CarRacing checks its own actions and
@@ -214,13 +229,8 @@ def make_env(config: StudyConfig, schedule: CurriculumSchedule,
     else:
         env = family.make(None, kwargs)  # its parameters come at each reset
         rebuild = None
-    if syllabus is not None:
-        return syllabus.wrap(env)
-    if is_syllabus(schedule.curriculum.sampling):
-        raise ValueError(f"a {schedule.curriculum.sampling!r} curriculum needs its "
-                         "SyllabusCurriculum (make_env's syllabus argument)")
-    return CurriculumWrapper(env, schedule, rebuild=rebuild, rng_attrs=family.rng_attrs,
-                             params=params if rebuild else None)
+    return sampler.wrap(env, rebuild=rebuild, rng_attrs=family.rng_attrs,
+                        params=params if rebuild else None)
 
 
 def _callback_class():
@@ -277,11 +287,12 @@ class _Run:
         self.schedule = CurriculumSchedule(curriculum, seed=seed)
         self.episodes_logged = 0
         self.evaluations: list[dict] = []
-        self.best_validation = -np.inf
+        self.score = cfg.score
+        self.best_validation = -self.score.sign * np.inf
         self.elapsed = 0.0
         self.resumed = 0
         self.replay: dict | None = None
-        self.syllabus = None  # the run's SyllabusCurriculum, for Syllabus's samplings
+        self.sampler: StageSampler | None = None  # picks every episode's stage (train)
         self.prefixes = None  # the run's PrefixStore, where it shares a training prefix
         self.forked: dict | None = None  # what it forked from (restore)
         self._recent: list[float] = []
@@ -290,7 +301,7 @@ class _Run:
         self.progress = progress
         self.family = cfg.family
         self.episode_fields = episode_fields(self.family)
-        self.eval_fields = eval_fields(self.family)
+        self.eval_fields = eval_fields(self.family, self.score.name)
         # Validation: the setting's hard set, on validation seeds (never the test seeds).
         self.validation_specs = episode_specs(
             self.family.eval_set(self.family.sets_of(cfg.setting).hard), cfg.train.eval_episodes,
@@ -347,8 +358,8 @@ class _Run:
         self.evaluations.append(row)
         with (self.dir / "evaluations.csv").open("a", newline="") as f:
             csv.DictWriter(f, fieldnames=self.eval_fields).writerow(row)
-        if row["return_mean"] > self.best_validation:
-            self.best_validation = row["return_mean"]
+        if self.score.oriented(row[self.score.key]) > self.score.oriented(self.best_validation):
+            self.best_validation = row[self.score.key]
             self._save_model(model, self.dir / "model_best.zip")
 
     @staticmethod
@@ -367,8 +378,7 @@ class _Run:
         self._save_model(model, ck / name)
         replay = f"replay-{model.num_timesteps}.pkl"
         state = rollout_state(model, venv)
-        if self.syllabus is not None:  # Syllabus's curriculum, idle at a rollout's start
-            state["syllabus"] = self.syllabus.state()
+        state.update(self.sampler.state())  # e.g. Syllabus's curriculum, idle here
         write_bytes_atomic(ck / replay, pickle.dumps(state))
         if (self.dir / "model_best.zip").exists():
             with atomic_path(ck / f"best-{model.num_timesteps}.zip") as tmp:
@@ -459,8 +469,8 @@ class _Run:
 
 
 def _curriculum_envs(venv) -> list:
-    """The training envs (CurriculumWrapper, or SyllabusEnv for Syllabus's samplings): each
-    records its episode in progress and replays it."""
+    """The training envs (their sampler's wrappers: CurriculumWrapper, or SyllabusEnv for
+    Syllabus's samplings): each records its episode in progress and replays it."""
     envs = venv.venv.envs  # VecMonitor(LockstepVecEnv([CurriculumWrapper, ...]))
     if not all(hasattr(e, "episode_record") and hasattr(e, "replay") for e in envs):
         raise TypeError("training envs must be CurriculumWrappers or SyllabusEnvs (see "
@@ -558,9 +568,11 @@ def check_run_dir(run_dir: str | Path) -> None:
         return  # no (readable) checkpoint: the logs are rewritten from the first episode
     from bocurriculum.families import get_family
 
-    family = get_family(_stored_config(run_dir)["study"].get("env", {}).get("family"))
+    stored = _stored_config(run_dir)["study"]
+    family = get_family(stored.get("env", {}).get("family"))
     _read_log(run_dir / "episodes.csv", episode_fields(family), keep[0])
-    _read_log(run_dir / "evaluations.csv", eval_fields(family), keep[1])
+    _read_log(run_dir / "evaluations.csv", eval_fields(family, Score.from_config(stored).name),
+              keep[1])
 
 
 def train(
@@ -602,7 +614,7 @@ def train(
     Raises:
         TypeError: if a callback is not a Stable-Baselines3 ``BaseCallback``.
     """
-    require_syllabus(curriculum.sampling)  # a missing extra fails before anything is written
+    sampler_class(curriculum.sampling).check(config.family)  # before anything is written
     if config.train.unit == "timesteps":  # the stages keep their share of the timesteps
         curriculum = curriculum.in_timesteps(config.total_timesteps)
     config.family.check_curriculum(curriculum)  # names and ranges: the env family's
@@ -662,23 +674,21 @@ def train(
         if forked is not None:
             write_json_atomic(run_dir / "forked.json", forked)
     resuming = run.restore()
-    # Syllabus's samplings: its curriculum, built before the envs (its thread starts at their
-    # first reset, once the model exists).
-    # Resuming exactly, it starts from the checkpoint's curriculum state.
-    syl_state = (run.replay or {}).get("syllabus") if resuming else None
-    syl = (SyllabusCurriculum(config, curriculum, run.schedule, seed, run.resumed, syl_state)
-           if is_syllabus(curriculum.sampling) else None)
-    run.syllabus = syl
+    # The sampler, built before the envs (Syllabus's thread starts at their first reset, once
+    # the model exists); resuming, it starts from the checkpoint's state.
+    sampler = run.sampler = build_sampler(run.schedule, config, run.resumed)
+    if resuming and not sampler.restore(run.replay):
+        print(f"warning: {run_dir}: the checkpoint holds no state of its {sampler.name!r} "
+              "sampler (written before it was saved); the run resumes on fresh tracks with a "
+              "fresh sampler, so it will not match an uninterrupted run", file=sys.stderr)
     venv = VecMonitor(LockstepVecEnv(
-        [lambda: make_env(config, run.schedule, syl) for _ in range(config.train.n_envs)]
+        [lambda: make_env(config, sampler) for _ in range(config.train.n_envs)]
     ))
     total = config.total_timesteps
     exact = False
     if resuming:
         model = PPO.load(run.checkpoint_model, env=venv, device=config.train.device)
         exact = run.replay is not None and restore_rollout(model, venv, run.replay)
-        if syl is not None and syl_state is None:
-            warn_resume(run_dir)  # a checkpoint written before Syllabus's state was saved
         if not exact:
             if run.replay is not None:
                 print(f"warning: {run_dir}: the replayed envs do not match the checkpoint; "
@@ -713,11 +723,9 @@ def train(
     bind(extra, RunInfo(run_dir=str(run_dir), scheme=scheme, seed=seed,
                         curriculum=resolved["curriculum"], config=resolved["study"],
                         start_timestep=int(model.num_timesteps)))
-    callback: Any = _callback_class()(run)
-    if syl is not None and curriculum.sampling == "plr":
-        callback = [callback, plr_callback(syl)]  # PLR's scores come from PPO's rollouts
-    if extra:
-        callback = [*(callback if isinstance(callback, list) else [callback]), *extra]
+    # the run's own, the sampler's (PLR's scores come from PPO's rollouts), the user's
+    hooks = [_callback_class()(run), *sampler.callbacks(), *extra]
+    callback: Any = hooks if len(hooks) > 1 else hooks[0]
     try:
         with unchecked_distributions():  # same values, less time per policy call
             model.learn(

@@ -1,10 +1,13 @@
 """Syllabus's automatic curricula (``syllabus-rl`` 0.7, the optional extra ``[syllabus]``).
 
 A curriculum with ``sampling="learning-progress"`` or ``sampling="plr"`` lets a Syllabus
-curriculum pick the stage of every training episode. Everything that touches Syllabus lives
-in this module, and Syllabus is imported only when such a run is built, so the package works
-without the extra; :func:`require_syllabus` fails fast, before any training, when it is
-missing.
+curriculum pick the stage of every training episode: their samplers
+(:class:`LearningProgressSampler`, :class:`PLRSampler`, both a :class:`SyllabusCurriculum`)
+are :class:`~bocurriculum.curriculum.sampler.StageSampler` s, registered when this module is
+imported (``bocurriculum.training`` imports it). Everything that touches Syllabus lives in this
+module, and Syllabus is imported only when such a run is built, so the package works without
+the extra; the samplers' ``check`` (:func:`require_syllabus`) fails fast, before any
+training, when it is missing.
 
 Task space: the curriculum's stages, ``DiscreteTaskSpace(len(stages))``; task ``i`` resets the
 env with ``options = curriculum.stages[i].params``.
@@ -84,15 +87,15 @@ import gymnasium as gym
 import numpy as np
 
 from bocurriculum.curriculum import Curriculum
-from bocurriculum.curriculum.schedule import (
-    CurriculumSchedule,
-    StageSwitch,
+from bocurriculum.curriculum.sampler import (
+    StageSampler,
     capture_rngs,
+    register_sampler,
     restore_rngs,
 )
-from bocurriculum.errors import MissingExtraError
+from bocurriculum.curriculum.schedule import CurriculumSchedule
+from bocurriculum.errors import ConfigError, MissingExtraError
 
-SYLLABUS_SAMPLINGS = ("learning-progress", "plr")
 INSTALL = 'pip install -e ".[syllabus]"'
 # Episodes between two updates of the learning-progress averages.
 LP_UPDATE_EPISODES = 8
@@ -106,20 +109,13 @@ TASK_TIMEOUT_S = 60
 _STREAM = 0x5C11AB
 
 
-def is_syllabus(sampling: str) -> bool:
-    """Whether ``sampling`` is one of Syllabus's curricula."""
-    return sampling in SYLLABUS_SAMPLINGS
-
-
 def require_syllabus(sampling: str | None = None) -> None:
-    """Fail fast when Syllabus is needed (``sampling`` is one of :data:`SYLLABUS_SAMPLINGS`,
-    or ``None``: always) but its extra is not installed.
+    """Fail fast where Syllabus's extra is not installed (``sampling``: the sampling that needs
+    it, for the message).
 
     Raises:
         MissingExtraError: one line, with the install command.
     """
-    if sampling is not None and not is_syllabus(sampling):
-        return
     missing = [m for m in ("syllabus", "matplotlib", "scipy") if _find(m) is None]
     if missing:
         what = f"sampling {sampling!r}" if sampling else "Syllabus's curricula"
@@ -285,40 +281,34 @@ def _classes() -> dict[str, type]:
     return _CLASSES
 
 
-class SyllabusCurriculum:
-    """One training run's Syllabus curriculum: the curriculum, its sync wrapper and thread,
-    and the env wrappers that draw from it. Build it before the envs (:meth:`wrap` each env);
-    its thread starts at the first env reset and stops when an env is closed."""
+class SyllabusCurriculum(StageSampler):
+    """One training run's Syllabus curriculum, the sampler of Syllabus's samplings
+    (:class:`LearningProgressSampler`, :class:`PLRSampler`): the curriculum, its sync wrapper
+    and thread, and the env wrappers that draw from it. Build it before the envs (:meth:`wrap`
+    each env); its thread starts at the first env reset and stops when an env is closed.
 
-    def __init__(self, config, curriculum: Curriculum, schedule: CurriculumSchedule,
-                 seed: int = 0, resumed: int = 0, saved: bytes | None = None):
-        require_syllabus(curriculum.sampling)
-        if not is_syllabus(curriculum.sampling):
-            raise ValueError(f"not a Syllabus sampling: {curriculum.sampling!r}")
+    It brings its own env stack (:class:`SyllabusEnv`), which takes every episode's task from
+    the curriculum's thread and keeps the schedule's counters: it has no :meth:`draw`.
+    """
+
+    def __init__(self, schedule: CurriculumSchedule, config=None, resumed: int = 0):
+        super().__init__(schedule, config, resumed)
+        if config is None:
+            raise ValueError(f"a {self.name!r} curriculum picks every env's stages from one "
+                             "Syllabus curriculum of the run: build its sampler once with the "
+                             "run's config (build_sampler(schedule, config)) and pass it to "
+                             "make_env")
+        require_syllabus(self.name)
         c = _classes()
-        self.curriculum = curriculum
         self.completion = config.family.task_completion
         self.rng_attrs = tuple(config.family.rng_attrs)
         #: resuming exactly: the curriculum's state comes from a checkpoint and every env
-        #: replays its episode in progress, so no env asks for a first task
-        self.resuming = saved is not None
-        self.schedule = schedule
+        #: replays its episode in progress, so no env asks for a first task (:meth:`restore`)
+        self.resuming = False
         self.n_envs = int(config.train.n_envs)
-        self.task_space = c["DiscreteTaskSpace"](len(curriculum.stages))
-        seq = np.random.SeedSequence([_STREAM, int(seed), int(resumed)])
-        if curriculum.sampling == "learning-progress":
-            self.unwrapped = c["LearningProgress"](
-                self.task_space, np.random.default_rng(seq),
-                update_interval=LP_UPDATE_EPISODES, **LP_KWARGS)
-        else:
-            state = np.random.RandomState(seq.generate_state(1)[0]).get_state()
-            p = config.ppo
-            self.unwrapped = c["PrioritizedLevelReplay"](
-                self.task_space, state, task_sampler_kwargs_dict=dict(PLR_SAMPLER),
-                num_steps=int(p.n_steps), num_processes=self.n_envs, gamma=float(p.gamma),
-                gae_lambda=float(p.gae_lambda), suppress_usage_warnings=True)
-        if saved is not None:
-            self.load_state(saved)
+        self.task_space = c["DiscreteTaskSpace"](len(self.curriculum.stages))
+        seq = np.random.SeedSequence([_STREAM, int(schedule.seed), int(resumed)])
+        self.unwrapped = self._make(c, seq, config)
         self.sync = c["make_multiprocessing_curriculum"](self.unwrapped, start=False,
                                                          timeout=TASK_TIMEOUT_S)
         self.components = self.sync.components
@@ -327,26 +317,46 @@ class SyllabusCurriculum:
         self._stopped = False
         self.tasks_drawn = 0
 
+    def _make(self, c: dict, seq: np.random.SeedSequence, config):
+        """The Syllabus curriculum itself, drawing from ``seq``'s stream."""
+        raise NotImplementedError
+
+    @classmethod
+    def check(cls, family) -> None:
+        require_syllabus(cls.name)
+        if family.apply == "rebuild":
+            raise ConfigError(
+                f"sampling {cls.name!r} passes a stage's parameters at reset, and family "
+                f"{family.name!r} rebuilds its env for them (apply = 'rebuild')")
+
     # -- checkpoints
-    def state(self) -> bytes:
-        """The curriculum's state (learning progress's averages and generator; PLR's task
-        sampler, rollouts and generator state), pickled. Taken at a rollout's start, where
-        the thread is idle: every env has its task and every update is handled."""
+    def state(self) -> dict:
+        """``{"syllabus": the curriculum's state, pickled}`` (learning progress's averages
+        and generator; PLR's task sampler, rollouts and generator state). Taken at a
+        rollout's start, where the thread is idle: every env has its task and every update is
+        handled."""
         import pickle
         import types
 
         u = self.unwrapped
         with getattr(u, "_lock", contextlib.nullcontext()):
             # functions set on the instance (a wrapped method) are code, not state
-            return pickle.dumps({k: v for k, v in vars(u).items() if k not in _NOT_STATE
-                                 and not isinstance(v, types.FunctionType | types.MethodType)})
+            return {"syllabus": pickle.dumps(
+                {k: v for k, v in vars(u).items() if k not in _NOT_STATE
+                 and not isinstance(v, types.FunctionType | types.MethodType)})}
 
-    def load_state(self, blob: bytes) -> None:
-        """Restore what :meth:`state` took, before the thread starts."""
+    def restore(self, state) -> bool:
+        """Put back what :meth:`state` took, before the envs are built (and the thread
+        starts); False where the checkpoint holds none (written before it was saved)."""
         import pickle
 
+        blob = (state or {}).get("syllabus")
+        if blob is None:
+            return False
         for key, value in pickle.loads(blob).items():
             setattr(self.unwrapped, key, value)
+        self.resuming = True
+        return True
 
     # -- the thread
     def start(self) -> None:
@@ -381,15 +391,18 @@ class SyllabusCurriculum:
             self._thread.join(timeout=10)
         self.components.close()
 
-    def check(self) -> None:
+    def check_thread(self) -> None:
         """Raise the curriculum thread's error, if it died."""
         if self.error is not None:
             raise RuntimeError(f"the Syllabus curriculum ({self.curriculum.sampling}) failed in "
                                f"its thread: {self.error!r}") from self.error
 
     # -- envs
-    def wrap(self, env: gym.Env) -> gym.Env:
-        """The Syllabus env stack around one racing env."""
+    def wrap(self, env: gym.Env, *, rebuild=None, rng_attrs: tuple[str, ...] = (),
+             params: dict | None = None) -> gym.Env:
+        """The Syllabus env stack around one racing env, which it resets with each task's
+        parameters (``rebuild`` and ``params`` unused: :meth:`check` refuses a family that
+        rebuilds its env; the env's generators are the family's ``rng_attrs``)."""
         c = _classes()
         task_env = c["StageTaskWrapper"](env, self.curriculum, self.task_space,
                                          self.completion)
@@ -425,7 +438,7 @@ class SyllabusEnv(gym.Wrapper):
 
     def reset(self, *, seed=None, options=None):
         owner = self.owner
-        owner.check()
+        owner.check_thread()
         owner.start()
         if not self._requested:
             owner.components.put_update(
@@ -435,16 +448,13 @@ class SyllabusEnv(gym.Wrapper):
         try:
             obs, info = self.env.reset(seed=seed, options=options)
         except Exception:
-            owner.check()  # the thread's error, if that is why no task came
+            owner.check_thread()  # the thread's error, if that is why no task came
             raise
         owner.tasks_drawn += 1
         self._stage = int(info["stage"])
         self._record = {"seed": seed, "options": options, "stage": self._stage, "rng": rngs}
         self._actions = []
-        s = owner.schedule
-        s.stage = self._stage
-        if not s.switches:
-            s.switches.append(StageSwitch(self._stage, s.episodes, s.timesteps))
+        owner.schedule.start_episode(self._stage, owner.logs_changes)
         return obs, info
 
     def step(self, action):
@@ -477,7 +487,7 @@ class SyllabusEnv(gym.Wrapper):
         the task wrapper with the recorded task, step the recorded actions, and put the sync
         wrapper's episode sums where they were."""
         owner = self.owner
-        owner.check()
+        owner.check_thread()
         owner.start()
         sync, task_env = self.env, self.env.env
         if record["seed"] is None:
@@ -547,7 +557,32 @@ def plr_callback(owner: SyllabusCurriculum):
 _NOT_STATE = frozenset({"task_space", "task_names", "_lock"})
 
 
-def warn_resume(run_dir) -> None:
-    print(f"warning: {run_dir}: the checkpoint holds no Syllabus curriculum state (written "
-          "before it was saved); the run resumes on fresh tracks with a fresh curriculum, so "
-          "it will not match an uninterrupted run", file=sys.stderr)
+@register_sampler
+class LearningProgressSampler(SyllabusCurriculum):
+    """``learning-progress``: Syllabus's online learning progress, fed by episode success,
+    drawing from a generator of its own."""
+
+    name = "learning-progress"
+
+    def _make(self, c, seq, config):
+        return c["LearningProgress"](self.task_space, np.random.default_rng(seq),
+                                     update_interval=LP_UPDATE_EPISODES, **LP_KWARGS)
+
+
+@register_sampler
+class PLRSampler(SyllabusCurriculum):
+    """``plr``: Syllabus's central Prioritized Level Replay, scored from PPO's rollouts
+    (:func:`plr_callback`), its draws on a NumPy generator state of its own."""
+
+    name = "plr"
+
+    def _make(self, c, seq, config):
+        state = np.random.RandomState(seq.generate_state(1)[0]).get_state()
+        p = config.ppo
+        return c["PrioritizedLevelReplay"](
+            self.task_space, state, task_sampler_kwargs_dict=dict(PLR_SAMPLER),
+            num_steps=int(p.n_steps), num_processes=self.n_envs, gamma=float(p.gamma),
+            gae_lambda=float(p.gae_lambda), suppress_usage_warnings=True)
+
+    def callbacks(self) -> list:
+        return [plr_callback(self)]  # PLR's scores come from PPO's rollouts

@@ -2,8 +2,9 @@
 numbers for each setting), Figure 1 (sample tracks), the paper's reference, its curricula
 beside this run's in Table II, its ordering BO ≥ manual > default, its figure numbers and the
 words of a racing domain (tracks, ψ = [κ, p]). The report calls them through the family's
-``report`` hook (:data:`REPORT`); every other table and figure is the package's own, in
-words of no domain.
+``report`` hook (:data:`REPORT`, named ``"bocurriculum.report.carracing:REPORT"`` in
+:mod:`bocurriculum.families.carracing`, loaded only when a report is built); every other table
+and figure is the package's own, in words of no domain.
 """
 
 from __future__ import annotations
@@ -236,7 +237,7 @@ class CarRacingReport:
     def ordering(self, diffs, set_name: str) -> tuple[str, str]:
         """The section on the paper's ordering BO ≥ manual > default on ``set_name``:
         ``(heading, paragraph)``."""
-        from bocurriculum.report.stats import ordering_statement
+        from bocurriculum.report.tables import ordering_statement
 
         return "Does the paper's ordering hold?", ordering_statement(diffs, set_name)
 
@@ -249,7 +250,7 @@ class CarRacingReport:
         caption, draw)`` each."""
         if not track_seeds:
             return
-        from bocurriculum.envs.family import EVAL_SETS
+        from bocurriculum.families.carracing import EVAL_SETS
 
         roles = {v: k for k, v in set_roles(setting).items() if k in EVAL_SETS}
         easy = EVAL_SETS[roles.get("easy", "easy")].params[0]

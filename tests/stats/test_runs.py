@@ -1,17 +1,16 @@
-"""Run-level statistics over training seeds (report.runstats), pinned to rliable 1.2.0."""
+"""Run-level statistics over training seeds (bocurriculum.stats.runs), pinned to rliable
+1.2.0."""
 
 from __future__ import annotations
 
 import math
 
-import matplotlib.image as mpimg
 import numpy as np
 import pytest
 import scipy.stats
 
-from bocurriculum.report import runstats as rs
-from bocurriculum.report import style
-from bocurriculum.report.runstats import Interval
+from bocurriculum.stats import Interval, bootstrap
+from bocurriculum.stats import runs as rs
 
 N_BOOT = 300
 
@@ -20,12 +19,6 @@ def _matrix(run_means, n_episodes=3):
     """Returns whose row means are ``run_means`` (episode offsets -1, 0, 1, ... sum to 0)."""
     offsets = np.arange(n_episodes) - (n_episodes - 1) / 2
     return np.asarray(run_means, dtype=float)[:, None] + offsets[None, :]
-
-
-def _check_png(path):
-    assert path.exists() and path.stat().st_size > 1000
-    image = mpimg.imread(path)
-    assert image.ndim == 3 and image.shape[0] > 100 and np.ptp(image[..., :3]) > 0
 
 
 # --------------------------------------------------------------------------- basics
@@ -334,37 +327,11 @@ def test_sample_efficiency_is_iqm_per_point():
         rs.sample_efficiency({"bo": (np.arange(4), values)}, n_boot=N_BOOT)
 
 
-# --------------------------------------------------------------------------- figures
-
-
-def test_plot_performance_profile_writes_png(tmp_path):
-    rng = np.random.default_rng(8)
-    data = {"default": rng.normal(0, 1, (5, 6)), "bo": rng.normal(1, 1, (4, 6)),
-            "single": rng.normal(0.5, 1, (1, 6))}
-    out = rs.plot_performance_profile(data, tmp_path / "sub" / "profile.png", n_boot=200,
-                                      seed=0, labels={"bo": "BO curriculum"})
-    assert out == tmp_path / "sub" / "profile.png"
-    _check_png(out)
-    with pytest.raises(ValueError, match="labels.*distinct"):
-        rs.plot_performance_profile(data, tmp_path / "x.png", n_boot=10,
-                                    labels={"bo": "default"})
-
-
-def test_plot_sample_efficiency_writes_png(tmp_path):
-    rng = np.random.default_rng(9)
-    curves = {"bo": (np.arange(6) * 100.0, rng.normal(size=(4, 6)).cumsum(axis=1)),
-              "manual": (np.arange(9) * 70.0, rng.normal(size=(3, 9)).cumsum(axis=1)),
-              "default": (np.arange(4) * 150.0, rng.normal(size=(1, 4)))}  # one seed
-    out = rs.plot_sample_efficiency(curves, tmp_path / "eff.png", n_boot=200, seed=0,
-                                    labels={"bo": "BO"})
-    _check_png(out)
-
-
 def test_interval_levels_are_95_percent_against_a_normal_reference():
     """Each interval's half-width against the normal theory's 1.96 standard errors, on large
     samples where the bootstrap matches it within a few percent (a 90% interval would be
     0.84x as wide, a 50% one 0.34x)."""
-    from bocurriculum.report.runstats import aggregate, paired_run_difference
+    from bocurriculum.stats import aggregate, paired_run_difference
 
     rng = np.random.default_rng(11)
     z = 1.959964
@@ -473,7 +440,7 @@ def test_matches_rliable_1_2_0_on_fixed_data(name):
 
 def test_matches_rliable_when_the_resamples_come_in_many_chunks(monkeypatch):
     """The chunked draws (here ~140 resamples a chunk) give the same bootstrap."""
-    monkeypatch.setattr(rs, "_CHUNK_ELEMENTS", 1000)
+    monkeypatch.setattr(bootstrap, "_CHUNK_ELEMENTS", 1000)
     for name in RLIABLE_1_2_0:
         _assert_matches_rliable(name, _pinned(name, seed=3))
 
@@ -523,7 +490,7 @@ _GLOBAL_RNG = ("seed", "get_state", "set_state", "choice", "randint", "random",
                "random_sample", "rand", "randn", "normal", "permutation", "shuffle")
 
 
-def test_numpy_global_rng_is_neither_used_nor_touched(monkeypatch, tmp_path):
+def test_numpy_global_rng_is_neither_used_nor_touched(monkeypatch):
     rng = np.random.default_rng(14)
     data = {"bo": rng.normal(size=(5, 6)), "default": rng.normal(size=(4, 6))}
     curves = {"bo": (np.arange(5.0), rng.normal(size=(4, 5)))}
@@ -542,8 +509,6 @@ def test_numpy_global_rng_is_neither_used_nor_touched(monkeypatch, tmp_path):
         lambda: rs.comparison_rows(data, "bo", N_BOOT, 1),
         lambda: rs.performance_profiles(data, n_boot=N_BOOT, seed=1),
         lambda: rs.sample_efficiency(curves, N_BOOT, 1),
-        lambda: rs.plot_performance_profile(data, tmp_path / "p.png", n_boot=50, seed=1),
-        lambda: rs.plot_sample_efficiency(curves, tmp_path / "e.png", n_boot=50, seed=1),
     ]
     for call in calls:
         call()
@@ -551,54 +516,3 @@ def test_numpy_global_rng_is_neither_used_nor_touched(monkeypatch, tmp_path):
     after = np.random.get_state()
     assert after[0] == state[0] and after[2:] == state[2:]
     np.testing.assert_array_equal(after[1], state[1])
-
-
-# --------------------------------------------------------------------------- drawing
-
-
-def _drawn_axes(monkeypatch, plot, *args, **kwargs):
-    drawn = []
-    save = style.save_figure
-    monkeypatch.setattr(style, "save_figure",
-                        lambda fig, path: drawn.append(fig) or save(fig, path))
-    plot(*args, **kwargs)
-    (ax,) = drawn[0].axes
-    return ax
-
-
-def test_profile_figure_draws_each_band(monkeypatch, tmp_path):
-    rng = np.random.default_rng(15)
-    data = {"default": rng.normal(0, 1, (5, 6)), "bo": rng.normal(1, 1, (4, 6))}
-    ax = _drawn_axes(monkeypatch, rs.plot_performance_profile, data, tmp_path / "p.png",
-                     n_boot=100, seed=2, labels={"bo": "BO curriculum"})
-    bands = rs.performance_profiles(data, n_boot=100, seed=2)
-    lines = {line.get_label(): line for line in ax.get_lines()}
-    assert sorted(lines) == ["BO curriculum", "default"]
-    assert lines["BO curriculum"].get_drawstyle() == "steps-post"
-    np.testing.assert_allclose(lines["BO curriculum"].get_ydata(), bands["bo"].point)
-    assert lines["default"].get_color() == style.color("default")
-    assert len(ax.collections) == 2  # one shaded band per scheme
-    band_y = ax.collections[1].get_paths()[0].vertices[:, 1]
-    assert band_y.min() == pytest.approx(bands["bo"].low.min())
-    assert band_y.max() == pytest.approx(bands["bo"].high.max())
-    assert ax.get_xlabel() == r"run score $\tau$ (mean test return of a training seed)"
-    assert ax.get_ylabel() == r"fraction of runs with score $> \tau$"
-    assert [t.get_text() for t in ax.get_legend().get_texts()] == ["default", "BO curriculum"]
-
-
-def test_sample_efficiency_figure_draws_each_band(monkeypatch, tmp_path):
-    rng = np.random.default_rng(16)
-    curves = {"bo": (np.arange(6) * 100.0, rng.normal(size=(4, 6)).cumsum(axis=1)),
-              "manual": (np.arange(9) * 70.0, rng.normal(size=(3, 9)).cumsum(axis=1))}
-    ax = _drawn_axes(monkeypatch, rs.plot_sample_efficiency, curves, tmp_path / "e.png",
-                     n_boot=100, seed=2, labels={"bo": "BO"}, xlabel="episode", ylabel="IQM")
-    bands = rs.sample_efficiency(curves, n_boot=100, seed=2)
-    lines = {line.get_label(): line for line in ax.get_lines()}
-    assert sorted(lines) == ["BO", "manual"]
-    np.testing.assert_allclose(lines["manual"].get_xdata(), curves["manual"][0])
-    np.testing.assert_allclose(lines["manual"].get_ydata(), bands["manual"].point)
-    assert len(ax.collections) == 2
-    band_y = ax.collections[0].get_paths()[0].vertices[:, 1]
-    assert band_y.min() == pytest.approx(bands["bo"].low.min())
-    assert band_y.max() == pytest.approx(bands["bo"].high.max())
-    assert (ax.get_xlabel(), ax.get_ylabel()) == ("episode", "IQM")

@@ -9,7 +9,7 @@ most ``alpha * f(rounds[k] / rounds[-1])``, with the O'Brien-Fleming-type spendi
 look keeps nearly the power of a single test at the cap) or the Pocock-type ``f(t) = ln(1 +
 (e - 1) t)`` (more spent early: earlier stops for large effects, less power at the cap).
 
-For the median estimand (the sign test, :mod:`bocurriculum.stats`) the boundaries are exact:
+For the median estimand (the sign test, :mod:`bocurriculum.stats.paired`) the boundaries are exact:
 under "no difference" the number of seeds the first scheme won is a binomial random walk, and
 :func:`sign_boundaries` chooses at each look the widest rejection region whose probability of
 a first crossing, computed by dynamic programming over that walk, keeps the cumulative error
@@ -18,7 +18,7 @@ went the other way"; its interval is the order-statistic interval ``[d_(b_k + 1)
 b_k)]``, a repeated confidence interval whose simultaneous coverage over the looks is at
 least ``1 - alpha``. For the mean estimand (Student's t) :func:`t_boundaries` tests each
 look at the error its round adds to the spending, a valid (conservative) rule by the union
-bound. ``tests/test_sequential.py`` measures both rules' size and power by simulation.
+bound. ``tests/stats/test_sequential.py`` measures both rules' size and power by simulation.
 """
 
 from __future__ import annotations
@@ -30,6 +30,8 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+
+from bocurriculum.stats.paired import _check_estimand
 
 ALPHA = 0.05
 SPENDINGS = ("obrien-fleming", "pocock")
@@ -185,8 +187,7 @@ def sequential_compare(a: Mapping[int, float], b: Mapping[int, float], rounds: S
     r = _check_rounds(rounds)
     if not 0.0 < alpha < 1.0:
         raise ValueError(f"alpha must be in (0, 1); got {alpha!r}")
-    if estimand not in ("median", "mean"):
-        raise ValueError(f"estimand must be 'median' or 'mean'; got {estimand!r}")
+    _check_estimand(estimand)
     shared = [s for s in (seed_order or sorted(set(a) & set(b))) if s in a and s in b]
     d_all = np.array([float(a[s]) - float(b[s]) for s in shared])
     bounds = _boundaries(r, alpha, spending, estimand)

@@ -19,7 +19,7 @@ of a curve; every interval is a 95% percentile bootstrap, *stratified* like ``rl
 runs are resampled with replacement independently within each stratum (each column of the
 matrix the statistic is computed on; for the ``(n_seeds, 1)`` run scores, a plain bootstrap
 over runs), and the probability of improvement resamples the runs of ``x`` and of ``y``
-independently. ``tests/report/test_runstats.py`` pins these functions to ``rliable`` 1.2.0's
+independently. ``tests/stats/test_runs.py`` pins these functions to ``rliable`` 1.2.0's
 numbers on fixed data.
 
 They are computed here with NumPy and SciPy rather than by ``rliable``, which was dropped:
@@ -27,7 +27,8 @@ its last release (1.2.0) is unmaintained and raises TypeError with ``arch`` 8 an
 (it held both back); it ignores its ``random_state`` and draws from NumPy's *global*
 generator, which forced seeding that generator (not thread-safe); and its Python loop over
 resamples cost about half of a report rebuild. Here each bootstrap draws all its index arrays
-at once (in bounded chunks) and computes the statistic on all resamples together.
+at once (in bounded chunks) and computes the statistic on all resamples together
+(:mod:`bocurriculum.stats.bootstrap`).
 
 Randomness is explicit: every function that bootstraps takes ``seed`` and ``n_boot`` and
 draws from its own ``np.random.default_rng(seed)``; the same inputs and seed give the same
@@ -39,16 +40,19 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
-import scipy.stats
 
-from bocurriculum.report import style
-
-CONFIDENCE = 0.95
-"""Coverage of every interval of this module (percentile bootstrap)."""
+from bocurriculum.stats.bootstrap import (
+    _INDEX_CHUNK_ELEMENTS,
+    _check_n_boot,
+    _check_seed,
+    _chunk_sizes,
+    _percentile_interval,
+    _stratified_bootstrap,
+)
+from bocurriculum.stats.paired import _improvement_matrix
 
 KINDS = {
     "curricula": "over training seeds: a claim about curricula",
@@ -60,23 +64,7 @@ KINDS = {
 IQM_CUT = 0.25
 """Proportion cut from each end for the interquartile mean (a 25% trimmed mean)."""
 
-_CHUNK_ELEMENTS = 4_000_000
-"""Bound on the elements of one chunk of resampled data (about 32 MB of float64)."""
-
-
 # --------------------------------------------------------------------------- validation
-
-
-def _check_n_boot(n_boot: Any) -> int:
-    if isinstance(n_boot, bool) or not isinstance(n_boot, (int, np.integer)) or n_boot < 1:
-        raise ValueError(f"n_boot must be an integer >= 1; got {n_boot!r}")
-    return int(n_boot)
-
-
-def _check_seed(seed: Any) -> int:
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ValueError(f"seed must be a non-negative integer; got {seed!r}")
-    return int(seed)
 
 
 def _score_matrix(returns: Any, name: str) -> np.ndarray:
@@ -105,60 +93,7 @@ def _scheme_matrices(returns_by_scheme: Any, name: str = "returns_by_scheme"
     return {str(k): _score_matrix(v, f"{name}[{k!r}]") for k, v in returns_by_scheme.items()}
 
 
-def _display_names(schemes: list[str], labels: Mapping[str, str] | None) -> dict[str, str]:
-    if labels is not None and not isinstance(labels, Mapping):
-        raise ValueError(f"labels must be a mapping scheme -> display name or None; "
-                         f"got {type(labels).__name__}")
-    names = {s: str((labels or {}).get(s, s)) for s in schemes}
-    if len(set(names.values())) != len(names):
-        raise ValueError(f"labels must give distinct display names; got {names}")
-    return names
-
-
-# --------------------------------------------------------------------------- bootstrap
-
-
-def _chunk_sizes(n_boot: int, per_resample: int) -> list[int]:
-    """Sizes of the chunks that ``n_boot`` resamples are drawn in: each chunk holds at most
-    :data:`_CHUNK_ELEMENTS` elements when one resample costs ``per_resample``."""
-    step = max(1, _CHUNK_ELEMENTS // max(1, per_resample))
-    return [min(step, n_boot - start) for start in range(0, n_boot, step)]
-
-
-def _percentile_interval(replicates: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The 95% percentile interval of each column of ``replicates`` ``(n_boot, k)``.
-
-    The same quantiles as ``rliable`` (``arch``'s ``conf_int(method="percentile")``):
-    ``np.percentile`` with linear interpolation at ``(1 - CONFIDENCE) / 2`` and its
-    complement.
-    """
-    alpha = (1.0 - CONFIDENCE) / 2
-    low, high = np.percentile(replicates, [100 * alpha, 100 * (1 - alpha)], axis=0)
-    return low, high
-
-
-def _stratified_bootstrap(scores: np.ndarray,
-                          statistic: Callable[[np.ndarray], np.ndarray], n_boot: int,
-                          seed: int, per_resample: int | None = None
-                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(point, low, high)`` of ``statistic`` with its stratified-bootstrap 95% interval.
-
-    ``scores`` is ``(n_runs, n_strata)``; a resample draws, within every stratum (column)
-    independently, ``n_runs`` runs with replacement: ``resample[i, j] = scores[idx[i, j], j]``
-    (``rliable``'s ``StratifiedBootstrap`` without task bootstrap). ``statistic`` maps a stack
-    ``(m, n_runs, n_strata)`` of matrices to ``(m, k)``; the point estimate is it on
-    ``scores`` itself. The draws come from ``np.random.default_rng(seed)``, all the indices
-    of a chunk at once; ``per_resample`` (default ``scores.size``) is the size of the
-    largest intermediate array of one resample, which bounds a chunk.
-    """
-    rng = np.random.default_rng(seed)
-    n_runs, n_strata = scores.shape
-    columns = np.arange(n_strata)
-    replicates = [statistic(scores[rng.integers(0, n_runs, size=(m, n_runs, n_strata)),
-                                   columns])
-                  for m in _chunk_sizes(n_boot, per_resample or scores.size)]
-    low, high = _percentile_interval(np.concatenate(replicates, axis=0))
-    return statistic(scores[None])[0], low, high
+# --------------------------------------------------------------------------- statistics
 
 
 def _flat(stack: np.ndarray) -> np.ndarray:
@@ -170,8 +105,10 @@ def _mean_and_iqm(stack: np.ndarray) -> np.ndarray:
     """``(m, 2)``: the mean (of the per-stratum means) and the IQM over all runs and strata
     (``rliable``'s ``metrics.aggregate_mean`` and ``metrics.aggregate_iqm``) of each matrix
     of the stack ``(m, n_runs, n_strata)``."""
+    from scipy.stats import trim_mean
+
     mean = stack.mean(axis=1).mean(axis=1)
-    iqm = scipy.stats.trim_mean(_flat(stack), proportiontocut=IQM_CUT, axis=1)
+    iqm = trim_mean(_flat(stack), proportiontocut=IQM_CUT, axis=1)
     return np.column_stack([mean, iqm])
 
 
@@ -262,12 +199,6 @@ def aggregate(returns_by_scheme: Mapping[str, np.ndarray], n_boot: int = 2000,
     return out
 
 
-def _improvement_matrix(xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
-    """``(n_x, n_y)``: 1 where ``xs[i] > ys[j]``, one half on a tie, else 0."""
-    gt = xs[:, None] > ys[None, :]
-    return gt + 0.5 * (xs[:, None] == ys[None, :])
-
-
 def probability_of_improvement(x: np.ndarray, y: np.ndarray, n_boot: int = 2000,
                                seed: int = 0) -> Interval:
     """P(X > Y): the chance that a random run of ``x`` scores above a random run of ``y``.
@@ -334,17 +265,14 @@ def paired_run_difference(a: np.ndarray, b: np.ndarray, n_boot: int = 2000,
     n_boot, seed = _check_n_boot(n_boot), _check_seed(seed)
     rng = np.random.default_rng(seed)
     (n_a, n_ep), n_b = a.shape, b.shape[0]
-    diffs = np.empty(n_boot)
-    chunk = max(1, 2_000_000 // (n_ep + n_a + n_b))  # bounds memory at ~50 MB
-    for s in range(0, n_boot, chunk):
-        m = min(n_boot, s + chunk) - s
+    diffs = []
+    for m in _chunk_sizes(n_boot, n_ep + n_a + n_b, _INDEX_CHUNK_ELEMENTS):  # ~50 MB at most
         w_a = rng.multinomial(n_a, np.full(n_a, 1.0 / n_a), size=m)
         w_b = rng.multinomial(n_b, np.full(n_b, 1.0 / n_b), size=m)
         v = rng.multinomial(n_ep, np.full(n_ep, 1.0 / n_ep), size=m)
         col = (w_a @ a) / n_a - (w_b @ b) / n_b  # (m, n_ep): per-episode mean difference
-        diffs[s:s + m] = np.einsum("ij,ij->i", col, v) / n_ep
-    alpha = 100 * (1 - CONFIDENCE) / 2
-    low, high = np.percentile(diffs, [alpha, 100 - alpha])
+        diffs.append(np.einsum("ij,ij->i", col, v) / n_ep)
+    low, high = _percentile_interval(np.concatenate(diffs))
     return Interval(float(a.mean() - b.mean()), float(min(low, high)), float(high))
 
 
@@ -510,7 +438,9 @@ def performance_profiles(returns_by_scheme: Mapping[str, np.ndarray],
 def _iqm_per_column(stack: np.ndarray) -> np.ndarray:
     """The IQM over runs of every column of each matrix of a stack
     ``(m, n_runs, n_points)``: ``(m, n_points)`` 25% trimmed means."""
-    return scipy.stats.trim_mean(stack, proportiontocut=IQM_CUT, axis=1)
+    from scipy.stats import trim_mean
+
+    return trim_mean(stack, proportiontocut=IQM_CUT, axis=1)
 
 
 def _curve(curve: Any, name: str) -> tuple[np.ndarray, np.ndarray]:
@@ -556,91 +486,3 @@ def sample_efficiency(curves: Mapping[str, tuple[np.ndarray, np.ndarray]],
         point, low, high = _stratified_bootstrap(values, _iqm_per_column, n_boot, seed)
         out[scheme] = Band(x, point, low, high)
     return out
-
-
-# --------------------------------------------------------------------------- figures
-
-
-_BAND_ALPHA = 0.15
-"""Opacity of the shaded 95% bands."""
-
-
-def _draw_band(ax: Any, band: Band, color: str, label: str, *, step: bool,
-               marker: str = "") -> None:
-    """``band.point`` as a line (a post step with ``step``) over its shaded 95% band."""
-    where = {"step": "post"} if step else {}
-    if step:
-        ax.step(band.x, band.point, where="post", color=color, linewidth=1.8, label=label)
-    else:
-        ax.plot(band.x, band.point, color=color, linewidth=1.8, marker=marker, markersize=4,
-                label=label)
-    ax.fill_between(band.x, band.low, band.high, color=color, alpha=_BAND_ALPHA,
-                    linewidth=0, **where)
-
-
-def plot_performance_profile(returns_by_scheme: Mapping[str, np.ndarray],
-                             out_path: str | Path, n_boot: int = 2000, seed: int = 0,
-                             labels: Mapping[str, str] | None = None) -> Path:
-    """Figure of the run-score distributions of :func:`performance_profiles`.
-
-    One step curve per scheme (the fraction of runs above each ``tau``) over its shaded 95%
-    band, in the report's style (:mod:`bocurriculum.report.style`).
-
-    Args:
-        returns_by_scheme: scheme -> ``(n_seeds, n_episodes)`` test returns.
-        out_path: the PNG to write.
-        n_boot: bootstrap resamples (>= 1).
-        seed: seed of the resampling (non-negative).
-        labels: scheme -> display name; default the scheme.
-
-    Returns:
-        The path written.
-    """
-    bands = performance_profiles(returns_by_scheme, n_boot=n_boot, seed=seed)
-    names = _display_names(list(bands), labels)
-    colors = style.colors(list(bands))
-    fig, ax = style.new_axes((7.0, 4.5))
-    for scheme, band in bands.items():
-        _draw_band(ax, band, colors[scheme], names[scheme], step=True)
-    ax.set_xlabel(r"run score $\tau$ (mean test return of a training seed)")
-    ax.set_ylabel(r"fraction of runs with score $> \tau$")
-    ax.set_yticks([0.0, 0.25, 0.5, 0.75, 1.0])
-    ax.set_ylim(-0.03, 1.03)
-    ax.grid(alpha=0.3)
-    style.legend(ax)
-    return style.save_figure(fig, out_path)
-
-
-def plot_sample_efficiency(curves: Mapping[str, tuple[np.ndarray, np.ndarray]],
-                           out_path: str | Path, n_boot: int = 2000, seed: int = 0,
-                           labels: Mapping[str, str] | None = None,
-                           xlabel: str = "training episode",
-                           ylabel: str = "IQM of validation return over seeds") -> Path:
-    """Figure of the IQM curves of :func:`sample_efficiency` with their 95% bands.
-
-    One line per scheme over its shaded band, on one axes (the ``x`` may differ between
-    schemes), in the report's style; points are marked when a curve has at most 30.
-
-    Args:
-        curves: scheme -> ``(x, values)``, see :func:`sample_efficiency`.
-        out_path: the PNG to write.
-        n_boot: bootstrap resamples (>= 1).
-        seed: seed of the resampling (non-negative).
-        labels: scheme -> display name; default the scheme.
-        xlabel, ylabel: axis labels.
-
-    Returns:
-        The path written.
-    """
-    bands = sample_efficiency(curves, n_boot=n_boot, seed=seed)
-    names = _display_names(list(bands), labels)
-    colors = style.colors(list(bands))
-    fig, ax = style.new_axes((7.0, 4.5))
-    for scheme, band in bands.items():
-        _draw_band(ax, band, colors[scheme], names[scheme], step=False,
-                   marker=style.marker(scheme) if band.x.size <= 30 else "")
-    ax.set_xlabel(xlabel)
-    ax.set_ylabel(ylabel)
-    ax.grid(alpha=0.3)
-    style.legend(ax)
-    return style.save_figure(fig, out_path)

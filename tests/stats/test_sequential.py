@@ -1,11 +1,11 @@
-"""bocurriculum.sequential: the rule that adds paired seeds in rounds keeps its error rate
+"""bocurriculum.stats.sequential: the rule that adds paired seeds in rounds keeps its error rate
 over the looks (exactly for the sign test; by simulation for both estimands), uses fewer
 seeds where the difference is large, and stops for the reasons it says."""
 
 import numpy as np
 import pytest
 
-from bocurriculum.sequential import (
+from bocurriculum.stats import (
     rounds_between,
     sequential_compare,
     sign_boundaries,

@@ -4,6 +4,11 @@ CarRacing with rectangular obstacles (probability ``obstacle_prob`` per road til
 variable track turn rate (``turn_rate``, kappa). Its parameters reach the env through
 ``reset(options=...)``. The settings and sets are the paper's (``shared/notes``) and one of
 this package's (``harder``: the stages extended to turn rate 0.9 and obstacle probability 0.2).
+
+The env itself (physics, track, obstacles, sensors, renderer) is :mod:`bocurriculum.envs`,
+which imports nothing of the package above its errors; this declaration stands beside the
+lander's, and its part of the report (Table I, Figure 1) is :mod:`bocurriculum.report.carracing`,
+named by ``report`` and loaded only when a report is built.
 """
 
 from __future__ import annotations
@@ -138,7 +143,7 @@ def _lap_fraction(info) -> float:
 
 def _env_options(env) -> dict:
     return {"obs_type": env.obs_type, "frame_skip": env.frame_skip,
-            "solid_obstacles": env.solid_obstacles, "max_steps": env.max_steps}
+            "solid_obstacles": env.options["solid_obstacles"], "max_steps": env.max_steps}
 
 
 def _preload(env) -> tuple[str, ...]:
@@ -165,10 +170,12 @@ FAMILY = EnvFamily(
     metrics=METRICS,
     validation_metrics=("tiles_visited", "collisions", "lap_rate"),
     env_options=_env_options,
+    # obstacles the car bumps into instead of passing through (the paper: pass through)
+    options={"solid_obstacles": False},
     obs_types=("pixels", "state"),
     default_setting="both",
     rng_attrs=("_obstacle_rng",),
-    report="bocurriculum.envs.report:REPORT",  # Table I and Figure 1
+    report="bocurriculum.report.carracing:REPORT",  # Table I and Figure 1
     task_completion=_lap_fraction,
     unwrap=True,  # it checks its own actions and keeps its own time limit
     time_limit="own",  # env.max_steps physics steps (env_options)
