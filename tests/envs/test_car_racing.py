@@ -25,7 +25,8 @@ def run(env, driver, n=None):
             return rows
 
 
-@pytest.mark.parametrize("seed", [0, 7])
+# seed 0 in the fast tier; seed 7, a second whole episode beside Gymnasium's, in the full suite
+@pytest.mark.parametrize("seed", [0, pytest.param(7, marks=pytest.mark.slow)])
 def test_reproduces_carracing_v3_without_obstacles(seed):
     ref = gym.make("CarRacing-v3")
     env = make(obstacle_prob=0.0)

@@ -12,6 +12,7 @@ def _seeds(specs):
     return [s.seed for s in specs]
 
 
+@pytest.mark.slow  # reads every set's full test and validation lists (over a million specs)
 def test_every_sets_test_and_validation_lists_are_disjoint_and_in_their_ranges():
     n = 20_000
     for name, eval_set in EVAL_SETS.items():
@@ -28,6 +29,7 @@ def test_every_sets_test_and_validation_lists_are_disjoint_and_in_their_ranges()
         assert not set(_seeds(lists["test"])) & set(_seeds(lists["validation"])), name
 
 
+@pytest.mark.slow  # builds the two full splits, a million episodes each
 def test_the_full_splits_never_meet():
     test = _seeds(episode_specs(CR.eval_set("hard"), SPLIT_SIZE, "test"))
     val = _seeds(episode_specs(CR.eval_set("hard"), SPLIT_SIZE, "validation"))

@@ -120,6 +120,7 @@ def test_each_bo_trial_sees_exactly_the_trials_the_batch_rule_allows(tmp_path, m
     assert_follows_the_batch_rule(result.trials, cheap(), batch)
 
 
+@pytest.mark.slow  # two multi-process searches with delays that force the finishing order
 def test_the_journal_does_not_depend_on_parallel_or_the_finish_order(tmp_path):
     """Local workers, and a slow run that makes trial 2 finish before trial 1 in one search
     and after it in the other: the same journal for parallel 2 (twice) and parallel 1."""
@@ -346,6 +347,7 @@ def test_local_workers_killed_by_sigkill_are_retried(tmp_path):
     assert result.n_done == 4
 
 
+@pytest.mark.slow  # a search driver in a subprocess, killed and resumed
 def test_kill_9_of_the_driver_then_resume_runs_no_done_run_again(tmp_path):
     """A real crash: the driver process (local executor, 2 workers) is SIGKILLed mid-search."""
     script = Path(__file__).with_name("search_tasks.py")

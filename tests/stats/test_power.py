@@ -9,6 +9,7 @@ import pytest
 from bocurriculum.stats import compare
 
 
+@pytest.mark.slow  # Monte-Carlo calibration: thousands of simulated studies
 @pytest.mark.parametrize("estimand", ["mean", "median"])
 def test_the_detectable_difference_is_resolved_with_80_percent_power(estimand):
     from bocurriculum.stats import detectable_difference, seeds_to_detect

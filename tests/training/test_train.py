@@ -237,7 +237,7 @@ def test_non_finite_policy_weights_stop_the_run_before_any_checkpoint(tmp_path):
 
     from bocurriculum.curriculum import CurriculumSchedule
     from bocurriculum.study.schemes import default_curriculum
-    from bocurriculum.training.run import _callback_class, make_env
+    from bocurriculum.training.run import _callback_classes, make_env
     from bocurriculum.training.vec_env import LockstepVecEnv
 
     cfg = load_config("smoke")
@@ -245,7 +245,8 @@ def test_non_finite_policy_weights_stop_the_run_before_any_checkpoint(tmp_path):
         [lambda: make_env(cfg, CurriculumSchedule(default_curriculum(cfg)))]))
     model = PPO("MlpPolicy", venv, n_steps=8, batch_size=8, policy_kwargs={"net_arch": [4]},
                 device="cpu")
-    callback = _callback_class()(types.SimpleNamespace(dir=tmp_path))  # the run it reports
+    checkpoints = _callback_classes()[2]  # the checkpoint callback checks the weights
+    callback = checkpoints(types.SimpleNamespace(dir=tmp_path))  # the run it reports
     callback.init_callback(model)
     callback.on_rollout_start()  # finite weights: nothing happens
     with torch.no_grad():

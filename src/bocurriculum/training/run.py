@@ -233,46 +233,74 @@ def make_env(config: StudyConfig, sampler: StageSampler | CurriculumSchedule):
                         params=params if rebuild else None)
 
 
-def _callback_class():
+def _callback_classes():
+    """The run's own Stable-Baselines3 callbacks, in the order they are called at every
+    step: the episode log, the periodic validation, the exact checkpoints."""
     from stable_baselines3.common.callbacks import BaseCallback
 
-    class RunCallback(BaseCallback):
-        """Logs episodes, runs periodic validation, checkpoints, shows progress."""
-
+    class _RunCallback(BaseCallback):
         def __init__(self, run: _Run):
             super().__init__()
             self.run = run
-            self._checkpoint_due = False
+
+    class EpisodeLogCallback(_RunCallback):
+        """Writes every finished episode to ``episodes.csv`` (and the progress bar), and
+        notes the episode counts this step reached (:attr:`_Run.reached`), which the
+        validation and the checkpoints count."""
+
+        def _on_step(self) -> bool:
+            run = self.run
+            run.reached = []
+            for k in np.flatnonzero(self.locals["dones"]):
+                info = self.locals["infos"][k]
+                run.log_episode(info, self.num_timesteps)
+                self.logger.record("curriculum/stage", info["stage"])
+                run.reached.append(run.episodes_logged)
+            return True
+
+    class ValidationCallback(_RunCallback):
+        """Validates the policy after every ``train.eval_every`` episodes (the validation
+        row names the episode it followed), keeping ``model_best`` by the run's score."""
+
+        def _on_step(self) -> bool:
+            run = self.run
+            for n in run.reached:
+                if n % run.cfg.train.eval_every == 0:
+                    run.validate(self.model, self.num_timesteps, episode=n)
+                    self.logger.record("validation/return_mean",
+                                       run.evaluations[-1]["return_mean"])
+            return True
+
+    class CheckpointCallback(_RunCallback):
+        """After every ``train.checkpoint_every`` episodes, checkpoints the run exactly at
+        the next rollout's start (model and optimiser are consistent there), refusing
+        non-finite weights first."""
+
+        def __init__(self, run: _Run):
+            super().__init__(run)
+            self._due = False
 
         def _on_rollout_start(self) -> None:
-            # Between rollouts the model and optimiser are consistent: checkpoint here. Without
-            # torch.distributions' checks (unchecked_distributions) a diverged update no longer
-            # fails at the next Normal: refuse non-finite weights here, before any checkpoint.
+            # Without torch.distributions' checks (unchecked_distributions) a diverged update
+            # no longer fails at the next Normal: refuse non-finite weights here, before any
+            # checkpoint.
             policy = self.model.policy
             if not all(bool(p.isfinite().all()) for p in policy.parameters()):
                 raise FloatingPointError(
                     f"{self.run.dir}: PPO's policy weights are no longer finite (NaN or inf) "
                     "after an update; lower ppo.learning_rate or ppo.max_grad_norm and retrain "
                     "(the last checkpoint, if any, is from before)")
-            if self._checkpoint_due:
+            if self._due:
                 self.run.checkpoint(self.model, self.model.get_env())
-                self._checkpoint_due = False
+                self._due = False
 
         def _on_step(self) -> bool:
-            run = self.run
-            for k in np.flatnonzero(self.locals["dones"]):
-                info = self.locals["infos"][k]
-                run.log_episode(info, self.num_timesteps)
-                self.logger.record("curriculum/stage", info["stage"])
-                n = run.episodes_logged
-                if n % run.cfg.train.eval_every == 0:
-                    run.validate(self.model, self.num_timesteps)
-                    self.logger.record("validation/return_mean", run.evaluations[-1]["return_mean"])
-                if n % run.cfg.train.checkpoint_every == 0:
-                    self._checkpoint_due = True
+            every = self.run.cfg.train.checkpoint_every
+            if any(n % every == 0 for n in self.run.reached):
+                self._due = True
             return True
 
-    return RunCallback
+    return EpisodeLogCallback, ValidationCallback, CheckpointCallback
 
 
 class _Run:
@@ -286,6 +314,7 @@ class _Run:
         self.scheme = scheme
         self.schedule = CurriculumSchedule(curriculum, seed=seed)
         self.episodes_logged = 0
+        self.reached: list[int] = []  # the episode counts the current step reached
         self.evaluations: list[dict] = []
         self.score = cfg.score
         self.best_validation = -self.score.sign * np.inf
@@ -344,15 +373,17 @@ class _Run:
         self._bar.update(1)
         self._bar.set_postfix(stage=info["stage"], ret=f"{np.mean(self._recent):.0f}")
 
-    def validate(self, model, timestep: int) -> None:
-        """Deterministic policy on the validation episodes of the hard set."""
+    def validate(self, model, timestep: int, episode: int | None = None) -> None:
+        """The policy on the validation episodes of the hard set, after ``episode``
+        training episodes (default: every one logged so far)."""
         results = run_batch(
             self.validation_specs, ModelPolicy(model=model, mode=self.cfg.eval.policy_mode),
             self.cfg.env.kwargs(), self.family,
         )
         s = summarize(results, self.family)
         row = {
-            "evaluation": len(self.evaluations), "episode": self.episodes_logged,
+            "evaluation": len(self.evaluations),
+            "episode": self.episodes_logged if episode is None else episode,
             "timestep": timestep, **{k: round(s[k], 4) for k in self.eval_fields[3:]},
         }
         self.evaluations.append(row)
@@ -618,23 +649,44 @@ def train(
     if config.train.unit == "timesteps":  # the stages keep their share of the timesteps
         curriculum = curriculum.in_timesteps(config.total_timesteps)
     config.family.check_curriculum(curriculum)  # names and ranges: the env family's
-    from stable_baselines3 import PPO
-    from stable_baselines3.common.callbacks import BaseCallback
+    extra = _checked_callbacks(callbacks)
+    run_dir = ensure_dir(run_dir, "run directory")
+    lr = config.ppo.learning_rate if learning_rate is None else float(learning_rate)
+    seed = config.train.seed if seed is None else int(seed)
+    resolved = _claim_run_dir(run_dir, config, curriculum, lr, seed, scheme)
+    if (run_dir / "summary.json").exists():
+        if progress:
+            print(f"{run_dir}: already finished, nothing to do")
+        return TrainResult.load(run_dir)
 
-    from bocurriculum.training.callbacks import RunInfo, bind, load_callbacks
+    check_run_dir(run_dir)  # damaged logs fail here, before anything is rewritten
+    fp = _pinned_fingerprint(config, run_dir)
+    run = _Run(config, curriculum, run_dir, scheme, progress, seed)
+    model, venv = _build_or_restore(run, resolved, lr, seed, prefixes)
+    try:
+        _learn(run, model, resolved, extra)
+    finally:
+        run.close_logs()
+        venv.close()
+    return _finish(run, model, lr, seed, fp)
+
+
+def _checked_callbacks(callbacks: Sequence[Any] | None) -> list:
+    """The user's callbacks, each a Stable-Baselines3 ``BaseCallback``."""
+    from stable_baselines3.common.callbacks import BaseCallback
 
     extra = list(callbacks or [])
     for i, cb in enumerate(extra):
         if not isinstance(cb, BaseCallback):
             raise TypeError(f"callbacks[{i}] must be a stable_baselines3 BaseCallback; got "
                             f"{type(cb).__name__}")
-    from stable_baselines3.common.vec_env import VecMonitor
+    return extra
 
-    from bocurriculum.training.vec_env import LockstepVecEnv
 
-    run_dir = ensure_dir(run_dir, "run directory")
-    lr = config.ppo.learning_rate if learning_rate is None else float(learning_rate)
-    seed = config.train.seed if seed is None else int(seed)
+def _claim_run_dir(run_dir: Path, config: StudyConfig, curriculum: Curriculum, lr: float,
+                   seed: int, scheme: str) -> dict:
+    """The run's resolved configuration, written as ``config.json`` (a directory holding
+    another is refused), and its ``curriculum.json``."""
     resolved = {"study": config.identity(), "curriculum": curriculum.to_dict(),
                 "learning_rate": lr, "seed": seed, "scheme": scheme}
     resolved = json.loads(json.dumps(resolved))  # tuples -> lists, as stored
@@ -654,21 +706,35 @@ def train(
     cur_text = curriculum.to_json()
     if not cur_path.exists() or cur_path.read_bytes() != cur_text.encode():
         write_text_atomic(cur_path, cur_text)  # as curriculum.save, never rewriting the same
-    if (run_dir / "summary.json").exists():
-        if progress:
-            print(f"{run_dir}: already finished, nothing to do")
-        return TrainResult.load(run_dir)
+    return resolved
 
-    check_run_dir(run_dir)  # damaged logs fail here, before anything is rewritten
+
+def _pinned_fingerprint(config: StudyConfig, run_dir: Path) -> dict:
+    """Pins the numerics in this process, and the fingerprint of what the run's numbers
+    depend on (the same as its earlier sessions', unless allowed otherwise)."""
     numerics.apply(config.train.numerics)
     numerics.configure_torch(config.train.numerics, config.train.torch_threads)
     fp = numerics.fingerprint(config.train.device)
     for line in numerics.warnings_for(fp):
         print(f"warning: {line}", file=sys.stderr)
     numerics.check_same(run_dir / "fingerprint.json", fp, f"the training run in {run_dir}")
-    run = _Run(config, curriculum, run_dir, scheme, progress, seed)
+    return fp
+
+
+def _build_or_restore(run: _Run, resolved: dict, lr: float, seed: int,
+                      prefixes: str | Path | None):
+    """The run's sampler, envs and model: new, forked from a shared prefix, or restored
+    from its checkpoint (exactly, replaying the envs' episodes in progress, where the
+    checkpoint allows). Returns ``(model, venv)``."""
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    from bocurriculum.training.vec_env import LockstepVecEnv
+
+    config, run_dir = run.cfg, run.dir
     if config.train.share_prefixes:
-        run.prefixes = PrefixStore.for_run(prefixes, resolved["study"], lr, seed, curriculum)
+        run.prefixes = PrefixStore.for_run(prefixes, resolved["study"], lr, seed,
+                                           run.curriculum)
     if run.prefixes is not None and not (run_dir / "checkpoint" / "state.json").exists():
         forked = run.prefixes.fork_into(run_dir)
         if forked is not None:
@@ -684,7 +750,6 @@ def train(
     venv = VecMonitor(LockstepVecEnv(
         [lambda: make_env(config, sampler) for _ in range(config.train.n_envs)]
     ))
-    total = config.total_timesteps
     exact = False
     if resuming:
         model = PPO.load(run.checkpoint_model, env=venv, device=config.train.device)
@@ -695,7 +760,7 @@ def train(
                       "resuming on fresh tracks", file=sys.stderr)
             model._last_obs = None  # learn() resets the envs
             model.set_random_seed(seed + 7919 * run.resumed)
-        if progress:
+        if run.progress:
             what = "forked from a shared prefix" if run.forked else "resuming"
             print(f"{run_dir}: {what} at episode {run.episodes_logged}, "
                   f"timestep {model.num_timesteps}" + ("" if exact else " (fresh tracks)"))
@@ -717,35 +782,47 @@ def train(
     # repeat its tracks. An exact resume replayed its envs and resets none.
     if not exact:
         venv.seed(track_seed_base(seed, run.resumed, config.train.n_envs))
+    return model, venv
+
+
+def _learn(run: _Run, model, resolved: dict, extra: list) -> None:
+    """PPO's learning to the run's budget with the run's callbacks (episode log, validation,
+    checkpoints), the sampler's and the user's, then a last validation unless the last
+    periodic one is recent."""
+    from bocurriculum.training.callbacks import RunInfo, bind, load_callbacks
+
+    config = run.cfg
     run.open_logs()
     run._t0 = time.perf_counter()
     extra = [*load_callbacks(config.train.callbacks), *extra]  # each run its own instances
-    bind(extra, RunInfo(run_dir=str(run_dir), scheme=scheme, seed=seed,
+    bind(extra, RunInfo(run_dir=str(run.dir), scheme=run.scheme, seed=resolved["seed"],
                         curriculum=resolved["curriculum"], config=resolved["study"],
                         start_timestep=int(model.num_timesteps)))
     # the run's own, the sampler's (PLR's scores come from PPO's rollouts), the user's
-    hooks = [_callback_class()(run), *sampler.callbacks(), *extra]
-    callback: Any = hooks if len(hooks) > 1 else hooks[0]
-    try:
-        with unchecked_distributions():  # same values, less time per policy call
-            model.learn(
-                total_timesteps=max(total - model.num_timesteps, 0), callback=callback,
-                reset_num_timesteps=False, tb_log_name="ppo",
-            )
-            # A last validation unless the last periodic one is recent (it would nearly repeat).
-            last = run.evaluations[-1]["episode"] if run.evaluations else -10**9
-            if run.episodes_logged - last >= max(1, config.train.eval_every // 2):
-                run.validate(model, model.num_timesteps)
-    finally:
-        run.close_logs()
-        venv.close()
+    hooks = [*(cls(run) for cls in _callback_classes()), *run.sampler.callbacks(), *extra]
+    with unchecked_distributions():  # same values, less time per policy call
+        model.learn(
+            total_timesteps=max(config.total_timesteps - model.num_timesteps, 0),
+            callback=hooks, reset_num_timesteps=False, tb_log_name="ppo",
+        )
+        # A last validation unless the last periodic one is recent (it would nearly repeat).
+        last = run.evaluations[-1]["episode"] if run.evaluations else -10**9
+        if run.episodes_logged - last >= max(1, config.train.eval_every // 2):
+            run.validate(model, model.num_timesteps)
+
+
+def _finish(run: _Run, model, lr: float, seed: int, fp: dict) -> TrainResult:
+    """The final model, the stage switches and ``summary.json`` (written last: the run is
+    finished when it exists)."""
+    run_dir = run.dir
     run._save_model(model, run_dir / "model_final.zip")
     if not (run_dir / "model_best.zip").exists():  # pragma: no cover - validate() writes it
         run._save_model(model, run_dir / "model_best.zip")
     write_json_atomic(run_dir / "switches.json", [asdict(s) for s in run.schedule.switches])
     result = TrainResult(
-        run_dir=str(run_dir), scheme=scheme, curriculum=curriculum.to_dict(), learning_rate=lr,
-        seed=seed, timesteps=int(model.num_timesteps), episodes=run.episodes_logged,
+        run_dir=str(run_dir), scheme=run.scheme, curriculum=run.curriculum.to_dict(),
+        learning_rate=lr, seed=seed, timesteps=int(model.num_timesteps),
+        episodes=run.episodes_logged,
         wall_seconds=round(run.elapsed + time.perf_counter() - run._t0, 2),
         final_model=str(run_dir / "model_final.zip"), best_model=str(run_dir / "model_best.zip"),
         best_validation=float(run.best_validation), evaluations=run.evaluations,
