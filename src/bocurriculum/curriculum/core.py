@@ -92,6 +92,12 @@ class Curriculum:
     unit: str = "episodes"
     sampling: str = "sequence"
 
+    @property
+    def is_sequence(self) -> bool:
+        """Whether the stages follow one another at their changepoints (``sampling =
+        "sequence"``), rather than being drawn per episode from the start."""
+        return self.sampling == "sequence"
+
     def __post_init__(self):
         if self.unit not in UNITS:
             raise ConfigError(f"unit must be one of {UNITS}; got {self.unit!r}")
@@ -115,7 +121,7 @@ class Curriculum:
         )
         object.__setattr__(self, "stages", stages)
         starts = [s.start for s in stages]
-        if self.sampling != "sequence":
+        if not self.is_sequence:
             if any(starts):
                 raise ConfigError(
                     f"with sampling {self.sampling!r} every stage is drawn from episode 0 on, "
@@ -125,7 +131,7 @@ class Curriculum:
         elif starts[0] != 0:
             raise ConfigError(f"the first stage must start at 0; got {starts[0]}")
         cps = starts[1:]
-        if self.sampling == "sequence" and (
+        if self.is_sequence and (
                 any(b <= a for a, b in itertools.pairwise(starts))
                 or (cps and cps[-1] >= self.budget)):
             raise ConfigError(
@@ -171,7 +177,7 @@ class Curriculum:
 
     @property
     def changepoints(self) -> list[int]:
-        return [] if self.sampling != "sequence" else [s.start for s in self.stages[1:]]
+        return [] if not self.is_sequence else [s.start for s in self.stages[1:]]
 
     def box(self) -> dict[str, tuple[float, float]]:
         """Each parameter's smallest and largest value over the stages."""
@@ -193,7 +199,7 @@ class Curriculum:
 
     def scaled(self, budget: int) -> Curriculum:
         """The same curriculum with changepoints scaled to a new budget (rounded)."""
-        if self.sampling != "sequence":
+        if not self.is_sequence:
             return Curriculum(self.stages, budget, self.unit, self.sampling)
         starts = [0] + [round(s.start * budget / self.budget) for s in self.stages[1:]]
         return Curriculum(
@@ -217,7 +223,7 @@ class Curriculum:
             "budget": self.budget,
             "stages": [{"start": s.start, "params": dict(s.params)} for s in self.stages],
         }
-        if self.sampling != "sequence":  # absent for sequences: their files are unchanged
+        if not self.is_sequence:  # absent for sequences: their files are unchanged
             out["sampling"] = self.sampling
         return out
 
@@ -274,7 +280,7 @@ class Curriculum:
         if self.sampling == "box":
             lo_hi = ", ".join(f"{a:.2f}-{b:.2f}" for a, b in self.box().values())
             return [(f"0-{self.budget} (each episode: uniform in the box)", f"[{lo_hi}]")]
-        if self.sampling != "sequence":
+        if not self.is_sequence:
             return [(f"0-{self.budget} (each episode: {self.sampling})",
                      "[" + ", ".join(f"{v:.2f}" for v in s.params.values()) + "]")
                     for s in self.stages]

@@ -653,7 +653,7 @@ def _signal(r: _Report) -> list[Block]:
         return []
     baselines = {k: run.curriculum.changepoints for k, run in study.runs.items()
                  if k != "bo" and run.curriculum is not None
-                 and run.curriculum.sampling == "sequence"}
+                 and run.curriculum.is_sequence}
     blocks: list[Block] = [_Heading(2, "Did the search find a signal?"),
                            *(_Para(s) for s in signal.signal_sentences(study.best, baselines))]
     if study.best.diagnostics:

@@ -52,7 +52,7 @@ LOGS = ("episodes.csv", "evaluations.csv", "switches.json")
 def first_stage_episodes(curriculum: Curriculum) -> float | None:
     """Episodes a run spends in its first stage (infinite for one stage); None for a
     curriculum that cannot share a prefix (per-episode sampling, or timestep units)."""
-    if curriculum.sampling != "sequence" or curriculum.unit != "episodes":
+    if not curriculum.is_sequence or curriculum.unit != "episodes":
         return None
     cps = curriculum.changepoints
     return float(cps[0]) if cps else math.inf
