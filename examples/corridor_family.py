@@ -16,8 +16,8 @@ study with it from the repository root::
 
     bocurriculum run --family examples/corridor_family.py:FAMILY --preset smoke --out runs/corridor
 
-and a real one with ``--preset quick`` (about 15 minutes on 2 cores: 300 nominal episodes
-of 60 steps per run). ``--set study.score=return`` ranks by the return instead;
+and a real one with ``--preset quick`` (300 nominal episodes of 60 steps per run; 2 min 39 s
+on 2 cores, where every scheme reached the goal in every test episode: docs/results.md). ``--set study.score=return`` ranks by the return instead;
 ``--set study.score=steps --set study.score_direction=minimize`` by the episode length,
 shorter being better.
 """
