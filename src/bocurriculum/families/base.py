@@ -551,9 +551,12 @@ class EnvFamily:
                     f"options: {sorted(self.options) or 'none'}")
             default = self.options[key]
             kind = type(default)
-            ok = (isinstance(value, bool) if kind is bool else
-                  isinstance(value, (int, float)) and not isinstance(value, bool)
-                  if kind in (int, float) else isinstance(value, kind))
+            if kind is bool:
+                ok = isinstance(value, bool)
+            elif kind in (int, float):
+                ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+            else:
+                ok = isinstance(value, kind)
             if not ok:
                 raise ConfigError(f"env.options.{key} must be of the type of its default "
                                   f"{default!r} ({kind.__name__}); got {value!r}")
@@ -652,7 +655,7 @@ class EnvFamily:
         if score == "return":
             return None
         for m in self.metrics:
-            if m.summary_name and m.summary_name == score and not m.finite_only:
+            if m.summary_name == score and not m.finite_only:
                 return m.name
         allowed = ["return", *(m.summary_name for m in self.metrics
                                if m.summary_name and not m.finite_only)]

@@ -202,11 +202,12 @@ def run_matrices(study: StudyResults, label: str) -> dict[str, np.ndarray]:
     if not common:
         return {}
     cols = sorted(common)
+    value = study.episode_scorer()
     out = {}
     for sc, seeds in per.items():
         rows = []
         for sd in sorted(seeds):
-            by = {r.seed: study.episode_score(r) for r in seeds[sd]}
+            by = {r.seed: value(r) for r in seeds[sd]}
             rows.append([by[c] for c in cols])
         out[sc] = np.asarray(rows, dtype=float)
     return out

@@ -19,7 +19,7 @@ from __future__ import annotations
 import csv
 import math
 import sqlite3
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -161,12 +161,14 @@ class StudyResults:
         """The score as the report names it: ``return`` or ``mean success_rate``."""
         return "return" if self.score.is_return else self.score.name
 
-    def episode_score(self, result: EpisodeResult) -> float:
-        """One test episode's value of the study's score (its return, or its metric)."""
+    def episode_scorer(self) -> Callable[[EpisodeResult], float]:
+        """``result -> float``: one test episode's value of the study's score (its return,
+        or its metric), the metric looked up once."""
         score = self.score
         if score.is_return or self.family is None:
-            return result.episode_return
-        return float(getattr(result, self.family.score_metric(score.name)))
+            return lambda result: result.episode_return
+        metric = self.family.score_metric(score.name)
+        return lambda result: float(getattr(result, metric))
 
 
 def _read_columns(path: Path, notes: list[str] | None = None) -> dict[str, np.ndarray]:
